@@ -113,6 +113,12 @@ def hyper(points: npt.ArrayLike) -> SphereEstimate:
     X, mean, scale = _normalise(np.asarray(points, dtype=float))
     n, d = X.shape
     Z = np.hstack([np.sum(X * X, axis=1, keepdims=True), X, np.ones((n, 1))]) / np.sqrt(n)
+    if n < d + 2:
+        # Exactly d + 1 points: the sphere through them is Z's null vector (exact, no fit).
+        _, s_full, Vt_full = np.linalg.svd(Z, full_matrices=True)
+        if s_full[-1] <= _EXACT_SV * s_full[0]:
+            raise FitError("Hyper fit: the points lie on a plane (or line), not a sphere")
+        return _from_algebraic(Vt_full[-1], mean, scale, "Hyper")
     _, s, Vt = np.linalg.svd(Z, full_matrices=False)
     if s[-1] <= _EXACT_SV * s[0]:
         return _from_algebraic(Vt[-1], mean, scale, "Hyper")

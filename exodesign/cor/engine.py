@@ -19,6 +19,8 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.cor.algebraic import SphereEstimate, best_plane, circle_in_plane, hyper
+from exodesign.cor.covariance import honest_covariance
+from exodesign.cor.discrepancy import Discrepancy
 from exodesign.cor.observability import (
     Observability,
     centre_observability,
@@ -26,6 +28,7 @@ from exodesign.cor.observability import (
     schur_information,
 )
 from exodesign.cor.problem import Evaluation, FixedPoints, Layout, PointModel, evaluate
+from exodesign.cor.quality import NOISE_FACTOR, FitQuality
 from exodesign.cor.result import CorFit
 from exodesign.cor.robust import LINEAR, Loss
 from exodesign.cor.solver import Solution, solve
@@ -173,9 +176,16 @@ def fit_model(model: PointModel, start: SphereEstimate, kappa0: FloatArray | Non
 
 def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
              warnings: list[str], cal_names: tuple[str, ...] = (),
-             cal_dropped: Mapping[str, str] | None = None, n_iter: int | None = None
-             ) -> CorFit:
-    """The :class:`CorFit` of a solution: NaN for unobservable components, covariance, notes."""
+             cal_dropped: Mapping[str, str] | None = None, n_iter: int | None = None,
+             discrepancy: Discrepancy | None = None,
+             centre_covariance: FloatArray | None = None) -> CorFit:
+    """The :class:`CorFit` of a solution: NaN for unobservable components, covariance, notes.
+
+    The covariance is :mod:`exodesign.cor.covariance`'s (time-series aware) unless an
+    estimator brings its own ``centre_covariance`` (3, 3), m² (the algebraic fits); a
+    significant ``discrepancy`` adds its shift (:mod:`exodesign.cor.discrepancy`). The
+    white-noise covariance is kept as ``covariance_fisher``.
+    """
     layout = sol.layout
     ev = sol.evaluation
     centre = layout.centre(sol.x)
@@ -187,11 +197,22 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
     s2 = noise_variance(ev, layout.size, w)
     if fixed_radius:
         F = known_radius(F)
-    cov = restricted_covariance(F, obs.basis, s2)
+    fisher = restricted_covariance(F, obs.basis, s2)
+    honest = honest_covariance(ev, w, obs.basis, fixed_radius)
+    residual_dof = int(ev.e.size) - layout.size
+    cov = honest.centre.copy() if centre_covariance is None else centre_covariance.copy()
+    if residual_dof <= 0:
+        # Exactly determined (four points for a sphere): the data say nothing about their
+        # noise, so the covariance is the assumed noise's, unscaled.
+        cov = restricted_covariance(F, obs.basis, 1.0)
+    if discrepancy is not None and discrepancy.significant:
+        P = obs.basis @ obs.basis.T
+        cov += P @ np.outer(discrepancy.shift, discrepancy.shift) @ P
     centre_out = centre.copy()
     centre_out[~obs.axes] = np.nan
-    cov[~obs.axes, :] = np.nan
-    cov[:, ~obs.axes] = np.nan
+    for C in (cov, fisher):
+        C[~obs.axes, :] = np.nan
+        C[:, ~obs.axes] = np.nan
     notes = list(warnings)
     if not obs.full:
         notes.append(f"COR not observable along {obs.describe_null()} (motion in one plane, on "
@@ -199,6 +220,27 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
                      f"radius is the circle's in the observable subspace")
     if not sol.converged:
         notes.append(f"solver did not converge in {sol.n_iter} iterations")
+    if residual_dof <= 0:
+        notes.append(f"{ev.e.size} points determine the sphere exactly (zero residual degrees "
+                     f"of freedom): the covariance is the assumed noise's, not measured")
+    if is_trial and math.sqrt(s2) > NOISE_FACTOR:
+        notes.append(f"residuals are {math.sqrt(s2):.1f}x the assumed sensor noise: systematic "
+                     f"errors the model does not describe, or a wrong noise assumption")
+    with np.errstate(invalid="ignore"):
+        sds = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    max_sd = float(np.nanmax(sds)) if np.any(np.isfinite(sds)) else math.nan
+    tr_f = float(np.nansum(np.diag(fisher)))
+    quality = FitQuality(
+        lag1=honest.lag1, correlation_time=honest.correlation_time,
+        effective_samples=honest.effective_samples, n_blocks=honest.n_blocks,
+        hotelling_scale=honest.scale,
+        block_scatter=float(np.sqrt(np.mean(np.sum(honest.block_centres**2, axis=1))))
+        if honest.block_centres.size else 0.0,
+        sd_inflation=math.sqrt(float(np.nansum(np.diag(cov))) / tr_f) if tr_f > 0 else math.nan,
+        discrepancy_shift=float(np.linalg.norm(discrepancy.shift)) if discrepancy else 0.0,
+        discrepancy_significant=bool(discrepancy is not None and discrepancy.significant),
+        noise_scale=math.sqrt(s2), max_sd=max_sd, fully_observable=bool(obs.full),
+        converged=bool(sol.converged), residual_dof=residual_dof)
     radius_sd = math.nan
     if obs.full and not fixed_radius:
         info_r = float(schur_information(F, [3])[0, 0])
@@ -216,4 +258,5 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
         calibration={n: float(v) for n, v in zip(cal_names, kappa, strict=True)},
         calibration_sd=cal_sd, calibration_dropped=dict(cal_dropped or {}), information=F,
         parameter_names=names, noise_scale=math.sqrt(s2), n_iter=sol.n_iter if n_iter is None
-        else n_iter, converged=sol.converged, is_trial=is_trial, gauge_centre=centre.copy())
+        else n_iter, converged=sol.converged, is_trial=is_trial, gauge_centre=centre.copy(),
+        covariance_fisher=fisher, quality=quality)

@@ -9,6 +9,7 @@ soft-L1 loss; on points, geometric with a soft-L1 loss). For points the default 
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -100,6 +101,10 @@ def fit_trial(trial: Trial, device: Device | None = None, *, method: str | None 
     """
     name = _method(method, DEFAULT_TRIAL_METHOD)
     _check_options(options, _TRIAL_OPTIONS, "fit_trial")
+    for key in ("sigma_deg", "sigma_mm", "sigma_theta_deg"):
+        value = options.get(key)
+        if value is not None and not (math.isfinite(float(value)) and float(value) > 0):
+            raise FitError(f"fit_trial: {key} must be a positive finite number, got {value!r}")
     dev = device if device is not None else Device.default()
     length = l_init if l_init is not None else trial.l_init
     max_sd = float(options.get("max_sd", MAX_SD))

@@ -2,8 +2,12 @@
 
 Geometric least squares minimises ``Σ (|p_i − c| − R)²``: maximum likelihood for isotropic,
 equal point noise (with point covariances ``S_i`` the same code gives the gradient-weighted fit).
-The algebraic fits (:mod:`exodesign.cor.algebraic`) are reported with the covariance the
-geometric information implies at their estimate (first order), so every method returns the same
+The algebraic fits (:mod:`exodesign.cor.algebraic`) are reported with their own covariance: a
+jackknife over contiguous time blocks of the algebraic estimator itself (each block left out
+in turn, the fit redone), scaled for the few blocks as in :mod:`exodesign.cor.covariance`, plus
+the jackknife estimate of its bias (which catches bias that shrinks with the number of samples;
+Kasa's small-arc noise bias does not, and it is not covered: see
+``benchmarks/results/cor_coverage.md``), so every method returns the same
 :class:`~exodesign.cor.result.CorFit`.
 """
 
@@ -13,6 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.cor.algebraic import SphereEstimate, circle_in_plane, hyper, kasa
+from exodesign.cor.covariance import choose_blocks, correlation_time, hotelling_scale
 from exodesign.cor.engine import MAX_SD, assemble, fit_model, initial_estimate, judge
 from exodesign.cor.problem import FixedPoints, Layout, PointModel, evaluate
 from exodesign.cor.result import CorFit
@@ -83,4 +88,43 @@ def fit_algebraic(points: FloatArray, kind: str, *, sigma: float = POINT_SIGMA,
     x = layout.pack(est.centre, est.radius, np.zeros(0))
     ev = evaluate(model, layout, x)
     sol = Solution(x, layout, ev, np.ones(P.shape[0]), 0.5 * float(ev.e @ ev.e), 0, True)
-    return assemble(sol, obs, method=kind, is_trial=is_trial, warnings=[])
+    notes: list[str] = []
+    own = algebraic_covariance(P, algo, est, ev.e) if obs.full else None
+    if own is None:
+        notes.append(f"{kind} fit: no covariance of its own for this motion; the reported one "
+                     f"is the geometric model's at the {kind} estimate, which ignores the "
+                     f"algebraic fit's bias")
+    return assemble(sol, obs, method=kind, is_trial=is_trial, warnings=notes,
+                    centre_covariance=own)
+
+
+def algebraic_covariance(P: FloatArray, algo: object, est: SphereEstimate, e: FloatArray
+                         ) -> FloatArray | None:
+    """Block-jackknife covariance (3, 3), m², of an algebraic centre, its bias included.
+
+    ``C = scale · (K−1)/K Σ (c_(k) − c̄)(c_(k) − c̄)ᵀ + b bᵀ`` with ``c_(k)`` the fit without
+    block ``k``, ``b = (K − 1)(c̄ − ĉ)`` the jackknife bias and ``scale`` the Hotelling factor.
+    ``None`` when a leave-one-block-out fit fails.
+    """
+    n = P.shape[0]
+    tau, _ = correlation_time(e)
+    K = choose_blocks(n, tau, 3)
+    if n - n // K < 4:
+        return None
+    edges = np.linspace(0, n, K + 1).round().astype(int)
+    cs = np.empty((K, 3))
+    keep = np.ones(n, dtype=bool)
+    for b in range(K):
+        keep[:] = True
+        keep[edges[b]:edges[b + 1]] = False
+        try:
+            cs[b] = algo(P[keep]).centre  # type: ignore[operator]
+        except FitError:
+            return None
+    if not np.all(np.isfinite(cs)):
+        return None
+    mean = cs.mean(axis=0)
+    d = cs - mean
+    bias = (K - 1) * (mean - est.centre)
+    C = hotelling_scale(3, K - 1) * (K - 1) / K * (d.T @ d) + np.outer(bias, bias)
+    return 0.5 * (C + C.T)

@@ -11,6 +11,7 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.cor.observability import AXES
+from exodesign.cor.quality import FitQuality
 from exodesign.cor.selfcal import CATALOGUE, MIGRATION
 
 FloatArray = npt.NDArray[np.float64]
@@ -18,6 +19,13 @@ FloatArray = npt.NDArray[np.float64]
 
 def _mm(v: float) -> float | None:
     return None if not math.isfinite(v) else round(float(v) * 1e3, 9) + 0.0
+
+
+def _cov_mm2(C: FloatArray) -> list[list[float | None]]:
+    # 1e-9 mm^2: far below any real uncertainty, and above the last-bit differences of the
+    # linear algebra between runs (same seed, same bytes).
+    return [[None if not math.isfinite(v) else round(float(v) * 1e6, 9) + 0.0 for v in row]
+            for row in C]
 
 
 @dataclass(frozen=True)
@@ -30,7 +38,10 @@ class CorFit:
             kept a COR migration with elevation (``migration_*`` in ``calibration``), this is
             the time-averaged COR over the trial (:mod:`exodesign.cor.migration`).
         radius: sphere radius, m (the circle's radius when a direction is unobservable).
-        covariance: covariance (3, 3) of ``centre``, m²; NaN in unobservable rows/columns.
+        covariance: covariance (3, 3) of ``centre``, m², the one the fit stands behind: valid
+            for time-correlated residuals and scaled so that ``eᵀ C⁻¹ e ≤ 7.815`` holds the
+            true COR in 95 % of trials (:mod:`exodesign.cor.covariance`); NaN in
+            unobservable rows/columns.
         residuals: geometric residuals ``|p_i - c| - R`` (n,), m, at the points used.
         n_points: number of points (samples) used.
         method: the estimator's name (a key of ``exodesign.cor.METHODS``).
@@ -53,6 +64,9 @@ class CorFit:
             not an estimate). Only its projection on ``observable_basis`` means anything; it
             serves :meth:`error` and :meth:`centre_along` when the observable directions are
             not frame axes (then ``centre`` may be all NaN).
+        covariance_fisher: the white-noise (Fisher) covariance ``s² F⁻¹`` (3, 3), m²: right
+            only when the residuals are independent.
+        quality: residual structure and the verdict (:class:`~exodesign.cor.quality.FitQuality`).
     """
 
     centre: FloatArray
@@ -76,6 +90,8 @@ class CorFit:
     converged: bool = True
     is_trial: bool = False
     gauge_centre: FloatArray | None = None
+    covariance_fisher: FloatArray | None = None
+    quality: FitQuality | None = None
 
     @property
     def fully_observable(self) -> bool:
@@ -113,10 +129,7 @@ class CorFit:
 
     def to_json(self) -> dict[str, Any]:
         """The CONTRACT's ``fit`` JSON object (mm; ``null`` for undetermined numbers)."""
-        # 1e-9 mm^2: far below any real uncertainty, and above the last-bit differences of
-        # the linear algebra between runs (same seed, same bytes).
-        cov = [[None if not math.isfinite(v) else round(float(v) * 1e6, 9) + 0.0 for v in row]
-               for row in self.covariance]
+        cov = _cov_mm2(self.covariance)
         sd = [None if not math.isfinite(self.covariance[j, j])
               else _mm(math.sqrt(max(self.covariance[j, j], 0.0))) for j in range(3)]
         out: dict[str, Any] = {
@@ -124,6 +137,8 @@ class CorFit:
             "radius_mm": _mm(self.radius),
             "cor_cov_mm2": cov,
             "cor_sd_mm": sd,
+            "cor_cov_fisher_mm2": None if self.covariance_fisher is None
+            else _cov_mm2(self.covariance_fisher),
         }
         if self.is_trial:
             out["misalignment_mm"] = _mm(self.misalignment)
@@ -142,6 +157,8 @@ class CorFit:
             else round(float(self.noise_scale), 6),
             "converged": bool(self.converged),
         })
+        if self.quality is not None:
+            out["quality"] = self.quality.to_json()
         if self.is_trial:
             cal: dict[str, Any] = {}
             for name, value in self.calibration.items():

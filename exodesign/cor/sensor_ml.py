@@ -20,6 +20,8 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.cor.algebraic import SphereEstimate
+from exodesign.cor.covariance import correlation_time
+from exodesign.cor.discrepancy import probe_terms, test_discrepancy
 from exodesign.cor.engine import (
     MAX_SD,
     assemble,
@@ -317,12 +319,17 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
             if any(p.name == "backlash_dl" or p.kind == "migration" for p in model.params):
                 sol, obs, model = _refine_regressors(model, sol, obs, loss, noise, max_sd,
                                                      fixed_radius)
-    s = math.sqrt(noise_variance(sol.evaluation, sol.layout.size, sol.weights))
-    if s > 3.0:
-        notes.append(f"residuals are {s:.1f}x the assumed sensor noise: systematic errors the "
-                     f"model does not describe, or a wrong noise assumption")
+    disc = None
+    if not fixed_calibration and loss.name == "linear":
+        probes = probe_terms(model.params)
+        disc = test_discrepancy(sol, model.with_params(model.params + probes), probes)
+        if disc is not None and disc.significant:
+            notes.append(f"the COR moves by {np.linalg.norm(disc.shift) * 1e3:.2f} mm when "
+                         f"{', '.join(disc.probes)} are modelled too: errors the model does "
+                         f"not describe; the covariance includes that shift")
     return assemble(sol, obs, method=method, is_trial=True, warnings=notes,
-                    cal_names=tuple(p.name for p in model.params), cal_dropped=dropped)
+                    cal_names=tuple(p.name for p in model.params), cal_dropped=dropped,
+                    discrepancy=disc)
 
 
 def _refine_regressors(model: ReadingModel, sol: Solution, obs: Observability, loss: Loss,
@@ -382,7 +389,7 @@ def _observable_params(base: ReadingModel, params: tuple[CalParam, ...], sol: So
     jointly with the slide backlash, used to make the COR migration look confounded and switch
     it off). Then the rest jointly, one at a time (:func:`decide`).
     """
-    s2 = max(noise_variance(sol.evaluation, sol.layout.size, sol.weights), 1.0)
+    s2 = _judged_variance(sol)
     centre, radius = sol.layout.centre(sol.x), sol.layout.radius(sol.x)
     if len(params) > 1:
         F = _plain_information(base, params, centre, radius, sol, fixed_radius)
@@ -423,7 +430,7 @@ def _significant(sol: Solution, params: tuple[CalParam, ...], fixed_radius: floa
     Returns the indices kept and their estimates conditioned on the dropped ones being zero.
     """
     F = _info(sol, fixed_radius)
-    s2 = max(noise_variance(sol.evaluation, sol.layout.size, sol.weights), 1.0)
+    s2 = _judged_variance(sol)
     kappa = sol.layout.kappa(sol.x).copy()
     keep = list(range(len(params)))
     while keep:
@@ -441,6 +448,19 @@ def _significant(sol: Solution, params: tuple[CalParam, ...], fixed_radius: floa
             kappa[keep] -= shift
         del keep[i]
     return keep, kappa[keep]
+
+
+def _judged_variance(sol: Solution) -> float:
+    """Variance factor the calibration tests judge with: ``max(s², 1) · τ``.
+
+    ``τ`` is the residuals' integrated autocorrelation time (:mod:`exodesign.cor.covariance`):
+    time-correlated residuals carry ``τ`` times less information than white ones, so a
+    parameter must be ``√τ`` times more significant to be kept (under correlated sensor noise a
+    white-noise test keeps spurious backlash and migration terms).
+    """
+    s2 = max(noise_variance(sol.evaluation, sol.layout.size, sol.weights), 1.0)
+    tau, _ = correlation_time(sol.weights * sol.evaluation.e)
+    return s2 * tau
 
 
 def _sphere(sol: Solution) -> SphereEstimate:

@@ -9,6 +9,7 @@ accept objects too, so a study can set its own half-angles and magnitudes.
 from exodesign.simulate.errors import (
     AngleNoise,
     Backlash,
+    CorrelatedNoise,
     JointPlay,
     LInitError,
     Quantisation,
@@ -62,6 +63,7 @@ __all__ = [
     "Backlash",
     "Cap",
     "Cone",
+    "CorrelatedNoise",
     "ErrorModel",
     "ErrorSource",
     "FigureEight",

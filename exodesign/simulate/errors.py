@@ -28,6 +28,7 @@ from typing import Any, ClassVar
 import numpy as np
 import numpy.typing as npt
 
+from exodesign.exceptions import SimulationError
 from exodesign.simulate.sources import ErrorSource, Readings, Stage, check_magnitude
 
 FloatArray = npt.NDArray[np.float64]
@@ -225,3 +226,58 @@ class LInitError(ErrorSource):
                     ) -> float:
         """The stated length plus the error."""
         return l_init + (self.error_mm + self.sd_mm * float(rng.standard_normal())) * 1e-3
+
+
+def gauss_markov(time: FloatArray, sd: float, tau_s: float, eps: FloatArray) -> FloatArray:
+    """A stationary Gauss–Markov (AR(1) on the sample grid) series with SD ``sd``.
+
+    ``x_k = a_k x_{k−1} + sqrt(1 − a_k²) sd ε_k``, ``a_k = exp(−Δt_k / tau_s)``, started in its
+    stationary distribution (``x_0 = sd ε_0``).
+    """
+    n = time.size
+    x = np.empty(n)
+    if n == 0:
+        return x
+    dt = np.diff(time, prepend=time[0])
+    a = np.exp(-dt / tau_s)
+    b = np.sqrt(1.0 - a**2) * sd
+    x[0] = sd * eps[0]
+    for k in range(1, n):
+        x[k] = a[k] * x[k - 1] + b[k] * eps[k]
+    return x
+
+
+@dataclass(frozen=True)
+class CorrelatedNoise(ErrorSource):
+    """Time-correlated sensor noise: a Gauss–Markov process on each reading.
+
+    Drifting potentiometer wipers, a filtered DAQ channel or cable motion give sensor errors
+    that persist over ``tau_s`` seconds: each channel carries an independent stationary AR(1)
+    process with the given SD (degrees, mm) and correlation time.
+    """
+
+    kind: ClassVar[str] = "correlated-noise"
+    order: ClassVar[int] = 52
+    stage: ClassVar[Stage] = "sensor"
+    phi_deg: float = 0.3
+    theta_deg: float = 0.3
+    dl_mm: float = 0.3
+    tau_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("phi_deg", "theta_deg", "dl_mm", "tau_s"):
+            check_magnitude(self.kind, name, getattr(self, name))
+        if self.tau_s <= 0:
+            raise SimulationError(f"error source {self.kind!r}: tau_s must be > 0, got "
+                                  f"{self.tau_s!r}")
+
+    def perturb_readings(self, readings: Readings, time: FloatArray, rng: np.random.Generator,
+                         notes: dict[str, Any]) -> Readings:
+        """Add the three correlated series."""
+        e = rng.standard_normal((3, readings.phi.size))
+        t = np.asarray(time, dtype=float)
+        return readings._replace(
+            phi=readings.phi + gauss_markov(t, math.radians(self.phi_deg), self.tau_s, e[0]),
+            theta=readings.theta + gauss_markov(t, math.radians(self.theta_deg), self.tau_s,
+                                                e[1]),
+            d_l=readings.d_l + gauss_markov(t, self.dl_mm * 1e-3, self.tau_s, e[2]))

@@ -39,6 +39,7 @@ from exodesign.exceptions import SimulationError
 from exodesign.simulate.errors import (
     AngleNoise,
     Backlash,
+    CorrelatedNoise,
     JointPlay,
     LInitError,
     Quantisation,
@@ -86,6 +87,12 @@ ERROR_PRESETS: dict[str, ErrorModel] = {
             Migration(),
         ), "a worn device: sensor and mechanism errors, zero offsets, l_init error, "
            "soft tissue, COR migration"),
+        ErrorModel("correlated", (
+            AngleNoise(phi_deg=0.1, theta_deg=0.1),
+            SlideNoise(sd_mm=0.1),
+            CorrelatedNoise(phi_deg=0.3, theta_deg=0.3, dl_mm=0.3, tau_s=0.5),
+        ), "time-correlated sensor noise: Gauss-Markov 0.3°/0.3 mm with 0.5 s correlation "
+           "time on every reading, over 0.1°/0.1 mm white noise"),
     )
 }
 """Preset name → error model; each has a one-line ``description``."""

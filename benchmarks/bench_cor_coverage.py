@@ -1,0 +1,109 @@
+"""Coverage of the reported COR uncertainty (issue 11), side by side with the alternatives.
+
+For each error model — ``noise`` (white), ``paper-3d`` (the rigid mock-up: play, backlash,
+ADC), ``field`` (worn device: soft tissue, migration, offsets, play) and ``correlated``
+(Gauss–Markov sensor noise, new in issue 11) — N seeded trials of the default protocol (spiral,
+50° half-angle, 2000 samples at 100 Hz, right arm) with a misalignment drawn uniformly within
+±25 mm per axis. Each trial is fitted by
+
+- ``ml`` (the default) with the reported covariance ``cor_cov_mm2`` (block jackknife,
+  Hotelling-scaled, floored, model discrepancy) and with its white-noise covariance
+  ``cor_cov_fisher_mm2`` — what every release before issue 11 reported;
+- ``geometric`` (plain geometric least squares on the contact points) with its covariance;
+- ``kasa`` (the seed paper's fit) with its own block-jackknife covariance (bias included).
+
+Coverage is the share of trials whose 95 % ellipsoid ``eᵀ C⁻¹ e ≤ 7.815`` holds the truth (the
+simulated COR averaged over the trial), with its Monte-Carlo standard error; the target is
+90–98 %. Also the median and 90th percentile error and the median reported SD (``√trace C``).
+
+Run: ``python benchmarks/bench_cor_coverage.py [--mc N] [--out FILE]`` (N = 200 by default);
+results in ``benchmarks/results/cor_coverage.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from exodesign import Device
+from exodesign.cor import fit_trial
+from exodesign.exceptions import FitError, SimulationError
+from exodesign.simulate import simulate_trial
+
+MODELS = ("noise", "paper-3d", "field", "correlated")
+CHI2_95_3 = 7.815
+ROWS = (("ml", "reported"), ("ml", "fisher"), ("geometric", "reported"), ("kasa", "reported"))
+
+
+def run(mc: int) -> str:
+    device = Device.default()
+    lines = [f"# COR uncertainty coverage ({mc} trials per error model)", "",
+             "Spiral 50°, 2000 samples, right arm, misalignment uniform within ±25 mm. "
+             "Coverage of the 95 % ellipsoid (target 90–98 %) ± its Monte-Carlo SE; errors "
+             "against the time-averaged true COR.", "",
+             "| errors | fit | covariance | coverage | median error mm | p90 error mm | "
+             "median SD mm | trials |",
+             "|---|---|---|---|---|---|---|---|"]
+    t_start = time.perf_counter()
+    for model in MODELS:
+        rng = np.random.default_rng(11)
+        hits: dict[tuple[str, str], list[bool]] = {r: [] for r in ROWS}
+        errs: dict[str, list[float]] = {"ml": [], "geometric": [], "kasa": []}
+        sds: dict[tuple[str, str], list[float]] = {r: [] for r in ROWS}
+        seed = 0
+        while len(errs["ml"]) < mc:
+            cor = rng.uniform(-0.025, 0.025, 3)
+            seed += 1
+            try:
+                trial = simulate_trial(device, "right", cor, protocol="spiral", errors=model,
+                                       seed=seed, n_samples=2000, half_angle_deg=50)
+            except SimulationError:
+                continue  # the misalignment took the slide out of range: draw again
+            truth = trial.truth["cor_path_m"].mean(axis=0)
+            try:
+                fits = {m: fit_trial(trial, device, method=m) for m in errs}
+            except FitError:
+                continue
+            for m, fit in fits.items():
+                errs[m].append(float(np.linalg.norm(fit.centre - truth)) * 1e3)
+            for m, which in ROWS:
+                fit = fits[m]
+                C = fit.covariance if which == "reported" else fit.covariance_fisher
+                assert C is not None
+                e = fit.centre - truth
+                q = float(e @ np.linalg.solve(C, e)) if np.all(np.isfinite(C)) else math.inf
+                hits[(m, which)].append(q <= CHI2_95_3)
+                sds[(m, which)].append(math.sqrt(float(np.trace(C))) * 1e3)
+        for m, which in ROWS:
+            h = np.asarray(hits[(m, which)], dtype=float)
+            p = float(h.mean())
+            se = math.sqrt(p * (1 - p) / h.size)
+            e = np.asarray(errs[m])
+            label = {"reported": "reported (cor_cov_mm2)",
+                     "fisher": "white-noise (before issue 11)"}[which]
+            lines.append(f"| {model} | {m} | {label} | {100 * p:.1f} % ± {100 * se:.1f} | "
+                         f"{np.median(e):.3f} | {np.percentile(e, 90):.3f} | "
+                         f"{np.median(sds[(m, which)]):.3f} | {h.size} |")
+        print(f"{model}: done ({time.perf_counter() - t_start:.0f} s)", file=sys.stderr)
+    lines += ["", f"Run time {time.perf_counter() - t_start:.0f} s; numpy {np.__version__}."]
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--mc", type=int, default=200)
+    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" /
+                        "cor_coverage.md")
+    args = parser.parse_args()
+    text = run(args.mc)
+    args.out.write_text(text, encoding="utf-8")
+    print(text)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,214 @@
+"""The covariance the fit stands behind: valid for time-correlated residuals.
+
+A trial's samples are a time series. Soft tissue, joint play and a slowly slipping cuff make
+neighbouring residuals alike (lag-1 autocorrelation 0.8–0.9 in the ``field`` error model), so
+the white-noise (Fisher) covariance ``s² H⁻¹`` counts every sample as new information and is
+10–50× too small. The reported covariance (``docs/cor.md``) is built in three steps:
+
+1. **Block jackknife.** The samples are cut into ``K`` contiguous time blocks; ``Δ_k`` is how
+   far the estimate moves when block ``k`` is left out, to first order
+   ``Δ_k = (H − H_k)⁻¹ G_k`` with ``H = Σ w_i ∇e_i ∇e_iᵀ`` (Gauss–Newton Hessian), ``H_k`` its
+   part from block ``k`` and ``G_k = Σ_{i∈k} w_i e_i ∇e_i`` the block's score. Then
+   ``V_J = (K−1)/K Σ_k (Δ_k − Δ̄)(Δ_k − Δ̄)ᵀ``. It assumes nothing about the correlation within
+   a block and it grows with every error the model does not describe in so far as it differs
+   from one part of the motion to another (model discrepancy: soft tissue, leftover migration).
+   Using ``H − H_k`` rather than ``H`` accounts for the leverage of each block (a plain
+   batch-means sandwich under-covers when blocks are few).
+2. **Few blocks, wider ellipsoid.** ``V_J`` rests on ``K − 1`` degrees of freedom, so
+   ``eᵀ V_J⁻¹ e`` follows Hotelling's ``T²(k, K − 1)``, not ``χ²(k)``: ``V_J`` is scaled by
+   ``T²₀.₉₅ / χ²₀.₉₅`` so that the χ² ellipsoid ``eᵀ C⁻¹ e ≤ 7.815`` (``k = 3``) holds 95 %.
+3. **Effective-sample floor.** A few blocks estimate the *shape* of the ellipsoid poorly (its
+   thinnest axis most of all), so the result is at least the Fisher covariance inflated by the
+   residuals' integrated autocorrelation time ``τ`` (``n_eff = n / τ`` effective samples, with
+   its own Hotelling factor), in the Loewner order:
+   ``C = max(scale · V_J, T²-factor(n_eff − 1) · τ s² H⁻¹)``.
+
+Under white noise ``τ ≈ 1``, ``K`` is large and ``C`` is close to the Fisher covariance.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+from scipy.special import chdtri, fdtri
+
+from exodesign.cor.problem import Evaluation
+
+FloatArray = npt.NDArray[np.float64]
+
+MIN_BLOCKS = 8
+"""Fewest time blocks (fewer make the Hotelling factor explode: K = 8, k = 3 gives 1.9)."""
+MAX_BLOCKS = 24
+"""Most time blocks (more buy little and shorten the blocks against the correlation time)."""
+BLOCK_TIMES = 4.0
+"""A block spans at least this many integrated autocorrelation times, where ``n`` allows."""
+COVERAGE = 0.95
+"""The probability the reported ellipsoid is scaled for."""
+_RHO_STOP = 0.05
+
+
+class HonestCovariance(NamedTuple):
+    """The reported covariance of a fit and what it rests on.
+
+    Attributes:
+        centre: covariance (3, 3) of the centre in the frame, m², zero along unobservable
+            directions (the block jackknife, scaled, floored; module docstring).
+        parameters: the unscaled block-jackknife covariance (p, p) of the solver's parameters
+            ``[z, R, κ]`` (centre along the observable basis, radius unless fixed,
+            calibration), SI.
+        fisher: the white-noise covariance ``s² H⁻¹`` (p, p) of the same parameters, SI.
+        scale: the Hotelling factor ``T²₀.₉₅(k, K−1) / χ²₀.₉₅(k)`` applied (≥ 1).
+        n_blocks: number of time blocks ``K``.
+        correlation_time: integrated autocorrelation time ``τ`` of the residuals, samples.
+        lag1: lag-1 autocorrelation of the residuals.
+        block_centres: how far each block moves the centre (K, 3), m (``Δ_k``, centre part,
+            in the frame).
+        n_samples: number of samples ``n``.
+    """
+
+    centre: FloatArray
+    parameters: FloatArray
+    fisher: FloatArray
+    scale: float
+    n_blocks: int
+    correlation_time: float
+    lag1: float
+    block_centres: FloatArray
+    n_samples: int
+
+    @property
+    def effective_samples(self) -> float:
+        """``n / τ``: how many independent samples the trial is worth."""
+        return self.n_samples / self.correlation_time
+
+
+def autocorrelation(x: FloatArray, max_lag: int) -> FloatArray:
+    """Sample autocorrelation ``ρ_0 … ρ_max_lag`` of a series (FFT, O(n log n))."""
+    y = np.asarray(x, dtype=float) - float(np.mean(x))
+    n = y.size
+    size = 1 << math.ceil(math.log2(max(2 * n, 2)))
+    f = np.fft.rfft(y, size)
+    acov = np.fft.irfft(f * np.conj(f), size)[: max_lag + 1]
+    return acov / acov[0] if acov[0] > 0 else np.zeros(max_lag + 1)
+
+
+def correlation_time(x: FloatArray) -> tuple[float, float]:
+    """Integrated autocorrelation time ``1 + 2 Σ ρ_l`` (samples, ≥ 1) and the lag-1 ``ρ_1``.
+
+    The sum runs up to the first lag where ``ρ`` falls below 0.05 (an initial-positive-sequence
+    window), so slow errors such as soft tissue count in full and noise beyond them does not.
+    """
+    n = int(np.asarray(x).size)
+    if n < 3:
+        return 1.0, 0.0
+    rho = autocorrelation(x, max(1, n // 2))
+    below = np.nonzero(rho[1:] < _RHO_STOP)[0]
+    stop = int(below[0]) + 1 if below.size else rho.size
+    tau = 1.0 + 2.0 * float(np.sum(rho[1:stop]))
+    return max(tau, 1.0), float(rho[1])
+
+
+def choose_blocks(n: int, tau: float, n_centre: int = 3) -> int:
+    """Number of contiguous time blocks for ``n`` samples with correlation time ``tau``.
+
+    As many as fit at ``BLOCK_TIMES · tau`` samples each, clipped to
+    [``MIN_BLOCKS``, ``MAX_BLOCKS``] and to ``n / 2`` (blocks of two samples at least), and
+    never fewer than ``n_centre + 1`` (so that the centre's covariance can have full rank).
+    """
+    k = int(n // max(BLOCK_TIMES * tau, 1.0))
+    k = min(max(k, MIN_BLOCKS), MAX_BLOCKS, n // 2)
+    return max(k, n_centre + 1)
+
+
+def hotelling_scale(k: int, dof: int, coverage: float = COVERAGE) -> float:
+    """``T²_q(k, ν) / χ²_q(k)``: the factor that makes a χ² ellipsoid hold ``coverage``.
+
+    ``T²_q(k, ν) = ν k / (ν − k + 1) · F_q(k, ν − k + 1)``; infinite when ``ν < k``.
+    """
+    if k <= 0:
+        return 1.0
+    if dof < k:
+        return math.inf
+    d2 = dof - k + 1
+    t2 = dof * k / d2 * float(fdtri(k, d2, coverage))
+    return t2 / float(chdtri(k, 1.0 - coverage))
+
+
+def loewner_max(A: FloatArray, B: FloatArray) -> FloatArray:
+    """The covariance ``C ⪰ A`` and ``C ⪰ B`` that is ``max`` of the two in ``B``'s metric.
+
+    In coordinates where ``B = I`` and ``A`` is diagonal, ``C`` takes the larger of the two on
+    each axis: its ellipsoid holds both. ``B`` must be positive definite; else ``A + B``.
+    """
+    lam, U = np.linalg.eigh(0.5 * (B + B.T))
+    if lam[0] <= 1e-14 * max(float(lam[-1]), np.finfo(float).tiny):
+        return A + B
+    W = U / np.sqrt(lam)
+    mu, Q = np.linalg.eigh(W.T @ (0.5 * (A + A.T)) @ W)
+    R = (U * np.sqrt(lam)) @ Q
+    C = (R * np.maximum(mu, 1.0)) @ R.T
+    return 0.5 * (C + C.T)
+
+
+def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
+                    n_centre: int, n_blocks: int | None = None) -> HonestCovariance:
+    """The reported covariance of a least-squares fit (module docstring), centre first.
+
+    Args:
+        jac: ``∂e/∂x`` (n, p) at the solution, rows in time order; the first ``n_centre``
+            columns are the centre's coordinates.
+        e: normalised residuals (n,) at the solution.
+        weights: robust weights (n,) (``None``: least squares).
+        n_centre: number of centre coordinates ``k`` (the Hotelling dimension).
+        n_blocks: use this many blocks (default: :func:`choose_blocks`).
+    """
+    J = np.asarray(jac, dtype=float)
+    n, p = J.shape
+    w = np.ones(n) if weights is None else np.asarray(weights, dtype=float)
+    tau, lag1 = correlation_time(w * e)
+    K = choose_blocks(n, tau, n_centre) if n_blocks is None else int(n_blocks)
+    Jw = J * w[:, None]
+    H = Jw.T @ J
+    H = 0.5 * (H + H.T)
+    edges = np.linspace(0, n, K + 1).round().astype(int)
+    G = np.add.reduceat(Jw * e[:, None], edges[:-1], axis=0)
+    D = np.empty((K, p))
+    for b in range(K):
+        lo, hi = edges[b], edges[b + 1]
+        Hb = H - Jw[lo:hi].T @ J[lo:hi]
+        D[b] = np.linalg.lstsq(0.5 * (Hb + Hb.T), G[b], rcond=1e-12)[0]
+    D -= D.mean(axis=0)
+    V = (K - 1) / K * (D.T @ D)
+    dof = max(n - p, 1)
+    fisher = float(np.sum(w * e * e)) / dof * np.linalg.pinv(H, rcond=1e-14, hermitian=True)
+    scale = hotelling_scale(n_centre, K - 1)
+    k = n_centre
+    if k:
+        n_eff = max(int(n / tau), k + 1)
+        floor = hotelling_scale(k, n_eff - 1) * tau * fisher[:k, :k]
+        Cc = loewner_max(scale * V[:k, :k], floor)
+    else:
+        Cc = np.zeros((0, 0))
+    return HonestCovariance(Cc, V, fisher, scale, K, tau, lag1, D[:, :k].copy(), n)
+
+
+def honest_covariance(ev: Evaluation, weights: FloatArray | None, basis: FloatArray,
+                      fixed_radius: bool) -> HonestCovariance:
+    """:func:`block_jackknife` of a fit, the centre restricted to ``basis`` (3, k).
+
+    Args:
+        ev: the evaluation at the solution (rows in time order).
+        weights: robust weights (n,) or ``None``.
+        basis: orthonormal observable centre directions (3, k).
+        fixed_radius: whether the radius was held fixed (no radius column).
+    """
+    cols = [ev.jac_full[:, :3] @ basis]
+    if not fixed_radius:
+        cols.append(ev.jac_full[:, 3:4])
+    cols.append(ev.jac_full[:, 4:])
+    out = block_jackknife(np.hstack(cols), ev.e, weights, basis.shape[1])
+    return out._replace(centre=basis @ out.centre @ basis.T,
+                        block_centres=out.block_centres @ basis.T)

@@ -1,0 +1,94 @@
+"""Model discrepancy: does the COR move when the model is allowed one more error?
+
+Errors that are the same in every part of the motion (joint play that always acts the same way
+on a spiral, an angle dead band) bias the COR without making the time blocks disagree, so the
+block jackknife (:mod:`exodesign.cor.covariance`) cannot see them. The fit therefore refits with
+the error terms it did not keep (angle backlash of ``phi`` and ``theta``, the slide backlash and
+the ``l_init`` error where they were dropped) and compares: the shift ``Δc`` of the centre is
+tested against its own covariance ``V_ext − V`` (a Hausman test; under the fitted model
+``Δcᵀ (V_ext − V)⁺ Δc ~ χ²(k)``). When the shift is significant at 90 %, the model does not
+describe the data: ``Δc Δcᵀ`` is added to the covariance (the centre could be anywhere between
+the two fits) and a warning says by how much the COR moved.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+from scipy.special import chdtri
+
+from exodesign.cor.covariance import block_jackknife
+from exodesign.cor.problem import Layout
+from exodesign.cor.selfcal import CalParam, candidates
+from exodesign.cor.solver import Solution, solve
+
+FloatArray = npt.NDArray[np.float64]
+
+PROBES = ("backlash_phi", "backlash_theta", "backlash_dl", "l_init_error")
+"""Error terms the discrepancy test adds when the fit did not keep them."""
+LEVEL = 0.9
+"""Significance level of the shift test."""
+_ITER = 8
+
+
+class Discrepancy(NamedTuple):
+    """The result of the discrepancy test.
+
+    Attributes:
+        shift: centre shift ``Δc`` (3,), m, when the extended model is fitted.
+        statistic: ``Δcᵀ (V_ext − V)⁺ Δc`` (dimensionless).
+        threshold: its ``χ²`` quantile at :data:`LEVEL`.
+        probes: the error terms added.
+    """
+
+    shift: FloatArray
+    statistic: float
+    threshold: float
+    probes: tuple[str, ...]
+
+    @property
+    def significant(self) -> bool:
+        """Whether the model misses an error that moves the COR."""
+        return bool(self.statistic > self.threshold)
+
+
+def probe_terms(kept: tuple[CalParam, ...]) -> tuple[CalParam, ...]:
+    """The probe terms not already in the model."""
+    names = {p.name for p in kept}
+    return tuple(p for p in candidates(PROBES) if p.name not in names)
+
+
+def test_discrepancy(sol: Solution, extended_model: object, probes: tuple[CalParam, ...]
+                     ) -> Discrepancy | None:
+    """Refit ``extended_model`` (the fitted model plus ``probes``) from ``sol`` and test.
+
+    The shift's covariance is ``τ (F_ext⁻¹ − F⁻¹)`` (white-noise covariances of the two nested
+    fits, inflated by the residuals' correlation time ``τ``).
+
+    Args:
+        sol: the fit's solution (its layout gives the centre basis).
+        extended_model: the point model with ``probes`` appended to the calibration.
+        probes: the appended terms.
+
+    Returns:
+        The test, or ``None`` when there is nothing to test (no probe, no centre direction, or
+        the extended fit did not give finite numbers).
+    """
+    lay = sol.layout
+    k = lay.k
+    if k == 0 or not probes:
+        return None
+    ext = Layout(lay.c_ref, lay.B, lay.n_cal + len(probes), lay.fixed_radius)
+    x0 = np.concatenate([sol.x, np.zeros(len(probes))])
+    s_ext = solve(extended_model, ext, x0, max_iter=_ITER)  # type: ignore[arg-type]
+    if not np.all(np.isfinite(s_ext.x)):
+        return None
+    base = block_jackknife(sol.evaluation.jac(lay), sol.evaluation.e, None, k)
+    more = block_jackknife(s_ext.evaluation.jac(ext), s_ext.evaluation.e, None, k)
+    Dv = base.correlation_time * (more.fisher[:k, :k] - base.fisher[:k, :k])
+    dz = s_ext.x[:k] - sol.x[:k]
+    stat = float(dz @ np.linalg.pinv(0.5 * (Dv + Dv.T), rcond=1e-8, hermitian=True) @ dz)
+    return Discrepancy(lay.B @ dz, stat, float(chdtri(k, 1.0 - LEVEL)),
+                       tuple(p.name for p in probes))

@@ -1,0 +1,116 @@
+"""Fit quality a person can read: residual structure, effective samples, and a verdict.
+
+The verdict is one word with its reason:
+
+- ``unusable``: part of the COR is not determined, the solver did not converge, or the
+  reported SD of some component exceeds :data:`UNUSABLE_SD` (20 mm, the default device's
+  whole width/depth slider half-range: an adjustment cannot act on it);
+- ``doubtful``: the residuals are strongly time-correlated (fewer than
+  :data:`MIN_EFFECTIVE` effective samples), the COR moved when the model was allowed more
+  errors (:mod:`exodesign.cor.discrepancy`), the residuals are far above the assumed sensor
+  noise, or some SD exceeds :data:`DOUBTFUL_SD`;
+- ``good`` otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+UNUSABLE_SD = 0.020
+"""SD (m) above which a COR component is of no use for adjusting the device."""
+DOUBTFUL_SD = 0.005
+"""SD (m) above which the fit is doubtful (the default device's notch pitch)."""
+MIN_EFFECTIVE = 30.0
+"""Fewer effective samples than this: residuals too correlated to trust the fit blindly."""
+NOISE_FACTOR = 3.0
+"""Residuals this many times the assumed sensor noise: errors the model does not describe."""
+
+
+@dataclass(frozen=True)
+class FitQuality:
+    """How far to trust a fit (SI).
+
+    Attributes:
+        lag1: lag-1 autocorrelation of the normalised residuals.
+        correlation_time: their integrated autocorrelation time, samples.
+        effective_samples: ``n / correlation_time``.
+        n_blocks: time blocks of the jackknife.
+        hotelling_scale: factor applied for the few blocks.
+        block_scatter: RMS shift of the centre when one block is left out, m.
+        sd_inflation: ``sqrt(trace C / trace C_fisher)``: reported over white-noise SD.
+        discrepancy_shift: how far the COR moved with more error terms, m (0 if not tested).
+        discrepancy_significant: whether that shift was significant.
+        noise_scale: RMS normalised residual (1 when the assumed noise is right; NaN for
+            point fits without a noise model).
+        max_sd: largest reported SD of a determined component, m (NaN if none).
+        fully_observable: whether all three components are determined.
+        converged: whether the solver converged.
+        residual_dof: residual degrees of freedom (samples minus parameters).
+    """
+
+    lag1: float
+    correlation_time: float
+    effective_samples: float
+    n_blocks: int
+    hotelling_scale: float
+    block_scatter: float
+    sd_inflation: float
+    discrepancy_shift: float
+    discrepancy_significant: bool
+    noise_scale: float
+    max_sd: float
+    fully_observable: bool
+    converged: bool
+    residual_dof: int = 1
+
+    def verdict(self) -> tuple[str, str]:
+        """``(word, reason)``: ``good``, ``doubtful`` or ``unusable`` and why."""
+        if not self.fully_observable:
+            return "unusable", "part of the COR is not determined by this motion"
+        if not self.converged:
+            return "unusable", "the solver did not converge"
+        if math.isfinite(self.max_sd) and self.max_sd > UNUSABLE_SD:
+            return "unusable", (f"SD {self.max_sd * 1e3:.1f} mm exceeds "
+                                f"{UNUSABLE_SD * 1e3:.0f} mm: too uncertain to adjust on")
+        if self.residual_dof <= 0:
+            return "doubtful", ("exactly determined (zero residual degrees of freedom): the "
+                                "data cannot show their own noise; measure more points")
+        why = []
+        if self.effective_samples < MIN_EFFECTIVE:
+            why.append(f"residuals time-correlated (lag-1 {self.lag1:.2f}, "
+                       f"{self.effective_samples:.0f} effective samples)")
+        if self.discrepancy_significant:
+            why.append(f"COR moves {self.discrepancy_shift * 1e3:.2f} mm with more error "
+                       f"terms")
+        if math.isfinite(self.noise_scale) and self.noise_scale > NOISE_FACTOR:
+            why.append(f"residuals {self.noise_scale:.1f}x the assumed noise")
+        if math.isfinite(self.max_sd) and self.max_sd > DOUBTFUL_SD:
+            why.append(f"SD up to {self.max_sd * 1e3:.1f} mm")
+        if why:
+            return "doubtful", "; ".join(why) + ": repeat the trial (a second trial's COR "\
+                "checks this one) or use a motion that revisits poses"
+        return "good", "residuals consistent with the sensor noise, COR well determined"
+
+    def to_json(self) -> dict[str, Any]:
+        """The JSON ``quality`` object (mm where a length)."""
+        def num(v: float, nd: int = 6) -> float | None:
+            return None if not math.isfinite(v) else round(float(v), nd) + 0.0
+        word, reason = self.verdict()
+        return {
+            "verdict": word,
+            "reason": reason,
+            "residual_lag1": num(self.lag1),
+            "correlation_time_samples": num(self.correlation_time, 3),
+            "effective_samples": num(self.effective_samples, 1),
+            "n_blocks": int(self.n_blocks),
+            "hotelling_scale": num(self.hotelling_scale),
+            "block_scatter_mm": num(self.block_scatter * 1e3),
+            "sd_inflation": num(self.sd_inflation, 3),
+            "discrepancy_shift_mm": num(self.discrepancy_shift * 1e3),
+            "discrepancy_significant": bool(self.discrepancy_significant),
+            "noise_scale": num(self.noise_scale),
+            "max_sd_mm": num(self.max_sd * 1e3),
+            "residual_dof": int(self.residual_dof),
+        }

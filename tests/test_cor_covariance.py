@@ -1,0 +1,203 @@
+"""The reported COR covariance: coverage in both directions, on data no simulator shaped.
+
+The points are made here, independently of ``exodesign.simulate``: a spiral over a spherical
+cap (the arm circling while it rises, as a trial does), with white noise or with
+time-correlated (AR(1)) errors added by this file's own code. The band [0.89, 0.985] for the
+coverage of the 95 % ellipsoid holds a right covariance with probability > 0.999 for 200
+trials (binomial SD 1.5 %), and rejects one 2× too small (≈ 73 % coverage) or 2× too large
+(≈ 99.9 %): the tests check that on the same trials too.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from exodesign.cor import fit_points, fit_trial
+from exodesign.cor.covariance import (
+    block_jackknife,
+    choose_blocks,
+    correlation_time,
+    hotelling_scale,
+    loewner_max,
+)
+from exodesign.exceptions import FitError
+from exodesign.simulate import simulate_trial
+
+CHI2 = 7.815  # chi-squared, 3 degrees of freedom, 95 %
+BAND = (0.89, 0.985)
+N_TRIALS = 200
+
+
+def spiral_points(rng: np.random.Generator, n: int, centre: np.ndarray, radius: float,
+                  half_angle_deg: float) -> np.ndarray:
+    """Points on a spiral over a cap about +z: polar angle rises, azimuth turns 4 times."""
+    s = np.linspace(0.0, 1.0, n)
+    polar = np.radians(half_angle_deg) * np.sqrt(0.05 + 0.95 * s)
+    azimuth = 2 * np.pi * 4 * s + rng.uniform(0, 2 * np.pi)
+    u = np.stack([np.sin(polar) * np.cos(azimuth), np.sin(polar) * np.sin(azimuth),
+                  np.cos(polar)], axis=1)
+    return centre + radius * u, u
+
+
+def ar1(rng: np.random.Generator, n: int, rho: float, sd: float) -> np.ndarray:
+    x = np.empty(n)
+    x[0] = sd * rng.standard_normal()
+    k = math.sqrt(1 - rho**2) * sd
+    for i in range(1, n):
+        x[i] = rho * x[i - 1] + k * rng.standard_normal()
+    return x
+
+
+def squared_distances(correlated: bool, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    q = []
+    for _ in range(N_TRIALS):
+        centre = rng.uniform(-0.02, 0.02, 3)
+        P, u = spiral_points(rng, 600, centre, 0.18, 50.0)
+        P = P + 2e-4 * rng.standard_normal(P.shape)
+        if correlated:
+            # a cuff rocking on soft tissue: radial error, 0.5 mm SD, lag-1 0.97
+            P = P + ar1(rng, P.shape[0], 0.97, 5e-4)[:, None] * u
+        fit = fit_points(P)
+        e = fit.centre - centre
+        q.append(float(e @ np.linalg.solve(fit.covariance, e)))
+    return np.asarray(q)
+
+
+@pytest.mark.parametrize("correlated", [False, True], ids=["white", "ar1"])
+def test_coverage_catches_half_and_double(correlated):
+    q = squared_distances(correlated, seed=7 + correlated)
+    coverage = float(np.mean(q <= CHI2))
+    assert BAND[0] <= coverage <= BAND[1], coverage
+    # The same band rejects the covariance halved or doubled on these trials.
+    assert not BAND[0] <= float(np.mean(q / 0.5 <= CHI2)) <= BAND[1]
+    assert not BAND[0] <= float(np.mean(q / 2.0 <= CHI2)) <= BAND[1]
+
+
+def test_white_noise_covariance_is_near_the_fisher_one():
+    rng = np.random.default_rng(3)
+    P, _ = spiral_points(rng, 2000, np.zeros(3), 0.18, 50.0)
+    fit = fit_points(P + 2e-4 * rng.standard_normal(P.shape))
+    assert fit.covariance_fisher is not None and fit.quality is not None
+    ratio = math.sqrt(np.trace(fit.covariance) / np.trace(fit.covariance_fisher))
+    assert 0.9 < ratio < 1.6  # the Hotelling factor for 24 blocks is 1.26 (SD 1.12)
+    assert fit.quality.verdict()[0] == "good"
+
+
+def test_correlated_errors_inflate_and_are_reported():
+    rng = np.random.default_rng(4)
+    P, u = spiral_points(rng, 2000, np.zeros(3), 0.18, 50.0)
+    P = P + 2e-4 * rng.standard_normal(P.shape) + ar1(rng, 2000, 0.98, 5e-4)[:, None] * u
+    fit = fit_points(P)
+    assert fit.quality is not None
+    assert fit.quality.lag1 > 0.8
+    assert fit.quality.effective_samples < 200
+    assert fit.quality.sd_inflation > 3
+    assert fit.quality.verdict()[0] == "doubtful"
+    out = fit.to_json()
+    assert out["quality"]["verdict"] == "doubtful"
+    assert out["cor_cov_fisher_mm2"][0][0] < out["cor_cov_mm2"][0][0]
+
+
+def test_correlation_time_of_ar1_and_white():
+    rng = np.random.default_rng(5)
+    tau_white, lag_white = correlation_time(rng.standard_normal(20000))
+    assert tau_white < 1.2 and abs(lag_white) < 0.03
+    rho = 0.9
+    tau, lag1 = correlation_time(ar1(rng, 20000, rho, 1.0))
+    assert abs(lag1 - rho) < 0.02
+    assert abs(tau - (1 + rho) / (1 - rho)) < 0.15 * (1 + rho) / (1 - rho)
+
+
+def test_block_choice_and_hotelling():
+    assert choose_blocks(2000, 1.0) == 24
+    assert choose_blocks(2000, 150.0) == 8
+    assert choose_blocks(10, 1.0) == 5
+    # T²(3, 23) / chi²(3) at 95 %: 23·3/21·F(3, 21) = 3.2857 · 3.0725 = 10.095 -> 1.292
+    assert hotelling_scale(3, 23) == pytest.approx(10.095 / 7.8147, rel=2e-3)
+    assert hotelling_scale(3, 2) == math.inf
+
+
+def test_block_jackknife_of_a_linear_model_matches_the_exact_one():
+    rng = np.random.default_rng(6)
+    n, p = 400, 3
+    X = rng.standard_normal((n, p))
+    y = X @ np.array([1.0, -2.0, 0.5]) + rng.standard_normal(n)
+    beta = np.linalg.lstsq(X, y, rcond=None)[0]
+    e = y - X @ beta
+    out = block_jackknife(-X, e, None, 3, n_blocks=10)
+    # exact leave-one-block-out refits
+    edges = np.linspace(0, n, 11).round().astype(int)
+    betas = []
+    for b in range(10):
+        keep = np.ones(n, dtype=bool)
+        keep[edges[b]:edges[b + 1]] = False
+        betas.append(np.linalg.lstsq(X[keep], y[keep], rcond=None)[0])
+    d = np.asarray(betas) - np.mean(betas, axis=0)
+    np.testing.assert_allclose(out.parameters, 0.9 * d.T @ d, rtol=1e-9)
+
+
+def test_loewner_max_holds_both():
+    A = np.diag([4.0, 1.0, 1.0])
+    B = np.diag([1.0, 9.0, 1.0])
+    C = loewner_max(A, B)
+    np.testing.assert_allclose(C, np.diag([4.0, 9.0, 1.0]), atol=1e-12)
+    assert np.all(np.linalg.eigvalsh(C - A) > -1e-12)
+    assert np.all(np.linalg.eigvalsh(C - B) > -1e-12)
+
+
+@pytest.mark.parametrize("method", ["kasa", "hyper", "geometric", "ml"])
+def test_four_non_coplanar_points_give_their_sphere(method):
+    P = np.array([[0.1, 0, 0], [-0.1, 0, 0], [0, 0.1, 0], [0, 0, 0.1]])
+    fit = fit_points(P, method=method)
+    np.testing.assert_allclose(fit.centre, 0.0, atol=1e-12)
+    assert fit.radius == pytest.approx(0.1, abs=1e-12)
+    assert fit.fully_observable
+    assert any("zero residual degrees of freedom" in w for w in fit.warnings)
+    assert fit.quality is not None and fit.quality.residual_dof == 0
+    assert np.all(np.isfinite(fit.covariance))
+
+
+def test_four_coplanar_points_are_not_a_sphere():
+    P = np.array([[0.1, 0, 0], [-0.1, 0, 0], [0, 0.1, 0], [0, -0.1, 0]])
+    fit = fit_points(P)
+    assert not fit.fully_observable
+
+
+def test_kasa_reports_its_own_covariance(device):
+    # the jackknife of the Kasa estimator itself, not the geometric model's at the Kasa point
+    cor = np.array([0.008, -0.006, 0.012])
+    trial = simulate_trial(device, "right", cor, protocol="cap", errors="noise", seed=1,
+                           n_samples=500, half_angle_deg=15.0)
+    fit = fit_trial(trial, device, method="kasa")
+    assert fit.covariance_fisher is not None
+    assert not np.allclose(fit.covariance, fit.covariance_fisher, rtol=0.02)
+    assert not any("no covariance of its own" in w for w in fit.warnings)
+    planar = fit_points(np.array([[0.1, 0, 0], [-0.1, 0, 0], [0, 0.1, 0], [0, -0.1, 0],
+                                  [0.0707, 0.0707, 0]]), method="kasa")
+    assert any("no covariance of its own" in w for w in planar.warnings)
+
+
+@pytest.mark.parametrize("key", ["sigma_deg", "sigma_mm", "sigma_theta_deg"])
+@pytest.mark.parametrize("value", [0.0, -0.1, math.nan, math.inf])
+def test_fit_trial_refuses_non_positive_sigma(device, key, value):
+    trial = simulate_trial(device, "right", np.zeros(3), seed=0, n_samples=50)
+    with pytest.raises(FitError, match=key):
+        fit_trial(trial, device, **{key: value})
+
+
+def test_field_trial_is_doubtful_and_its_ellipsoid_is_honest(device):
+    trial = simulate_trial(device, "right", np.array([0.01, 0.005, -0.008]), errors="field",
+                           seed=3, n_samples=2000, half_angle_deg=50)
+    fit = fit_trial(trial, device)
+    truth = trial.truth["cor_path_m"].mean(axis=0)
+    assert fit.quality is not None
+    assert fit.quality.verdict()[0] == "doubtful"
+    assert fit.covariance_fisher is not None
+    # the white-noise ellipsoid misses the truth by far; the reported one does not
+    e = fit.centre - truth
+    assert float(e @ np.linalg.solve(fit.covariance_fisher, e)) > 50 * CHI2
+    assert float(e @ np.linalg.solve(fit.covariance, e)) <= CHI2
