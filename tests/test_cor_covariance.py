@@ -201,3 +201,26 @@ def test_field_trial_is_doubtful_and_its_ellipsoid_is_honest(device):
     e = fit.centre - truth
     assert float(e @ np.linalg.solve(fit.covariance_fisher, e)) > 50 * CHI2
     assert float(e @ np.linalg.solve(fit.covariance, e)) <= CHI2
+
+
+def test_segment_covariance_carries_the_shared_radius(device):
+    from exodesign.cor.segments import fit_segments
+    from exodesign.trial import Trial
+
+    trial = simulate_trial(device, "right", np.array([0.008, -0.006, 0.012]), seed=2,
+                           n_samples=600, half_angle_deg=50)
+    seg = fit_segments(trial, device, window_deg=60.0)
+    assert seg.n_segments >= 2
+    fit, (a, b) = seg.fits[0], seg.windows[0]
+    extra = seg.covariances[0] - fit.covariance
+    assert np.all(np.linalg.eigvalsh(extra) > -1e-18) and np.trace(extra) > 0
+    # first order against a refit with the radius moved by one SD
+    part = Trial(side=trial.side, time=trial.time[a:b], phi=trial.phi[a:b],
+                 theta=trial.theta[a:b], d_l=trial.d_l[a:b], l_init=trial.l_init)
+    sd = seg.overall.radius_sd
+    kw = {"calibrate": "none", "start_centre": fit.centre}
+    plus = fit_trial(part, device, fixed_radius=seg.overall.radius + sd, **kw)
+    minus = fit_trial(part, device, fixed_radius=seg.overall.radius - sd, **kw)
+    shift = 0.5 * (plus.centre - minus.centre)
+    assert not seg.overall.calibration  # white noise: the radius is all that is shared
+    np.testing.assert_allclose(np.sqrt(np.diag(extra)), np.abs(shift), rtol=0.25, atol=1e-7)

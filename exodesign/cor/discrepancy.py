@@ -1,4 +1,4 @@
-"""Model discrepancy: does the COR move when the model is allowed one more error?
+"""Model discrepancy: errors the fit does not estimate, and what they do to the COR.
 
 Errors that are the same in every part of the motion (joint play that always acts the same way
 on a spiral, an angle dead band) bias the COR without making the time blocks disagree, so the
@@ -9,6 +9,10 @@ tested against its own covariance ``V_ext − V`` (a Hausman test; under the fit
 ``Δcᵀ (V_ext − V)⁺ Δc ~ χ²(k)``). When the shift is significant at 90 %, the model does not
 describe the data: ``Δc Δcᵀ`` is added to the covariance (the centre could be anywhere between
 the two fits) and a warning says by how much the COR moved.
+
+Errors no trial can determine (a theta zero offset rotates every point and the COR with them)
+are handled as "consider" parameters: with a stated SD (the sensors' zero tolerance) their
+first-order effect on the centre is added to the covariance (:func:`consider_covariance`).
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ import numpy.typing as npt
 from scipy.special import chdtri
 
 from exodesign.cor.covariance import block_jackknife
-from exodesign.cor.problem import Layout
+from exodesign.cor.problem import Layout, evaluate
 from exodesign.cor.selfcal import CalParam, candidates
 from exodesign.cor.solver import Solution, solve
 
@@ -92,3 +96,25 @@ def test_discrepancy(sol: Solution, extended_model: object, probes: tuple[CalPar
     stat = float(dz @ np.linalg.pinv(0.5 * (Dv + Dv.T), rcond=1e-8, hermitian=True) @ dz)
     return Discrepancy(lay.B @ dz, stat, float(chdtri(k, 1.0 - LEVEL)),
                        tuple(p.name for p in probes))
+
+
+def consider_covariance(sol: Solution, extended_model: object, terms: tuple[CalParam, ...],
+                        sds: FloatArray) -> FloatArray:
+    """Covariance (3, 3), m², of the centre from errors that are not estimated ("consider").
+
+    A term ``κ_j`` with prior SD ``σ_j`` that the fit does not estimate biases the solution by
+    ``b = −H⁻¹ Jᵀ J_κ κ`` (first order); over the prior the centre's covariance grows by
+    ``S diag(σ²) Sᵀ`` with ``S`` the centre rows of ``−H⁻¹ Jᵀ J_κ``.
+    """
+    lay = sol.layout
+    k = lay.k
+    ext = Layout(lay.c_ref, lay.B, lay.n_cal + len(terms), lay.fixed_radius)
+    x = np.concatenate([sol.x, np.zeros(len(terms))])
+    ev = evaluate(extended_model, ext, x)  # type: ignore[arg-type]
+    Jall = ev.jac(ext)
+    p = lay.size
+    J, Jk = Jall[:, :p], Jall[:, p:]
+    H = J.T @ J
+    S = -np.linalg.lstsq(0.5 * (H + H.T), J.T @ Jk, rcond=1e-12)[0][:k]
+    Cz = (S * np.asarray(sds) ** 2) @ S.T
+    return lay.B @ Cz @ lay.B.T

@@ -21,6 +21,7 @@ import numpy.typing as npt
 from exodesign.cor.algebraic import SphereEstimate, best_plane, circle_in_plane, hyper
 from exodesign.cor.covariance import honest_covariance
 from exodesign.cor.discrepancy import Discrepancy
+from exodesign.cor.losses import LINEAR, Loss
 from exodesign.cor.observability import (
     Observability,
     centre_observability,
@@ -30,7 +31,6 @@ from exodesign.cor.observability import (
 from exodesign.cor.problem import Evaluation, FixedPoints, Layout, PointModel, evaluate
 from exodesign.cor.quality import NOISE_FACTOR, FitQuality
 from exodesign.cor.result import CorFit
-from exodesign.cor.robust import LINEAR, Loss
 from exodesign.cor.solver import Solution, solve
 from exodesign.exceptions import FitError
 
@@ -178,12 +178,14 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
              warnings: list[str], cal_names: tuple[str, ...] = (),
              cal_dropped: Mapping[str, str] | None = None, n_iter: int | None = None,
              discrepancy: Discrepancy | None = None,
-             centre_covariance: FloatArray | None = None) -> CorFit:
+             centre_covariance: FloatArray | None = None,
+             extra_covariance: FloatArray | None = None) -> CorFit:
     """The :class:`CorFit` of a solution: NaN for unobservable components, covariance, notes.
 
     The covariance is :mod:`exodesign.cor.covariance`'s (time-series aware) unless an
-    estimator brings its own ``centre_covariance`` (3, 3), m² (the algebraic fits); a
-    significant ``discrepancy`` adds its shift (:mod:`exodesign.cor.discrepancy`). The
+    estimator brings its own ``centre_covariance`` (3, 3), m² (the algebraic fits);
+    ``extra_covariance`` (3, 3), m² (errors not estimated, "consider" parameters) is added, and
+    a significant ``discrepancy`` adds its shift (:mod:`exodesign.cor.discrepancy`). The
     white-noise covariance is kept as ``covariance_fisher``.
     """
     layout = sol.layout
@@ -205,6 +207,9 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
         # Exactly determined (four points for a sphere): the data say nothing about their
         # noise, so the covariance is the assumed noise's, unscaled.
         cov = restricted_covariance(F, obs.basis, 1.0)
+    if extra_covariance is not None:
+        P = obs.basis @ obs.basis.T
+        cov += P @ extra_covariance @ P
     if discrepancy is not None and discrepancy.significant:
         P = obs.basis @ obs.basis.T
         cov += P @ np.outer(discrepancy.shift, discrepancy.shift) @ P
@@ -241,15 +246,24 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
         discrepancy_significant=bool(discrepancy is not None and discrepancy.significant),
         noise_scale=math.sqrt(s2), max_sd=max_sd, fully_observable=bool(obs.full),
         converged=bool(sol.converged), residual_dof=residual_dof)
+    # Radius and calibration SDs: the larger of the jackknife and the correlation-time
+    # inflated white-noise value, as for the centre (module exodesign.cor.covariance).
+    k = obs.basis.shape[1]
+    V = honest.parameters
+    tau = honest.correlation_time
+
+    def _sd(white_info: float, row: int) -> float:
+        white = s2 / white_info if white_info > 0 else math.inf
+        jack = float(V[row, row]) if row < V.shape[0] else 0.0
+        return math.sqrt(max(tau * white, jack))
+
     radius_sd = math.nan
     if obs.full and not fixed_radius:
-        info_r = float(schur_information(F, [3])[0, 0])
-        if info_r > 0:
-            radius_sd = math.sqrt(s2 / info_r)
+        radius_sd = _sd(float(schur_information(F, [3])[0, 0]), k)
     cal_sd: dict[str, float] = {}
     for j, name in enumerate(cal_names):
-        info_j = float(schur_information(F, [4 + j])[0, 0])
-        cal_sd[name] = math.sqrt(s2 / info_j) if info_j > 0 else math.inf
+        cal_sd[name] = _sd(float(schur_information(F, [4 + j])[0, 0]),
+                           k + (not fixed_radius) + j)
     names = ("cx", "cy", "cz", "radius", *cal_names)
     return CorFit(
         centre=centre_out, radius=radius, covariance=cov, residuals=ev.d.copy(),

@@ -19,9 +19,9 @@ import numpy.typing as npt
 from exodesign.cor.algebraic import SphereEstimate, circle_in_plane, hyper, kasa
 from exodesign.cor.covariance import choose_blocks, correlation_time, hotelling_scale
 from exodesign.cor.engine import MAX_SD, assemble, fit_model, initial_estimate, judge
+from exodesign.cor.losses import LINEAR, Loss, robust_noise
 from exodesign.cor.problem import FixedPoints, Layout, PointModel, evaluate
 from exodesign.cor.result import CorFit
-from exodesign.cor.robust import LINEAR, Loss, robust_noise
 from exodesign.cor.solver import Solution
 from exodesign.exceptions import FitError
 

@@ -7,6 +7,11 @@ physical length, and a short arc determines the centre far better when it is kno
 migration the whole-trial fit found is not held: each window's COR is the local one). The
 aggregate is the mean of the segment CORs (the paper's average) and the spread their SD; a
 window in which a direction of the COR is unobservable is skipped, with the reason.
+
+A window's covariance includes what the shared radius and calibration bring: they are
+estimates too, so their SDs (from the whole-trial fit) are propagated to first order,
+``C_seg + S diag(σ²) Sᵀ`` with ``S = (NᵀN)⁻¹ Nᵀ ∂r/∂(R, κ)`` the sensitivity of the window's
+centre (``N`` its points' normals, ``r`` their radial residuals).
 """
 
 from __future__ import annotations
@@ -168,9 +173,47 @@ def fit_segments(trial: Trial, device: Device | None = None, *, window_deg: floa
         if not fit.fully_observable:
             skipped.append((a, b, "COR not fully observable in this window"))
             continue
+        cov = fit.covariance
+        if shared_radius:
+            cov = cov + shared_covariance(fit, part, dev, overall, seg_opts)
         centres.append(fit.centre)
-        covs.append(fit.covariance)
+        covs.append(cov)
         windows.append((a, b))
         fits.append(fit)
     return SegmentFits(np.array(centres).reshape(-1, 3), np.array(covs).reshape(-1, 3, 3),
                        tuple(windows), tuple(fits), tuple(skipped), overall)
+
+
+def shared_covariance(fit: CorFit, part: Trial, device: Device, overall: CorFit,
+                      seg_opts: dict[str, Any]) -> FloatArray:
+    """Covariance (3, 3), m², a window's centre gets from the shared radius and calibration.
+
+    First order: ``S diag(σ²) Sᵀ`` with ``S = (NᵀN)⁻¹ Nᵀ D`` (``∂c/∂(R, κ)``), ``N`` the unit normals (n, 3) at
+    the window's points and ``D`` (n, m) the derivatives of the radial residuals
+    ``|p_i − c| − R`` with respect to the radius (−1) and each shared calibration parameter
+    (``n_iᵀ ∂p_i/∂κ_j``); ``σ`` the whole-trial fit's SDs.
+    """
+    diff = fit.points - fit.centre
+    N = diff / np.linalg.norm(diff, axis=1)[:, None]
+    cols: list[FloatArray] = []
+    sds: list[float] = []
+    if math.isfinite(overall.radius_sd):
+        cols.append(-np.ones(N.shape[0]))
+        sds.append(overall.radius_sd)
+    fixed = seg_opts.get("fixed_calibration") or {}
+    if fixed:
+        from exodesign.cor.sensor_ml import ReadingModel, sensor_sigma
+
+        params = candidates(tuple(fixed))
+        model = ReadingModel(device, part.side, part.readings, part.l_init, sensor_sigma(),
+                             params)
+        for j, p in enumerate(params):
+            sd = overall.calibration_sd.get(p.name, math.nan)
+            if math.isfinite(sd):
+                cols.append(np.einsum("ni,ni->n", N, model.dP0[:, :, j]))
+                sds.append(sd)
+    if not cols:
+        return np.zeros((3, 3))
+    D = np.column_stack(cols)
+    S = np.linalg.lstsq(N.T @ N, N.T @ D, rcond=1e-12)[0]
+    return (S * np.asarray(sds) ** 2) @ S.T

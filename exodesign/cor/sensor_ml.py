@@ -21,7 +21,7 @@ import numpy.typing as npt
 
 from exodesign.cor.algebraic import SphereEstimate
 from exodesign.cor.covariance import correlation_time
-from exodesign.cor.discrepancy import probe_terms, test_discrepancy
+from exodesign.cor.discrepancy import consider_covariance, probe_terms, test_discrepancy
 from exodesign.cor.engine import (
     MAX_SD,
     assemble,
@@ -32,6 +32,7 @@ from exodesign.cor.engine import (
     known_radius,
     noise_variance,
 )
+from exodesign.cor.losses import LINEAR, Loss, robust_noise
 from exodesign.cor.migration import (
     migration_point_derivative,
     migration_regressor,
@@ -40,7 +41,6 @@ from exodesign.cor.migration import (
 from exodesign.cor.observability import Observability
 from exodesign.cor.problem import FixedPoints, Layout, evaluate
 from exodesign.cor.result import CorFit
-from exodesign.cor.robust import LINEAR, Loss, robust_noise
 from exodesign.cor.selfcal import Z_MIN, CalParam, candidates, decide, design
 from exodesign.cor.solver import Solution, solve
 from exodesign.device import Device, Side
@@ -236,7 +236,7 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
            loss: Loss = LINEAR, max_sd: float = MAX_SD, z_min: float = Z_MIN,
            method: str = "ml", start: SphereEstimate | None = None,
            fixed_radius: float | None = None, fixed_calibration: dict[str, float] | None = None,
-           ) -> CorFit:
+           zero_sd: float = 0.0) -> CorFit:
     """Maximum-likelihood COR from readings, with self-calibration where the data allow it.
 
     Args:
@@ -254,6 +254,8 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         start: starting sphere (default: :func:`~exodesign.cor.engine.initial_estimate`).
         fixed_radius: hold the radius at this value, m.
         fixed_calibration: apply these calibration values (name → SI) and do not estimate any.
+        zero_sd: SD (rad) of the angle sensors' zeros; the bias of the offsets not estimated
+            enters the covariance (:func:`~exodesign.cor.discrepancy.consider_covariance`).
 
     Returns:
         The fit (centre in the arm's KCF).
@@ -327,7 +329,15 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
             notes.append(f"the COR moves by {np.linalg.norm(disc.shift) * 1e3:.2f} mm when "
                          f"{', '.join(disc.probes)} are modelled too: errors the model does "
                          f"not describe; the covariance includes that shift")
+    zero_cov = None
+    if zero_sd > 0:
+        terms = tuple(p for p in candidates(("phi_offset", "theta_offset"))
+                      if p not in model.params)
+        if terms and sol.layout.k:
+            zero_cov = consider_covariance(sol, model.with_params(model.params + terms), terms,
+                                           np.full(len(terms), zero_sd))
     return assemble(sol, obs, method=method, is_trial=True, warnings=notes,
+                    extra_covariance=zero_cov,
                     cal_names=tuple(p.name for p in model.params), cal_dropped=dropped,
                     discrepancy=disc)
 

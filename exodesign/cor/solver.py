@@ -3,7 +3,7 @@
 Vectorised over points; the normal equations are small (``k + 1 + m`` unknowns) and solved by a
 scaled symmetric eigen-decomposition, so directions the data cannot determine (an all-zero
 calibration column, a confounded pair) get no step instead of a huge one. Robust losses are
-applied by iterative reweighting (:mod:`exodesign.cor.robust`).
+applied by iterative reweighting (:mod:`exodesign.cor.losses`).
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from exodesign.cor.losses import LINEAR, Loss
 from exodesign.cor.problem import Evaluation, Layout, PointModel, evaluate
-from exodesign.cor.robust import LINEAR, Loss
 
 FloatArray = npt.NDArray[np.float64]
 _RCOND = 1e-12
