@@ -188,8 +188,8 @@ def shared_covariance(fit: CorFit, part: Trial, device: Device, overall: CorFit,
                       seg_opts: dict[str, Any]) -> FloatArray:
     """Covariance (3, 3), m², a window's centre gets from the shared radius and calibration.
 
-    First order: ``S diag(σ²) Sᵀ`` with ``S = (NᵀN)⁻¹ Nᵀ D`` (``∂c/∂(R, κ)``), ``N`` the unit normals (n, 3) at
-    the window's points and ``D`` (n, m) the derivatives of the radial residuals
+    First order: ``S diag(σ²) Sᵀ`` with ``S = (NᵀN)⁻¹ Nᵀ D`` (``∂c/∂(R, κ)``), ``N`` the unit
+    normals (n, 3) at the window's points and ``D`` (n, m) the derivatives of the radial residuals
     ``|p_i − c| − R`` with respect to the radius (−1) and each shared calibration parameter
     (``n_iᵀ ∂p_i/∂κ_j``); ``σ`` the whole-trial fit's SDs.
     """
