@@ -224,3 +224,24 @@ def test_segment_covariance_carries_the_shared_radius(device):
     shift = 0.5 * (plus.centre - minus.centre)
     assert not seg.overall.calibration  # white noise: the radius is all that is shared
     np.testing.assert_allclose(np.sqrt(np.diag(extra)), np.abs(shift), rtol=0.25, atol=1e-7)
+
+
+def test_combined_trials_agree_and_disagreement_is_flagged(device):
+    from exodesign.cor.combine import combine_fits
+
+    cor = np.array([0.008, -0.006, 0.012])
+    fits = [fit_trial(simulate_trial(device, "right", cor, seed=s, n_samples=400), device)
+            for s in (1, 2, 3)]
+    both = combine_fits(fits)
+    assert both.method == "combined" and both.n_points == 1200
+    assert np.trace(both.covariance) < min(np.trace(f.covariance) for f in fits)
+    assert not any("disagree" in w for w in both.warnings)
+    # a trial at another setting (its COR 5 mm away) cannot be combined quietly
+    moved = fit_trial(simulate_trial(device, "right", cor + np.array([0.005, 0, 0]), seed=4,
+                                     n_samples=400), device)
+    odd = combine_fits([*fits, moved])
+    assert any("disagree" in w for w in odd.warnings)
+    assert np.trace(odd.covariance) > np.trace(both.covariance)
+    with pytest.raises(FitError, match="at least two"):
+        combine_fits(fits[:1])
+    assert both.to_json()["method"] == "combined"

@@ -1,0 +1,75 @@
+"""Repeated trials: one COR from several fits, with a check that they agree.
+
+A single trial's uncertainty rests on its own residuals; a second trial is the independent
+check. :func:`combine_fits` takes fits of the same arm at the same setting (same frame) and
+returns the inverse-covariance weighted mean
+
+    ĉ = (Σ C_i⁻¹)⁻¹ Σ C_i⁻¹ c_i,        C = (Σ C_i⁻¹)⁻¹,
+
+with the consistency statistic ``Q = Σ (c_i − ĉ)ᵀ C_i⁻¹ (c_i − ĉ)`` (χ² with ``3 (m − 1)``
+degrees of freedom when the covariances are right). When ``Q`` exceeds its 95 % quantile the
+trials disagree by more than their covariances allow: ``C`` is scaled by the Birge ratio
+``Q / (3 (m − 1))`` and a warning says so.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.special import chdtri
+
+from exodesign.cor.result import CorFit
+from exodesign.exceptions import FitError
+
+LEVEL = 0.95
+"""Level of the consistency test."""
+
+
+def combine_fits(fits: Sequence[CorFit]) -> CorFit:
+    """One COR from fits of repeated trials (same arm, same setting, same frame).
+
+    Returns:
+        A :class:`CorFit` with method ``combined`` (``n_points`` summed, radius the weighted
+        mean, residuals and points concatenated); its ``warnings`` carry each trial's and the
+        consistency test's.
+
+    Raises:
+        FitError: fewer than two fits, or a fit with an undetermined component.
+    """
+    if len(fits) < 2:
+        raise FitError(f"combining needs at least two fits, got {len(fits)}")
+    for j, f in enumerate(fits):
+        if not f.fully_observable or not np.all(np.isfinite(f.covariance)):
+            raise FitError(f"fit {j + 1} does not determine all three COR components: it "
+                           f"cannot be combined")
+    infos = [np.linalg.pinv(f.covariance, hermitian=True) for f in fits]
+    info = sum(infos, np.zeros((3, 3)))
+    cov = np.linalg.pinv(info, hermitian=True)
+    centre = cov @ sum((info_i @ f.centre for info_i, f in zip(infos, fits, strict=True)), np.zeros(3))
+    q = float(sum((f.centre - centre) @ info_i @ (f.centre - centre)
+                  for info_i, f in zip(infos, fits, strict=True)))
+    dof = 3 * (len(fits) - 1)
+    notes = [f"trial {j + 1}: {w}" for j, f in enumerate(fits) for w in f.warnings]
+    if q > float(chdtri(dof, 1.0 - LEVEL)):
+        ratio = q / dof
+        cov = cov * ratio
+        notes.append(f"the {len(fits)} trials disagree by more than their uncertainty allows "
+                     f"(chi-squared {q:.1f} on {dof} degrees of freedom): the covariance is "
+                     f"scaled by {ratio:.2f}; check the setting and the cuff between trials")
+    w = np.array([1.0 / max(f.radius_sd, 1e-12) ** 2 if math.isfinite(f.radius_sd) else 1.0
+                  for f in fits])
+    radius = float(np.sum(w * np.array([f.radius for f in fits])) / np.sum(w))
+    first = fits[0]
+    return dataclasses.replace(
+        first, centre=centre, radius=radius, covariance=0.5 * (cov + cov.T),
+        residuals=np.concatenate([f.residuals for f in fits]),
+        points=np.vstack([f.points for f in fits]),
+        n_points=int(sum(f.n_points for f in fits)), method="combined",
+        warnings=tuple(notes), radius_sd=float(1.0 / math.sqrt(np.sum(w)))
+        if all(math.isfinite(f.radius_sd) for f in fits) else math.nan,
+        calibration={}, calibration_sd={}, calibration_dropped={},
+        covariance_fisher=None, quality=None, gauge_centre=centre.copy(),
+        converged=all(f.converged for f in fits))
