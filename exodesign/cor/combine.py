@@ -48,9 +48,9 @@ def combine_fits(fits: Sequence[CorFit]) -> CorFit:
     infos = [np.linalg.pinv(f.covariance, hermitian=True) for f in fits]
     info = sum(infos, np.zeros((3, 3)))
     cov = np.linalg.pinv(info, hermitian=True)
-    centre = cov @ sum((info_i @ f.centre for info_i, f in zip(infos, fits, strict=True)), np.zeros(3))
-    q = float(sum((f.centre - centre) @ info_i @ (f.centre - centre)
-                  for info_i, f in zip(infos, fits, strict=True)))
+    pairs = list(zip(infos, fits, strict=True))
+    centre = cov @ sum((info_i @ f.centre for info_i, f in pairs), np.zeros(3))
+    q = float(sum((f.centre - centre) @ info_i @ (f.centre - centre) for info_i, f in pairs))
     dof = 3 * (len(fits) - 1)
     notes = [f"trial {j + 1}: {w}" for j, f in enumerate(fits) for w in f.warnings]
     if q > float(chdtri(dof, 1.0 - LEVEL)):
