@@ -10,7 +10,10 @@ ADC), ``field`` (worn device: soft tissue, migration, offsets, play) and ``corre
   Hotelling-scaled, floored, model discrepancy) and with its white-noise covariance
   ``cor_cov_fisher_mm2`` — what every release before issue 11 reported;
 - ``geometric`` (plain geometric least squares on the contact points) with its covariance;
-- ``kasa`` (the seed paper's fit) with its own block-jackknife covariance (bias included).
+- ``kasa`` (the seed paper's fit) with its own block-jackknife covariance (bias included);
+- ``ml+zero``: the default with the zero tolerance the setup has declared
+  (``zero_sd_deg``: 1° for ``field``, whose sensors carry random 1° zero offsets; 0 for the
+  others, the same fit as ``ml`` there).
 
 Coverage is the share of trials whose 95 % ellipsoid ``eᵀ C⁻¹ e ≤ 7.815`` holds the truth (the
 simulated COR averaged over the trial), with its Monte-Carlo standard error; the target is
@@ -37,7 +40,11 @@ from exodesign.simulate import simulate_trial
 
 MODELS = ("noise", "paper-3d", "field", "correlated")
 CHI2_95_3 = 7.815
-ROWS = (("ml", "reported"), ("ml", "fisher"), ("geometric", "reported"), ("kasa", "reported"))
+ROWS = (("ml", "reported"), ("ml", "fisher"), ("ml+zero", "reported"), ("geometric", "reported"),
+        ("kasa", "reported"))
+ZERO_SD_DEG = {"field": 1.0}
+"""The zero tolerance a user of that setup would declare (``--zero-sd-deg``): the ``field``
+model's sensors carry random 1° zero offsets; the other models' are zeroed."""
 
 
 def run(mc: int) -> str:
@@ -53,7 +60,7 @@ def run(mc: int) -> str:
     for model in MODELS:
         rng = np.random.default_rng(11)
         hits: dict[tuple[str, str], list[bool]] = {r: [] for r in ROWS}
-        errs: dict[str, list[float]] = {"ml": [], "geometric": [], "kasa": []}
+        errs: dict[str, list[float]] = {"ml": [], "ml+zero": [], "geometric": [], "kasa": []}
         sds: dict[tuple[str, str], list[float]] = {r: [] for r in ROWS}
         seed = 0
         while len(errs["ml"]) < mc:
@@ -66,7 +73,9 @@ def run(mc: int) -> str:
                 continue  # the misalignment took the slide out of range: draw again
             truth = trial.truth["cor_path_m"].mean(axis=0)
             try:
-                fits = {m: fit_trial(trial, device, method=m) for m in errs}
+                fits = {m: fit_trial(trial, device, method=m) for m in errs if m != "ml+zero"}
+                fits["ml+zero"] = fit_trial(trial, device,
+                                            zero_sd_deg=ZERO_SD_DEG.get(model, 0.0))
             except FitError:
                 continue
             for m, fit in fits.items():

@@ -245,3 +245,25 @@ def test_combined_trials_agree_and_disagreement_is_flagged(device):
     with pytest.raises(FitError, match="at least two"):
         combine_fits(fits[:1])
     assert both.to_json()["method"] == "combined"
+
+
+def test_fit_quality_figure(device, tmp_path):
+    from exodesign.exceptions import VisualisationError
+    from exodesign.viz.figures import save_figure
+    from exodesign.viz.fit_quality_figure import cap_map, fit_quality_figure
+
+    trial = simulate_trial(device, "right", np.array([0.01, 0.005, -0.008]), errors="field",
+                           seed=3, n_samples=800, half_angle_deg=50)
+    fit = fit_trial(trial, device)
+    fig = fit_quality_figure(fit)
+    assert fit.quality is not None
+    assert fit.quality.verdict()[0] in fig.axes[0].get_title()
+    path = save_figure(fig, tmp_path / "q.png")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    x, y, half = cap_map(fit.points, fit.centre)
+    assert 40 < half < 60  # the spiral's 50° half-angle, seen from the fitted centre
+    assert float(np.max(np.hypot(x, y))) == pytest.approx(2 * np.sin(np.radians(half) / 2))
+    planar = fit_points(np.array([[0.1, 0, 0], [-0.1, 0, 0], [0, 0.1, 0], [0, -0.1, 0],
+                                  [0.0707, 0.0707, 0]]))
+    with pytest.raises(VisualisationError, match="three COR components"):
+        fit_quality_figure(planar)

@@ -23,13 +23,14 @@ from exodesign.cor.covariance import honest_covariance
 from exodesign.cor.discrepancy import Discrepancy
 from exodesign.cor.losses import LINEAR, Loss
 from exodesign.cor.observability import (
+    AXES,
     Observability,
     centre_observability,
     restricted_covariance,
     schur_information,
 )
 from exodesign.cor.problem import Evaluation, FixedPoints, Layout, PointModel, evaluate
-from exodesign.cor.quality import NOISE_FACTOR, FitQuality
+from exodesign.cor.quality import DOUBTFUL_SD, NOISE_FACTOR, UNUSABLE_SD, FitQuality
 from exodesign.cor.result import CorFit
 from exodesign.cor.solver import Solution, solve
 from exodesign.exceptions import FitError
@@ -234,6 +235,13 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
     with np.errstate(invalid="ignore"):
         sds = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     max_sd = float(np.nanmax(sds)) if np.any(np.isfinite(sds)) else math.nan
+    vague = [f"{a} {v * 1e3:.1f} mm" for a, v, ok in zip(AXES, sds, obs.axes, strict=True)
+             if ok and math.isfinite(v) and v > DOUBTFUL_SD]
+    if vague:
+        limit = "the adjustment cannot act on it" if max_sd > UNUSABLE_SD else \
+            f"more than the {DOUBTFUL_SD * 1e3:.0f} mm an adjustment notch moves"
+        notes.append(f"COR SD {', '.join(vague)}: {limit}; repeat the trial or use a wider "
+                     f"motion")
     tr_f = float(np.nansum(np.diag(fisher)))
     quality = FitQuality(
         lag1=honest.lag1, correlation_time=honest.correlation_time,
