@@ -40,7 +40,7 @@ from exodesign.cor.problem import Evaluation
 FloatArray = npt.NDArray[np.float64]
 
 MIN_BLOCKS = 8
-"""Fewest time blocks (fewer make the Hotelling factor explode: K = 8, k = 3 gives 1.9)."""
+"""Fewest time blocks (fewer make the Hotelling factor explode: K = 8, k = 3 gives 2.9)."""
 MAX_BLOCKS = 24
 """Most time blocks (more buy little and shorten the blocks against the correlation time)."""
 BLOCK_TIMES = 4.0
