@@ -19,6 +19,9 @@ Coverage is the share of trials whose 95 % ellipsoid ``eᵀ C⁻¹ e ≤ 7.815``
 simulated COR averaged over the trial), with its Monte-Carlo standard error; the target is
 90–98 %. Also the median and 90th percentile error and the median reported SD (``√trace C``).
 
+The accuracy of the default fit before issue 11 on the same trials was measured once from its
+commit (bd0acc1) and appended to the results file by hand, with that provenance.
+
 Run: ``python benchmarks/bench_cor_coverage.py [--mc N] [--out FILE]`` (N = 200 by default);
 results in ``benchmarks/results/cor_coverage.md``.
 """

@@ -164,7 +164,8 @@ def test_sources_apply_in_stage_order_whatever_the_listing(device):
 
 
 def test_presets_table(device):
-    assert list(ERROR_PRESETS) == ["none", "noise", "paper-2d", "paper-3d", "field"]
+    assert list(ERROR_PRESETS) == ["none", "noise", "paper-2d", "paper-3d", "field",
+                                   "correlated"]
     assert all(m.description for m in ERROR_PRESETS.values())
     assert ERROR_PRESETS["none"].sources == ()
     noise = ERROR_PRESETS["noise"]
@@ -192,3 +193,24 @@ def test_presets_table(device):
 def test_bad_error_parameters(make, message):
     with pytest.raises(SimulationError, match=message):
         make()
+
+
+def test_correlated_noise_is_gauss_markov(device):
+    from exodesign.simulate import CorrelatedNoise
+    from exodesign.simulate.errors import gauss_markov
+
+    rng = np.random.default_rng(0)
+    t = np.arange(200000) / 100.0
+    x = gauss_markov(t, 2.0, 0.5, rng.standard_normal(t.size))
+    assert np.std(x) == pytest.approx(2.0, rel=0.03)
+    lag1 = float(np.corrcoef(x[:-1], x[1:])[0, 1])
+    assert lag1 == pytest.approx(np.exp(-0.01 / 0.5), abs=0.005)  # 0.980
+    src = CorrelatedNoise(phi_deg=0.3, theta_deg=0.3, dl_mm=0.3, tau_s=0.5)
+    clean = simulate_trial(device, "right", [0.01, 0, 0], errors="none", seed=3,
+                           n_samples=2000)
+    noisy = simulate_trial(device, "right", [0.01, 0, 0], errors=src, seed=3, n_samples=2000)
+    e = (noisy.d_l - clean.d_l) * 1e3
+    assert np.std(e) == pytest.approx(0.3, rel=0.3)
+    assert float(np.corrcoef(e[:-1], e[1:])[0, 1]) > 0.9
+    with pytest.raises(SimulationError, match="tau_s"):
+        CorrelatedNoise(tau_s=0.0)
