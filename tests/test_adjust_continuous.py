@@ -9,9 +9,9 @@ from scipy.optimize import lsq_linear, minimize_scalar
 from exodesign import Device
 from exodesign.adjust import Objective, build_adjustment_problem, recommend
 from exodesign.adjust.bilateral import split_axes
-from exodesign.adjust.kinematics import linearise
 from exodesign.adjust.targets import SideTargets
 from exodesign.adjust.unconstrained import unconstrained_optimum
+from exodesign.device.kinematics import linearise
 
 
 def _serving(device: Device, side: str) -> np.ndarray:

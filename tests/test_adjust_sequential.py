@@ -12,8 +12,8 @@ from scipy.optimize import lsq_linear, minimize_scalar
 from exodesign import Device
 from exodesign.adjust import recommend
 from exodesign.adjust.discrete import notch_values
-from exodesign.adjust.kinematics import kinematics
 from exodesign.adjust.sequential import TOL
+from exodesign.device.kinematics import kinematics
 
 TILT = Path(__file__).parent / "data" / "lucy_tilt.toml"
 RIGHT_SLIDERS = [0, 2, 3]  # height, width_right, depth_right

@@ -12,10 +12,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from exodesign import Device
+from exodesign.device.affine import _separable
 from exodesign.exceptions import DeviceError, PopulationError
 from exodesign.population import Population
 from exodesign.redesign import Accommodator, AffineKcf, Ranges
-from exodesign.redesign.kinematics import _separable
 from exodesign.redesign.stops import bound_stops, mirrored_bounds, unbounded
 
 DEVICE = Device.default()

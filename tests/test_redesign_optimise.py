@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from exodesign import Device
+from exodesign.device.affine import _separable
 from exodesign.exceptions import PopulationError
 from exodesign.population import Population, ansur_population
 from exodesign.redesign import Accommodator, AffineKcf, Ranges
 from exodesign.redesign import cover as cover_mod
-from exodesign.redesign.kinematics import _separable
 from exodesign.redesign.optimise import cover_all, optimise_ranges
 from exodesign.redesign.stops import mirrored_bounds, unbounded
 

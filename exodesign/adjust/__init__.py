@@ -13,10 +13,10 @@ setting of every adjustment axis within its range, on its notches when stepped.
 from exodesign.adjust.batch import BatchAdjustment, recommend_batch
 from exodesign.adjust.cors import Cor, as_cors
 from exodesign.adjust.objective import Objective
-from exodesign.adjust.problem import build_adjustment_problem
+from exodesign.adjust.program import build_adjustment_problem
 from exodesign.adjust.recommend import MIN_DOFF_GAIN, current_setting, recommend
 from exodesign.adjust.result import Adjustment, Limit, Plan
-from exodesign.adjust.robust import confidence_scale, worst_case_distance
+from exodesign.adjust.uncertainty import confidence_scale, worst_case_distance
 
 __all__ = [
     "MIN_DOFF_GAIN",

@@ -38,11 +38,11 @@ import numpy.typing as npt
 
 from exodesign.adjust.bilateral import AxisSplit, golden_minimise, level_edge, split_axes
 from exodesign.adjust.discrete import lexargmin, solve_stepped
-from exodesign.adjust.kinematics import linearise
 from exodesign.adjust.objective import TIE_BAND, TIE_TOL, Aggregate, Objective
 from exodesign.adjust.recommend import current_setting
 from exodesign.adjust.targets import SideTargets
 from exodesign.device import SIDES, Device, Side
+from exodesign.device.kinematics import linearise
 from exodesign.exceptions import AdjustmentError, DeviceError
 
 FloatArray = npt.NDArray[np.float64]

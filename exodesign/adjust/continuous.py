@@ -15,11 +15,11 @@ import cvxpy as cp
 import numpy as np
 import numpy.typing as npt
 
-from exodesign.adjust.kinematics import Linearisation
 from exodesign.adjust.objective import TIE_BAND, TIE_TOL, Objective
-from exodesign.adjust.problem import Stage, build_adjustment_problem
+from exodesign.adjust.program import Stage, build_adjustment_problem
 from exodesign.adjust.targets import SideTargets
 from exodesign.device import Side
+from exodesign.device.kinematics import Linearisation
 from exodesign.exceptions import SolverError
 
 FloatArray = npt.NDArray[np.float64]

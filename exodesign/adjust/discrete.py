@@ -26,10 +26,10 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.adjust.bilateral import split_axes
-from exodesign.adjust.kinematics import linearise
 from exodesign.adjust.objective import TIE_TOL, Objective
 from exodesign.adjust.targets import SideTargets
 from exodesign.device import Device, Side
+from exodesign.device.kinematics import linearise
 from exodesign.exceptions import AdjustmentError
 
 FloatArray = npt.NDArray[np.float64]

@@ -5,7 +5,8 @@ Per COR ``k`` of a side the value is the distance between the KCF origin ``o`` a
 
 * ``nominal``: ``‖P_k (o - h_k)‖``;
 * ``expected``: the root-mean-square misalignment ``√(‖P_k (o - h_k)‖² + tr P_k Σ_k P_k)``;
-* ``robust``: the worst case over the COR's confidence ellipsoid (:mod:`~exodesign.adjust.robust`).
+* ``robust``: the worst case over the COR's confidence ellipsoid
+  (:mod:`~exodesign.adjust.uncertainty`).
 
 A side's value aggregates its CORs (segment CORs, a migrating COR) and the objective aggregates the
 sides, both by the same rule: ``mean`` or ``worst`` (maximum). Settings that tie on the objective
@@ -22,9 +23,9 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from exodesign.adjust.robust import Ellipsoid, confidence_scale, expected_distance
-from exodesign.adjust.robust import worst_case_distance as _worst_case
 from exodesign.adjust.targets import SideTargets
+from exodesign.adjust.uncertainty import Ellipsoid, confidence_scale, expected_distance
+from exodesign.adjust.uncertainty import worst_case_distance as _worst_case
 from exodesign.device import Side
 from exodesign.exceptions import AdjustmentError
 

@@ -27,13 +27,13 @@ from exodesign.adjust.continuous import solve_convex
 from exodesign.adjust.cors import CorsInput, as_cors
 from exodesign.adjust.discrete import solve_mixed, solve_stepped
 from exodesign.adjust.instructions import moves, plan_instructions
-from exodesign.adjust.kinematics import kinematics, linearise
 from exodesign.adjust.objective import Aggregate, Objective, Uncertainty, evaluate
 from exodesign.adjust.result import Adjustment, Limit, Plan, PlanName
 from exodesign.adjust.sequential import solve_sequential
 from exodesign.adjust.targets import SideTargets, side_targets
 from exodesign.adjust.unconstrained import unconstrained_optimum
 from exodesign.device import Device, Side
+from exodesign.device.kinematics import kinematics, linearise
 from exodesign.exceptions import AdjustmentError, DeviceError
 
 FloatArray = npt.NDArray[np.float64]

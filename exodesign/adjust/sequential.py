@@ -2,7 +2,7 @@ r"""Devices with rotary adjustments: sequential convex steps on Pinocchio Jacobi
 
 When an adjustment axis is revolute the KCF origin ``o(q)`` is no longer affine in the setting.
 Each step linearises it at the iterate, ``o(q_k + Δ) ≈ o(q_k) + J(q_k) Δ`` (Pinocchio frame
-Jacobian), and solves the convex problem of :mod:`~exodesign.adjust.problem` for ``Δ`` within the
+Jacobian), and solves the convex problem of :mod:`~exodesign.adjust.program` for ``Δ`` within the
 range and a trust region on the rotary axes. A step is accepted when the true objective
 (forward kinematics) does not increase; otherwise the trust region shrinks. The iteration stops
 when an accepted step moves every KCF origin by less than ``tol`` (1e-9 m = 1e-6 mm), or when the
@@ -21,10 +21,10 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.adjust.continuous import solve_convex
-from exodesign.adjust.kinematics import kinematics
 from exodesign.adjust.objective import TIE_TOL, Objective
 from exodesign.adjust.targets import SideTargets
 from exodesign.device import Device, Side
+from exodesign.device.kinematics import kinematics
 from exodesign.exceptions import AdjustmentError
 
 FloatArray = npt.NDArray[np.float64]

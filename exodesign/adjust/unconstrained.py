@@ -24,10 +24,10 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.adjust.bilateral import AxisSplit
-from exodesign.adjust.kinematics import Linearisation
 from exodesign.adjust.objective import TIE_BAND, Objective
 from exodesign.adjust.targets import SideTargets
 from exodesign.device import Side
+from exodesign.device.kinematics import Linearisation
 
 FloatArray = npt.NDArray[np.float64]
 

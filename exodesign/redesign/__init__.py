@@ -12,10 +12,10 @@
     export_device(Device.default(), design.ranges, "out/")   # URDF + spec
 """
 
+from exodesign.device.affine import AffineKcf, Separable
 from exodesign.redesign.accommodation import Accommodation, Accommodator
 from exodesign.redesign.explore import GrowthCurves, ParetoFront, growth_curves, pareto_front
 from exodesign.redesign.export import ExportedDevice, export_device
-from exodesign.redesign.kinematics import AffineKcf, Separable
 from exodesign.redesign.optimise import RangeDesign, cover_all, optimise_ranges
 from exodesign.redesign.ranges import Ranges
 from exodesign.redesign.stops import BoundStop, BoundStops, bound_stops

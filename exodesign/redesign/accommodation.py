@@ -9,7 +9,7 @@ For subject :math:`i` with listed shoulders :math:`S_i` (one or both sides) and 
     m_i = \min_{L \le q \le U} \; \max_{s \in S_i} \lVert o_{0s} + A_s q - h_{is} \rVert ,
 
 and the subject is accommodated when :math:`m_i \le` tolerance. For axis-aligned sliders
-(:class:`~exodesign.redesign.kinematics.Separable`) the per-side axes decouple into one clip
+(:class:`~exodesign.device.affine.Separable`) the per-side axes decouple into one clip
 per coordinate (the nearest notch on a stepped axis), and the one shared axis ``t`` leaves a
 1-D problem per person, :math:`\min_t \max_s C_s + (e_s - a_s t)^2`: the maximum of two
 parabolas, whose minimiser is a parabola vertex, a crossing point or a bound (a convex
@@ -26,10 +26,10 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.device import Device
+from exodesign.device.affine import AffineKcf, Separable
 from exodesign.exceptions import PopulationError
 from exodesign.population import Population, SubjectTable
 from exodesign.redesign.general import GeneralSolver
-from exodesign.redesign.kinematics import AffineKcf, Separable
 from exodesign.redesign.ranges import Ranges, snap
 
 FloatArray = npt.NDArray[np.float64]

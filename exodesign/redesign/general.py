@@ -22,8 +22,8 @@ import cvxpy as cp
 import numpy as np
 import numpy.typing as npt
 
+from exodesign.device.affine import AffineKcf
 from exodesign.exceptions import DeviceError, SolverError
-from exodesign.redesign.kinematics import AffineKcf
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]

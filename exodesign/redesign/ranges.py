@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from exodesign.device.affine import AffineKcf
 from exodesign.exceptions import DeviceError
-from exodesign.redesign.kinematics import AffineKcf
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -19,8 +19,8 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
+from exodesign.device.affine import AffineKcf
 from exodesign.redesign.accommodation import TIE, Accommodation, Accommodator
-from exodesign.redesign.kinematics import AffineKcf
 from exodesign.redesign.ranges import Ranges, snap
 
 FloatArray = npt.NDArray[np.float64]

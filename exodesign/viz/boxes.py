@@ -17,9 +17,8 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import pinocchio as pin
 
-from exodesign.device import Device, Side
+from exodesign.device import Device, Side, kinematics
 from exodesign.exceptions import DeviceError
 
 FloatArray = npt.NDArray[np.float64]
@@ -47,16 +46,11 @@ def as_range_map(ranges: Any) -> dict[str, tuple[float, float]]:
 def kcf_origin_at(device: Device, side: Side, values: Mapping[str, float]) -> FloatArray:
     """KCF origin of ``side`` in the torso frame (m) for axis values (SI), limits not checked.
 
-    Axes missing from ``values`` take their centred value.
+    Axes missing from ``values`` take their centred value. The device's KCF kinematics
+    (:func:`exodesign.device.kinematics`) computes it.
     """
-    q = pin.neutral(device.model).copy()
-    for a in device.axes:
-        v = float(values.get(a.name, a.centre))
-        q[device.model.joints[device.model.getJointId(a.joint)].idx_q] = v
-    data = device.model.createData()
-    pin.framesForwardKinematics(device.model, data, q)
-    return np.asarray(data.oMf[device.model.getFrameId(device.arms[side].kcf_frame)]
-                      .translation).copy()
+    q = np.array([float(values.get(a.name, a.centre)) for a in device.axes])
+    return kinematics(device).origins(q)[side].copy()
 
 
 @dataclass(frozen=True)

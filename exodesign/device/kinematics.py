@@ -1,8 +1,11 @@
-"""KCF origins and their Jacobians as functions of the setting vector (Pinocchio).
+"""KCF kinematics, the one owner: origins and Jacobians as functions of the setting vector.
 
-Through :meth:`Device.kcf_origin_at` and :meth:`Device.kcf_linearisation_at`, which skip the
-range check: the unconstrained optimum (how far beyond a bound the best setting would lie)
-needs kinematics outside the adjustment range.
+Everything that needs the KCF origin as a function of the adjustment setting (adjust, redesign,
+viz) goes through this package: :func:`linearise` / :class:`KcfKinematics` here (Pinocchio FK and
+frame Jacobians, via :meth:`Device.kcf_origin_at` and :meth:`Device.kcf_linearisation_at`) and
+the affine form :class:`~exodesign.device.affine.AffineKcf` of a prismatic device. Both skip the
+range check: the unconstrained optimum (how far beyond a bound the best setting would lie) and a
+redesign's longer ranges need kinematics outside the device's ranges.
 """
 
 from __future__ import annotations
@@ -13,7 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from exodesign.device import Device, Side
+from exodesign.device.model import Device
+from exodesign.device.spec import Side
 
 FloatArray = npt.NDArray[np.float64]
 

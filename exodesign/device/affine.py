@@ -1,6 +1,7 @@
 """The affine KCF model of a prismatic device: ``o_s(q) = o0_s + A_s q`` for each side.
 
-Redesign needs the KCF origins as a function of the adjustment setting ``q`` (axis order,
+Part of the device's KCF kinematics (:mod:`~exodesign.device.kinematics` is the owner). Redesign
+needs the KCF origins as a function of the adjustment setting ``q`` (axis order,
 SI). With prismatic adjustment axes only, Pinocchio's forward kinematics is affine in ``q``;
 this module reads ``o0`` and ``A`` off the device once and checks that they really are
 constant. It also detects the *separable* structure of axis-aligned sliders (every axis moves
@@ -15,7 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from exodesign.device import SIDES, AdjustmentAxis, Device
+from exodesign.device.kinematics import linearise
+from exodesign.device.model import Device
+from exodesign.device.spec import SIDES, AdjustmentAxis
 from exodesign.exceptions import DeviceError
 
 FloatArray = npt.NDArray[np.float64]
@@ -69,15 +72,15 @@ class AffineKcf:
             raise DeviceError(f"{device.path}: redesign needs prismatic adjustment axes only; "
                               f"{', '.join(rotary)} is rotary")
         centred = device.setting_vector()
-        jac = device.kcf_jacobian()
+        lin = linearise(device, centred)
+        jac, origin = lin.jacobian, lin.origin
         A = np.stack([jac[s] for s in SIDES])
         for probe in (device.lower, device.upper):
-            other = device.kcf_jacobian(device.setting_from_vector(probe))
+            other = linearise(device, probe).jacobian
             if max(float(np.abs(other[s] - jac[s]).max(initial=0.0)) for s in SIDES) > \
                     _AFFINE_TOL:
                 raise DeviceError(f"{device.path}: KCF origins are not affine in the setting "
                                   f"(the Jacobian changes across the ranges)")
-        origin = device.kcf_origin()
         o0 = np.stack([origin[s] - jac[s] @ centred for s in SIDES])
         return cls(axes=tuple(device.axes), origin0=o0, jacobian=A,
                    separable=_separable(A))

@@ -10,7 +10,7 @@ from scipy.optimize import minimize
 
 from exodesign import Device
 from exodesign.adjust import Cor, Objective, confidence_scale, recommend, worst_case_distance
-from exodesign.adjust.robust import Ellipsoid, expected_distance
+from exodesign.adjust.uncertainty import Ellipsoid, expected_distance
 from exodesign.exceptions import AdjustmentError
 
 

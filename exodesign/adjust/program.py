@@ -13,7 +13,8 @@ program is posed in millimetres so that solver tolerances mean micrometres)
 
 with ``A_{s,k} = P_k J_s`` and ``m_{s,k} = 1000 P_k (h_k - o_s)`` (``P_k`` the projector on the
 COR's observable directions). The ``expected`` variant appends ``√tr Σ_k`` to the vector under the
-norm; the ``robust`` one replaces the norm by the ellipsoid LMI of :mod:`~exodesign.adjust.robust`.
+norm; the ``robust`` one replaces the norm by the ellipsoid LMI of
+:mod:`~exodesign.adjust.uncertainty`.
 Partly observable CORs held fixed add ``H_{s,k} z = g_{s,k}`` (no motion along unobservable
 directions).
 
