@@ -29,12 +29,17 @@ def _origins_fk(device: Device, Q: np.ndarray, side: str) -> np.ndarray:
     return np.array([device.kcf_origin(device.setting_from_vector(q))[side] for q in Q])
 
 
+def _agg(d: np.ndarray, agg: str, axis: int) -> np.ndarray:
+    if agg == "rms":
+        return np.sqrt(np.mean(d ** 2, axis=axis))
+    return d.mean(axis=axis) if agg == "mean" else d.max(axis=axis)
+
+
 def _values(origins: np.ndarray, cors: np.ndarray, agg: str) -> np.ndarray:
-    d = np.linalg.norm(origins[:, None, :] - cors[None, :, :], axis=2)
-    return d.mean(axis=1) if agg == "mean" else d.max(axis=1)
+    return _agg(np.linalg.norm(origins[:, None, :] - cors[None, :, :], axis=2), agg, 1)
 
 
-@pytest.mark.parametrize("agg", ["mean", "worst"])
+@pytest.mark.parametrize("agg", ["rms", "mean", "worst"])
 def test_unilateral_stepped_equals_exhaustive_fk(device: Device, agg: str) -> None:
     rng = np.random.default_rng(21)
     Q = _all_settings(device, ["height", "width_right", "depth_right"])
@@ -52,7 +57,7 @@ def test_unilateral_stepped_equals_exhaustive_fk(device: Device, agg: str) -> No
         assert np.allclose([adj.full.setting[n] for n in device.axis_names], best, atol=1e-12)
 
 
-@pytest.mark.parametrize("agg", ["mean", "worst"])
+@pytest.mark.parametrize("agg", ["rms", "mean", "worst"])
 def test_bilateral_stepped_equals_full_product(device: Device, agg: str) -> None:
     """The decomposition over the shared axis loses nothing: 7 x 81 x 81 combinations."""
     Q = _all_settings(device, list(device.axis_names))
@@ -69,7 +74,7 @@ def test_bilateral_stepped_equals_full_product(device: Device, agg: str) -> None
         cors = {s: rng.normal(size=(2, 3)) * 0.03 for s in ("right", "left")}
         adj = recommend(device, cors, objective=agg)
         sides = np.stack([_values(origins[s], o0[s] + cors[s], agg) for s in ("right", "left")])
-        total = sides.mean(axis=0) if agg == "mean" else sides.max(axis=0)
+        total = _agg(sides, agg, 0)
         assert adj.full.objective == pytest.approx(total.min(), abs=1e-12)
         k = np.flatnonzero(total <= total.min() + 1e-12)
         got = np.array([adj.full.setting[n] for n in device.axis_names])
@@ -82,8 +87,9 @@ def test_on_body_plan_is_exhaustive_without_height(device: Device) -> None:
     Q = _all_settings(device, ["width_right", "depth_right", "width_left", "depth_left"])
     q0 = device.setting_vector()
     J, o0 = device.kcf_jacobian(), device.kcf_origin()
-    v = np.mean([np.linalg.norm(o0[s] + (Q - q0) @ J[s].T - (o0[s] + cors[s]), axis=1)
-                 for s in ("right", "left")], axis=0)
+    d = np.stack([np.linalg.norm(o0[s] + (Q - q0) @ J[s].T - (o0[s] + cors[s]), axis=1)
+                  for s in ("right", "left")])
+    v = _agg(d, "rms", 0)                   # rms is the default objective
     assert adj.on_body.setting["height"] == device.axis("height").centre
     assert adj.on_body.objective == pytest.approx(v.min(), abs=1e-12)
     assert adj.doffing_gain == pytest.approx(adj.on_body.objective - adj.full.objective)

@@ -6,7 +6,7 @@ keep that structure:
 
     min over (s, a, b) of agg(f_R(s, a), f_L(s, b)) = min over s of agg(min_a f_R, min_b f_L)
 
-for ``agg`` = mean or maximum (both are increasing in each argument). The exact stepped search
+for ``agg`` = rms, mean or maximum (each is increasing in each argument). The exact stepped search
 (:mod:`~exodesign.adjust.discrete`) enumerates the shared notches and, inside, each side's own
 notches: ``n_s (n_R + n_L)`` evaluations instead of ``n_s n_R n_L``. The continuous batch search
 (:mod:`~exodesign.adjust.batch`) minimises the side-optimised objective, which is convex in the

@@ -19,6 +19,8 @@ _OPPOSITE = {
 }
 _OPPOSITE.update({v: k for k, v in list(_OPPOSITE.items())})
 _CHANGE_TOL = 1e-9
+WORSE_TOL = 1e-6
+"""A side counts as made worse when its misalignment grows by more than this, m (1 µm)."""
 
 
 def negative_direction(positive: str) -> str:
@@ -64,10 +66,29 @@ def moves(axes: Sequence[AdjustmentAxis], before: Mapping[str, float],
     return out
 
 
+def worse_sides(before: Mapping[str, float], after: Mapping[str, float], plan: str) -> list[str]:
+    """One line per side the plan leaves more misaligned than before (misalignments in m).
+
+    ``after`` holds the sides the plan was made for; e.g. ``this on-body plan makes the right
+    shoulder worse: 40.3 mm now, 46.1 mm after (the left goes from 34.8 to 8.0 mm)``.
+    """
+    out = []
+    for side, a in after.items():
+        b = before[side]
+        if a <= b + WORSE_TOL:
+            continue
+        others = [f"the {o} goes from {before[o] * 1e3:.1f} to {after[o] * 1e3:.1f} mm"
+                  for o in after if o != side]
+        why = f" ({'; '.join(others)})" if others else ""
+        out.append(f"this {plan} plan makes the {side} shoulder worse: {b * 1e3:.1f} mm now, "
+                   f"{a * 1e3:.1f} mm after{why}")
+    return out
+
+
 def plan_instructions(axes: Sequence[AdjustmentAxis], current: Mapping[str, float],
                       on_body: Mapping[str, float], full: Mapping[str, float], *,
                       recommend_full: bool, gain_mm: float, min_gain_mm: float,
-                      stepped: bool) -> list[str]:
+                      stepped: bool, objective: str = "") -> list[str]:
     """The steps of the recommended plan, the on-body plan first.
 
     Args:
@@ -79,14 +100,17 @@ def plan_instructions(axes: Sequence[AdjustmentAxis], current: Mapping[str, floa
         gain_mm: how much the full plan improves on the on-body one, mm.
         min_gain_mm: the gain that justifies taking the device off, mm.
         stepped: whether positions are notches.
+        objective: the objective the gain is measured in (``rms``, ``mean``, ``worst``), named
+            in the text when given.
     """
+    unit = f" mm ({objective} misalignment)" if objective else " mm"
     worn = {a.name for a in axes if a.on_body}
     off = {a.name for a in axes if not a.on_body}
     off_moves = moves(axes, current, full, stepped, off)
     if recommend_full and off_moves:
         labels = ", ".join(a.label for a in axes
                            if a.name in off and abs(full[a.name] - current[a.name]) > _CHANGE_TOL)
-        lines = [f"take the device off to adjust {labels} (gains {gain_mm:.1f} mm over the "
+        lines = [f"take the device off to adjust {labels} (gains {gain_mm:.1f}{unit} over the "
                  f"best on-body plan):", *off_moves, "put the device back on, then:"]
         lines += moves(axes, current, full, stepped, worn)
         return lines
@@ -98,5 +122,5 @@ def plan_instructions(axes: Sequence[AdjustmentAxis], current: Mapping[str, floa
         labels = ", ".join(a.label for a in axes
                            if a.name in off and abs(full[a.name] - current[a.name]) > _CHANGE_TOL)
         lines.append(f"(taking the device off to adjust {labels} would gain only "
-                     f"{gain_mm:.2f} mm, less than {min_gain_mm:g} mm: not worth it)")
+                     f"{gain_mm:.2f}{unit}, less than {min_gain_mm:g} mm: not worth it)")
     return lines

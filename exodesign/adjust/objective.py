@@ -9,9 +9,15 @@ Per COR ``k`` of a side the value is the distance between the KCF origin ``o`` a
   (:mod:`~exodesign.adjust.uncertainty`).
 
 A side's value aggregates its CORs (segment CORs, a migrating COR) and the objective aggregates the
-sides, both by the same rule: ``mean`` or ``worst`` (maximum). Settings that tie on the objective
-(within 1e-6 mm) are told apart by the smaller sum of squared side values, then by the smaller
-change: every solver here applies that same rule, so answers are unique and reproducible.
+sides, both by the same rule: ``rms`` (root-mean-square, the default), ``mean`` or ``worst``
+(maximum). ``rms`` is the default because a mean of distances lets one shoulder be sacrificed for
+the other (a gain of 1 mm on one side pays for a loss of 1 mm on the other, however large the
+loss already is); the root-mean-square weighs each millimetre by the misalignment it adds to, and
+``worst`` looks at the worse side only (the accommodation criterion of the redesign).
+
+Settings that tie on the objective (within 1e-6 mm) are told apart by the smaller sum of squared
+side values, then by the smaller change: every solver here applies that same rule, so answers
+are unique and reproducible.
 """
 
 from __future__ import annotations
@@ -30,10 +36,10 @@ from exodesign.device import Side
 from exodesign.exceptions import AdjustmentError
 
 FloatArray = npt.NDArray[np.float64]
-Aggregate = Literal["mean", "worst"]
+Aggregate = Literal["rms", "mean", "worst"]
 Uncertainty = Literal["nominal", "expected", "robust"]
 
-AGGREGATES = ("mean", "worst")
+AGGREGATES = ("rms", "mean", "worst")
 UNCERTAINTIES = ("nominal", "expected", "robust")
 TIE_TOL = 1e-9
 """Objective values closer than this (m, i.e. 1e-6 mm) are a tie."""
@@ -47,19 +53,21 @@ class Objective:
     """The adjustment objective.
 
     Attributes:
-        aggregate: ``mean`` or ``worst`` over a side's CORs and over the sides.
+        aggregate: ``rms`` (root-mean-square), ``mean`` or ``worst`` over a side's CORs and
+            over the sides.
         uncertainty: ``nominal``, ``expected`` (RMS over the COR's covariance) or ``robust``
             (worst case over its confidence ellipsoid).
         confidence: probability content of the confidence ellipsoid (``robust`` only).
     """
 
-    aggregate: Aggregate = "mean"
+    aggregate: Aggregate = "rms"
     uncertainty: Uncertainty = "nominal"
     confidence: float = 0.95
 
     def __post_init__(self) -> None:
         if self.aggregate not in AGGREGATES:
-            raise AdjustmentError(f"objective must be mean or worst, got {self.aggregate!r}")
+            raise AdjustmentError(f"objective must be rms, mean or worst, got "
+                                  f"{self.aggregate!r}")
         if self.uncertainty not in UNCERTAINTIES:
             raise AdjustmentError(f"uncertainty must be nominal, expected or robust, got "
                                   f"{self.uncertainty!r}")
@@ -113,14 +121,21 @@ class Objective:
         semi = np.stack([x.semi for x in ell])[None, :, None]
         return _worst_case(e, axes, semi)
 
+    def reduce(self, values: FloatArray, axis: int) -> FloatArray:
+        """Aggregate ``values`` along ``axis`` by this objective's rule (rms, mean, worst)."""
+        if self.aggregate == "rms":
+            return np.asarray(np.sqrt(np.mean(values * values, axis=axis)))
+        if self.aggregate == "mean":
+            return np.asarray(values.mean(axis=axis))
+        return np.asarray(values.max(axis=axis))
+
     def side_value(self, values: FloatArray) -> FloatArray:
         """A side's value from its per-COR values (..., k, m) → (..., m)."""
-        return values.mean(axis=-2) if self.aggregate == "mean" else values.max(axis=-2)
+        return self.reduce(values, axis=-2)
 
     def combine(self, sides: Sequence[FloatArray]) -> FloatArray:
         """The objective from the sides' values (each broadcastable to one shape)."""
-        stack = np.stack(np.broadcast_arrays(*sides))
-        return stack.mean(axis=0) if self.aggregate == "mean" else stack.max(axis=0)
+        return self.reduce(np.stack(np.broadcast_arrays(*sides)), axis=0)
 
 
 def evaluate(objective: Objective, origins: Mapping[Side, npt.ArrayLike],

@@ -74,7 +74,7 @@ def build_adjustment_problem(n_axes: int, n_cors: Mapping[Side, int], objective:
     Args:
         n_axes: number of adjustment axes (entries of ``z``).
         n_cors: side → number of CORs of that side (sides absent or 0 are not in the problem).
-        objective: aggregate (mean/worst) and uncertainty (nominal/expected/robust).
+        objective: aggregate (rms/mean/worst) and uncertainty (nominal/expected/robust).
         hold: add the equality constraints that hold partly observable CORs' unknown directions.
         stage: ``primary`` (minimise the objective) or ``tiebreak`` (see the module docstring).
 
@@ -100,6 +100,8 @@ def build_adjustment_problem(n_axes: int, n_cors: Mapping[Side, int], objective:
         stacked = cp.hstack(terms) if len(terms) > 1 else terms[0]
         if len(terms) == 1:
             side_values.append(terms[0])
+        elif objective.aggregate == "rms":
+            side_values.append(cp.norm(stacked, 2) / np.sqrt(len(terms)))
         elif objective.aggregate == "mean":
             side_values.append(cp.sum(stacked) / len(terms))
         else:
@@ -109,6 +111,8 @@ def build_adjustment_problem(n_axes: int, n_cors: Mapping[Side, int], objective:
     sides = cp.hstack(side_values) if len(side_values) > 1 else side_values[0]
     if len(side_values) == 1:
         primary = side_values[0]
+    elif objective.aggregate == "rms":
+        primary = cp.norm(sides, 2) / np.sqrt(len(side_values))
     elif objective.aggregate == "mean":
         primary = cp.sum(sides) / len(side_values)
     else:

@@ -26,7 +26,7 @@ from exodesign.adjust.bilateral import AxisSplit, split_axes
 from exodesign.adjust.continuous import solve_convex
 from exodesign.adjust.cors import CorsInput, as_cors
 from exodesign.adjust.discrete import solve_mixed, solve_stepped
-from exodesign.adjust.instructions import moves, plan_instructions
+from exodesign.adjust.instructions import moves, plan_instructions, worse_sides
 from exodesign.adjust.objective import Aggregate, Objective, Uncertainty, evaluate
 from exodesign.adjust.result import Adjustment, Limit, Plan, PlanName
 from exodesign.adjust.sequential import solve_sequential
@@ -195,7 +195,7 @@ def _plan(ctx: _Context, name: PlanName, movable: list[bool]) -> Plan:
 
 
 def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | None = None, *,
-              stepped: bool = True, objective: Aggregate = "mean",
+              stepped: bool = True, objective: Aggregate = "rms",
               uncertainty: Uncertainty = "nominal", confidence: float = 0.95,
               lock: Iterable[str] = (), min_doff_gain: float = MIN_DOFF_GAIN,
               unobservable: str = "error") -> Adjustment:
@@ -209,7 +209,9 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
             a bilateral recommendation (the shared axes serve both).
         setting: the current setting, axis → SI value (m, rad); missing axes are centred.
         stepped: settings on the scales' notches (exact), or continuous.
-        objective: ``mean`` or ``worst`` misalignment over the CORs and the sides.
+        objective: how the misalignments over the CORs and the sides combine: ``rms``
+            (root-mean-square, default), ``mean`` or ``worst``. The doffing gain is measured in
+            it.
         uncertainty: ``nominal``; ``expected`` (RMS misalignment over the COR covariance);
             ``robust`` (worst case over the ``confidence`` ellipsoid).
         confidence: probability content of the ellipsoid for ``robust``.
@@ -278,7 +280,12 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
     _, before, _ = _evaluate(ctx, q0, Objective(obj.aggregate, "nominal"))
     lines = plan_instructions(device.axes, current, on_body.setting, full.setting,
                               recommend_full=recommend_full, gain_mm=gain * 1e3,
-                              min_gain_mm=min_doff_gain * 1e3, stepped=stepped)
+                              min_gain_mm=min_doff_gain * 1e3, stepped=stepped,
+                              objective=obj.aggregate)
+    chosen = full if recommend_full else on_body
+    worse = worse_sides(before, chosen.residual, chosen.name.replace("_", "-"))
+    lines += [f"note: {w}" for w in worse]
+    warnings += worse
     return Adjustment(
         axes=device.axes, current=current, sides=tuple(targets), objective=obj,
         stepped=stepped, residual_before=before, on_body=on_body, full=full,

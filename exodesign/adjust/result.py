@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from exodesign.adjust.instructions import moves, plan_instructions
+from exodesign.adjust.instructions import moves, plan_instructions, worse_sides
 from exodesign.adjust.objective import Objective
 from exodesign.device import AdjustmentAxis, Side
 
@@ -173,11 +173,18 @@ class Adjustment:
         """The ``exodesign adjust --json`` object (CONTRACT.md keys first; mm and degrees)."""
         plan = self.plan
         body_moves = moves(self.axes, self.current, self.on_body.setting, self.stepped)
-        body = self.plan_dict(self.on_body, body_moves or ["leave every scale where it is"])
-        full = self.plan_dict(self.full, plan_instructions(
+        body_moves = body_moves or ["leave every scale where it is"]
+        body_moves += [f"note: {w}" for w in worse_sides(self.residual_before,
+                                                          self.on_body.residual, "on-body")]
+        body = self.plan_dict(self.on_body, body_moves)
+        full_moves = plan_instructions(
             self.axes, self.current, self.on_body.setting, self.full.setting,
             recommend_full=True, gain_mm=self.doffing_gain * 1e3,
-            min_gain_mm=self.min_doff_gain * 1e3, stepped=self.stepped))
+            min_gain_mm=self.min_doff_gain * 1e3, stepped=self.stepped,
+            objective=self.objective.aggregate)
+        full_moves += [f"note: {w}" for w in worse_sides(self.residual_before,
+                                                          self.full.residual, "full")]
+        full = self.plan_dict(self.full, full_moves)
         out: dict[str, Any] = {
             "setting_mm": self._disp(plan.setting),
             "change_mm": self._disp(plan.change),

@@ -110,8 +110,7 @@ def unconstrained_optimum(lin: Linearisation, targets: Mapping[Side, SideTargets
                     for uu, uv, vv, sd in coef.values()]
 
         def f(xx: float) -> float:
-            r = side_values(xx)
-            return sum(r) / len(r) if objective.aggregate == "mean" else max(r)
+            return float(objective.combine([np.asarray(v) for v in side_values(xx)]))
 
         mins = [uv / vv for uu, uv, vv, sd in coef.values() if vv > 1e-30]
         if mins:

@@ -62,8 +62,9 @@ def register(sub: Any) -> None:
                    "the setting the trial file records")
     p.add_argument("--continuous", action="store_true",
                    help="continuous settings instead of the scales' notches")
-    p.add_argument("--objective", choices=("mean", "worst"), default="mean",
-                   help="mean or worst misalignment over the CORs and sides (default mean)")
+    p.add_argument("--objective", choices=("rms", "mean", "worst"), default="rms",
+                   help="how the misalignments of the CORs and sides combine: root-mean-square "
+                   "(default), mean or worst")
     p.add_argument("--uncertainty", choices=("nominal", "expected", "robust"),
                    default="nominal", help="use the fitted COR covariance (trials only): "
                    "expected (RMS) or robust (worst case over the confidence ellipsoid)")
@@ -215,5 +216,6 @@ def _text(out: Mapping[str, Any]) -> str:
     for text in out["limits"]:
         lines.append(f"at limit: {text}")
     if out["recommended"] == "on_body" and out["doffing_gain_mm"] > 0:
-        lines.append(f"taking the device off would gain {out['doffing_gain_mm']:.2f} mm")
+        lines.append(f"taking the device off would gain {out['doffing_gain_mm']:.2f} mm "
+                     f"({out['objective']} misalignment)")
     return "\n".join(lines)
