@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-from exodesign.device import AdjustmentAxis
+from exodesign.device import AdjustmentAxis, Side
 
 _OPPOSITE = {
     "up": "down", "forward": "backward", "outward": "inward", "anterior": "posterior",
@@ -66,7 +66,7 @@ def moves(axes: Sequence[AdjustmentAxis], before: Mapping[str, float],
     return out
 
 
-def worse_sides(before: Mapping[str, float], after: Mapping[str, float], plan: str) -> list[str]:
+def worse_sides(before: Mapping[Side, float], after: Mapping[Side, float], plan: str) -> list[str]:
     """One line per side the plan leaves more misaligned than before (misalignments in m).
 
     ``after`` holds the sides the plan was made for; e.g. ``this on-body plan makes the right
