@@ -127,3 +127,20 @@ def test_study_figures_are_written(tmp_path: Path) -> None:
     for p in paths:
         data = p.read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+
+
+def test_pareto_front_ends_at_the_best_reachable_accommodation_5mm() -> None:
+    """The 5 mm case over all of ANSUR II: 90.9 % is reachable, the front must end there.
+
+    (With targets rounded to 1e-6 the top target 0.909361 lay above the reachable
+    0.90936058... and was dropped: the front ended at 90.1 %.)
+    """
+    acc5 = Accommodator(DEVICE, ansur_population(), 0.005)
+    front5 = pareto_front(acc5)
+    assert front5.max_fraction == pytest.approx(0.909, abs=5e-4)
+    assert front5.fraction[-1] == front5.max_fraction
+    assert np.all(np.diff(front5.fraction) > 0) and np.all(np.diff(front5.travel) > 0)
+    # explicit targets below the maximum: the front still ends at it
+    short = pareto_front(acc5, targets=[0.7])
+    assert short.fraction[-1] == short.max_fraction
+    assert short.travel[-1] == pytest.approx(front5.travel[-1])

@@ -116,7 +116,8 @@ def pareto_front(acc: Accommodator, targets: Sequence[float] | None = None, *,
     Args:
         acc: the population against the device.
         targets: accommodation targets (default: from the base accommodation to the most
-            reachable in 12 steps, plus 0.9, 0.95 and 0.99 where reachable).
+            reachable in 12 steps, plus 0.9, 0.95 and 0.99 where reachable). The most reachable
+            accommodation is always added: the front ends there.
         base: ranges to grow (default: the device's).
         axis_weights: as for :func:`optimise_ranges`.
         symmetric: as for :func:`optimise_ranges`.
@@ -131,8 +132,12 @@ def pareto_front(acc: Accommodator, targets: Sequence[float] | None = None, *,
     if targets is None:
         grid = np.linspace(f0, fmax, 13)[1:]
         extra = [t for t in (0.9, 0.95, 0.99) if f0 < t <= fmax]
-        targets = sorted({round(float(t), 6) for t in [*grid, *extra]})
-    chosen = [t for t in targets if f0 < t <= fmax + TIE]
+        targets = [*grid, *extra]
+    # Targets are kept as given (no rounding: a rounded-up top target would fall above fmax and
+    # be dropped) and the front always ends at the most the reach allows.
+    chosen = sorted({float(t) for t in targets if f0 < t <= fmax + TIE}
+                    | ({fmax} if fmax > f0 else set()))
+
     def design(target: float) -> RangeDesign:
         return optimise_ranges(acc, target, base=r, axis_weights=axis_weights,
                                symmetric=symmetric, max_extension=max_extension,
