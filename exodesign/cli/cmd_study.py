@@ -27,6 +27,7 @@ from exodesign.cli._common import (
     positive_mm,
     seed,
 )
+from exodesign.device import Device
 from exodesign.population import (
     Population,
     ansur_population,
@@ -59,6 +60,43 @@ def _weights(text: str) -> dict[str, float]:
             raise argparse.ArgumentTypeError(f"expected NAME=WEIGHT (> 0), got {item!r}")
         out[name.strip()] = w
     return out
+
+
+def _values(text: str) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        try:
+            v = float(value)
+        except ValueError:
+            v = float("nan")
+        if not sep or not name.strip() or not (math.isfinite(v) and v > 0):
+            raise argparse.ArgumentTypeError(f"expected NAME=STEP (mm, > 0), got {item!r}")
+        out[name.strip()] = v
+    return out
+
+
+def _spans(text: str) -> dict[str, tuple[float, float]]:
+    out: dict[str, tuple[float, float]] = {}
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        lo, colon, hi = value.partition(":")
+        try:
+            pair = (float(lo), float(hi))
+        except ValueError:
+            pair = (float("nan"), float("nan"))
+        if not sep or not colon or not name.strip() or not all(math.isfinite(v) for v in pair) \
+                or pair[0] >= pair[1]:
+            raise argparse.ArgumentTypeError(f"expected NAME=LO:HI (mm, LO < HI), got {item!r}")
+        out[name.strip()] = pair
+    return out
+
+
+def _names(text: str) -> list[str]:
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected NAME,... (axis names), got {text!r}")
+    return names
 
 
 def register(sub: Any) -> None:
@@ -95,6 +133,14 @@ def register(sub: Any) -> None:
     p.add_argument("--time-limit", type=number(float, low=0, low_open=True, unit="s"),
                    default=60.0, metavar="S",
                    help="seconds per mixed-integer solve (default 60)")
+    p.add_argument("--step-mm", type=_values, default=None, metavar="NAME=V,...",
+                   help="what-if: notch pitch of these axes, mm (degrees for rotary axes); "
+                   "it must divide the range")
+    p.add_argument("--on-body", type=_names, default=None, metavar="NAME,...",
+                   help="what-if: make these axes adjustable while the device is worn")
+    p.add_argument("--range-mm", type=_spans, default=None, metavar="NAME=LO:HI,...",
+                   help="what-if: range of these axes, mm (degrees for rotary axes); the "
+                   "redesign and the Pareto front grow these ranges")
     p.add_argument("--figures", type=Path, default=None, metavar="DIR",
                    help="write accommodation curves, Pareto front and COR cloud (PNG) here")
     p.add_argument("--export", type=Path, default=None, metavar="DIR",
@@ -157,11 +203,36 @@ def _population(args: argparse.Namespace) -> Population:
                             scatter_mm=args.scatter_mm or 0.0)
 
 
+def _what_if(device: Device, args: argparse.Namespace) -> tuple[Device, dict[str, Any]]:
+    """The device with the ``--step-mm`` / ``--on-body`` / ``--range-mm`` what-ifs applied."""
+    from exodesign.redesign.whatif import what_if
+
+    changes: dict[str, Any] = {}
+    for flag, given in (("--step-mm", args.step_mm), ("--on-body", args.on_body),
+                        ("--range-mm", args.range_mm)):
+        for name in given or ():
+            if name not in device.axis_names:
+                raise CommandLineError(f"study: {flag}: unknown axis {name!r}; axes are "
+                                       f"{', '.join(device.axis_names)}")
+    if not (args.step_mm or args.on_body or args.range_mm):
+        return device, changes
+    step = {n: device.axis(n).from_display(v) for n, v in (args.step_mm or {}).items()}
+    spans = {n: (device.axis(n).from_display(lo), device.axis(n).from_display(hi))
+             for n, (lo, hi) in (args.range_mm or {}).items()}
+    if args.step_mm:
+        changes["step_mm"] = dict(args.step_mm)
+    if args.on_body:
+        changes["on_body"] = list(args.on_body)
+    if args.range_mm:
+        changes["range_mm"] = {n: list(v) for n, v in args.range_mm.items()}
+    return what_if(device, step=step, on_body=args.on_body or (), ranges=spans), changes
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the study and print it (text, or one JSON object with ``--json``)."""
     from exodesign.redesign.study import run_study
 
-    device = load_device(args)
+    device, changes = _what_if(load_device(args), args)
     pop = _population(args)
     weights = None
     if args.axis_weight:
@@ -182,6 +253,8 @@ def run(args: argparse.Namespace) -> int:
                           time_limit=args.time_limit, explore=args.figures is not None,
                           progress=bar)
         summary = study.summary()
+        if changes:
+            summary["what_if"] = changes
         if args.figures is not None:
             from exodesign.viz.redesign_figures import write_study_figures
 
@@ -213,7 +286,16 @@ def _text(s: dict[str, Any]) -> str:
              f"({p['source']})",
              f"device {s['device']}, tolerance {s['tolerance_mm']:g} mm",
              f"accommodated now: {s['accommodated_fraction'] * 100:.1f} % "
-             f"({s['n_accommodated']} subjects)"]
+             f"({s['n_accommodated']} subjects); on-body only "
+             f"{s['accommodated_fraction_on_body'] * 100:.1f} %, "
+             f"{s['needs_doffing_fraction'] * 100:.1f} % need the device taken off"]
+    after = s["misalignment_after_mm"]
+    lines.append(f"misalignment after adjustment (worse shoulder): on-body mean "
+                 f"{after['on_body']['mean']:.1f}, median {after['on_body']['p50']:.1f}, p95 "
+                 f"{after['on_body']['p95']:.1f} mm; full mean {after['full']['mean']:.1f}, "
+                 f"median {after['full']['p50']:.1f}, p95 {after['full']['p95']:.1f} mm")
+    if "what_if" in s:
+        lines.append(f"what-if: {s['what_if']}")
     for name, g in s.get("by_sex", {}).items():
         lines.append(f"  {name}: {g['accommodated_fraction'] * 100:.1f} % now, "
                      f"{g['accommodated_fraction_redesign'] * 100:.1f} % redesigned "

@@ -10,6 +10,7 @@ a meshcat scene, ``report.md`` and ``results.json``.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import warnings
 from collections.abc import Callable
@@ -152,10 +153,7 @@ def run_population(device: Device, progress: Progress) -> Study:
     progress("ANSUR II population: growth curves and Pareto front")
     curves = growth_curves(study.accommodator)
     front = pareto_front(study.accommodator, targets=PARETO_TARGETS)
-    return Study(device=study.device, population=study.population,
-                 accommodator=study.accommodator, current=study.current, stops=study.stops,
-                 design=study.design, redesign=study.redesign, symmetric=study.symmetric,
-                 curves=curves, front=front, warnings=study.warnings)
+    return dataclasses.replace(study, curves=curves, front=front)
 
 
 def wearer_json(device: Device, w: WearerResult, out: Path) -> dict[str, Any]:

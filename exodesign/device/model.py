@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import copy
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -75,6 +76,26 @@ class Device:
     def default(cls) -> Device:
         """The packaged Lucy-like bilateral shoulder exoskeleton."""
         return cls.load(urdf_dir() / DEFAULT_DEVICE)
+
+    def with_axes(self, axes: Sequence[AdjustmentAxis]) -> Device:
+        """A copy of this device with other adjustment axes (ranges, steps, on-body flags).
+
+        The axes must be the same joints, kinds and scopes in the same order (a what-if on
+        the scales, not another device). The kinematics is the same Pinocchio model; ranges may
+        lie outside its URDF limits (the KCF kinematics never checks them).
+
+        Raises:
+            DeviceError: axes that differ in name, joint, kind or scope.
+        """
+        new = tuple(axes)
+        key = [(a.name, a.joint, a.kind, a.scope) for a in self.axes]
+        if [(a.name, a.joint, a.kind, a.scope) for a in new] != key:
+            raise DeviceError(f"{self.path}: with_axes needs the same axes (name, joint, kind, "
+                              f"scope) in the same order")
+        dev = copy.copy(self)
+        dev.axes = new
+        dev.data = self.model.createData()
+        return dev
 
     # ------------------------------------------------------------------ validation
     def _joint_names(self) -> list[str]:

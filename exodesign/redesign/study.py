@@ -1,5 +1,11 @@
 """A population study: accommodation now, who is stopped by what, the recommended redesign.
 
+Accommodation is answered twice: with every axis free (``accommodated_fraction``) and with the
+axes that need the device taken off left at the current, centred setting
+(``accommodated_fraction_on_body``, :mod:`~exodesign.redesign.onbody`); the difference is the
+share that needs doffing. Misalignment after adjustment (the worse shoulder's best) is given for
+both plans as mean, median and 95th percentile.
+
 :func:`run_study` is what ``exodesign study`` runs; :meth:`Study.summary` is its JSON (mm).
 """
 
@@ -15,6 +21,7 @@ from exodesign.device import Device
 from exodesign.population import Population
 from exodesign.redesign.accommodation import Accommodation, Accommodator, fraction
 from exodesign.redesign.explore import GrowthCurves, ParetoFront, growth_curves, pareto_front
+from exodesign.redesign.onbody import misalignment_stats, on_body_accommodation
 from exodesign.redesign.optimise import Progress, RangeDesign, optimise_ranges
 from exodesign.redesign.stops import BoundStops, bound_stops
 
@@ -36,6 +43,8 @@ class Study:
         design: the recommended redesign.
         redesign: accommodation by the redesigned ranges.
         symmetric: whether mirrored axes were made to grow alike.
+        on_body: accommodation with the off-body axes held at the current (centred) setting.
+        on_body_redesign: the same for the redesigned ranges (held at their centre).
         curves: growth curves (when explored).
         front: Pareto front (when explored).
         warnings: things the user should know.
@@ -49,6 +58,8 @@ class Study:
     design: RangeDesign
     redesign: Accommodation
     symmetric: bool
+    on_body: Accommodation
+    on_body_redesign: Accommodation
     curves: GrowthCurves | None = None
     front: ParetoFront | None = None
     warnings: list[str] = field(default_factory=list)
@@ -65,6 +76,7 @@ class Study:
             out[value] = {
                 "n_subjects": int(m.sum()),
                 "accommodated_fraction": fraction(self.current.accommodated[m], w),
+                "accommodated_fraction_on_body": fraction(self.on_body.accommodated[m], w),
                 "accommodated_fraction_redesign": fraction(self.redesign.accommodated[m], w),
             }
         return out
@@ -92,10 +104,20 @@ class Study:
             "target": d.target,
             "accommodated_fraction": self.current.fraction,
             "n_accommodated": self.current.n_accommodated,
+            "accommodated_fraction_on_body": self.on_body.fraction,
+            "n_accommodated_on_body": self.on_body.n_accommodated,
+            "needs_doffing_fraction": self.current.fraction - self.on_body.fraction,
+            "on_body_axes": [a.name for a in self.device.axes if a.on_body],
+            "held_on_body_mm": {a.name: round(a.to_display(float(v)), 6) + 0.0
+                                for a, v in zip(self.device.axes, self.on_body.ranges.lower,
+                                                strict=True) if not a.on_body},
             "current_ranges_mm": self.current.ranges.to_mm(),
             "ranges_mm": d.ranges.to_mm(),
             "accommodated_fraction_redesign": self.redesign.fraction,
             "n_accommodated_redesign": self.redesign.n_accommodated,
+            "accommodated_fraction_on_body_redesign": self.on_body_redesign.fraction,
+            "needs_doffing_fraction_redesign": (self.redesign.fraction
+                                                - self.on_body_redesign.fraction),
             "added_travel_mm": round(d.added_travel * 1e3, 6) + 0.0,
             "added_mm": d.added_mm(),
             "redesign": {"method": d.method, "optimal": d.optimal,
@@ -106,6 +128,11 @@ class Study:
                          "symmetric": self.symmetric},
             "misalignment_mm": {"current": _stats(self.current.misalignment),
                                 "redesign": _stats(self.redesign.misalignment)},
+            "misalignment_after_mm": {
+                "on_body": misalignment_stats(self.on_body),
+                "full": misalignment_stats(self.current),
+                "on_body_redesign": misalignment_stats(self.on_body_redesign),
+                "full_redesign": misalignment_stats(self.redesign)},
             "stops": stops,
             "n_need_several_bounds": self.stops.n_need_several,
             "n_unreachable": self.stops.n_unreachable,
@@ -180,4 +207,6 @@ def run_study(device: Device, population: Population, tolerance: float = 0.010,
     note(1.0, "done")
     return Study(device=device, population=population, accommodator=acc, current=current,
                  stops=stops, design=design, redesign=acc.evaluate(design.ranges),
-                 symmetric=symmetric, curves=curves, front=front, warnings=warnings)
+                 symmetric=symmetric, on_body=on_body_accommodation(acc),
+                 on_body_redesign=on_body_accommodation(acc, design.ranges),
+                 curves=curves, front=front, warnings=warnings)
