@@ -157,3 +157,18 @@ def test_study_cli_answers_and_what_ifs(capsys: pytest.CaptureFixture[str]) -> N
     assert main([*base, "--step-mm", "height=7"]) == 2
     assert "does not divide the range" in capsys.readouterr().err
     assert main([*base, "--on-body", "nope"]) == 2
+
+
+def test_what_if_device_exports_its_scales(device: Device, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from exodesign.redesign import Ranges, export_device
+
+    dev = what_if(device, step={"height": 0.005}, on_body=["height"],
+                  ranges={"height": (-0.04, 0.04)})
+    files = export_device(dev, Ranges.of(Accommodator(dev, POP, TOL).kcf), tmp_path)
+    back = Device.load(files.spec)
+    assert back.axis("height").step == pytest.approx(0.005)
+    assert back.axis("height").on_body
+    assert (back.axis("height").lower, back.axis("height").upper) == pytest.approx((-0.04, 0.04))
+    acc_a, acc_b = Accommodator(dev, POP, TOL), Accommodator(back, POP, TOL)
+    np.testing.assert_allclose(acc_a.evaluate().misalignment, acc_b.evaluate().misalignment,
+                               atol=1e-12)

@@ -132,6 +132,13 @@ def export_device(device: Device, ranges: Ranges, out_dir: str | Path, name: str
     doc = tomllib.loads(device.path.read_text(encoding="utf-8"))
     doc["device"]["name"] = stem
     doc["device"]["urdf"] = f"{stem}.urdf"
+    by_name = {a.name: a for a in device.axes}
+    for entry in doc.get("axis", []):         # a what-if device: its scales, not the file's
+        a = by_name.get(entry.get("name"))
+        if a is not None:
+            key = "step_mm" if a.kind == "prismatic" else "step_deg"
+            entry[key] = round(a.to_display(a.step), 9) + 0.0
+            entry["on_body"] = a.on_body
     spec_text = toml_text(doc, header=f"exodesign device spec for {stem}.urdf.\n{comment}")
     staging = Path(tempfile.mkdtemp(dir=out, prefix=f".{stem}."))
     try:
@@ -141,6 +148,9 @@ def export_device(device: Device, ranges: Ranges, out_dir: str | Path, name: str
         if any(abs(a.lower - lo) > 1e-12 or abs(a.upper - hi) > 1e-12
                for a, lo, hi in zip(check.axes, ranges.lower, ranges.upper, strict=True)):
             raise DeviceError(f"{stem}: the written URDF does not carry the new ranges")
+        if any(abs(a.step - b.step) > 1e-12 or a.on_body != b.on_body
+               for a, b in zip(check.axes, device.axes, strict=True)):
+            raise DeviceError(f"{stem}: the written spec does not carry the device's scales")
         os.replace(staging / f"{stem}.urdf", out / f"{stem}.urdf")
         os.replace(staging / f"{stem}.toml", out / f"{stem}.toml")
     finally:
