@@ -19,6 +19,7 @@ vectorised over people. A general ``A`` goes through :mod:`exodesign.redesign.ge
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -104,6 +105,21 @@ class Accommodator:
     def n(self) -> int:
         """Number of subjects."""
         return self.subjects.n
+
+    def with_cors(self, cor: npt.ArrayLike) -> Accommodator:
+        """The same population and device with other COR positions (m, 2, 3), torso frame, m.
+
+        For adjusting to *estimated* CORs (:mod:`~exodesign.redesign.measurement`): absent
+        shoulders stay absent whatever ``cor`` holds there.
+        """
+        c = np.asarray(cor, dtype=float)
+        if c.shape != self.target.shape:
+            raise PopulationError(f"with_cors: expected shape {self.target.shape}, got {c.shape}")
+        other = copy.copy(self)
+        other.target = np.where(self.present[..., None], np.nan_to_num(c) - self.kcf.origin0,
+                                0.0)
+        other._general = None if self.kcf.separable is not None else _general_solver(other)
+        return other
 
     def ranges(self) -> Ranges:
         """The device's own ranges."""
