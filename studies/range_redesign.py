@@ -12,7 +12,11 @@ the scales' notches puts both KCF origins within the tolerance of the shoulder C
 4. the same with finer scales (half the notch steps), because with the default notches no
    range reaches 95 % at 5 mm: the notches alone leave up to 5 mm (height) and 2.5 mm (width,
    depth) per axis;
-5. the accommodation / added-travel Pareto fronts and the growth curves (figures).
+5. the accommodation / added-travel Pareto fronts and the growth curves (figures);
+6. the designer's table: notch pitch 10 / 5 / 2.5 mm x back height adjustable while worn or
+   not x every bound grown by 0 / 10 / 20 / 30 mm -> accommodation (with and without taking
+   the device off), 95th percentile misalignment, and accommodation when the device is set
+   from a COR *estimate* with 1 mm or 3 mm error (SD per axis) instead of the true COR.
 
 Run:
     python studies/range_redesign.py            # the whole population, about a minute
@@ -44,8 +48,11 @@ from exodesign.files import write_text_atomic
 from exodesign.population import ansur_population
 from exodesign.redesign import Accommodator
 from exodesign.redesign.explore import growth_curves, pareto_front
+from exodesign.redesign.measurement import measured_accommodation
+from exodesign.redesign.onbody import misalignment_stats, on_body_accommodation
 from exodesign.redesign.optimise import RangeDesign, optimise_ranges
 from exodesign.redesign.stops import REACH, bound_stops, unbounded
+from exodesign.redesign.whatif import what_if
 from exodesign.viz import accommodation_curves_figure, cor_cloud_figure, save_figure
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -53,6 +60,10 @@ DPI = 110                   # figure resolution, dots per inch
 TOLERANCES_MM = (5.0, 10.0)
 TARGETS = (0.90, 0.95, 0.99)
 GROUPS = ("all", "female", "male")
+PITCHES_MM = (10.0, 5.0, 2.5)
+GROWTH_MM = (0.0, 10.0, 20.0, 30.0)
+COR_SD_MM = (1.0, 3.0)
+DRAWS = 16                  # COR estimates per wearer (Monte Carlo, seeded)
 
 
 def log(message: str) -> None:
@@ -108,6 +119,35 @@ def design_rows(acc: Accommodator, designs: dict[float, RangeDesign | None],
         rows.append(f"| {tol_mm:g} mm | {label} | {pct(target)} | {d.added_travel * 1e3:.0f} | "
                     f"{pct(fr['all'])} | {pct(fr['female'])} / {pct(fr['male'])} | "
                     f"{d.method}, {proof} | " + " | ".join(cells) + " |")
+    return rows
+
+
+def designer_table(device: Device, people, tol_mm: float, seed: int) -> list[str]:  # type: ignore[no-untyped-def]
+    """Section 6: pitch x on-body height x range growth -> accommodation, p95, COR error."""
+    rows = [
+        "| pitch (mm) | height on-body | growth (mm) | accommodated | without doffing | "
+        "p95 (mm) | p95 without doffing (mm) | "
+        + " | ".join(f"COR SD {sd:g} mm" for sd in COR_SD_MM) + " |",
+        "|---|---|---|---|---|---|---|" + "---|" * len(COR_SD_MM),
+    ]
+    for pitch in PITCHES_MM:
+        for on_body in (False, True):
+            for grow in GROWTH_MM:
+                g = grow * 1e-3
+                dev = what_if(device, ranges={a.name: (a.lower - g, a.upper + g)
+                                              for a in device.axes},
+                              step={a.name: pitch * 1e-3 for a in device.axes},
+                              on_body=["height"] if on_body else ())
+                acc = Accommodator(dev, people, tol_mm * 1e-3)
+                full, body = acc.evaluate(), on_body_accommodation(acc)
+                measured = [measured_accommodation(acc, np.eye(3) * (sd * 1e-3) ** 2,
+                                                   draws=DRAWS, seed=seed).fraction
+                            for sd in COR_SD_MM]
+                rows.append(f"| {pitch:g} | {'yes' if on_body else 'no'} | {grow:g} | "
+                            f"{pct(full.fraction)} | {pct(body.fraction)} | "
+                            f"{misalignment_stats(full)['p95']:.1f} | "
+                            f"{misalignment_stats(body)['p95']:.1f} | "
+                            + " | ".join(pct(m) for m in measured) + " |")
     return rows
 
 
@@ -260,6 +300,26 @@ def main(argv: list[str] | None = None) -> int:
                                                                     front.fraction, strict=True))
         lines.append(f"| {tol_mm:g} mm | {pts}; at most {pct(front.max_fraction)} |")
     log(f"Pareto fronts ({time.perf_counter() - t0:.0f} s)")
+
+    lines += [
+        "",
+        "## 6. The designer's table (10 mm tolerance, all)",
+        "",
+        "Every axis on one notch pitch; the back height adjustable while worn or not (the "
+        "default device must be taken off for it, Ott et al. 2025); every bound grown by the "
+        "same travel (both ends, every axis). *Accommodated*: some setting within the ranges "
+        "fits both shoulders; *without doffing*: with the height left centred (equal to "
+        "accommodated when the height is on-body). *p95*: 95th percentile over people of the "
+        "worse shoulder's misalignment after the best setting. *COR SD*: accommodation when "
+        "each wearer is set from an estimate of their CORs with that error per torso axis "
+        "(independent per shoulder; the device set from the estimate, judged at the true COR; "
+        f"{DRAWS} seeded draws per person). For scale: the KCR bound of the paper's circle "
+        "over a 30° cap in 10 s is 0.2 mm RMS, over 15° 0.8 mm (protocols.md); real trials "
+        "carry systematic errors beyond that.",
+        "",
+        *designer_table(device, people["all"], 10.0, args.seed),
+    ]
+    log(f"designer's table ({time.perf_counter() - t0:.0f} s)")
 
     design95 = designs[10.0, "all"][0.95]
     assert design95 is not None
