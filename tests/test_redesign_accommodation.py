@@ -216,7 +216,8 @@ def test_bad_inputs() -> None:
         Ranges.from_mm(KCF, {"tilt": [0, 1]})
 
 
-def test_rotary_devices_are_refused() -> None:
+def test_the_affine_form_refuses_rotary_devices() -> None:
+    """(Accommodation of rotary devices goes through adjust's search: test_redesign_rotary.)"""
     from pathlib import Path
 
     tilt = Path(__file__).parent / "data" / "lucy_tilt.toml"

@@ -85,6 +85,18 @@ class AffineKcf:
         return cls(axes=tuple(device.axes), origin0=o0, jacobian=A,
                    separable=_separable(A))
 
+    @classmethod
+    def linearised(cls, device: Device) -> AffineKcf:
+        """The KCF origins' first-order model at the centred setting (any device, no check).
+
+        For a device with rotary axes this is only an approximation (a redesign uses it to
+        propose ranges, never to judge them).
+        """
+        lin = linearise(device, device.setting_vector())
+        A = np.stack([lin.jacobian[s] for s in SIDES])
+        o0 = np.stack([lin.origin[s] - lin.jacobian[s] @ lin.q for s in SIDES])
+        return cls(axes=tuple(device.axes), origin0=o0, jacobian=A, separable=None)
+
     @property
     def n_axes(self) -> int:
         """Number of adjustment axes."""

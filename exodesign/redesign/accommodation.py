@@ -14,7 +14,8 @@ per coordinate (the nearest notch on a stepped axis), and the one shared axis ``
 1-D problem per person, :math:`\min_t \max_s C_s + (e_s - a_s t)^2`: the maximum of two
 parabolas, whose minimiser is a parabola vertex, a crossing point or a bound (a convex
 function's best notch is one of the two around it). Evaluating the candidates is exact and
-vectorised over people. A general ``A`` goes through :mod:`exodesign.redesign.general`.
+vectorised over people. A general ``A`` goes through :mod:`exodesign.redesign.general`, a device
+with rotary axes through adjust's exact notch search (:mod:`exodesign.redesign.rotary`).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from exodesign.exceptions import PopulationError
 from exodesign.population import Population, SubjectTable
 from exodesign.redesign.general import GeneralSolver
 from exodesign.redesign.ranges import Ranges, snap
+from exodesign.redesign.rotary import RotarySolver
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -87,7 +89,12 @@ class Accommodator:
 
     def __init__(self, device: Device | AffineKcf, population: Population | SubjectTable,
                  tolerance: float) -> None:
-        self.kcf = device if isinstance(device, AffineKcf) else AffineKcf.from_device(device)
+        rotary = isinstance(device, Device) and not device.is_affine
+        self._rotary = RotarySolver(device) if isinstance(device, Device) and rotary else None
+        if isinstance(device, AffineKcf):
+            self.kcf = device
+        else:
+            self.kcf = AffineKcf.linearised(device) if rotary else AffineKcf.from_device(device)
         self.subjects = population.subjects if isinstance(population, Population) else population
         if not (math.isfinite(tolerance) and tolerance > 0):
             raise PopulationError(f"tolerance must be a positive length, got {tolerance!r} m")
@@ -99,7 +106,31 @@ class Accommodator:
         #: human COR relative to the KCF origin at q = 0, (m, 2, 3); 0 where absent.
         self.target = np.where(self.present[..., None],
                                np.nan_to_num(self.subjects.cor) - self.kcf.origin0, 0.0)
-        self._general = None if self.kcf.separable is not None else _general_solver(self)
+        self._general = None if self.kcf.separable is not None or self._rotary is not None \
+            else _general_solver(self)
+
+    @property
+    def has_rotary(self) -> bool:
+        """Whether the device has rotary axes (solved by adjust's notch search)."""
+        return self._rotary is not None
+
+    @property
+    def reach(self) -> FloatArray:
+        """How far each bound may grow when ranges are "unlimited", SI per axis.
+
+        :data:`~exodesign.redesign.stops.REACH`-like 1 m for affine devices; on a device with
+        rotary axes the finite reach of :mod:`~exodesign.redesign.rotary`.
+        """
+        if self._rotary is not None:
+            return self._rotary.reach.copy()
+        return np.full(self.kcf.n_axes, 1.0)
+
+    def origins(self, q: npt.ArrayLike) -> FloatArray:
+        """Exact KCF origins (m', 2, 3), torso frame, m, for settings (m', n), SI."""
+        qa = np.atleast_2d(np.asarray(q, dtype=float))
+        if self._rotary is not None:
+            return self._rotary.origins(qa)
+        return self.kcf.origin(qa)
 
     @property
     def n(self) -> int:
@@ -118,7 +149,8 @@ class Accommodator:
         other = copy.copy(self)
         other.target = np.where(self.present[..., None], np.nan_to_num(c) - self.kcf.origin0,
                                 0.0)
-        other._general = None if self.kcf.separable is not None else _general_solver(other)
+        other._general = None if self.kcf.separable is not None or self._rotary is not None \
+            else _general_solver(other)
         return other
 
     def ranges(self) -> Ranges:
@@ -151,11 +183,17 @@ class Accommodator:
             lower: lower bounds, m, (n,) or per subject (m', n); on the notch grid.
             upper: upper bounds, same shape rules.
             rows: indices (or mask) of the subjects to evaluate; all by default.
-            continuous: ignore the notches (every axis continuous).
+            continuous: ignore the notches (every axis continuous); a device with rotary axes
+                is always solved on its notches.
         """
         idx = np.arange(self.n) if rows is None else np.arange(self.n)[np.asarray(rows)]
         lo = np.asarray(lower, dtype=float)
         hi = np.asarray(upper, dtype=float)
+        if self._rotary is not None:
+            n = self.kcf.n_axes
+            return self._rotary(self.target[idx] + self.kcf.origin0, self.present[idx],
+                                np.broadcast_to(lo, (idx.size, n)),
+                                np.broadcast_to(hi, (idx.size, n)))
         if self._general is not None:
             return self._general(idx, lo, hi, continuous)
         assert self.kcf.separable is not None

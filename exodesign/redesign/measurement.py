@@ -115,7 +115,7 @@ def measured_accommodation(acc: Accommodator, cov: npt.ArrayLike, *,
     for k in range(draws):
         e = np.einsum("sij,msj->msi", factor, rng.standard_normal((acc.n, 2, 3)))
         _, q = acc.with_cors(true + e).best(r.lower, r.upper)
-        d = np.linalg.norm(acc.kcf.origin(q) - true, axis=2)           # (m, 2)
+        d = np.linalg.norm(acc.origins(q) - true, axis=2)               # (m, 2), exact FK
         mis[k] = np.where(present, d, -np.inf).max(axis=1)
     inside = mis <= acc.tolerance + TIE
     return MeasuredAccommodation(ranges=r, tolerance=acc.tolerance, covariance=c,

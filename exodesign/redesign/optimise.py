@@ -4,6 +4,9 @@
 
 * axis-aligned, stepped sliders (the default device): the exact mixed-integer program on the
   notch lattice (:mod:`exodesign.redesign.milp`, HiGHS);
+* a device with rotary axes (no affine model): whole notches added greedily, the best
+  accommodation gain per added travel first, exact accommodation at every step
+  (:mod:`exodesign.redesign.rotary`), then pruned; not proven least-travel;
 * otherwise, an *iterative convex* method: the cover SOCP (:mod:`exodesign.redesign.cover`)
   for every candidate, then people are dropped, those pushing the bounds hardest first (the
   duals of ``L <= q_i <= U``), while the rest still reach the target; the best design seen
@@ -18,18 +21,19 @@ returned.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
-from exodesign.exceptions import PopulationError
+from exodesign.device import AdjustmentAxis
+from exodesign.exceptions import DeviceError, PopulationError
 from exodesign.redesign import cover as cover_mod
 from exodesign.redesign.accommodation import TIE, Accommodator, fraction
 from exodesign.redesign.milp import build_lattice_problem, solve_lattice_problem
 from exodesign.redesign.ranges import Ranges, snap
-from exodesign.redesign.stops import REACH, mirrored_bounds, unbounded
+from exodesign.redesign.stops import REACH, mirrored_bounds, reach_of, unbounded
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -49,7 +53,8 @@ class RangeDesign:
         fraction_base: accommodation by ``base``.
         fraction: accommodation by ``ranges`` (recomputed exactly).
         axis_weights: cost per m of added travel, per axis.
-        method: ``none needed``, ``milp``, ``socp`` or ``iterative convex``.
+        method: ``none needed``, ``milp``, ``socp``, ``iterative convex`` or (a device with
+            rotary axes) ``greedy notches``.
         optimal: whether the design is proven least-travel (for its lattice: whole notches
             on stepped axes).
         lower_bound: a proven lower bound on the weighted added travel, m (0 if unknown).
@@ -81,11 +86,12 @@ class RangeDesign:
         """Weighted added travel, m (what was minimised)."""
         return self.ranges.added_travel(self.base, self.axis_weights)
 
-    def added_mm(self) -> dict[str, list[float]]:
-        """``{axis: [added below, added above]}`` in mm."""
+    def added_mm(self, axes: Sequence[AdjustmentAxis] | None = None) -> dict[str, list[float]]:
+        """``{axis: [added below, added above]}`` in mm (degrees for rotary ``axes``)."""
         down, up = self.added
-        return {n: [round(float(a) * 1e3, 6) + 0.0, round(float(b) * 1e3, 6) + 0.0]
-                for n, a, b in zip(self.ranges.names, down, up, strict=True)}
+        scale = [1e3] * len(down) if axes is None else [a.scale for a in axes]
+        return {n: [round(float(a) * k, 6) + 0.0, round(float(b) * k, 6) + 0.0]
+                for n, a, b, k in zip(self.ranges.names, down, up, scale, strict=True)}
 
 
 def _groups(acc: Accommodator, symmetric: bool) -> IntArray:
@@ -187,7 +193,7 @@ def optimise_ranges(acc: Accommodator, target: float = 0.95, *, base: Ranges | N
     if frac0 >= target - TIE:
         return _design(acc, base, base, target, w, "none needed", True, 0.0, frac0)
     reach = REACH if max_extension is None else float(max_extension)
-    reachable = acc.evaluate(unbounded(acc, base, reach)).accommodated
+    reachable = acc.evaluate(unbounded(acc, base, max_extension)).accommodated
     best_frac = fraction(reachable, acc.weight)
     if best_frac < target - TIE:
         raise PopulationError(
@@ -223,6 +229,13 @@ def optimise_ranges(acc: Accommodator, target: float = 0.95, *, base: Ranges | N
                       "iterative convex"))
         ranges, method = min(found, key=lambda f: f[0].added_travel(base, w))
         return _design(acc, base, ranges, target, w, method, False, 0.0, frac0)
+    if acc.has_rotary:
+        # No affine model to propose ranges from: grow whole notches greedily from the base
+        # (exact accommodation at every step), then prune.
+        note(0.3, "greedy notches")
+        ranges = _greedy_notches(acc, base, target, w, groups, reach_of(acc, max_extension))
+        note(1.0, "done")
+        return _design(acc, base, ranges, target, w, "greedy notches", False, 0.0, frac0)
     ranges = _peel(acc, base, cand, need, w, groups, max_extension, note)
     if np.any(acc.kcf.step > 0):
         ranges = _notch_repair(acc, base, ranges, target, w, groups)
@@ -244,12 +257,15 @@ def cover_all(acc: Accommodator, subjects: npt.ArrayLike, *, base: Ranges | None
     Raises:
         PopulationError: a chosen subject that no ranges within ``max_extension`` accommodate.
     """
+    if acc.has_rotary:
+        raise DeviceError("cover_all needs prismatic adjustment axes (an affine device); use "
+                          "optimise_ranges(target=...) for a device with rotary axes")
     mask = np.asarray(subjects, dtype=bool)
     w = _weights(acc, axis_weights)
     base = snap(acc.kcf, base or acc.ranges())
     base_acc = acc.evaluate(base)
     reach = REACH if max_extension is None else float(max_extension)
-    reachable = acc.evaluate(unbounded(acc, base, reach)).accommodated
+    reachable = acc.evaluate(unbounded(acc, base, max_extension)).accommodated
     if np.any(mask & ~reachable):
         i = int(np.flatnonzero(mask & ~reachable)[0])
         raise PopulationError(f"subject {acc.subjects.ids[i]!r} cannot be accommodated by "
@@ -370,6 +386,56 @@ def _shrink(acc: Accommodator, base: Ranges, ranges: Ranges, target: float, w: F
         if not moved:
             break
     return _with_ext(base, ext, groups)
+
+
+def _greedy_notches(acc: Accommodator, base: Ranges, target: float, w: FloatArray,
+                    groups: IntArray, reach: FloatArray) -> Ranges:
+    """Add the notch with the best accommodation gain per cost until the target holds.
+
+    When no single notch gains, every group that can still grow (within ``reach``) gets one
+    (the target is known to be reachable there); then notches are pruned one by one while the
+    target holds. Exact accommodation at every step; not proven least-travel.
+    """
+    step_d = np.repeat(acc.kcf.step, 2)
+    n_g = int(groups.max()) + 1
+    step_g = np.array([step_d[groups == g].max() for g in range(n_g)])
+    cost_g = np.array([float(np.sum(np.repeat(w, 2)[groups == g] * step_d[groups == g]))
+                       for g in range(n_g)])
+    reach_d = np.repeat(reach, 2)
+    top = np.array([np.floor(reach_d[groups == g].min() / step_g[g] + 1e-9)
+                    for g in range(n_g)])
+    k = np.zeros(n_g)
+
+    def make(kk: FloatArray) -> Ranges:
+        return _with_ext(base, kk * step_g, groups)
+
+    cur = acc.fraction(make(k))
+    while cur < target - TIE:
+        open_g = np.flatnonzero(k < top)
+        if open_g.size == 0:
+            raise PopulationError(f"target {target:g} cannot be reached within the reach")
+        gains = []
+        for g in open_g:
+            kk = k.copy()
+            kk[g] += 1
+            gains.append(((acc.fraction(make(kk)) - cur) / cost_g[g], -g))
+        gain, g_best = max(gains)
+        if gain > 0:
+            k[-g_best] += 1
+        else:
+            k[open_g] += 1
+        cur = acc.fraction(make(k))
+    while True:
+        options = []
+        for g in np.flatnonzero(k > 0):
+            kk = k.copy()
+            kk[g] -= 1
+            if acc.fraction(make(kk)) >= target - TIE:
+                options.append((cost_g[g], -g))
+        if not options:
+            break
+        k[-max(options)[1]] -= 1
+    return make(k)
 
 
 def _notch_repair(acc: Accommodator, base: Ranges, ranges: Ranges, target: float,

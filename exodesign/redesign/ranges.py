@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from exodesign.device import AdjustmentAxis
 from exodesign.device.affine import AffineKcf
 from exodesign.exceptions import DeviceError
 
@@ -97,10 +98,11 @@ class Ranges:
         return bool(np.all(self.lower <= other.lower + _GRID_TOL)
                     and np.all(self.upper >= other.upper - _GRID_TOL))
 
-    def to_mm(self) -> dict[str, list[float]]:
-        """``{axis: [lower_mm, upper_mm]}`` rounded to 1e-6 mm."""
-        return {n: [round(float(a) * 1e3, 6) + 0.0, round(float(b) * 1e3, 6) + 0.0]
-                for n, a, b in zip(self.names, self.lower, self.upper, strict=True)}
+    def to_mm(self, axes: Sequence[AdjustmentAxis] | None = None) -> dict[str, list[float]]:
+        """``{axis: [lower_mm, upper_mm]}`` rounded to 1e-6 (degrees for rotary ``axes``)."""
+        scale = [1e3] * len(self.names) if axes is None else [a.scale for a in axes]
+        return {n: [round(float(a) * k, 6) + 0.0, round(float(b) * k, 6) + 0.0]
+                for n, a, b, k in zip(self.names, self.lower, self.upper, scale, strict=True)}
 
 
 def snap(kcf: AffineKcf, ranges: Ranges) -> Ranges:

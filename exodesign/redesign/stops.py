@@ -105,15 +105,36 @@ class BoundStops:
         return int((~self.reachable).sum())
 
 
-def unbounded(acc: Accommodator, ranges: Ranges, reach: float = REACH) -> Ranges:
-    """``ranges`` grown by ``reach`` at both ends (whole notches on stepped axes)."""
+def reach_of(acc: Accommodator, reach: float | None = None) -> FloatArray:
+    """Per-axis growth of "unlimited" ranges, SI per axis.
+
+    ``reach`` (default :data:`REACH`) on every axis, capped at the finite reach of a device with
+    rotary axes.
+    """
+    if reach is None:
+        return acc.reach
+    if acc.reach.max() < REACH:
+        return np.minimum(float(reach), acc.reach)
+    return np.full(acc.kcf.n_axes, float(reach))
+
+
+def unbounded(acc: Accommodator, ranges: Ranges, reach: float | None = None) -> Ranges:
+    """``ranges`` grown by ``reach`` at both ends (whole notches on stepped axes).
+
+    ``reach`` defaults to :data:`REACH`; on a device with rotary axes it is capped at the
+    accommodator's finite reach (:attr:`Accommodator.reach`).
+    """
     step = acc.kcf.step
-    grow = np.where(step > 0, np.ceil(reach / np.where(step > 0, step, 1.0)) * step, reach)
+    far = reach_of(acc, reach)
+    grow = np.where(step > 0, np.ceil(far / np.where(step > 0, step, 1.0)) * step, far)
     return ranges.extended(grow, grow)
 
 
 def ideal_settings(acc: Accommodator) -> FloatArray:
     """Each person's best setting with no range limits and no notches, SI, (m, n)."""
+    if acc.reach.max() < REACH:                     # rotary axes: on notches, finite reach
+        r = unbounded(acc, acc.ranges())
+        return acc.best(r.lower, r.upper)[1]
     big = np.full(acc.kcf.n_axes, REACH * 10)
     return acc.best(-big, big, continuous=True)[1]
 
@@ -170,7 +191,7 @@ def _stem(name: str) -> str:
 
 
 def bound_needs(acc: Accommodator, ranges: Ranges, groups: tuple[BoundGroup, ...],
-                base: Accommodation | None = None, reach: float = REACH) -> FloatArray:
+                base: Accommodation | None = None, reach: float | None = None) -> FloatArray:
     """Least extension of each group of bounds alone that accommodates each person, m.
 
     Returns an (m, len(groups)) array: 0 for people already accommodated, ``inf`` when the
@@ -182,8 +203,10 @@ def bound_needs(acc: Accommodator, ranges: Ranges, groups: tuple[BoundGroup, ...
     rows = np.flatnonzero(~base.accommodated)
     if rows.size == 0:
         return needs
+    far = reach_of(acc, reach)
     for col, group in enumerate(groups):
         step = float(acc.kcf.step[group.members[0][0]])
+        group_reach = float(far[group.members[0][0]])
 
         def ok(ext: FloatArray, sub: npt.NDArray[np.int64],
                group: BoundGroup = group) -> BoolArray:
@@ -197,7 +220,7 @@ def bound_needs(acc: Accommodator, ranges: Ranges, groups: tuple[BoundGroup, ...
             return acc.accommodated(lo, hi, sub)
 
         if step > 0:
-            top = float(np.ceil(reach / step))
+            top = float(np.ceil(group_reach / step))
             k_lo = np.zeros(rows.size)                 # known: not accommodated
             k_hi = np.full(rows.size, top)
             fine = ok(k_hi * step, rows)
@@ -212,7 +235,7 @@ def bound_needs(acc: Accommodator, ranges: Ranges, groups: tuple[BoundGroup, ...
             needs[rows, col] = np.where(fine, k_hi * step, np.inf)
         else:
             e_lo = np.zeros(rows.size)
-            e_hi = np.full(rows.size, reach)
+            e_hi = np.full(rows.size, group_reach)
             fine = ok(e_hi, rows)
             sub = np.flatnonzero(fine)
             for _ in range(_CONT_ITER):

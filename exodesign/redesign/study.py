@@ -111,15 +111,15 @@ class Study:
             "held_on_body_mm": {a.name: round(a.to_display(float(v)), 6) + 0.0
                                 for a, v in zip(self.device.axes, self.on_body.ranges.lower,
                                                 strict=True) if not a.on_body},
-            "current_ranges_mm": self.current.ranges.to_mm(),
-            "ranges_mm": d.ranges.to_mm(),
+            "current_ranges_mm": self.current.ranges.to_mm(self.device.axes),
+            "ranges_mm": d.ranges.to_mm(self.device.axes),
             "accommodated_fraction_redesign": self.redesign.fraction,
             "n_accommodated_redesign": self.redesign.n_accommodated,
             "accommodated_fraction_on_body_redesign": self.on_body_redesign.fraction,
             "needs_doffing_fraction_redesign": (self.redesign.fraction
                                                 - self.on_body_redesign.fraction),
             "added_travel_mm": round(d.added_travel * 1e3, 6) + 0.0,
-            "added_mm": d.added_mm(),
+            "added_mm": d.added_mm(self.device.axes),
             "redesign": {"method": d.method, "optimal": d.optimal,
                          "weighted_added_travel_mm": round(d.cost * 1e3, 6) + 0.0,
                          "lower_bound_mm": round(d.lower_bound * 1e3, 6) + 0.0,
@@ -144,7 +144,8 @@ class Study:
         if self.front is not None:
             out["pareto_front"] = [{"added_travel_mm": round(x.cost * 1e3, 6) + 0.0,
                                     "accommodated_fraction": x.fraction,
-                                    "ranges_mm": x.ranges.to_mm()} for x in self.front.designs]
+                                    "ranges_mm": x.ranges.to_mm(self.device.axes)}
+                                   for x in self.front.designs]
         return out
 
 
