@@ -314,7 +314,8 @@ def _text(s: dict[str, Any]) -> str:
     for axis, (lo, hi) in s["ranges_mm"].items():
         old = s["current_ranges_mm"][axis]
         add = s["added_mm"][axis]
-        lines.append(f"  {axis:<14} [{old[0]:+g}, {old[1]:+g}] -> [{lo:+g}, {hi:+g}] mm"
+        unit = s.get("units", {}).get(axis, "mm")
+        lines.append(f"  {axis:<14} [{old[0]:+g}, {old[1]:+g}] -> [{lo:+g}, {hi:+g}] {unit}"
                      f"{f'  (+{add[0]:g} below, +{add[1]:g} above)' if any(add) else ''}")
     for w in s["warnings"]:
         lines.append(f"warning: {w}")

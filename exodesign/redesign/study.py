@@ -111,6 +111,7 @@ class Study:
             "held_on_body_mm": {a.name: round(a.to_display(float(v)), 6) + 0.0
                                 for a, v in zip(self.device.axes, self.on_body.ranges.lower,
                                                 strict=True) if not a.on_body},
+            "units": {a.name: a.unit for a in self.device.axes},
             "current_ranges_mm": self.current.ranges.to_mm(self.device.axes),
             "ranges_mm": d.ranges.to_mm(self.device.axes),
             "accommodated_fraction_redesign": self.redesign.fraction,
