@@ -66,18 +66,20 @@ def timed(fn, repeat: int) -> list[float]:  # type: ignore[no-untyped-def]
 def bench_latency(device: Device, repeat: int) -> None:
     rng = np.random.default_rng(1)
     cases = [{s: rng.normal(size=3) * 0.025 for s in SIDES} for _ in range(repeat)]
-    recommend(device, cases[0])  # warm: cvxpy compilations, Pinocchio data
+    recommend(device, cases[0], objective="mean")  # warm: cvxpy compilations, Pinocchio data
     it = iter(cases)
-    t_rec = timed(lambda: recommend(device, next(it)), repeat)
+    t_rec = timed(lambda: recommend(device, next(it), objective="mean"), repeat)
     it = iter(cases)
-    t_cont = timed(lambda: recommend(device, next(it), stepped=False), repeat)
+    t_cont = timed(lambda: recommend(device, next(it), stepped=False, objective="mean"),
+                   repeat)
     o = device.kcf_origin()
     it = iter(cases)
     t_naive = timed(lambda: naive_cvxpy(device, {s: o[s] + c for s, c in next(it).items()},
                                         "mean"), repeat)
     it = iter(cases[:20])
     t_prod = timed(lambda: naive_full_product(device, next(it)), 20)
-    agree = max(abs(recommend(device, c).full.objective - naive_full_product(device, c))
+    agree = max(abs(recommend(device, c, objective="mean").full.objective
+                    - naive_full_product(device, c))
                 for c in cases[:20])
     med = statistics.median
     print("one bilateral recommendation (warm, median over "

@@ -120,7 +120,9 @@ def run_scenario(device, sc: Scenario, seed: int, n_samples: int):
     o0 = device.kcf_origin(centred)
     notes = {"unmeasurable": 0, "no_recommendation": 0, "limits": {}, "reasons": []}
     shoulders: list[Shoulder] = []
-    # Oracles: the best setting for the TRUE CORs, on the notches, mean over both sides.
+    # Oracles: the best setting for the TRUE CORs, on the notches, mean over both sides. The
+    # paper reports mean misalignment, so this study recommends with objective='mean' too
+    # (the tool's default is rms, docs/adjustment_and_studies.md).
     truth = {s: cor[:, k] for k, s in enumerate(SIDES)}
     need = np.abs(np.concatenate([cor[:, 0] - o0["right"], cor[:, 1] - o0["left"]])).max()
     wide = np.array([math.ceil((need + 0.02) / a.step) * a.step for a in device.axes])
@@ -146,8 +148,9 @@ def run_scenario(device, sc: Scenario, seed: int, n_samples: int):
             notes["unmeasurable"] += 1
             continue
         try:
-            adj = recommend(device, {s: first[s][2] for s in SIDES}, centred)
-            adj_kasa = recommend(device, {s: first[s][3] for s in SIDES}, centred)
+            adj = recommend(device, {s: first[s][2] for s in SIDES}, centred, objective="mean")
+            adj_kasa = recommend(device, {s: first[s][3] for s in SIDES}, centred,
+                                 objective="mean")
         except (AdjustmentError, FitError) as exc:
             notes["no_recommendation"] += 1
             notes["reasons"].append(str(exc).split(":")[0])
@@ -290,7 +293,7 @@ def example_figure(device, sc: Scenario, seed: int, wearer: int, n_samples: int)
     for j, side in enumerate(SIDES):
         trial, _ = measure(device, side, cor[j], centred, base + j, n_samples=n_samples)
         fits[side] = (trial, fit_trial(trial, device))
-    adj = recommend(device, {s: fits[s][1] for s in SIDES}, centred)
+    adj = recommend(device, {s: fits[s][1] for s in SIDES}, centred, objective="mean")
     plan = adj.on_body
     second, _ = measure(device, "right", cor[0], plan.setting, base + 2, n_samples=n_samples)
     seg1 = fit_segments(fits["right"][0], device)
