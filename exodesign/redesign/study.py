@@ -106,7 +106,8 @@ class Study:
             "n_accommodated": self.current.n_accommodated,
             "accommodated_fraction_on_body": self.on_body.fraction,
             "n_accommodated_on_body": self.on_body.n_accommodated,
-            "needs_doffing_fraction": self.current.fraction - self.on_body.fraction,
+            "needs_doffing_fraction": fraction(self.current.accommodated
+                                               & ~self.on_body.accommodated, subj.weight),
             "on_body_axes": [a.name for a in self.device.axes if a.on_body],
             "held_on_body_mm": {a.name: round(a.to_display(float(v)), 6) + 0.0
                                 for a, v in zip(self.device.axes, self.on_body.ranges.lower,
@@ -117,8 +118,8 @@ class Study:
             "accommodated_fraction_redesign": self.redesign.fraction,
             "n_accommodated_redesign": self.redesign.n_accommodated,
             "accommodated_fraction_on_body_redesign": self.on_body_redesign.fraction,
-            "needs_doffing_fraction_redesign": (self.redesign.fraction
-                                                - self.on_body_redesign.fraction),
+            "needs_doffing_fraction_redesign": fraction(
+                self.redesign.accommodated & ~self.on_body_redesign.accommodated, subj.weight),
             "added_travel_mm": round(d.added_travel * 1e3, 6) + 0.0,
             "added_mm": d.added_mm(self.device.axes),
             "redesign": {"method": d.method, "optimal": d.optimal,
