@@ -13,10 +13,11 @@ the scales' notches puts both KCF origins within the tolerance of the shoulder C
    range reaches 95 % at 5 mm: the notches alone leave up to 5 mm (height) and 2.5 mm (width,
    depth) per axis;
 5. the accommodation / added-travel Pareto fronts and the growth curves (figures);
-6. the designer's table: notch pitch 10 / 5 / 2.5 mm x back height adjustable while worn or
-   not x every bound grown by 0 / 10 / 20 / 30 mm -> accommodation (with and without taking
-   the device off), 95th percentile misalignment, and accommodation when the device is set
-   from a COR *estimate* with 1 mm or 3 mm error (SD per axis) instead of the true COR.
+6. the designer's table (10 mm and 5 mm tolerance): notch pitch 10 / 5 / 2.5 mm x back height
+   adjustable while worn or not x every bound grown by 0 / 10 / 20 / 30 mm -> accommodation
+   (with and without taking the device off), 95th percentile misalignment, and accommodation
+   when the device is set from a COR *estimate* with 1 mm or 3 mm error (SD per axis) instead
+   of the true COR.
 
 Run:
     python studies/range_redesign.py            # the whole population, about a minute
@@ -303,7 +304,7 @@ def main(argv: list[str] | None = None) -> int:
 
     lines += [
         "",
-        "## 6. The designer's table (10 mm tolerance, all)",
+        "## 6. The designer's table (all)",
         "",
         "Every axis on one notch pitch; the back height adjustable while worn or not (the "
         "default device must be taken off for it, Ott et al. 2025); every bound grown by the "
@@ -316,9 +317,10 @@ def main(argv: list[str] | None = None) -> int:
         f"{DRAWS} seeded draws per person). For scale: the KCR bound of the paper's circle "
         "over a 30° cap in 10 s is 0.2 mm RMS, over 15° 0.8 mm (protocols.md); real trials "
         "carry systematic errors beyond that.",
-        "",
-        *designer_table(device, people["all"], 10.0, args.seed),
     ]
+    for tol_mm in (10.0, 5.0):
+        lines += ["", f"**{tol_mm:g} mm tolerance**", "",
+                  *designer_table(device, people["all"], tol_mm, args.seed)]
     log(f"designer's table ({time.perf_counter() - t0:.0f} s)")
 
     design95 = designs[10.0, "all"][0.95]
