@@ -18,7 +18,7 @@ def _population(device: Device, n: int, seed: int) -> dict[str, np.ndarray]:
     return {s: o[s] + rng.normal(size=(n, 3)) * 0.025 for s in ("right", "left")}
 
 
-@pytest.mark.parametrize("objective", ["worst", "mean"])
+@pytest.mark.parametrize("objective", ["worst", "mean", "rms"])
 def test_stepped_batch_equals_recommend(device: Device, objective: str) -> None:
     h = _population(device, 12, 1)
     batch = recommend_batch(device, h, objective=objective)  # type: ignore[arg-type]
@@ -32,7 +32,7 @@ def test_stepped_batch_equals_recommend(device: Device, objective: str) -> None:
             assert batch.residual[s][i] == pytest.approx(adj.full.residual[s], abs=1e-12)
 
 
-@pytest.mark.parametrize("objective", ["worst", "mean"])
+@pytest.mark.parametrize("objective", ["worst", "mean", "rms"])
 def test_continuous_batch_equals_the_convex_program(device: Device, objective: str) -> None:
     h = _population(device, 8, 2)
     h["right"][0] = device.kcf_origin()["right"] + [0.0, -0.010, 0.0]  # a flat-height case

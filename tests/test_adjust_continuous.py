@@ -57,6 +57,8 @@ def _bilateral_brute(device: Device, cors: dict[str, np.ndarray], agg: str
 
     def f(x: float) -> float:
         r = [_side_lsq(device, s, c, {h: x})[1] for s, c in cors.items()]
+        if agg == "rms":
+            return float(np.sqrt(np.mean(np.square(r))))
         return float(np.mean(r) if agg == "mean" else np.max(r))
 
     grid = np.linspace(lo, hi, 61)
@@ -66,7 +68,7 @@ def _bilateral_brute(device: Device, cors: dict[str, np.ndarray], agg: str
     return float(res.x), float(min(res.fun, f(grid[k])))
 
 
-@pytest.mark.parametrize("agg", ["mean", "worst"])
+@pytest.mark.parametrize("agg", ["rms", "mean", "worst"])
 def test_bilateral_equals_brute_force_over_shared_axis(device: Device, agg: str) -> None:
     rng = np.random.default_rng(11)
     for _ in range(5):
