@@ -83,7 +83,11 @@ def candidate_origins(device: Device, side: Side, Q: FloatArray, q_ref: FloatArr
         lin = linearise(device, q_ref)
         return lin.origin[side] + (Q - q_ref) @ lin.jacobian[side].T
     out = np.empty((Q.shape[0], 3))
-    combos, inverse = np.unique(Q[:, rot], axis=0, return_inverse=True)
+    if len(rot) == 1:                   # one rotary axis: a 1-D unique (much faster)
+        values, inverse = np.unique(Q[:, rot[0]], return_inverse=True)
+        combos = values[:, None]
+    else:
+        combos, inverse = np.unique(Q[:, rot], axis=0, return_inverse=True)
     inverse = inverse.reshape(-1)
     for u, combo in enumerate(combos):
         q_u = q_ref.copy()
