@@ -172,3 +172,16 @@ def test_what_if_device_exports_its_scales(device: Device, tmp_path) -> None:  #
     acc_a, acc_b = Accommodator(dev, POP, TOL), Accommodator(back, POP, TOL)
     np.testing.assert_allclose(acc_a.evaluate().misalignment, acc_b.evaluate().misalignment,
                                atol=1e-12)
+
+
+def test_on_body_held_at_a_given_setting(device: Device) -> None:
+    """Off-body axes at the current setting (height +10 mm) instead of centred."""
+    acc = Accommodator(device, POP, TOL)
+    got = on_body_accommodation(acc, setting={"height": 0.010})
+    raised = what_if(device, ranges={"height": (0.0, 0.020)})    # centre +10 mm, same notches
+    mis_b, _ = brute(raised, hold_off_body=True)
+    np.testing.assert_allclose(got.misalignment, mis_b, atol=1e-12)
+    with pytest.raises(DeviceError, match="between notches"):
+        on_body_accommodation(acc, setting={"height": 0.005})
+    with pytest.raises(DeviceError, match="outside its range"):
+        on_body_accommodation(acc, setting={"height": 0.05})

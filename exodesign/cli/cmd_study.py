@@ -26,6 +26,8 @@ from exodesign.cli._common import (
     number,
     positive_mm,
     seed,
+    setting_display,
+    setting_from_display,
 )
 from exodesign.device import Device
 from exodesign.population import (
@@ -141,6 +143,9 @@ def register(sub: Any) -> None:
     p.add_argument("--range-mm", type=_spans, default=None, metavar="NAME=LO:HI,...",
                    help="what-if: range of these axes, mm (degrees for rotary axes); the "
                    "redesign and the Pareto front grow these ranges")
+    p.add_argument("--setting-mm", type=setting_display, default=None, metavar="NAME=V,...",
+                   help="current setting (mm; degrees for rotary axes) at which the axes that "
+                   "need the device taken off stay for the on-body answers; default centred")
     p.add_argument("--figures", type=Path, default=None, metavar="DIR",
                    help="write accommodation curves, Pareto front and COR cloud (PNG) here")
     p.add_argument("--export", type=Path, default=None, metavar="DIR",
@@ -251,6 +256,8 @@ def run(args: argparse.Namespace) -> int:
                           max_extension=None if args.max_extension_mm is None
                           else args.max_extension_mm * 1e-3,
                           time_limit=args.time_limit, explore=args.figures is not None,
+                          setting=None if args.setting_mm is None
+                          else setting_from_display(device, args.setting_mm),
                           progress=bar)
         summary = study.summary()
         if changes:

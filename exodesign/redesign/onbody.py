@@ -13,6 +13,7 @@ whose cumulative weight reaches the level).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -52,9 +53,17 @@ def on_body_ranges(acc: Accommodator, ranges: Ranges | None = None,
         if name not in r.names:
             raise DeviceError(f"setting: unknown axis {name!r}; axes are {', '.join(r.names)}")
         j = r.names.index(name)
-        if not (r.lower[j] - 1e-12 <= value <= r.upper[j] + 1e-12):
-            raise DeviceError(f"setting of axis {name!r} = {value * 1e3:g} mm is outside its "
-                              f"range [{r.lower[j] * 1e3:g}, {r.upper[j] * 1e3:g}] mm")
+        a = acc.kcf.axes[j]
+        shown = f"{a.to_display(value):g} {a.unit}"
+        if not (math.isfinite(value) and r.lower[j] - 1e-12 <= value <= r.upper[j] + 1e-12):
+            raise DeviceError(f"setting of axis {name!r} = {shown} is outside its range "
+                              f"[{a.to_display(r.lower[j]):g}, {a.to_display(r.upper[j]):g}] "
+                              f"{a.unit}")
+        if a.step > 0 and abs((value - r.lower[j]) / a.step
+                              - round((value - r.lower[j]) / a.step)) > 1e-6:
+            raise DeviceError(f"setting of axis {name!r} = {shown} is between notches (step "
+                              f"{a.to_display(a.step):g} {a.unit} from "
+                              f"{a.to_display(r.lower[j]):g} {a.unit})")
         q[j] = value
     lo, hi = r.lower.copy(), r.upper.copy()
     for j, a in enumerate(acc.kcf.axes):

@@ -11,6 +11,7 @@ both plans as mean, median and 95th percentile.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -161,6 +162,7 @@ def run_study(device: Device, population: Population, tolerance: float = 0.010,
               target: float = 0.95, *, symmetric: bool = False,
               axis_weights: npt.ArrayLike | None = None, max_extension: float | None = None,
               time_limit: float = 60.0, explore: bool = False,
+              setting: Mapping[str, float] | None = None,
               progress: Progress | None = None) -> Study:
     """Accommodation by the device, per-bound stops, and the least-travel redesign.
 
@@ -174,6 +176,9 @@ def run_study(device: Device, population: Population, tolerance: float = 0.010,
         max_extension: most a bound may grow, m.
         time_limit: seconds for each mixed-integer solve.
         explore: also compute growth curves and the Pareto front (for figures).
+        setting: the current setting (axis → SI value) at which the axes that need the device
+            taken off stay for the on-body answers; default centred (the redesign: the centre
+            of its ranges).
         progress: called with (fraction done, what).
     """
     note = progress or (lambda _f, _m: None)
@@ -210,6 +215,6 @@ def run_study(device: Device, population: Population, tolerance: float = 0.010,
     note(1.0, "done")
     return Study(device=device, population=population, accommodator=acc, current=current,
                  stops=stops, design=design, redesign=acc.evaluate(design.ranges),
-                 symmetric=symmetric, on_body=on_body_accommodation(acc),
-                 on_body_redesign=on_body_accommodation(acc, design.ranges),
+                 symmetric=symmetric, on_body=on_body_accommodation(acc, setting=setting),
+                 on_body_redesign=on_body_accommodation(acc, design.ranges, setting),
                  curves=curves, front=front, warnings=warnings)
