@@ -103,3 +103,33 @@ def test_constructed_ties_agree_with_the_per_user_recommendation() -> None:
         assert adj.full.objective == pytest.approx(ours[i], abs=1e-12)
     half = np.hypot(0.5 * dev.axis("height").step, 0.5 * dev.axis("width_right").step)
     assert ours[0] == pytest.approx(half, abs=1e-12)           # the tie is where it was built
+
+
+def general_device(folder) -> Device:  # type: ignore[no-untyped-def]
+    """The default device with its right width slider tilted 20° forward (not axis-aligned)."""
+    from exodesign._resources import urdf_dir
+
+    urdf = (urdf_dir() / "lucy_like.urdf").read_text()
+    head, tail = urdf.split('<joint name="width_right"', 1)
+    tail = tail.replace('<axis xyz="0 0 1"/>', '<axis xyz="0.3420201 0 0.9396926"/>', 1)
+    (folder / "tilted.urdf").write_text(head + '<joint name="width_right"' + tail)
+    spec = (urdf_dir() / "lucy_like.toml").read_text().replace('"lucy_like.urdf"',
+                                                                 '"tilted.urdf"')
+    (folder / "tilted.toml").write_text(spec)
+    return Device.load(folder / "tilted.toml")
+
+
+def test_batch_and_general_accommodation_agree(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    dev = general_device(tmp_path)
+    acc = Accommodator(dev, population(np.random.default_rng(5), dev, 20), TOL)
+    assert acc.kcf.separable is None                       # the general (SOCP + window) path
+    pop = population(np.random.default_rng(5), dev, 20)
+    ours = acc.evaluate()
+    theirs = batch_values(dev, pop, stepped=True)
+    # the general path reports the continuous optimum (a lower bound) for people it cannot fit
+    fit = ours.accommodated
+    np.testing.assert_allclose(ours.misalignment[fit], theirs[fit], rtol=0, atol=1e-12)
+    assert np.array_equal(fit, theirs <= TOL + 1e-12)
+    assert np.all(ours.misalignment[~fit] <= theirs[~fit] + 1e-9)
+    mis_c, _ = acc.best(dev.lower, dev.upper, continuous=True)
+    np.testing.assert_allclose(mis_c, batch_values(dev, pop, stepped=False), rtol=0, atol=1e-6)
