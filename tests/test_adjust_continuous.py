@@ -9,9 +9,9 @@ from scipy.optimize import lsq_linear, minimize_scalar
 from exodesign import Device
 from exodesign.adjust import Objective, build_adjustment_problem, recommend
 from exodesign.adjust.bilateral import split_axes
-from exodesign.adjust.kinematics import linearise
 from exodesign.adjust.targets import SideTargets
 from exodesign.adjust.unconstrained import unconstrained_optimum
+from exodesign.device.kinematics import linearise
 
 
 def _serving(device: Device, side: str) -> np.ndarray:
@@ -57,6 +57,8 @@ def _bilateral_brute(device: Device, cors: dict[str, np.ndarray], agg: str
 
     def f(x: float) -> float:
         r = [_side_lsq(device, s, c, {h: x})[1] for s, c in cors.items()]
+        if agg == "rms":
+            return float(np.sqrt(np.mean(np.square(r))))
         return float(np.mean(r) if agg == "mean" else np.max(r))
 
     grid = np.linspace(lo, hi, 61)
@@ -66,7 +68,7 @@ def _bilateral_brute(device: Device, cors: dict[str, np.ndarray], agg: str
     return float(res.x), float(min(res.fun, f(grid[k])))
 
 
-@pytest.mark.parametrize("agg", ["mean", "worst"])
+@pytest.mark.parametrize("agg", ["rms", "mean", "worst"])
 def test_bilateral_equals_brute_force_over_shared_axis(device: Device, agg: str) -> None:
     rng = np.random.default_rng(11)
     for _ in range(5):

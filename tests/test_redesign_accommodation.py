@@ -12,10 +12,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from exodesign import Device
+from exodesign.device.affine import _separable
 from exodesign.exceptions import DeviceError, PopulationError
 from exodesign.population import Population
 from exodesign.redesign import Accommodator, AffineKcf, Ranges
-from exodesign.redesign.kinematics import _separable
 from exodesign.redesign.stops import bound_stops, mirrored_bounds, unbounded
 
 DEVICE = Device.default()
@@ -216,7 +216,8 @@ def test_bad_inputs() -> None:
         Ranges.from_mm(KCF, {"tilt": [0, 1]})
 
 
-def test_rotary_devices_are_refused() -> None:
+def test_the_affine_form_refuses_rotary_devices() -> None:
+    """(Accommodation of rotary devices goes through adjust's search: test_redesign_rotary.)"""
     from pathlib import Path
 
     tilt = Path(__file__).parent / "data" / "lucy_tilt.toml"

@@ -24,10 +24,10 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.adjust.bilateral import AxisSplit
-from exodesign.adjust.kinematics import Linearisation
 from exodesign.adjust.objective import TIE_BAND, Objective
 from exodesign.adjust.targets import SideTargets
 from exodesign.device import Side
+from exodesign.device.kinematics import Linearisation
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -110,8 +110,7 @@ def unconstrained_optimum(lin: Linearisation, targets: Mapping[Side, SideTargets
                     for uu, uv, vv, sd in coef.values()]
 
         def f(xx: float) -> float:
-            r = side_values(xx)
-            return sum(r) / len(r) if objective.aggregate == "mean" else max(r)
+            return float(objective.combine([np.asarray(v) for v in side_values(xx)]))
 
         mins = [uv / vv for uu, uv, vv, sd in coef.values() if vv > 1e-30]
         if mins:

@@ -1,10 +1,17 @@
 """A population study: accommodation now, who is stopped by what, the recommended redesign.
 
+Accommodation is answered twice: with every axis free (``accommodated_fraction``) and with the
+axes that need the device taken off left at the current, centred setting
+(``accommodated_fraction_on_body``, :mod:`~exodesign.redesign.onbody`); the difference is the
+share that needs doffing. Misalignment after adjustment (the worse shoulder's best) is given for
+both plans as mean, median and 95th percentile.
+
 :func:`run_study` is what ``exodesign study`` runs; :meth:`Study.summary` is its JSON (mm).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -15,6 +22,7 @@ from exodesign.device import Device
 from exodesign.population import Population
 from exodesign.redesign.accommodation import Accommodation, Accommodator, fraction
 from exodesign.redesign.explore import GrowthCurves, ParetoFront, growth_curves, pareto_front
+from exodesign.redesign.onbody import misalignment_stats, on_body_accommodation
 from exodesign.redesign.optimise import Progress, RangeDesign, optimise_ranges
 from exodesign.redesign.stops import BoundStops, bound_stops
 
@@ -36,6 +44,8 @@ class Study:
         design: the recommended redesign.
         redesign: accommodation by the redesigned ranges.
         symmetric: whether mirrored axes were made to grow alike.
+        on_body: accommodation with the off-body axes held at the current (centred) setting.
+        on_body_redesign: the same for the redesigned ranges (held at their centre).
         curves: growth curves (when explored).
         front: Pareto front (when explored).
         warnings: things the user should know.
@@ -49,6 +59,8 @@ class Study:
     design: RangeDesign
     redesign: Accommodation
     symmetric: bool
+    on_body: Accommodation
+    on_body_redesign: Accommodation
     curves: GrowthCurves | None = None
     front: ParetoFront | None = None
     warnings: list[str] = field(default_factory=list)
@@ -65,6 +77,7 @@ class Study:
             out[value] = {
                 "n_subjects": int(m.sum()),
                 "accommodated_fraction": fraction(self.current.accommodated[m], w),
+                "accommodated_fraction_on_body": fraction(self.on_body.accommodated[m], w),
                 "accommodated_fraction_redesign": fraction(self.redesign.accommodated[m], w),
             }
         return out
@@ -92,12 +105,24 @@ class Study:
             "target": d.target,
             "accommodated_fraction": self.current.fraction,
             "n_accommodated": self.current.n_accommodated,
-            "current_ranges_mm": self.current.ranges.to_mm(),
-            "ranges_mm": d.ranges.to_mm(),
+            "accommodated_fraction_on_body": self.on_body.fraction,
+            "n_accommodated_on_body": self.on_body.n_accommodated,
+            "needs_doffing_fraction": fraction(self.current.accommodated
+                                               & ~self.on_body.accommodated, subj.weight),
+            "on_body_axes": [a.name for a in self.device.axes if a.on_body],
+            "held_on_body_mm": {a.name: round(a.to_display(float(v)), 6) + 0.0
+                                for a, v in zip(self.device.axes, self.on_body.ranges.lower,
+                                                strict=True) if not a.on_body},
+            "units": {a.name: a.unit for a in self.device.axes},
+            "current_ranges_mm": self.current.ranges.to_mm(self.device.axes),
+            "ranges_mm": d.ranges.to_mm(self.device.axes),
             "accommodated_fraction_redesign": self.redesign.fraction,
             "n_accommodated_redesign": self.redesign.n_accommodated,
+            "accommodated_fraction_on_body_redesign": self.on_body_redesign.fraction,
+            "needs_doffing_fraction_redesign": fraction(
+                self.redesign.accommodated & ~self.on_body_redesign.accommodated, subj.weight),
             "added_travel_mm": round(d.added_travel * 1e3, 6) + 0.0,
-            "added_mm": d.added_mm(),
+            "added_mm": d.added_mm(self.device.axes),
             "redesign": {"method": d.method, "optimal": d.optimal,
                          "weighted_added_travel_mm": round(d.cost * 1e3, 6) + 0.0,
                          "lower_bound_mm": round(d.lower_bound * 1e3, 6) + 0.0,
@@ -106,6 +131,11 @@ class Study:
                          "symmetric": self.symmetric},
             "misalignment_mm": {"current": _stats(self.current.misalignment),
                                 "redesign": _stats(self.redesign.misalignment)},
+            "misalignment_after_mm": {
+                "on_body": misalignment_stats(self.on_body),
+                "full": misalignment_stats(self.current),
+                "on_body_redesign": misalignment_stats(self.on_body_redesign),
+                "full_redesign": misalignment_stats(self.redesign)},
             "stops": stops,
             "n_need_several_bounds": self.stops.n_need_several,
             "n_unreachable": self.stops.n_unreachable,
@@ -117,7 +147,8 @@ class Study:
         if self.front is not None:
             out["pareto_front"] = [{"added_travel_mm": round(x.cost * 1e3, 6) + 0.0,
                                     "accommodated_fraction": x.fraction,
-                                    "ranges_mm": x.ranges.to_mm()} for x in self.front.designs]
+                                    "ranges_mm": x.ranges.to_mm(self.device.axes)}
+                                   for x in self.front.designs]
         return out
 
 
@@ -131,6 +162,7 @@ def run_study(device: Device, population: Population, tolerance: float = 0.010,
               target: float = 0.95, *, symmetric: bool = False,
               axis_weights: npt.ArrayLike | None = None, max_extension: float | None = None,
               time_limit: float = 60.0, explore: bool = False,
+              setting: Mapping[str, float] | None = None,
               progress: Progress | None = None) -> Study:
     """Accommodation by the device, per-bound stops, and the least-travel redesign.
 
@@ -144,6 +176,9 @@ def run_study(device: Device, population: Population, tolerance: float = 0.010,
         max_extension: most a bound may grow, m.
         time_limit: seconds for each mixed-integer solve.
         explore: also compute growth curves and the Pareto front (for figures).
+        setting: the current setting (axis → SI value) at which the axes that need the device
+            taken off stay for the on-body answers; default centred (the redesign: the centre
+            of its ranges).
         progress: called with (fraction done, what).
     """
     note = progress or (lambda _f, _m: None)
@@ -180,4 +215,6 @@ def run_study(device: Device, population: Population, tolerance: float = 0.010,
     note(1.0, "done")
     return Study(device=device, population=population, accommodator=acc, current=current,
                  stops=stops, design=design, redesign=acc.evaluate(design.ranges),
-                 symmetric=symmetric, curves=curves, front=front, warnings=warnings)
+                 symmetric=symmetric, on_body=on_body_accommodation(acc, setting=setting),
+                 on_body_redesign=on_body_accommodation(acc, design.ranges, setting),
+                 curves=curves, front=front, warnings=warnings)
