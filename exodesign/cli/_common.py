@@ -161,3 +161,33 @@ non_negative_mm = number(float, low=0, what="millimetres >= 0")
 probability = number(float, low=0, high=1, low_open=True, high_open=True,
                      what="a number in (0, 1)")
 """A probability in (0, 1)."""
+
+
+def add_trial_source_flags(parser: argparse.ArgumentParser) -> None:
+    """``--map MAP.toml``, ``--drop-invalid`` and ``--topic``: trials from logs and ROS 2 bags."""
+    parser.add_argument("--map", type=Path, default=None, metavar="MAP.toml",
+                        help="read the trial from a device log through this log map "
+                        "(docs/formats.md)")
+    parser.add_argument("--drop-invalid", action="store_true",
+                        help="device logs: drop rows with an empty or non-numeric cell (warns "
+                        "with the count; refuses when more than 10%% would go)")
+    parser.add_argument("--topic", default=None, metavar="TOPIC",
+                        help="ROS 2 bags: the sensor_msgs/JointState topic (default "
+                        "/joint_states)")
+
+
+def is_trial_source(args: argparse.Namespace, path: str | Path) -> bool:
+    """Whether ``path`` is a trial that is not a CSV to sniff: a log (``--map``) or a bag."""
+    from exodesign.trial.sources import trial_source_kind
+
+    return trial_source_kind(path, log_map=getattr(args, "map", None)) != "csv"
+
+
+def read_trial_from(args: argparse.Namespace, path: str | Path, *, side: str | None,
+                    device: Device, l_init: float | None = None) -> Any:
+    """The trial at ``path`` (trial CSV, log with ``--map``, ROS 2 bag), per the source flags."""
+    from exodesign.trial.sources import read_trial
+
+    return read_trial(path, side=side, device=device, l_init=l_init,
+                      log_map=getattr(args, "map", None), topic=getattr(args, "topic", None),
+                      drop_invalid=bool(getattr(args, "drop_invalid", False)))

@@ -2,7 +2,10 @@
 
 Inputs (CONTRACT.md): ``--cor-mm X,Y,Z`` (the COR in the side's KCF at the current setting, i.e.
 the misalignment) or ``--trial FILE`` (fitted here), with ``--side``; bilateral
-``--cor-right-mm``/``--cor-left-mm`` (or ``--trial-right``/``--trial-left``); ``--setting-mm
+``--cor-right-mm``/``--cor-left-mm`` (or ``--trial-right``/``--trial-left``); a saved
+``exodesign fit --json`` with ``--fit FILE --side S`` or ``--fit-right``/``--fit-left`` (COR and
+covariance carried, :mod:`exodesign.adjust.fit_json`); trials may be device logs (``--map``) or
+ROS 2 bags; ``--setting-mm
 NAME=V,...`` the current setting (default: centred, or the setting a trial file records). A COR
 flag may be repeated (segment CORs, a migrating COR).
 """
@@ -23,11 +26,14 @@ from exodesign.cli._common import (
     CommandLineError,
     add_device_flag,
     add_json_flag,
+    add_trial_source_flags,
     emit_json,
     info,
+    is_trial_source,
     load_device,
     non_negative_mm,
     probability,
+    read_trial_from,
     setting_display,
     setting_from_display,
     vector_mm,
@@ -50,13 +56,19 @@ def register(sub: Any) -> None:
     p.add_argument("--cor-mm", type=vector_mm, action="append", metavar="X,Y,Z",
                    help="COR in the --side KCF at the current setting, mm (repeatable)")
     p.add_argument("--trial", type=Path, metavar="FILE", help="trial CSV of the --side arm")
-    p.add_argument("--side", choices=SIDES, help="the arm of --cor-mm / --trial")
+    p.add_argument("--fit", type=Path, metavar="FIT.json",
+                   help="a saved 'exodesign fit --json' of the --side arm (COR and covariance)")
+    p.add_argument("--side", choices=SIDES, help="the arm of --cor-mm / --trial / --fit")
     p.add_argument("--cor-right-mm", type=vector_mm, action="append", metavar="X,Y,Z",
                    help="right COR in kcf_right, mm (repeatable)")
     p.add_argument("--cor-left-mm", type=vector_mm, action="append", metavar="X,Y,Z",
                    help="left COR in kcf_left, mm (repeatable)")
     p.add_argument("--trial-right", type=Path, metavar="FILE", help="trial CSV of the right arm")
     p.add_argument("--trial-left", type=Path, metavar="FILE", help="trial CSV of the left arm")
+    p.add_argument("--fit-right", type=Path, metavar="FIT.json",
+                   help="saved 'exodesign fit --json' of the right arm")
+    p.add_argument("--fit-left", type=Path, metavar="FIT.json",
+                   help="saved 'exodesign fit --json' of the left arm")
     p.add_argument("--setting-mm", type=setting_display, metavar="NAME=V,...",
                    help="current setting (mm; degrees for rotary axes); default: centred, or "
                    "the setting the trial file records")
@@ -80,12 +92,14 @@ def register(sub: Any) -> None:
                    "KCF is held there and only the observable part is optimised")
     p.add_argument("--fit-method", default=None, metavar="NAME",
                    help="COR estimator for trials (default: the most accurate)")
+    add_trial_source_flags(p)
     add_device_flag(p)
     add_json_flag(p)
     p.set_defaults(func=run)
 
 
-def _fit(device: Device, path: Path, side: Side | None, method: str | None
+def _fit(device: Device, path: Path, side: Side | None, method: str | None,
+         args: argparse.Namespace | None = None
          ) -> tuple[Side, Cor, dict[str, Any], Mapping[str, float] | None, list[str]]:
     """Read a trial CSV and fit its COR (``exodesign.trial`` and ``exodesign.cor``)."""
     try:
@@ -95,12 +109,16 @@ def _fit(device: Device, path: Path, side: Side | None, method: str | None
         raise AdjustmentError(f"--trial needs the COR fitter ({exc})") from exc
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        try:
-            trial = read_trial_csv(path, side=None, device=device)
-        except TrialError:
-            if side is None:
-                raise
-            trial = read_trial_csv(path, side=side, device=device)  # the file does not say
+        if args is not None and (is_trial_source(args, path) or args.drop_invalid
+                                 or args.topic is not None):
+            trial = read_trial_from(args, path, side=side, device=device)
+        else:
+            try:
+                trial = read_trial_csv(path, side=None, device=device)
+            except TrialError:
+                if side is None:
+                    raise
+                trial = read_trial_csv(path, side=side, device=device)  # the file does not say
         if side is not None and trial.side != side:
             raise AdjustmentError(f"{path}: the trial is of the {trial.side} arm, not the {side}")
         fit = fit_trial(trial, device, method=method)
@@ -110,23 +128,52 @@ def _fit(device: Device, path: Path, side: Side | None, method: str | None
             trial.setting, notes)
 
 
+def _saved_fit(device: Device, path: Path, side: Side | None
+               ) -> tuple[Side, Cor, dict[str, Any], Mapping[str, float] | None, list[str]]:
+    """A COR and its covariance from a saved ``exodesign fit --json`` file."""
+    from exodesign.adjust.fit_json import read_fit_json
+
+    saved = read_fit_json(path)
+    if side is None and saved.side is None:
+        raise CommandLineError(f"adjust: --fit {path}: the file does not name the arm; give "
+                               f"--side right|left")
+    if side is not None and saved.side is not None and saved.side != side:
+        raise AdjustmentError(f"{path}: the fit is of the {saved.side} arm, not the {side}")
+    arm: Side = side if side is not None else saved.side  # type: ignore[assignment]
+    setting = None
+    if saved.setting_mm is not None:
+        try:
+            setting = setting_from_display(device, saved.setting_mm)
+        except Exception as exc:
+            raise AdjustmentError(f"{path}: field 'setting_mm': {exc}") from None
+    notes = [f"{path}: {w}" for w in saved.data.get("warnings", []) if isinstance(w, str)]
+    if "misalignment_mm" not in saved.data:
+        notes.append(f"{path}: a points fit: its COR is taken to be in the {arm} KCF")
+    return arm, saved.cor, saved.data, setting, notes
+
+
 def _inputs(args: argparse.Namespace) -> list[tuple[Side, str, Any]]:
     """(side, kind, value) for every COR source, after checking the flag combination."""
-    single = args.cor_mm is not None or args.trial is not None
+    single = args.cor_mm is not None or args.trial is not None or args.fit is not None
     per_side = any(getattr(args, k) is not None for k in
-                   ("cor_right_mm", "cor_left_mm", "trial_right", "trial_left"))
+                   ("cor_right_mm", "cor_left_mm", "trial_right", "trial_left", "fit_right",
+                    "fit_left"))
     if single and per_side:
         raise CommandLineError("adjust: use either --cor-mm/--trial with --side, or the "
                                "per-side flags --cor-right-mm/--cor-left-mm/--trial-right/"
                                "--trial-left, not both")
     if not single and not per_side:
         raise CommandLineError("adjust: give a COR: --cor-mm X,Y,Z with --side, --trial FILE, "
-                               "or --cor-right-mm/--cor-left-mm (--trial-right/--trial-left)")
+                               "--fit FIT.json, or --cor-right-mm/--cor-left-mm "
+                               "(--trial-right/--trial-left, --fit-right/--fit-left)")
     out: list[tuple[Side, str, Any]] = []
     if single:
-        if args.cor_mm is not None and args.trial is not None:
-            raise CommandLineError("adjust: --cor-mm and --trial are alternatives; give one")
-        if args.cor_mm is not None:
+        if sum(v is not None for v in (args.cor_mm, args.trial, args.fit)) > 1:
+            raise CommandLineError("adjust: --cor-mm, --trial and --fit are alternatives; give "
+                                   "one")
+        if args.fit is not None:
+            out.append((args.side, "fit", args.fit))
+        elif args.cor_mm is not None:
             if args.side is None:
                 raise CommandLineError("adjust: --cor-mm needs --side right|left")
             out += [(args.side, "cor", v) for v in args.cor_mm]
@@ -139,12 +186,15 @@ def _inputs(args: argparse.Namespace) -> list[tuple[Side, str, Any]]:
     for side in SIDES:
         cors = getattr(args, f"cor_{side}_mm")
         trial = getattr(args, f"trial_{side}")
-        if cors is not None and trial is not None:
-            raise CommandLineError(f"adjust: --cor-{side}-mm and --trial-{side} are "
-                                   f"alternatives; give one")
+        fit = getattr(args, f"fit_{side}")
+        if sum(v is not None for v in (cors, trial, fit)) > 1:
+            raise CommandLineError(f"adjust: --cor-{side}-mm, --trial-{side} and --fit-{side} "
+                                   f"are alternatives; give one")
         out += [(side, "cor", v) for v in cors or []]
         if trial is not None:
             out.append((side, "trial", trial))
+        if fit is not None:
+            out.append((side, "fit", fit))
     return out
 
 
@@ -165,8 +215,11 @@ def run(args: argparse.Namespace) -> int:
         if kind == "cor":
             cors.setdefault(side, []).append(Cor(np.asarray(value)))
             continue
-        fitted_side, cor, fit_json, setting, fit_notes = _fit(device, value, side,
-                                                              args.fit_method)
+        if kind == "fit":
+            fitted_side, cor, fit_json, setting, fit_notes = _saved_fit(device, value, side)
+        else:
+            fitted_side, cor, fit_json, setting, fit_notes = _fit(device, value, side,
+                                                                  args.fit_method, args)
         if setting is not None:
             if trial_setting is not None and not _same_setting(trial_setting, setting):
                 raise AdjustmentError(f"{value}: recorded at another setting than {trial_path}; "

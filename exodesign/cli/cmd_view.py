@@ -18,8 +18,11 @@ from typing import Any
 
 from exodesign.cli._common import (
     add_device_flag,
+    add_trial_source_flags,
     info,
+    is_trial_source,
     load_device,
+    read_trial_from,
     setting_display,
     setting_from_display,
 )
@@ -30,10 +33,12 @@ def register(sub: Any) -> None:
     """Add the ``view`` subcommand."""
     p = sub.add_parser("view", help="show a COR fit in a 3D scene (meshcat): live on "
                        "127.0.0.1, or --html OUT for a self-contained file")
-    p.add_argument("file", type=Path, metavar="FILE", help="trial CSV or points CSV")
+    p.add_argument("file", type=Path, metavar="FILE", help="trial CSV, points CSV, device log "
+                   "(--map) or ROS 2 bag")
     p.add_argument("--side", choices=("right", "left"), default=None,
                    help="the arm (trials: required unless the file says; points: draws the "
                         "device with the points in that arm's KCF)")
+    add_trial_source_flags(p)
     add_device_flag(p)
     p.add_argument("--l-init-mm", type=float, default=None, metavar="MM",
                    help="initial interface length of the trial, mm (default: the file's, else "
@@ -74,16 +79,17 @@ def build_scene(args: argparse.Namespace, device: Any, setting: dict[str, float]
     """Read FILE, fit it, recommend (trials) and return the fit scene."""
     from exodesign.cor import fit_points, fit_trial
     from exodesign.exceptions import TrialError
-    from exodesign.trial import TrialWarning, read_points_csv, read_trial_csv, sniff_csv_kind
+    from exodesign.trial import TrialWarning, read_points_csv, sniff_csv_kind
     from exodesign.viz.scene_fit import fit_scene
 
     l_init = None if args.l_init_mm is None else args.l_init_mm * 1e-3
     notes: list[str] = []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", TrialWarning)
-        kind = sniff_csv_kind(args.file)
+        kind = "trial" if is_trial_source(args, args.file) else sniff_csv_kind(args.file)
         if kind == "trial":
-            trial = read_trial_csv(args.file, side=args.side, device=device, l_init=l_init)
+            trial = read_trial_from(args, args.file, side=args.side, device=device,
+                                    l_init=l_init)
             fit = fit_trial(trial, device, method=args.method, l_init=l_init)
             side = trial.side
             if setting is None and trial.setting is not None:

@@ -1,0 +1,140 @@
+"""The hand-off from ``exodesign fit --json`` to ``exodesign adjust --fit*``: a fit file as a COR.
+
+``fit --json`` writes the COR in the KCF (``cor_mm``, ``null`` where unobservable), its
+covariance (``cor_cov_mm2``), the observable directions and, for trials, the ``side`` and the
+``setting_mm`` the trial was recorded at. :func:`read_fit_json` turns such a file back into a
+:class:`~exodesign.adjust.cors.Cor` with its covariance, so ``--uncertainty expected|robust``
+works from a saved fit exactly as from the trial itself.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from exodesign.adjust.cors import Cor
+from exodesign.exceptions import AdjustmentError
+
+_AXES = ("x", "y", "z")
+
+
+@dataclass(frozen=True)
+class FitFile:
+    """A fit read back from its JSON file.
+
+    Attributes:
+        cor: the COR (SI) with covariance and observable directions.
+        side: the arm the file names (``None`` for a points fit or an older file).
+        setting_mm: the setting the trial was recorded at, mm/deg per axis, or ``None``.
+        data: the whole JSON object (echoed by ``adjust --json`` under ``fit``).
+    """
+
+    cor: Cor
+    side: str | None
+    setting_mm: dict[str, float] | None
+    data: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class _FitLike:
+    centre: np.ndarray
+    covariance: np.ndarray
+    observable_basis: np.ndarray
+    observable: np.ndarray
+
+
+def _fail(path: str, field: str, message: str) -> AdjustmentError:
+    return AdjustmentError(f"{path}: field {field!r}: {message}")
+
+
+def _num(value: Any, path: str, field: str, *, nullable: bool = True) -> float:
+    if value is None and nullable:
+        return math.nan
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise _fail(path, field, f"expected a number{' or null' if nullable else ''}, got "
+                    f"{value!r}"[:120])
+    return float(value)
+
+
+def _vector(value: Any, path: str, field: str, nullable: bool = True) -> np.ndarray:
+    if not isinstance(value, list) or len(value) != 3:
+        raise _fail(path, field, f"expected a list of 3 numbers, got {value!r}"[:120])
+    return np.array([_num(v, path, f"{field}[{i}]", nullable=nullable)
+                     for i, v in enumerate(value)])
+
+
+def parse_fit_json(text: str, *, source: str = "<fit.json>") -> FitFile:
+    """A :class:`FitFile` from the text of ``fit --json`` output (see :func:`read_fit_json`)."""
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise AdjustmentError(f"{source}: line {exc.lineno}: not valid JSON ({exc.msg}); "
+                              f"expected the output of 'exodesign fit --json'") from None
+    if not isinstance(data, dict):
+        raise AdjustmentError(f"{source}: expected a JSON object (the output of 'exodesign fit "
+                              f"--json'), got {type(data).__name__}")
+    for key in ("cor_mm", "cor_cov_mm2"):
+        if key not in data:
+            raise AdjustmentError(f"{source}: no {key!r}: not the output of 'exodesign fit "
+                                  f"--json'")
+    centre = _vector(data["cor_mm"], source, "cor_mm") * 1e-3
+    raw_cov = data["cor_cov_mm2"]
+    if not isinstance(raw_cov, list) or len(raw_cov) != 3:
+        raise _fail(source, "cor_cov_mm2", "expected a 3x3 list of lists")
+    cov = np.stack([_vector(r, source, f"cor_cov_mm2[{i}]") for i, r in enumerate(raw_cov)])
+    cov *= 1e-6
+    obs_names = data.get("observable", [a for a, c in zip(_AXES, centre, strict=True)
+                                        if math.isfinite(c)])
+    if not isinstance(obs_names, list) or any(a not in _AXES for a in obs_names):
+        raise _fail(source, "observable", f"expected a list of x, y, z, got {obs_names!r}"[:120])
+    mask = np.array([a in obs_names for a in _AXES])
+    if np.any(mask & ~np.isfinite(centre)):
+        bad = ", ".join(a for a, m, c in zip(_AXES, mask, centre, strict=True)
+                        if m and not math.isfinite(c))
+        raise _fail(source, "cor_mm", f"component(s) {bad} are null but listed as observable")
+    dirs = data.get("observable_directions")
+    if dirs is None:
+        basis = np.eye(3)[:, mask]
+    else:
+        if not isinstance(dirs, list):
+            raise _fail(source, "observable_directions", "expected a list of 3-vectors")
+        cols = [_vector(d, source, f"observable_directions[{i}]", nullable=False)
+                for i, d in enumerate(dirs)]
+        basis = np.stack(cols, axis=1) if cols else np.zeros((3, 0))
+    if basis.shape[1] == 0:
+        raise _fail(source, "observable", "no component of the COR is observable")
+    side = data.get("side")
+    if side is not None and side not in ("right", "left"):
+        raise _fail(source, "side", f"expected 'right' or 'left', got {side!r}"[:120])
+    setting = data.get("setting_mm")
+    if setting is not None:
+        if not isinstance(setting, dict):
+            raise _fail(source, "setting_mm", "expected an object {axis: value}")
+        setting = {str(k): _num(v, source, f"setting_mm.{k}", nullable=False)
+                   for k, v in setting.items()}
+    label = f"{side + ' ' if side else ''}COR ({source})"
+    try:
+        cor = Cor.from_fit(_FitLike(centre, cov, basis, mask), label=label)
+    except AdjustmentError as exc:
+        raise AdjustmentError(f"{source}: {exc}") from None
+    return FitFile(cor, side, setting, data)
+
+
+def read_fit_json(path: str | Path) -> FitFile:
+    """Read the JSON file that ``exodesign fit --json`` wrote.
+
+    Raises:
+        AdjustmentError: unreadable file, invalid JSON (names the line), a missing or malformed
+            field (named), an observable component given as ``null``.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise AdjustmentError(f"{p}: cannot read the fit file ({exc})") from None
+    return parse_fit_json(text, source=str(p))
