@@ -123,13 +123,14 @@ def _line_of(text: str, field: str) -> str:
     """``line N`` where the TOML text sets ``field`` (``log.right.phi.unit``), else ``''``."""
     parts = field.split(".")[1:]
     lines = text.splitlines()
-    start = 0
+    table = "log"
     if parts and parts[0] in SIDES:
-        for n, line in enumerate(lines):
-            if line.split("#", 1)[0].strip().replace(" ", "") == f"[log.{parts[0]}]":
-                start = n + 1
-                break
-        parts = parts[1:]
+        table, parts = f"log.{parts[0]}", parts[1:]
+    start = 0
+    for n, line in enumerate(lines):
+        if line.split("#", 1)[0].strip().replace(" ", "") == f"[{table}]":
+            start = n + 1
+            break
     if not parts:
         return f"line {start}" if start else ""
     for n, line in enumerate(lines[start:], start=start + 1):

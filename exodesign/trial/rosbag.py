@@ -31,7 +31,7 @@ JOINT_STATE = "sensor_msgs/msg/JointState"
 SETTING_TOL = 0.5e-3
 """Largest spread of an adjustment joint over a trial, m (rad for rotary axes): the setting
 must not change while the trial runs."""
-INSTALL_HINT = "reading ROS 2 bags needs rosbags: pip install rosbags (or exodesign[ros])"
+INSTALL_HINT = "reading ROS 2 bags needs rosbags: pip install rosbags"
 
 
 def is_bag(path: str | Path) -> bool:

@@ -1,0 +1,124 @@
+"""The hand-off ``fit --json`` → ``adjust --fit*``: COR and covariance carried, errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from exodesign.adjust.fit_json import parse_fit_json, read_fit_json
+from exodesign.cli import main
+from exodesign.exceptions import AdjustmentError
+from exodesign.simulate import simulate_trial
+from exodesign.trial import write_trial_csv
+
+
+@pytest.fixture(scope="module")
+def fits(tmp_path_factory, device):
+    folder = tmp_path_factory.mktemp("fits")
+    out = {}
+    for side, cor, seed in (("right", (12, -6, 9), 1), ("left", (-5, 8, 14), 2)):
+        trial = simulate_trial(device, side, np.array(cor) * 1e-3, seed=seed, n_samples=300)
+        csv = folder / f"{side}.csv"
+        write_trial_csv(trial, csv)
+        out[side] = csv
+    return out
+
+
+def _run(capsys, argv):
+    code = main(argv + ["--json"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    return json.loads(captured.out)
+
+
+def _save_fit(capsys, csv, path):
+    fit = _run(capsys, ["fit", str(csv)])
+    path.write_text(json.dumps(fit))
+    return fit
+
+
+def test_fit_json_carries_cor_and_covariance(tmp_path, fits, capsys):
+    fit = _save_fit(capsys, fits["right"], tmp_path / "f.json")
+    saved = read_fit_json(tmp_path / "f.json")
+    np.testing.assert_allclose(saved.cor.position * 1e3, fit["cor_mm"], atol=1e-9)
+    np.testing.assert_allclose(saved.cor.covariance * 1e6, fit["cor_cov_mm2"], atol=1e-9)
+    assert saved.side == "right" and saved.setting_mm is not None
+
+
+def test_nominal_plan_equals_cor_flags(tmp_path, fits, capsys):
+    fr = _save_fit(capsys, fits["right"], tmp_path / "r.json")
+    fl = _save_fit(capsys, fits["left"], tmp_path / "l.json")
+    handed = _run(capsys, ["adjust", "--fit-right", str(tmp_path / "r.json"),
+                           "--fit-left", str(tmp_path / "l.json")])
+    direct = _run(capsys, ["adjust", "--cor-right-mm=" + ",".join(map(str, fr["cor_mm"])),
+                           "--cor-left-mm=" + ",".join(map(str, fl["cor_mm"]))])
+    for key in ("setting_mm", "change_mm", "residual_mm", "instructions"):
+        assert handed[key] == direct[key], key
+    single = _run(capsys, ["adjust", "--fit", str(tmp_path / "r.json"), "--side", "right"])
+    one = _run(capsys, ["adjust", "--cor-mm=" + ",".join(map(str, fr["cor_mm"])),
+                        "--side", "right"])
+    assert single["setting_mm"] == one["setting_mm"]
+    assert single["residual_mm"] == one["residual_mm"]
+
+
+def test_robust_plan_from_saved_fit_equals_plan_from_trial(tmp_path, fits, capsys):
+    _save_fit(capsys, fits["right"], tmp_path / "r.json")
+    _save_fit(capsys, fits["left"], tmp_path / "l.json")
+    for mode in ("expected", "robust"):
+        handed = _run(capsys, ["adjust", "--fit-right", str(tmp_path / "r.json"),
+                               "--fit-left", str(tmp_path / "l.json"), "--uncertainty", mode])
+        trial = _run(capsys, ["adjust", "--trial-right", str(fits["right"]),
+                              "--trial-left", str(fits["left"]), "--uncertainty", mode])
+        assert handed["setting_mm"] == trial["setting_mm"]
+        assert handed["residual_mm"] == pytest.approx(trial["residual_mm"], abs=1e-6)
+
+
+def test_covariance_changes_the_expected_residual(tmp_path, fits, capsys):
+    fit = _save_fit(capsys, fits["right"], tmp_path / "r.json")
+    big = dict(fit, cor_cov_mm2=[[v * 400.0 for v in row] for row in fit["cor_cov_mm2"]])
+    (tmp_path / "big.json").write_text(json.dumps(big))
+    base = _run(capsys, ["adjust", "--fit", str(tmp_path / "r.json"), "--uncertainty",
+                         "expected"])
+    wide = _run(capsys, ["adjust", "--fit", str(tmp_path / "big.json"), "--uncertainty",
+                         "expected"])
+    # E|e|² = |e_nominal|² + tr(C): the 400x covariance must show in the expected misalignment.
+    tr = np.trace(np.array(fit["cor_cov_mm2"]))
+    for out, scale in ((base, 1.0), (wide, 400.0)):
+        full = out["full"]
+        assert full["expected_mm"] ** 2 == pytest.approx(full["residual_mm"] ** 2 + scale * tr,
+                                                         rel=1e-3, abs=1e-4)
+
+
+@pytest.mark.parametrize("text,match", [
+    ('{"cor_mm": [1, 2', r"line 1: not valid JSON"),
+    ("[1, 2, 3]", r"expected a JSON object"),
+    ('{"cor_mm": [1, 2, 3]}', r"no 'cor_cov_mm2'"),
+    ('{"cor_mm": [1, 2], "cor_cov_mm2": []}', r"field 'cor_mm': expected a list of 3"),
+    ('{"cor_mm": [1, "a", 3], "cor_cov_mm2": [[1,0,0],[0,1,0],[0,0,1]]}',
+     r"field 'cor_mm\[1\]'"),
+    ('{"cor_mm": [1, null, 3], "cor_cov_mm2": [[1,0,0],[0,1,0],[0,0,1]], '
+     '"observable": ["x", "y", "z"]}', r"null but listed as observable"),
+    ('{"cor_mm": [1, 2, 3], "cor_cov_mm2": [[1,0,0],[0,1,0],[0,0,1]], "side": "up"}',
+     r"field 'side'"),
+])
+def test_bad_fit_files_are_one_line_errors(text, match):
+    with pytest.raises(AdjustmentError, match=match) as info:
+        parse_fit_json(text, source="f.json")
+    assert "\n" not in str(info.value)
+
+
+def test_cli_fit_file_errors(tmp_path, fits, capsys):
+    _save_fit(capsys, fits["right"], tmp_path / "r.json")
+    assert main(["adjust", "--fit", str(tmp_path / "r.json"), "--side", "left"]) == 2
+    assert "right arm, not the left" in capsys.readouterr().err
+    assert main(["adjust", "--fit", str(tmp_path / "r.json"), "--cor-mm=1,2,3",
+                 "--side", "right"]) == 2
+    assert "alternatives" in capsys.readouterr().err
+    (tmp_path / "x.json").write_text('{"cor_mm": [1, 2, 3], "cor_cov_mm2": '
+                                     '[[1,0,0],[0,1,0],[0,0,1]]}')
+    assert main(["adjust", "--fit", str(tmp_path / "x.json")]) == 2
+    assert "give --side" in capsys.readouterr().err
+    assert main(["adjust", "--fit", str(tmp_path / "missing.json"), "--side", "right"]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
