@@ -27,7 +27,7 @@ def fits(tmp_path_factory, device):
 
 
 def _run(capsys, argv):
-    code = main(argv + ["--json"])
+    code = main([*argv, "--json"])
     captured = capsys.readouterr()
     assert code == 0, captured.err
     return json.loads(captured.out)

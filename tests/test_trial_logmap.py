@@ -68,7 +68,7 @@ def _log(n: int = 40, bad_rows: tuple[int, ...] = (), delimiter: str = ",") -> t
     a = np.radians(20 + 10 * np.sin(t * 3))
     b_deg = 5 + 8 * np.cos(t * 2)
     c = 0.002 * np.sin(t)
-    rows = ["t{0}a{0}b{0}c".format(delimiter)]
+    rows = [f"t{delimiter}a{delimiter}b{delimiter}c"]
     for k in range(n):
         cells = [f"{t[k]:.3f}", f"{a[k]:.9f}", f"{(b_deg[k] - 1.0) / 2.0:.9f}", f"{c[k]:.9f}"]
         if k in bad_rows:

@@ -1,4 +1,4 @@
-"""ROS 2 bags written by rosbags (sqlite3, mcap folder, bare .mcap) against the simulator's truth."""
+"""ROS 2 bags written by rosbags (sqlite3, mcap folder, bare .mcap) vs the simulator's truth."""
 
 from __future__ import annotations
 
@@ -63,8 +63,8 @@ def _bag(tmp_path, messages, storage=StoragePlugin.SQLITE3, topic="/joint_states
 
 
 def _msgs(n=10, names=("phi_right", "theta_right", "slide_right"), step_ns=10_000_000):
-    return [(5 * 10**9 + k * step_ns, list(names), [0.3 + 0.01 * k, 0.1 - 0.01 * k, 0.001 + 0.0001 * k])
-            for k in range(n)]
+    return [(5 * 10**9 + k * step_ns, list(names),
+             [0.3 + 0.01 * k, 0.1 - 0.01 * k, 0.001 + 0.0001 * k]) for k in range(n)]
 
 
 def test_time_comes_from_header_stamps(tmp_path, device):
@@ -86,7 +86,7 @@ def test_left_arm_absent(tmp_path, device):
 
 
 def test_moving_adjustment_joint_is_an_error(tmp_path, device):
-    msgs = [(t, n + ["width_right"], p + [0.001 * k]) for k, (t, n, p) in enumerate(_msgs())]
+    msgs = [(t, [*n, "width_right"], [*p, 0.001 * k]) for k, (t, n, p) in enumerate(_msgs())]
     with pytest.raises(TrialError, match="'width_right' moves during the trial"):
         read_trial(_bag(tmp_path, msgs), side="right", device=device)
 
@@ -94,7 +94,7 @@ def test_moving_adjustment_joint_is_an_error(tmp_path, device):
 def test_repeated_stamp_is_an_error(tmp_path, device):
     msgs = _msgs()
     msgs[4] = (msgs[3][0], msgs[4][1], msgs[4][2])
-    with pytest.raises(TrialError, match="stamp .* repeats"):
+    with pytest.raises(TrialError, match=r"stamp .* repeats"):
         read_trial(_bag(tmp_path, msgs), side="right", device=device)
 
 
