@@ -71,3 +71,7 @@ class VisualisationError(ExodesignError):
 
 class OutputError(ExodesignError):
     """An output file cannot be written (missing folder, no permission)."""
+
+
+class MocapError(ExodesignError):
+    """A motion-capture file or a functional joint-centre computation is unusable."""
