@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -70,12 +71,12 @@ class JointCentre:
     marker_radii: dict[str, float] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
 
-    def to_json(self) -> dict[str, object]:
+    def to_json(self) -> dict[str, Any]:
         """The ``mocap --json`` object (mm)."""
         def mm(v: FloatArray) -> list[float]:
             return [round(float(x) * 1e3, 6) + 0.0 for x in v]
 
-        out: dict[str, object] = {
+        out: dict[str, Any] = {
             "method": self.method,
             "centre_mm": mm(self.centre),
             "centre_cov_mm2": [[round(float(x) * 1e6, 9) + 0.0 for x in row]

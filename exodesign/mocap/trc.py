@@ -127,7 +127,7 @@ def write_trc(path: str | Path, data: MarkerData, *, units: str = "mm") -> Path:
     for i in range(n):
         cells = [str(i + 1), f"{data.time[i]:.6f}"]
         for v in (data.points[i] / scale).reshape(-1):
-            cells.append("" if not math.isfinite(v) else f"{v:.5f}")
+            cells.append("" if not math.isfinite(v) else f"{v:.10g}")
         out.append("\t".join(cells))
     p.write_text("\n".join(out) + "\n", encoding="utf-8")
     return p
