@@ -191,3 +191,14 @@ def test_cli_adjust_with_map_both_arms(capsys):
                  "--json"])
     again = json.loads(capsys.readouterr().out)
     assert code == 0 and again["setting_mm"] == out["setting_mm"]
+
+
+def test_cli_view_html_of_a_log(tmp_path, capsys):
+    out = tmp_path / "scene.html"
+    assert main(["view", str(LOG), "--map", str(MAP), "--side", "left", "--drop-invalid",
+                 "--html", str(out)]) == 0
+    assert "dropped 1 of 600" in capsys.readouterr().err
+    assert "daq_log.csv: COR fit, left arm, 599 points" in out.read_text()
+    assert main(["view", str(LOG), "--map", str(MAP), "--side", "left", "--html",
+                 str(tmp_path / "no.html")]) == 2
+    assert not (tmp_path / "no.html").exists()

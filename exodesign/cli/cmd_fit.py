@@ -74,6 +74,9 @@ def run(args: argparse.Namespace) -> int:
              f"{out['n_points']} points, method {out['method']}"]
     if "misalignment_mm" in out and out["misalignment_mm"] is not None:
         lines.append(f"misalignment {out['misalignment_mm']:.2f} mm")
+    if "setting_mm" in out:
+        lines.append("setting during the trial: " + ", ".join(
+            f"{k}={v:g}" for k, v in out["setting_mm"].items()))
     for name, value in out.get("calibration", {}).items():
         lines.append(f"calibration {name} = {value:.4g}")
     print("\n".join(lines))
