@@ -1,0 +1,125 @@
+"""``exodesign session --follow LOG --map MAP --side S``: refit a log while it is recorded.
+
+About once a second (``--interval``) the log's complete lines are re-read and the COR refitted;
+a progress line on stderr shows the samples, the COR, its SD and the misalignment. When the file
+has not grown for ``--idle`` seconds, or on Ctrl-C, the final fit and the recommended setting
+are printed (text, or one JSON object with ``--json``, the keys of ``adjust --json`` plus
+``fit``); ``--html OUT`` also writes the fit's scene, once, at the end. Nothing is written
+while the session runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from pathlib import Path
+from typing import Any
+
+from exodesign.cli._common import (
+    add_device_flag,
+    add_json_flag,
+    emit_json,
+    info,
+    load_device,
+    number,
+    setting_display,
+    setting_from_display,
+)
+
+seconds = number(float, low=0, low_open=True, unit="s")
+
+
+def register(sub: Any) -> None:
+    """Add the ``session`` subcommand."""
+    p = sub.add_parser("session", help="refit a device log while it is being recorded, then "
+                       "recommend the setting")
+    p.add_argument("--follow", type=Path, required=True, metavar="LOG",
+                   help="the device log being written")
+    p.add_argument("--map", type=Path, required=True, metavar="MAP.toml",
+                   help="its log map (docs/formats.md)")
+    p.add_argument("--side", choices=("right", "left"), required=True, help="the arm")
+    p.add_argument("--drop-invalid", action="store_true",
+                   help="drop rows with an empty or non-numeric cell (see fit --map)")
+    p.add_argument("--setting-mm", type=setting_display, default=None, metavar="NAME=V,...",
+                   help="the device's setting during the recording (default: centred)")
+    p.add_argument("--interval", type=seconds, default=1.0, metavar="S",
+                   help="least time between refits (default 1 s)")
+    p.add_argument("--idle", type=seconds, default=5.0, metavar="S",
+                   help="end when the log has not grown for this long (default 5 s)")
+    p.add_argument("--html", type=Path, default=None, metavar="OUT",
+                   help="at the end, write the fit's scene as a self-contained HTML file")
+    add_device_flag(p)
+    add_json_flag(p)
+    p.set_defaults(func=run)
+
+
+def _progress(update: Any) -> str:
+    if update.fit is None:
+        return f"{update.elapsed:6.1f} s  {update.n_samples:6d} samples  waiting: " \
+               f"{update.error}"[:160]
+    out = update.fit.to_json()
+    cor = ", ".join("-" if v is None else f"{v:.1f}" for v in out["cor_mm"])
+    sd = max((v for v in out["cor_sd_mm"] if v is not None), default=float("nan"))
+    mis = out.get("misalignment_mm")
+    return (f"{update.elapsed:6.1f} s  {update.n_samples:6d} samples  COR [{cor}] mm  "
+            f"SD <= {sd:.2f} mm  misalignment {mis if mis is None else f'{mis:.1f}'} mm")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Follow the log, then print the final fit and recommendation."""
+    from exodesign.adjust import recommend
+    from exodesign.cor import fit_trial
+    from exodesign.trial import TrialWarning
+    from exodesign.trial.follow import LogFollower, follow
+
+    device = load_device(args)
+    setting = None if args.setting_mm is None else setting_from_display(device, args.setting_mm)
+    follower = LogFollower(args.follow, args.map, side=args.side, device=device,
+                           drop_invalid=args.drop_invalid)
+    width = [0]
+
+    def show(update: Any) -> None:
+        line = _progress(update)
+        pad = max(0, width[0] - len(line))
+        width[0] = len(line)
+        sys.stderr.write("\r" + line + " " * pad)
+        sys.stderr.flush()
+
+    info(f"exodesign session: following {args.follow} (Ctrl-C or {args.idle:g} s without "
+         f"new data ends it)")
+    _, interrupted = follow(follower, lambda t: fit_trial(t, device), interval=args.interval,
+                            idle=args.idle, on_update=show)
+    if width[0]:
+        sys.stderr.write("\n")
+    info("exodesign session: " + ("interrupted; " if interrupted else "the log stopped "
+                                  "growing; ") + "final fit")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", TrialWarning)
+        trial = follower.read()
+        fit = fit_trial(trial, device)
+    adj = recommend(device, {args.side: fit}, setting)
+    out = adj.to_dict()
+    out["warnings"] = [str(w.message) for w in caught if issubclass(w.category, TrialWarning)] \
+        + list(fit.warnings) + out["warnings"]
+    out["fit"] = fit.to_json()
+    out["interrupted"] = interrupted
+    if args.html is not None:
+        from exodesign.viz.scene_fit import fit_scene
+
+        scene = fit_scene(device, args.side, fit.points, fit.centre, fit.radius, setting=setting,
+                          recommended_setting=adj.setting,
+                          title=f"{args.follow.name}: COR fit, {args.side} arm, "
+                                f"{fit.n_points} points (session)", notes=out["warnings"])
+        info(f"exodesign session: wrote {scene.write_html(args.html)}")
+    if args.json:
+        emit_json(out)
+        return 0
+    from exodesign.cli.cmd_adjust import _text
+
+    for w in out["warnings"]:
+        info(f"warning: {w}")
+    cor = ", ".join("null" if v is None else f"{v:.2f}" for v in out["fit"]["cor_mm"])
+    print(f"COR [{cor}] mm from {fit.n_points} samples")
+    print(_text(out))
+    return 0
