@@ -136,11 +136,20 @@ def test_unknown_columns_are_listed_by_name(device):
     (_map().replace("[log.right]", "[log.rigth]"), r"unknown key\(s\) rigth"),
     ("[log\n", r"not valid TOML"),
     (_map().replace('dl = { column = "c", unit = "m" }\n', ""), r"\[log\.right\] lacks dl"),
+    (_map().replace('column = "c"', 'column = "a"'), r"column\(s\) 'a' used for two"),
 ])
 def test_bad_maps_are_one_line_errors(text, match):
     with pytest.raises(TrialError, match=match) as info:
         parse_log_map(text, source="m.toml")
     assert "\n" not in str(info.value) and str(info.value).startswith("m.toml")
+
+
+def test_duplicate_header_column_is_an_error(device):
+    text, _ = _log()
+    text = text.replace("t,a,b,c", "t,a,b,a", 1)
+    with pytest.raises(TrialError, match=r"row 1: column 'a' appears twice"):
+        parse_log(text, parse_log_map(_map().replace('"c"', '"d"')), side="right",
+                  device=device)
 
 
 def test_side_without_table_and_decimal_comma_hint(device):

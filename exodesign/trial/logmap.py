@@ -226,6 +226,12 @@ def parse_log_map(text: str, *, source: str = "<map>") -> LogMap:
             raise TrialError(f"[log.{side}] lacks {', '.join(missing)}", path=source)
         arms[side] = {k: _channel(table[k], source, text, f"log.{side}.{k}", CHANNEL_UNITS[k],
                                   _CHANNEL_KEYS) for k in CHANNEL_UNITS}
+        used = [time.column] + [c.column for c in arms[side].values()]
+        twice = sorted({c for c in used if used.count(c) > 1})
+        if twice:
+            raise TrialError(f"[log.{side}]: column(s) {', '.join(repr(c) for c in twice)} "
+                             f"used for two readings (time, phi, theta, dl need their own)",
+                             path=source)
     if not arms:
         raise TrialError("no [log.right] or [log.left] table: the map names no arm", path=source)
     return LogMap(source, delimiter, decimal, time, arms)
@@ -289,7 +295,11 @@ def parse_log(text: str, log_map: LogMap, *, source: str = "<log>", side: str,
     parsed = list(csv.reader([line for _, line in rows], delimiter=delimiter))
     header = [h.strip() for h in parsed[0]]
     index: dict[str, int] = {}
+    wanted = {c.column for c in channels.values()}
     for pos, name in enumerate(header):
+        if name in index and name in wanted:
+            raise TrialError(f"column {name!r} appears twice in the header", path=source,
+                             row=head_line)
         index.setdefault(name, pos)
     absent = [c.column for c in channels.values() if c.column not in index]
     if absent:
