@@ -224,3 +224,21 @@ def test_cli_mocap_json_and_kcf(tmp_path, device, capsys):
         assert main(bad) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and message in err, err
+
+
+def test_c3d_point_with_negative_residual_is_occluded(tmp_path):
+    c3d = ezc3d.c3d()
+    c3d["parameters"]["POINT"]["RATE"]["value"] = [50.0]
+    c3d["parameters"]["POINT"]["LABELS"]["value"] = ["A", "B"]
+    c3d["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]
+    pts = np.ones((4, 2, 5))
+    pts[:3] = np.arange(30, dtype=float).reshape(3, 2, 5)
+    c3d["data"]["points"] = pts
+    residuals = np.zeros((1, 2, 5))
+    residuals[0, 1, 3] = -1.0
+    c3d["data"]["meta_points"] = {"residuals": residuals,
+                                  "camera_masks": np.zeros((7, 2, 5), dtype=bool)}
+    c3d.write(str(tmp_path / "r.c3d"))
+    data = read_markers(tmp_path / "r.c3d")
+    assert np.isnan(data.points[3, 1]).all()
+    assert np.isfinite(np.delete(data.points.reshape(10, 3), 3 * 2 + 1, axis=0)).all()
