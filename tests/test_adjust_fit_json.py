@@ -122,3 +122,17 @@ def test_cli_fit_file_errors(tmp_path, fits, capsys):
     assert "give --side" in capsys.readouterr().err
     assert main(["adjust", "--fit", str(tmp_path / "missing.json"), "--side", "right"]) == 2
     assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_unobservable_component_is_carried_as_unknown(tmp_path, device, capsys):
+    trial = simulate_trial(device, "right", np.array([10.0, 5.0, -4.0]) * 1e-3,
+                           protocol="planar", seed=1, n_samples=300)
+    write_trial_csv(trial, tmp_path / "p.csv")
+    fit = _save_fit(capsys, tmp_path / "p.csv", tmp_path / "p.json")
+    assert fit["cor_mm"][2] is None and fit["observable"] == ["x", "y"]
+    assert main(["adjust", "--fit", str(tmp_path / "p.json")]) == 2
+    assert "not observable along z" in capsys.readouterr().err
+    held = _run(capsys, ["adjust", "--fit", str(tmp_path / "p.json"), "--hold-unobservable"])
+    direct = _run(capsys, ["adjust", "--trial", str(tmp_path / "p.csv"), "--hold-unobservable"])
+    assert held["setting_mm"] == direct["setting_mm"]
+    assert held["residual_mm"] == direct["residual_mm"]
