@@ -107,3 +107,26 @@ def test_cli_session_bad_flags(tmp_path, capsys, bad, message):
             "right", *bad]
     assert main(argv) == 2
     assert message in capsys.readouterr().err
+
+
+def test_cli_session_live_view(tmp_path, monkeypatch, capsys):
+    from exodesign.viz import live as live_module
+
+    rec = Recorder(tmp_path / "live.csv")
+    monkeypatch.setattr(follow_module, "_time",
+                        types.SimpleNamespace(monotonic=rec.clock, sleep=rec.sleep))
+    seen = []
+
+    class Spy(live_module.LiveView):
+        def update(self, scene):
+            seen.append((scene.title, list(scene.notes)))
+            super().update(scene)
+
+    monkeypatch.setattr(live_module, "LiveView", Spy)
+    assert main(["session", "--follow", str(rec.path), "--map", str(MAP), "--side", "right",
+                 "--drop-invalid", "--idle", "2", "--view", "--port", "0", "--json"]) == 0
+    captured = capsys.readouterr()
+    out = json.loads(captured.out)
+    assert "live view on http://127.0.0.1:" in captured.err
+    assert len(seen) >= 4 and "(599 samples)" in seen[-1][0]
+    assert any(out["instructions"][0] in note for note in seen[-1][1])

@@ -5,7 +5,9 @@ a progress line on stderr shows the samples, the COR, its SD and the misalignmen
 has not grown for ``--idle`` seconds, or on Ctrl-C, the final fit and the recommended setting
 are printed (text, or one JSON object with ``--json``, the keys of ``adjust --json`` plus
 ``fit``); ``--html OUT`` also writes the fit's scene, once, at the end. Nothing is written
-while the session runs.
+while the session runs. ``--view`` serves a live meshcat view on 127.0.0.1
+(:mod:`exodesign.viz.live`): the fit, its 95 % ellipsoid, the recommended KCF and the notch
+instructions, updated at every refit.
 """
 
 from __future__ import annotations
@@ -47,6 +49,11 @@ def register(sub: Any) -> None:
                    help="least time between refits (default 1 s)")
     p.add_argument("--idle", type=seconds, default=5.0, metavar="S",
                    help="end when the log has not grown for this long (default 5 s)")
+    p.add_argument("--view", action="store_true",
+                   help="show the fit, its 95%% ellipsoid and the notch instructions live in a "
+                   "meshcat viewer on 127.0.0.1 (the URL goes to stderr)")
+    p.add_argument("--port", type=number(int, low=0, high=65535), default=None,
+                   help="port of the live view (default: 7000 or the next free)")
     p.add_argument("--html", type=Path, default=None, metavar="OUT",
                    help="at the end, write the fit's scene as a self-contained HTML file")
     add_device_flag(p)
@@ -78,8 +85,28 @@ def run(args: argparse.Namespace) -> int:
     follower = LogFollower(args.follow, args.map, side=args.side, device=device,
                            drop_invalid=args.drop_invalid)
     width = [0]
+    live: list[Any] = []
+    title = f"{args.follow.name}: live COR fit, {args.side} arm"
+
+    def draw(fit: Any) -> None:
+        from exodesign.exceptions import ExodesignError
+        from exodesign.viz.live import LiveView, session_scene
+
+        try:
+            plan = recommend(device, {args.side: fit}, setting)
+        except ExodesignError:
+            plan = None
+        scene = session_scene(device, args.side, fit, setting, plan,
+                              f"{title} ({fit.n_points} samples)")
+        if live:
+            live[0].update(scene)
+        else:
+            live.append(LiveView(scene, args.port))
+            info(f"\nexodesign session: live view on {live[0].url} (127.0.0.1 only)")
 
     def show(update: Any) -> None:
+        if args.view and update.fit is not None:
+            draw(update.fit)
         line = _progress(update)
         pad = max(0, width[0] - len(line))
         width[0] = len(line)
@@ -98,7 +125,11 @@ def run(args: argparse.Namespace) -> int:
         warnings.simplefilter("always", TrialWarning)
         trial = follower.read()
         fit = fit_trial(trial, device)
-    adj = recommend(device, {args.side: fit}, setting)
+    try:
+        adj = recommend(device, {args.side: fit}, setting)
+    finally:
+        if live:
+            live[0].stop()
     out = adj.to_dict()
     out["warnings"] = [str(w.message) for w in caught if issubclass(w.category, TrialWarning)] \
         + list(fit.warnings) + out["warnings"]

@@ -138,6 +138,13 @@ class LiveServer:
         self._ready.wait()
         return self
 
+    def call_soon(self, callback: Any) -> None:
+        """Run ``callback()`` on the server's event loop (thread-safe; the server must run)."""
+        loop = self._loop
+        if loop is None:
+            raise VisualisationError("the server is not running")
+        loop.call_soon_threadsafe(callback)
+
     def stop(self) -> None:
         """Stop a server started with :meth:`start` and close its socket."""
         loop, thread = self._loop, self._thread
