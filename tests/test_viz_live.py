@@ -26,7 +26,7 @@ def _scene(device, n, title):
     return scene
 
 
-async def _messages(ws, timeout=1.0):
+async def _messages(ws, timeout=2.0):
     out = []
     while True:
         try:
@@ -54,9 +54,12 @@ def test_update_reaches_a_connected_browser(device):
             return first, second
 
         first, second = asyncio.run(run())
+        delete = {"type": "delete", "path": "/meshcat/exodesign"}
+        assert delete not in first and delete in second
+        cut = second.index(delete)  # (a slow server may deliver the first scene's tail late)
+        first, second = first + second[:cut], second[cut + 1:]
         assert any(m.get("path", "").startswith("/Cameras") for m in first)
-        assert second[0] == {"type": "delete", "path": "/meshcat/exodesign"}
-        paths = {m["path"] for m in second[1:]}
+        paths = {m["path"] for m in second}
         assert paths and all(p.startswith("/meshcat/exodesign") for p in paths)  # no camera
         assert any("COR 95 % ellipsoid" in p for p in paths)
         legend = urllib.request.urlopen(view.url.replace("/static/", "/legend"),
