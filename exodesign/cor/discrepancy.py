@@ -23,10 +23,10 @@ import numpy as np
 import numpy.typing as npt
 from scipy.special import chdtri
 
-from exodesign.cor.covariance import block_jackknife
+from exodesign.cor.covariance import correlation_time
 from exodesign.cor.problem import Layout, evaluate
 from exodesign.cor.selfcal import CalParam, candidates
-from exodesign.cor.solver import Solution, solve
+from exodesign.cor.solver import Solution
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -34,7 +34,6 @@ PROBES = ("backlash_phi", "backlash_theta", "backlash_dl", "l_init_error")
 """Error terms the discrepancy test adds when the fit did not keep them."""
 LEVEL = 0.9
 """Significance level of the shift test."""
-_ITER = 8
 
 
 class Discrepancy(NamedTuple):
@@ -68,7 +67,8 @@ def test_discrepancy(sol: Solution, extended_model: object, probes: tuple[CalPar
                      ) -> Discrepancy | None:
     """Refit ``extended_model`` (the fitted model plus ``probes``) from ``sol`` and test.
 
-    The shift's covariance is ``τ (F_ext⁻¹ − F⁻¹)`` (white-noise covariances of the two nested
+    The refit is one Gauss–Newton step from the solution (the first-order shift). The shift's
+    covariance is ``τ (F_ext⁻¹ − F⁻¹)`` (white-noise covariances of the two nested
     fits, inflated by the residuals' correlation time ``τ``).
 
     Args:
@@ -86,13 +86,23 @@ def test_discrepancy(sol: Solution, extended_model: object, probes: tuple[CalPar
         return None
     ext = Layout(lay.c_ref, lay.B, lay.n_cal + len(probes), lay.fixed_radius)
     x0 = np.concatenate([sol.x, np.zeros(len(probes))])
-    s_ext = solve(extended_model, ext, x0, max_iter=_ITER)  # type: ignore[arg-type]
-    if not np.all(np.isfinite(s_ext.x)):
+    # One Gauss-Newton step of the extended model from the solution: the first-order shift
+    # (the fitted model's own gradient is zero there, so the step is the probes' doing).
+    ev = evaluate(extended_model, ext, x0)  # type: ignore[arg-type]
+    J = ev.jac(ext)
+    if not (np.all(np.isfinite(J)) and np.all(np.isfinite(ev.e))):
         return None
-    base = block_jackknife(sol.evaluation.jac(lay), sol.evaluation.e, None, k)
-    more = block_jackknife(s_ext.evaluation.jac(ext), s_ext.evaluation.e, None, k)
-    Dv = base.correlation_time * (more.fisher[:k, :k] - base.fisher[:k, :k])
-    dz = s_ext.x[:k] - sol.x[:k]
+    H = J.T @ J
+    Hinv = np.linalg.pinv(0.5 * (H + H.T), rcond=1e-14, hermitian=True)
+    step = -Hinv @ (J.T @ ev.e)
+    J0 = sol.evaluation.jac(lay)
+    H0 = J0.T @ J0
+    H0inv = np.linalg.pinv(0.5 * (H0 + H0.T), rcond=1e-14, hermitian=True)
+    e0 = sol.evaluation.e
+    s2 = float(e0 @ e0) / max(e0.size - lay.size, 1)
+    tau, _ = correlation_time(e0)
+    Dv = tau * s2 * (Hinv[:k, :k] - H0inv[:k, :k])
+    dz = step[:k]
     stat = float(dz @ np.linalg.pinv(0.5 * (Dv + Dv.T), rcond=1e-8, hermitian=True) @ dz)
     return Discrepancy(lay.B @ dz, stat, float(chdtri(k, 1.0 - LEVEL)),
                        tuple(p.name for p in probes))
