@@ -15,10 +15,11 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.device import SIDES, Side
-from exodesign.exceptions import AdjustmentError
+from exodesign.exceptions import AdjustmentError, DeviceError
 
 if TYPE_CHECKING:
     from exodesign.cor import CorFit
+    from exodesign.device import Device
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -46,12 +47,16 @@ class Cor:
         observable: (3, r) orthonormal basis (columns) of the observable directions in the KCF,
             or ``None`` when the whole COR is observable.
         label: what error messages call this COR (``right COR #2``); set by :func:`as_cors`.
+        setting: the adjustment setting the COR was measured at (axis → SI; e.g. what a trial
+            file records), or ``None`` when not recorded. CORs that record one must agree
+            (:func:`measured_setting`).
     """
 
     position: FloatArray
     covariance: FloatArray | None = None
     observable: FloatArray | None = None
     label: str = "COR"
+    setting: Mapping[str, float] | None = None
 
     def __post_init__(self) -> None:
         p = np.asarray(self.position, dtype=float)
@@ -115,8 +120,11 @@ class Cor:
         return ", ".join(_direction(v) for v in self.unobservable.T)
 
     @classmethod
-    def from_fit(cls, fit: Any, label: str = "COR") -> Cor:
+    def from_fit(cls, fit: Any, label: str = "COR",
+                 setting: Mapping[str, float] | None = None) -> Cor:
         """A COR from a COR fit result (``exodesign.cor``): its centre, covariance, observability.
+
+        ``setting`` is the setting the fitted trial was recorded at (``Trial.setting``), if any.
 
         The fit's ``centre`` (3,) m (NaN where undetermined) and ``covariance`` (3, 3) m² are
         read; its observable directions from ``observable_basis`` (3, r), or from the boolean
@@ -151,7 +159,8 @@ class Cor:
                 if not np.all(np.isfinite(cov[np.ix_(used, used)])):
                     cov = None  # no usable covariance in the fit: unknown, not guessed
         return cls(position=centre, covariance=cov,
-                   observable=None if basis is None else np.asarray(basis, float), label=label)
+                   observable=None if basis is None else np.asarray(basis, float), label=label,
+                   setting=setting)
 
 
 CorLike: TypeAlias = "Cor | CorFit | npt.ArrayLike"
@@ -161,7 +170,7 @@ CorsInput: TypeAlias = "Mapping[str, CorLike | Sequence[CorLike]]"
 def _one(value: Any, label: str) -> Cor:
     if isinstance(value, Cor):
         keep = value.label if value.label != "COR" else label
-        return Cor(value.position, value.covariance, value.observable, keep)
+        return Cor(value.position, value.covariance, value.observable, keep, value.setting)
     if hasattr(value, "centre"):
         return Cor.from_fit(value, label)
     return Cor(np.asarray(value, dtype=float), label=label)
@@ -206,3 +215,59 @@ def as_cors(cors: CorsInput) -> dict[Side, tuple[Cor, ...]]:
         out[side] = tuple(_one(v, f"{side} COR #{i + 1}" if many else f"{side} COR")
                           for i, v in enumerate(items))
     return {s: out[s] for s in SIDES if s in out}
+
+
+_SAME_SETTING_TOL = 1e-9  # m or rad
+
+
+def measured_setting(device: Device, cors: Mapping[Side, Sequence[Cor]],
+                     setting: Mapping[str, float] | None) -> Mapping[str, float] | None:
+    """The setting the CORs are in the KCF at: ``setting``, else the one they were measured at.
+
+    A COR in the KCF only means something at the setting it was measured at. CORs measured at
+    different settings cannot be combined into one recommendation, and a current ``setting``
+    other than the measured one would silently move them.
+
+    Args:
+        device: the device (settings are completed with centred axes before comparing).
+        cors: side → CORs, as :func:`as_cors` returns them.
+        setting: the current setting the caller gave (SI), or ``None``.
+
+    Returns:
+        ``setting`` when given, else the CORs' common measured setting, else ``None``.
+
+    Raises:
+        AdjustmentError: two CORs recorded at different settings, a given setting that differs
+            from the recorded one, or a recorded setting the device does not have.
+    """
+    first: tuple[str, dict[str, float]] | None = None
+    for cs in cors.values():
+        for c in cs:
+            if c.setting is None:
+                continue
+            try:
+                full = device.check_setting(c.setting)
+            except DeviceError as exc:
+                raise AdjustmentError(f"{c.label}: recorded setting: {exc}") from exc
+            if first is None:
+                first = (c.label, full)
+            elif not _same(first[1], full):
+                raise AdjustmentError(f"{c.label} was measured at another setting than "
+                                      f"{first[0]}; every COR must be in the KCF at the same "
+                                      f"setting")
+    if first is None:
+        return setting
+    if setting is None:
+        return first[1]
+    try:
+        given = device.check_setting(setting)
+    except DeviceError as exc:
+        raise AdjustmentError(str(exc)) from exc
+    if not _same(given, first[1]):
+        raise AdjustmentError(f"the current setting differs from the one {first[0]} was "
+                              f"measured at; the COR is in the KCF at the measured one")
+    return setting
+
+
+def _same(a: Mapping[str, float], b: Mapping[str, float]) -> bool:
+    return all(abs(a[k] - b[k]) <= _SAME_SETTING_TOL for k in a)

@@ -24,7 +24,7 @@ import numpy.typing as npt
 
 from exodesign.adjust.bilateral import AxisSplit, split_axes
 from exodesign.adjust.continuous import solve_convex
-from exodesign.adjust.cors import CorsInput, as_cors
+from exodesign.adjust.cors import CorsInput, as_cors, measured_setting
 from exodesign.adjust.discrete import solve_mixed, solve_stepped
 from exodesign.adjust.instructions import moves, plan_instructions
 from exodesign.adjust.kinematics import kinematics, linearise
@@ -208,6 +208,9 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
             covariance and observability), a COR fit, or a sequence of these. Both sides →
             a bilateral recommendation (the shared axes serve both).
         setting: the current setting, axis → SI value (m, rad); missing axes are centred.
+            ``None``: the setting the CORs record (``Cor.setting``), else centred. CORs that
+            record different settings, or a ``setting`` other than the recorded one, are an
+            error (:func:`~exodesign.adjust.cors.measured_setting`).
         stepped: settings on the scales' notches (exact), or continuous.
         objective: ``mean`` or ``worst`` misalignment over the CORs and the sides.
         uncertainty: ``nominal``; ``expected`` (RMS misalignment over the COR covariance);
@@ -233,8 +236,8 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
             and min_doff_gain >= 0):
         raise AdjustmentError(f"min_doff_gain must be a length >= 0, got {min_doff_gain!r}")
     obj = Objective(objective, uncertainty, confidence)
-    current = current_setting(device, setting, stepped)
     cor_sets = as_cors(cors)
+    current = current_setting(device, measured_setting(device, cor_sets, setting), stepped)
     warnings = []
     for cs in cor_sets.values():
         for c in cs:

@@ -31,7 +31,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy import stats
 
 from exodesign.exceptions import AdjustmentError
 
@@ -48,6 +47,8 @@ def confidence_scale(level: float) -> float:
     """
     if not (isinstance(level, int | float) and 0.0 < float(level) < 1.0):
         raise AdjustmentError(f"confidence level must be strictly between 0 and 1, got {level!r}")
+    from scipy import stats  # 0.6 s to import: only the paths that need it pay
+
     return math.sqrt(float(stats.chi2.ppf(float(level), df=3)))
 
 

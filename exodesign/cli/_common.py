@@ -1,30 +1,110 @@
-"""Shared pieces of the command line: the parser, vector and setting flags, JSON output."""
+"""Shared pieces of the command line: parser, common flags, number and vector types, JSON.
+
+A flag that several commands take (``--side``, ``--method``, ``--protocol``, ``--errors``,
+``--n-samples``, ``--seed``, ``--device``, ``--json``) is added here, once, so it has the same
+choices, default and validation everywhere. Nothing here imports the library's heavy modules:
+``--help`` and ``import exodesign.cli`` stay fast, and a command loads what it uses in ``run``.
+"""
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import math
+import re
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 
-from exodesign.device import Device
+if TYPE_CHECKING:
+    from exodesign.device import Device
 
 
 class CommandLineError(Exception):
     """A bad flag or flag value (exit status 2)."""
 
 
+# A value that starts with "-" and is a number or a comma-separated list of numbers
+# ("-5", "-5,0,0", "-.5,1e-3,2"): what a vector or number flag takes, never a flag itself.
+_NEGATIVE_VALUE = re.compile(r"^-\.?\d[\d.eE+-]*(,\s*[+-]?\.?\d[\d.eE+-]*)*$")
+
+
 class Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors become one-line :class:`CommandLineError`."""
+    """An ArgumentParser whose errors become one-line :class:`CommandLineError`.
+
+    A flag that takes a value may be followed by a negative number or vector directly
+    (``--cor-mm -5,0,0``), not only in the ``=`` form: argparse alone reads ``-5,0,0`` as a
+    flag and fails with "expected one argument".
+    """
+
+    def parse_known_args(self, args: Sequence[str] | None = None,  # type: ignore[override]
+                         namespace: argparse.Namespace | None = None
+                         ) -> tuple[argparse.Namespace, list[str]]:
+        """Parse, after joining ``--flag -5,0,0`` into ``--flag=-5,0,0``."""
+        if args is not None:
+            args = self._join_negative_values(list(args))
+        return super().parse_known_args(args, namespace)
+
+    def _join_negative_values(self, args: list[str]) -> list[str]:
+        out: list[str] = []
+        i = 0
+        while i < len(args):
+            token = args[i]
+            if token == "--":
+                out.extend(args[i:])
+                break
+            action = self._option_string_actions.get(token)
+            if action is not None and action.nargs is None and i + 1 < len(args) \
+                    and _NEGATIVE_VALUE.match(args[i + 1]):
+                out.append(f"{token}={args[i + 1]}")
+                i += 2
+                continue
+            out.append(token)
+            i += 1
+        return out
 
     def error(self, message: str) -> NoReturn:
-        """Raise instead of printing usage and exiting."""
-        raise CommandLineError(f"{self.prog}: {message}")
+        """Raise instead of printing usage and exiting.
+
+        The message names the subcommand (``simulate: argument --n-samples: ...``); the
+        ``exodesign: error:`` prefix is added once, by :func:`exodesign.cli.main`.
+        """
+        command = self.prog.partition(" ")[2]
+        raise CommandLineError(f"{command}: {message}" if command else message)
+
+
+class LazyChoices(Sequence[str]):
+    """The names of a library registry, loaded when argparse first checks or lists them.
+
+    ``choices=LazyChoices("exodesign.cor.fit", "METHODS")`` validates ``--method`` against the
+    estimators without importing the estimators to build the parser (``--help`` stays fast).
+    """
+
+    def __init__(self, module: str, name: str) -> None:
+        self._where = (module, name)
+        self._names: tuple[str, ...] | None = None
+
+    def _load(self) -> tuple[str, ...]:
+        if self._names is None:
+            module, name = self._where
+            self._names = tuple(getattr(importlib.import_module(module), name))
+        return self._names
+
+    def __getitem__(self, index: Any) -> Any:
+        return self._load()[index]
+
+    def __len__(self) -> int:
+        return len(self._load())
+
+    def __contains__(self, value: object) -> bool:
+        return value in self._load()
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._load())
 
 
 def vector_mm(text: str) -> np.ndarray:
@@ -87,10 +167,56 @@ def add_json_flag(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
 
+def add_side_flag(parser: argparse.ArgumentParser, help: str, *, flag: str = "--side",
+                  default: str | None = None) -> None:
+    """``--side right|left`` (the same choices in every command)."""
+    from exodesign.device.spec import SIDES
+
+    parser.add_argument(flag, choices=SIDES, default=default, help=help)
+
+
+METHODS = LazyChoices("exodesign.cor.fit", "METHODS")
+"""The COR estimators (``exodesign.cor.METHODS``), for ``--method`` and ``--fit-method``."""
+
+
+def add_method_flag(parser: argparse.ArgumentParser, *, flag: str = "--method",
+                    help: str = "estimator") -> None:
+    """``--method NAME``: a COR estimator (default: the most accurate for the file's kind)."""
+    parser.add_argument(flag, choices=METHODS, default=None, metavar="NAME",
+                        help=f"{help}: %(choices)s (default: ml for trials, geometric for "
+                        f"points)")
+
+
+def add_protocol_flags(parser: argparse.ArgumentParser) -> None:
+    """``--protocol NAME``, ``--errors NAME`` and ``--n-samples N`` of a simulated trial."""
+    from exodesign.simulate.presets import DEFAULT_ERRORS, ERROR_PRESETS
+    from exodesign.simulate.protocols import DEFAULT_PROTOCOL, PROTOCOLS
+    from exodesign.simulate.simulator import DEFAULT_N_SAMPLES
+
+    parser.add_argument("--protocol", choices=tuple(PROTOCOLS), default=DEFAULT_PROTOCOL,
+                        metavar="NAME", help=f"motion protocol (default {DEFAULT_PROTOCOL}): "
+                        f"{', '.join(PROTOCOLS)}")
+    parser.add_argument("--errors", choices=tuple(ERROR_PRESETS), default=DEFAULT_ERRORS,
+                        metavar="NAME", help=f"sensor error model (default {DEFAULT_ERRORS}): "
+                        f"{', '.join(ERROR_PRESETS)}")
+    parser.add_argument("--n-samples", type=n_samples, default=DEFAULT_N_SAMPLES, metavar="N",
+                        help=f"number of samples (default {DEFAULT_N_SAMPLES})")
+
+
 def load_device(args: argparse.Namespace) -> Device:
     """The device selected by ``--device`` (the default device when absent)."""
+    from exodesign.device import Device
+
     path = getattr(args, "device", None)
     return Device.default() if path is None else Device.load(path)
+
+
+def device_or_none(args: argparse.Namespace) -> Device | None:
+    """The device ``--device`` names, or ``None`` (the library loads the default on demand)."""
+    from exodesign.device import Device
+
+    path = getattr(args, "device", None)
+    return None if path is None else Device.load(path)
 
 
 def _clean(obj: Any) -> Any:
@@ -161,3 +287,7 @@ non_negative_mm = number(float, low=0, what="millimetres >= 0")
 probability = number(float, low=0, high=1, low_open=True, high_open=True,
                      what="a number in (0, 1)")
 """A probability in (0, 1)."""
+n_samples = number(int, low=5)
+"""``--n-samples``: a whole number >= 5 (the fewest samples a trial may have)."""
+port = number(int, low=0, high=65535, what="a port number 0..65535")
+"""``--port``: a TCP port, 0 = any free one."""

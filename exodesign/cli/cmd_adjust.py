@@ -10,19 +10,16 @@ flag may be repeated (segment CORs, a migrating COR).
 from __future__ import annotations
 
 import argparse
-import warnings
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
-from exodesign.adjust import Cor, recommend
-from exodesign.adjust.recommend import MIN_DOFF_GAIN
 from exodesign.cli._common import (
     CommandLineError,
     add_device_flag,
     add_json_flag,
+    add_method_flag,
+    add_side_flag,
     emit_json,
     info,
     load_device,
@@ -32,8 +29,15 @@ from exodesign.cli._common import (
     setting_from_display,
     vector_mm,
 )
-from exodesign.device import SIDES, Device, Side
-from exodesign.exceptions import AdjustmentError, TrialError
+from exodesign.device.spec import SIDES, Side
+
+if TYPE_CHECKING:
+    from exodesign.adjust import Cor
+    from exodesign.device import Device
+
+# The library's default, ``exodesign.adjust.MIN_DOFF_GAIN`` (1 mm), is not imported here so
+# that building the parser does not load the solvers; tests/test_cli.py checks that they agree.
+_MIN_DOFF_GAIN_MM = 1.0
 
 
 def _names(text: str) -> list[str]:
@@ -50,7 +54,7 @@ def register(sub: Any) -> None:
     p.add_argument("--cor-mm", type=vector_mm, action="append", metavar="X,Y,Z",
                    help="COR in the --side KCF at the current setting, mm (repeatable)")
     p.add_argument("--trial", type=Path, metavar="FILE", help="trial CSV of the --side arm")
-    p.add_argument("--side", choices=SIDES, help="the arm of --cor-mm / --trial")
+    add_side_flag(p, "the arm of --cor-mm / --trial")
     p.add_argument("--cor-right-mm", type=vector_mm, action="append", metavar="X,Y,Z",
                    help="right COR in kcf_right, mm (repeatable)")
     p.add_argument("--cor-left-mm", type=vector_mm, action="append", metavar="X,Y,Z",
@@ -72,42 +76,31 @@ def register(sub: Any) -> None:
     p.add_argument("--lock", type=_names, default=[], metavar="NAME,...",
                    help="axes that must not move")
     p.add_argument("--min-doff-gain-mm", type=non_negative_mm,
-                   default=MIN_DOFF_GAIN * 1e3, metavar="MM",
+                   default=_MIN_DOFF_GAIN_MM, metavar="MM",
                    help="gain that justifies taking the device off (default "
-                   f"{MIN_DOFF_GAIN * 1e3:g} mm)")
+                   f"{_MIN_DOFF_GAIN_MM:g} mm)")
     p.add_argument("--hold-unobservable", action="store_true",
                    help="accept a trial whose COR is not observable along some direction: the "
                    "KCF is held there and only the observable part is optimised")
-    p.add_argument("--fit-method", default=None, metavar="NAME",
-                   help="COR estimator for trials (default: the most accurate)")
+    add_method_flag(p, flag="--fit-method", help="COR estimator for trials")
     add_device_flag(p)
     add_json_flag(p)
     p.set_defaults(func=run)
 
 
 def _fit(device: Device, path: Path, side: Side | None, method: str | None
-         ) -> tuple[Side, Cor, dict[str, Any], Mapping[str, float] | None, list[str]]:
-    """Read a trial CSV and fit its COR (``exodesign.trial`` and ``exodesign.cor``)."""
-    try:
-        from exodesign.cor import fit_trial
-        from exodesign.trial import read_trial_csv
-    except ImportError as exc:  # pragma: no cover - both ship with exodesign
-        raise AdjustmentError(f"--trial needs the COR fitter ({exc})") from exc
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            trial = read_trial_csv(path, side=None, device=device)
-        except TrialError:
-            if side is None:
-                raise
-            trial = read_trial_csv(path, side=side, device=device)  # the file does not say
-        if side is not None and trial.side != side:
-            raise AdjustmentError(f"{path}: the trial is of the {trial.side} arm, not the {side}")
-        fit = fit_trial(trial, device, method=method)
-    notes = [f"{path}: {w.message}" for w in caught]
-    notes += [f"{path}: {w}" for w in fit.warnings]
-    return (trial.side, Cor.from_fit(fit, label=f"{trial.side} COR ({path})"), fit.to_json(),
-            trial.setting, notes)
+         ) -> tuple[Side, Cor, dict[str, Any], list[str]]:
+    """The COR of a trial file (``exodesign.cor.fit_file``), with its recorded setting."""
+    from exodesign.adjust import Cor
+    from exodesign.cor.fit_file import fit_file
+    from exodesign.exceptions import TrialError
+
+    result = fit_file(path, device=device, side=side, method=method)
+    if result.trial is None or result.side is None:
+        raise TrialError("--trial needs a trial CSV, this is a points file", path=str(path))
+    cor = Cor.from_fit(result.fit, label=f"{result.side} COR ({path})",
+                       setting=result.setting)
+    return result.side, cor, result.to_json(), [f"{path}: {w}" for w in result.warnings]
 
 
 def _inputs(args: argparse.Namespace) -> list[tuple[Side, str, Any]]:
@@ -148,41 +141,24 @@ def _inputs(args: argparse.Namespace) -> list[tuple[Side, str, Any]]:
     return out
 
 
-def _same_setting(a: Mapping[str, float], b: Mapping[str, float]) -> bool:
-    return all(abs(a[k] - b[k]) <= 1e-9 for k in a)
-
-
 def run(args: argparse.Namespace) -> int:
     """Recommend settings; print instructions (text) or the JSON object (``--json``)."""
+    from exodesign.adjust import Cor, recommend
+
     device = load_device(args)
     sources = _inputs(args)
     cors: dict[Side, list[Cor]] = {}
     fits: dict[str, list[dict[str, Any]]] = {}
     notes: list[str] = []
-    trial_setting: Mapping[str, float] | None = None
-    trial_path: Path | None = None
     for side, kind, value in sources:
         if kind == "cor":
-            cors.setdefault(side, []).append(Cor(np.asarray(value)))
+            cors.setdefault(side, []).append(Cor(value))
             continue
-        fitted_side, cor, fit_json, setting, fit_notes = _fit(device, value, side,
-                                                              args.fit_method)
-        if setting is not None:
-            if trial_setting is not None and not _same_setting(trial_setting, setting):
-                raise AdjustmentError(f"{value}: recorded at another setting than {trial_path}; "
-                                      f"both CORs must be in the KCF at the same setting")
-            trial_setting, trial_path = setting, value
+        fitted_side, cor, fit_json, fit_notes = _fit(device, value, side, args.fit_method)
         cors.setdefault(fitted_side, []).append(cor)
         fits.setdefault(fitted_side, []).append(fit_json)
         notes += fit_notes
-    current: dict[str, float] | None = None
-    if args.setting_mm is not None:
-        current = setting_from_display(device, args.setting_mm)
-        if trial_setting is not None and not _same_setting(trial_setting, current):
-            raise AdjustmentError(f"--setting-mm differs from the setting {trial_path} records; "
-                                  f"the fitted COR is in the KCF at the recorded one")
-    elif trial_setting is not None:
-        current = dict(trial_setting)
+    current = None if args.setting_mm is None else setting_from_display(device, args.setting_mm)
     adj = recommend(device, {str(s): v for s, v in cors.items()}, current,
                     stepped=not args.continuous, objective=args.objective,
                     uncertainty=args.uncertainty, confidence=args.confidence,

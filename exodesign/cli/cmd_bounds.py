@@ -8,24 +8,21 @@ from typing import Any
 from exodesign.cli._common import (
     add_device_flag,
     add_json_flag,
+    add_protocol_flags,
+    add_side_flag,
     emit_json,
     load_device,
-    number,
     vector_mm,
 )
-from exodesign.cor.bounds import protocol_bound
 
 
 def register(sub: Any) -> None:
     """Add the ``bounds`` subcommand."""
     p = sub.add_parser("bounds", help="KCR bound on the COR for a planned protocol and errors")
-    p.add_argument("--protocol", default="spiral", help="motion protocol (exodesign simulate's)")
-    p.add_argument("--errors", default="noise", help="sensor error model (its white noise "
-                   "and ADC steps enter the bound)")
     p.add_argument("--cor-mm", type=vector_mm, required=True, metavar="X,Y,Z",
                    help="the expected COR in the KCF (the misalignment), mm")
-    p.add_argument("--side", choices=("right", "left"), default="right")
-    p.add_argument("--n-samples", type=number(int, low=4), default=1000, metavar="N")
+    add_side_flag(p, "the arm (default right)", default="right")
+    add_protocol_flags(p)  # the error model's white noise and ADC steps enter the bound
     add_device_flag(p)
     add_json_flag(p)
     p.set_defaults(func=run)
@@ -33,6 +30,8 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print the bound (text, or JSON with ``--json``)."""
+    from exodesign.cor.bounds import protocol_bound
+
     device = load_device(args)
     bound = protocol_bound(device, args.side, args.cor_mm, protocol=args.protocol,
                            errors=args.errors, n_samples=args.n_samples)

@@ -3,20 +3,17 @@
 from __future__ import annotations
 
 import argparse
-import warnings
 from typing import Any
 
 from exodesign.cli._common import (
     add_device_flag,
     add_json_flag,
+    add_method_flag,
+    add_side_flag,
     emit_json,
     info,
-    load_device,
     positive_mm,
 )
-from exodesign.cor import METHODS, fit_points, fit_trial
-from exodesign.exceptions import TrialError
-from exodesign.trial import TrialWarning, read_points_csv, read_trial_csv, sniff_csv_kind
 
 
 def register(sub: Any) -> None:
@@ -24,36 +21,25 @@ def register(sub: Any) -> None:
     p = sub.add_parser("fit", help="estimate the COR of a trial CSV or a points CSV")
     p.add_argument("file", metavar="FILE", help="trial CSV (time_s, phi_deg, theta_deg, "
                    "dl_mm) or points CSV (x_mm, y_mm, z_mm)")
-    p.add_argument("--side", choices=("right", "left"), default=None,
-                   help="the arm of a trial (default: the file's '# side:' comment)")
+    add_side_flag(p, "the arm of a trial (default: the file's '# side:' comment); for points, "
+                  "the arm whose KCF they are in")
     p.add_argument("--l-init-mm", type=positive_mm, default=None, metavar="MM",
                    help="initial interface length (default: the file's, else the device's)")
-    p.add_argument("--method", choices=tuple(METHODS), default=None,
-                   help="estimator (default: ml for trials, geometric for points)")
+    add_method_flag(p)
     add_device_flag(p)
     add_json_flag(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Fit and print the COR (text, or the CONTRACT's JSON with ``--json``)."""
-    device = load_device(args)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", TrialWarning)
-        kind = sniff_csv_kind(args.file)
-        if kind == "trial":
-            trial = read_trial_csv(args.file, side=args.side, device=device,
-                                   l_init=None if args.l_init_mm is None
-                                   else args.l_init_mm * 1e-3)
-            fit = fit_trial(trial, device, method=args.method)
-        else:
-            if args.side is not None or args.l_init_mm is not None:
-                raise TrialError("--side and --l-init-mm apply to trial files, this is a "
-                                 "points file", path=args.file)
-            fit = fit_points(read_points_csv(args.file), method=args.method)
-    out = fit.to_json()
-    out["warnings"] = [str(w.message) for w in caught
-                       if issubclass(w.category, TrialWarning)] + out["warnings"]
+    """Fit and print the COR (text, or the ``fit`` JSON of docs/cli.md with ``--json``)."""
+    from exodesign.cli._common import device_or_none
+    from exodesign.cor.fit_file import fit_file
+
+    result = fit_file(args.file, device=device_or_none(args), side=args.side,
+                      l_init=None if args.l_init_mm is None else args.l_init_mm * 1e-3,
+                      method=args.method)
+    out = result.to_json()
     if args.json:
         emit_json(out)
         return 0

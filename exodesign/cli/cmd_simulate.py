@@ -12,6 +12,8 @@ from exodesign.cli._common import (
     CommandLineError,
     add_device_flag,
     add_json_flag,
+    add_protocol_flags,
+    add_side_flag,
     emit_json,
     info,
     load_device,
@@ -21,17 +23,7 @@ from exodesign.cli._common import (
     setting_from_display,
     vector_mm,
 )
-from exodesign.simulate import (
-    DEFAULT_ERRORS,
-    DEFAULT_N_SAMPLES,
-    DEFAULT_PROTOCOL,
-    DEFAULT_RATE_HZ,
-    ERROR_PRESETS,
-    PROTOCOLS,
-    csv_truth,
-    simulate_trial,
-)
-from exodesign.trial import write_trial_csv
+from exodesign.simulate.simulator import DEFAULT_RATE_HZ
 
 
 def register(sub: Any) -> None:
@@ -42,17 +34,10 @@ def register(sub: Any) -> None:
                        "truth as '#' comment lines.")
     p.add_argument("--cor-mm", type=vector_mm, metavar="X,Y,Z",
                    help="human COR in the side's KCF at the setting (the misalignment), mm")
-    p.add_argument("--side", choices=("right", "left"), help="the arm")
-    p.add_argument("--protocol", choices=tuple(PROTOCOLS), default=DEFAULT_PROTOCOL,
-                   metavar="NAME", help=f"motion protocol (default {DEFAULT_PROTOCOL}; "
-                   f"--list shows them): {', '.join(PROTOCOLS)}")
-    p.add_argument("--errors", choices=tuple(ERROR_PRESETS), default=DEFAULT_ERRORS,
-                   metavar="NAME", help=f"error model preset (default {DEFAULT_ERRORS}): "
-                   f"{', '.join(ERROR_PRESETS)}")
+    add_side_flag(p, "the arm")
+    add_protocol_flags(p)  # --list describes the protocols and error models
     p.add_argument("--seed", type=seed, default=0, help="random seed (default 0)")
     p.add_argument("--out", type=Path, metavar="FILE", help="the trial CSV to write")
-    p.add_argument("--n-samples", type=number(int, low=5), default=DEFAULT_N_SAMPLES, metavar="N",
-                   help=f"number of samples (default {DEFAULT_N_SAMPLES})")
     p.add_argument("--rate-hz", type=number(float, low=0, low_open=True, unit="Hz"),
                    default=DEFAULT_RATE_HZ, metavar="F",
                    help=f"sampling rate, Hz (default {DEFAULT_RATE_HZ:g})")
@@ -66,6 +51,8 @@ def register(sub: Any) -> None:
 
 
 def _list(as_json: bool) -> int:
+    from exodesign.simulate import DEFAULT_ERRORS, DEFAULT_PROTOCOL, ERROR_PRESETS, PROTOCOLS
+
     protocols = {name: cls.description for name, cls in PROTOCOLS.items()}
     presets = {name: m.description for name, m in ERROR_PRESETS.items()}
     if as_json:
@@ -82,18 +69,21 @@ def _list(as_json: bool) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Simulate the trial and write it (a JSON summary with ``--json``)."""
+    from exodesign.simulate import csv_truth, simulate_trial
+    from exodesign.trial import write_trial_csv
+
     if args.list:
         return _list(args.json)
     missing = [flag for flag, value in (("--cor-mm", args.cor_mm), ("--side", args.side),
                                         ("--out", args.out)) if value is None]
     if missing:
-        raise CommandLineError(f"exodesign simulate: the following arguments are required: "
+        raise CommandLineError(f"simulate: the following arguments are required: "
                                f"{', '.join(missing)}")
     out: Path = args.out
     if out.is_dir():
-        raise CommandLineError(f"exodesign simulate: --out {out}: is a folder, expected a file")
+        raise CommandLineError(f"simulate: --out {out}: is a folder, expected a file")
     if not out.parent.is_dir():
-        raise CommandLineError(f"exodesign simulate: --out {out}: folder {out.parent} does not "
+        raise CommandLineError(f"simulate: --out {out}: folder {out.parent} does not "
                                f"exist")
     device = load_device(args)
     setting = setting_from_display(device, args.setting_mm)
@@ -106,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
         write_trial_csv(dataclasses.replace(trial, truth=csv_truth(trial.truth)), out,
                         comments=comments)
     except OSError as exc:
-        raise CommandLineError(f"exodesign simulate: --out {out}: cannot write "
+        raise CommandLineError(f"simulate: --out {out}: cannot write "
                                f"({exc.strerror or exc})") from exc
     truth = trial.truth
     summary = {"out": str(out), "side": trial.side, "n_samples": trial.n_samples,

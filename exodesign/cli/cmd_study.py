@@ -150,8 +150,6 @@ def _population(args: argparse.Namespace) -> Population:
             raise CommandLineError(f"study: {', '.join(given)} only apply with --ansur")
         pop = read_population_csv(args.file)
         return pop.where("sex", args.sex) if args.sex else pop
-    if args.n is not None and args.n < 1:
-        raise CommandLineError(f"study: --n must be >= 1, got {args.n}")
     return ansur_population(sex=args.sex, n=args.n, seed=args.seed,
                             female_share=args.female_share,
                             scatter_mm=args.scatter_mm or 0.0)
@@ -170,8 +168,6 @@ def run(args: argparse.Namespace) -> int:
             raise CommandLineError(f"study: --axis-weight: unknown axis {unknown[0]!r}; axes "
                                    f"are {', '.join(device.axis_names)}")
         weights = np.array([args.axis_weight.get(n, 1.0) for n in device.axis_names])
-    if not (math.isfinite(args.time_limit) and args.time_limit > 0):
-        raise CommandLineError(f"study: --time-limit must be > 0, got {args.time_limit}")
     bar = _Bar(enabled=not args.json)
     ok = False
     try:

@@ -11,19 +11,24 @@ Ctrl-C; with ``--html OUT`` it writes one self-contained HTML file and exits.
 from __future__ import annotations
 
 import argparse
-import math
-import warnings
+import sys
 from pathlib import Path
 from typing import Any
 
 from exodesign.cli._common import (
     add_device_flag,
+    add_json_flag,
+    add_method_flag,
+    add_side_flag,
+    emit_json,
     info,
     load_device,
+    port,
+    positive_mm,
     setting_display,
     setting_from_display,
+    setting_to_display,
 )
-from exodesign.cor import METHODS
 
 
 def register(sub: Any) -> None:
@@ -31,15 +36,13 @@ def register(sub: Any) -> None:
     p = sub.add_parser("view", help="show a COR fit in a 3D scene (meshcat): live on "
                        "127.0.0.1, or --html OUT for a self-contained file")
     p.add_argument("file", type=Path, metavar="FILE", help="trial CSV or points CSV")
-    p.add_argument("--side", choices=("right", "left"), default=None,
-                   help="the arm (trials: required unless the file says; points: draws the "
-                        "device with the points in that arm's KCF)")
+    add_side_flag(p, "the arm (trials: required unless the file says; points: draws the "
+                  "device with the points in that arm's KCF)")
     add_device_flag(p)
-    p.add_argument("--l-init-mm", type=float, default=None, metavar="MM",
+    p.add_argument("--l-init-mm", type=positive_mm, default=None, metavar="MM",
                    help="initial interface length of the trial, mm (default: the file's, else "
                         "the device's)")
-    p.add_argument("--method", choices=tuple(METHODS), default=None,
-                   help="estimator (default: ml for trials, geometric for points)")
+    add_method_flag(p)
     p.add_argument("--setting-mm", type=setting_display, default=None, metavar="NAME=V,...",
                    help="the device's setting during the trial (default: the file's, else "
                         "centred)")
@@ -47,79 +50,85 @@ def register(sub: Any) -> None:
                    help="do not show the recommended setting (before/after)")
     p.add_argument("--html", type=Path, default=None, metavar="OUT",
                    help="write a self-contained static HTML file instead of serving")
-    p.add_argument("--port", type=int, default=None,
+    p.add_argument("--port", type=port, default=None,
                    help="port of the live server on 127.0.0.1 (default: 7000 or the next free)")
+    add_json_flag(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Build the scene of the fit, then write it or serve it."""
-    from exodesign.exceptions import VisualisationError
+    """Build the scene of the fit, then write it or serve it.
 
-    if args.port is not None and not 0 <= args.port <= 65535:
-        raise VisualisationError(f"--port must be 0..65535, got {args.port}")
-    if args.l_init_mm is not None and not (math.isfinite(args.l_init_mm) and args.l_init_mm > 0):
-        raise VisualisationError(f"--l-init-mm must be a positive length, got {args.l_init_mm}")
+    With ``--json`` one JSON object goes to stdout: the ``fit``, the ``recommended_setting_mm``
+    and the ``html`` file written (or the live server's ``url``, before serving).
+    """
     device = load_device(args)
     setting = None if args.setting_mm is None else setting_from_display(device, args.setting_mm)
-    scene = build_scene(args, device, setting)
+    scene, out = build_scene(args, device, setting)
     if args.html is not None:
         path = scene.write_html(args.html)
-        info(f"exodesign view: wrote {path}")
+        out["html"] = str(path)
+        if args.json:
+            emit_json(out)
+        else:
+            info(f"exodesign view: wrote {path}")
         return 0
-    return serve_until_interrupted(scene, args.port)
+    return serve_until_interrupted(scene, args.port, out if args.json else None)
 
 
-def build_scene(args: argparse.Namespace, device: Any, setting: dict[str, float] | None) -> Any:
-    """Read FILE, fit it, recommend (trials) and return the fit scene."""
-    from exodesign.cor import fit_points, fit_trial
-    from exodesign.exceptions import TrialError
-    from exodesign.trial import TrialWarning, read_points_csv, read_trial_csv, sniff_csv_kind
+def build_scene(args: argparse.Namespace, device: Any, setting: dict[str, float] | None
+                ) -> tuple[Any, dict[str, Any]]:
+    """Read FILE, fit it, recommend (trials); the fit scene and the JSON summary."""
+    from exodesign.adjust import Cor, recommend
+    from exodesign.cor.fit_file import fit_file
     from exodesign.viz.scene_fit import fit_scene
 
-    l_init = None if args.l_init_mm is None else args.l_init_mm * 1e-3
-    notes: list[str] = []
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", TrialWarning)
-        kind = sniff_csv_kind(args.file)
-        if kind == "trial":
-            trial = read_trial_csv(args.file, side=args.side, device=device, l_init=l_init)
-            fit = fit_trial(trial, device, method=args.method, l_init=l_init)
-            side = trial.side
-            if setting is None and trial.setting is not None:
-                setting = dict(trial.setting)
-        else:
-            if l_init is not None:
-                raise TrialError("--l-init-mm applies to trial files, this is a points file",
-                                 path=str(args.file))
-            fit = fit_points(read_points_csv(args.file), method=args.method)
-            side = args.side
-    notes.extend(str(w.message) for w in caught if issubclass(w.category, TrialWarning))
-    notes.extend(fit.warnings)
+    result = fit_file(args.file, device=device, side=args.side,
+                      l_init=None if args.l_init_mm is None else args.l_init_mm * 1e-3,
+                      method=args.method)
+    fit, side = result.fit, result.side
+    notes = list(result.warnings)
     for line in notes:
         info(f"exodesign view: warning: {line}")
-    observable = bool(all(fit.observable))
+    if setting is None and result.setting is not None:
+        setting = dict(result.setting)
     recommended = None
-    if kind == "trial" and observable and not args.no_recommend:
-        from exodesign.adjust import recommend
-
-        cors: dict[str, Any] = {side: fit}
-        recommended = recommend(device, cors, setting).setting
-    elif kind == "trial" and not observable:
-        notes.append("no recommendation: the COR is not fully observable")
+    if result.trial is not None and side is not None and not args.no_recommend:
+        if all(fit.observable):
+            cor = Cor.from_fit(fit, label=f"{side} COR ({args.file})", setting=result.setting)
+            recommended = recommend(device, {side: cor}, setting).setting
+        else:
+            notes.append("no recommendation: the COR is not fully observable")
     name = Path(args.file).name
     what = f"{side} arm" if side else "points"
     title = f"{name}: COR fit, {what}, {fit.n_points} points ({fit.method})"
-    return fit_scene(device if side else None, side, fit.points, fit.centre, fit.radius,
-                     setting=setting, recommended_setting=recommended, title=title, notes=notes)
+    scene = fit_scene(device if side else None, side, fit.points, fit.centre, fit.radius,
+                      setting=setting, recommended_setting=recommended, title=title,
+                      notes=notes)
+    out: dict[str, Any] = {
+        "file": str(args.file), "kind": result.kind, "side": side, "fit": result.to_json(),
+        "setting_mm": None if setting is None or not side
+        else setting_to_display(device, device.check_setting(setting)),
+        "recommended_setting_mm": None if recommended is None
+        else setting_to_display(device, recommended),
+        "notes": notes}
+    return scene, out
 
 
-def serve_until_interrupted(scene: Any, port: int | None) -> int:
-    """Serve ``scene`` on 127.0.0.1 until Ctrl-C; the URL goes to stdout."""
+def serve_until_interrupted(scene: Any, port: int | None,
+                            summary: dict[str, Any] | None = None) -> int:
+    """Serve ``scene`` on 127.0.0.1 until Ctrl-C; the URL goes to stdout.
+
+    With ``summary`` (``--json``) stdout gets that object with the ``url`` added instead.
+    """
     from exodesign.viz.server import LiveServer
 
     server = LiveServer(scene, port)
-    print(server.url, flush=True)
+    if summary is None:
+        print(server.url, flush=True)
+    else:
+        emit_json({**summary, "url": server.url})
+        sys.stdout.flush()
     info("exodesign view: serving on 127.0.0.1 only; press Ctrl-C to stop")
     try:
         server.serve_forever()

@@ -6,47 +6,67 @@
 accept objects too, so a study can set its own half-angles and magnitudes.
 """
 
-from exodesign.simulate.errors import (
-    AngleNoise,
-    Backlash,
-    JointPlay,
-    LInitError,
-    Quantisation,
-    SlideNoise,
-    ZeroOffset,
-    play_operator,
-)
-from exodesign.simulate.grids import (
-    PAPER_2D_REPETITIONS,
-    GridRun,
-    grid_runs,
-    paper_grid_2d,
-    paper_grid_3d,
-)
-from exodesign.simulate.motion import ArmFrame, Motion
-from exodesign.simulate.presets import DEFAULT_ERRORS, ERROR_PRESETS, error_model
-from exodesign.simulate.protocols import (
-    DEFAULT_PROTOCOL,
-    PAPER_MOCKUPS,
-    PROTOCOLS,
-    Cap,
-    Cone,
-    FigureEight,
-    PaperCircle,
-    Planar,
-    Protocol,
-    Segments,
-    Spiral,
-    make_protocol,
-)
-from exodesign.simulate.shoulder import Migration, SoftTissue, StartPose
-from exodesign.simulate.simulator import (
-    DEFAULT_N_SAMPLES,
-    DEFAULT_RATE_HZ,
-    csv_truth,
-    simulate_trial,
-)
-from exodesign.simulate.sources import ErrorModel, ErrorSource, HumanMotion, Readings
+from typing import TYPE_CHECKING
+
+from exodesign._lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from exodesign.simulate.errors import (
+        AngleNoise,
+        Backlash,
+        JointPlay,
+        LInitError,
+        Quantisation,
+        SlideNoise,
+        ZeroOffset,
+        play_operator,
+    )
+    from exodesign.simulate.grids import (
+        PAPER_2D_REPETITIONS,
+        GridRun,
+        grid_runs,
+        paper_grid_2d,
+        paper_grid_3d,
+    )
+    from exodesign.simulate.motion import ArmFrame, Motion
+    from exodesign.simulate.presets import DEFAULT_ERRORS, ERROR_PRESETS, error_model
+    from exodesign.simulate.protocols import (
+        DEFAULT_PROTOCOL,
+        PAPER_MOCKUPS,
+        PROTOCOLS,
+        Cap,
+        Cone,
+        FigureEight,
+        PaperCircle,
+        Planar,
+        Protocol,
+        Segments,
+        Spiral,
+        make_protocol,
+    )
+    from exodesign.simulate.shoulder import Migration, SoftTissue, StartPose
+    from exodesign.simulate.simulator import (
+        DEFAULT_N_SAMPLES,
+        DEFAULT_RATE_HZ,
+        csv_truth,
+        simulate_trial,
+    )
+    from exodesign.simulate.sources import ErrorModel, ErrorSource, HumanMotion, Readings
+
+__getattr__, __dir__ = lazy_exports(__name__, {
+    "errors": ("AngleNoise", "Backlash", "JointPlay", "LInitError", "Quantisation",
+        "SlideNoise", "ZeroOffset", "play_operator"),
+    "grids": ("PAPER_2D_REPETITIONS", "GridRun", "grid_runs", "paper_grid_2d",
+        "paper_grid_3d"),
+    "motion": ("ArmFrame", "Motion"),
+    "presets": ("DEFAULT_ERRORS", "ERROR_PRESETS", "error_model"),
+    "protocols": ("DEFAULT_PROTOCOL", "PAPER_MOCKUPS", "PROTOCOLS", "Cap", "Cone",
+        "FigureEight", "PaperCircle", "Planar", "Protocol", "Segments", "Spiral",
+        "make_protocol"),
+    "shoulder": ("Migration", "SoftTissue", "StartPose"),
+    "simulator": ("DEFAULT_N_SAMPLES", "DEFAULT_RATE_HZ", "csv_truth", "simulate_trial"),
+    "sources": ("ErrorModel", "ErrorSource", "HumanMotion", "Readings"),
+})
 
 __all__ = [
     "DEFAULT_ERRORS",

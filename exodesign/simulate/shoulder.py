@@ -17,15 +17,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import numpy.typing as npt
 
-from exodesign.device import Device, Side
+from exodesign.device import Side
 from exodesign.device.chain import rotate
 from exodesign.exceptions import SimulationError
 from exodesign.simulate.sources import ErrorSource, HumanMotion, Stage, check_magnitude
+
+if TYPE_CHECKING:
+    from exodesign.device import Device
 
 FloatArray = npt.NDArray[np.float64]
 

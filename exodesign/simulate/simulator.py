@@ -20,12 +20,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
-from exodesign.device import SIDES, Device, Setting, Side
+from exodesign.device import SIDES, Side
 from exodesign.exceptions import DeviceError, SimulationError
 from exodesign.simulate.motion import ArmFrame
 from exodesign.simulate.presets import DEFAULT_ERRORS, error_model
@@ -33,6 +33,9 @@ from exodesign.simulate.protocols import DEFAULT_PROTOCOL, Protocol, make_protoc
 from exodesign.simulate.shoulder import StartPose
 from exodesign.simulate.sources import ErrorModel, ErrorSource, HumanMotion, Readings
 from exodesign.trial import Trial
+
+if TYPE_CHECKING:
+    from exodesign.device import Device, Setting
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -19,14 +19,17 @@ import math
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
-from exodesign.device import SIDES, Device, Side
+from exodesign.device import SIDES, Side
 from exodesign.exceptions import DeviceError, TrialError
 from exodesign.trial.model import Trial
+
+if TYPE_CHECKING:
+    from exodesign.device import Device
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -142,8 +145,8 @@ def _side(side: str | None, meta: Mapping[str, Any], source: str) -> Side:
                              path=source)
         side = from_file
     elif from_file is not None and from_file != side:
-        warnings.warn(f"{source}: file says side {from_file!r}, using {side!r} as asked",
-                      TrialWarning, stacklevel=3)
+        raise TrialError(f"the file is a trial of the {from_file} arm, not the {side} arm "
+                         f"asked for", path=source)
     if side not in SIDES:
         raise TrialError(f"side must be 'right' or 'left', got {side!r}", path=source)
     return side
@@ -227,7 +230,11 @@ def parse_trial_csv(text: str, *, source: str = "<trial>", side: str | None = No
     Raises:
         TrialError: the text is not a valid trial (names the row and column).
     """
-    dev = device if device is not None else Device.default()
+    if device is None:
+        from exodesign.device import Device  # Pinocchio: loaded when a trial is read
+
+        device = Device.default()
+    dev = device
     table = _table(text, source, TRIAL_COLUMNS)
     n = len(table.lines)
     if n < MIN_TRIAL_SAMPLES:
