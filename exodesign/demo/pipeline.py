@@ -11,7 +11,6 @@ a meshcat scene, ``report.md`` and ``results.json``.
 from __future__ import annotations
 
 import json
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -20,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from exodesign.adjust import Adjustment, recommend
-from exodesign.cor import CorFit, fit_trial
+from exodesign.cor import CorFit, fit_file
 from exodesign.cor.segments import fit_segments
 from exodesign.demo.examples import example_wearers, example_wearers_path
 from exodesign.device import SIDES, Device, Side
@@ -30,7 +29,7 @@ from exodesign.population import ansur_population
 from exodesign.redesign.explore import growth_curves, pareto_front
 from exodesign.redesign.study import Study, run_study
 from exodesign.simulate import csv_truth, simulate_trial
-from exodesign.trial import TrialWarning, read_trial_csv, write_trial_csv
+from exodesign.trial import write_trial_csv
 
 Progress = Callable[[str], None]
 
@@ -97,12 +96,10 @@ def _trial(device: Device, side: Side, cor_torso: np.ndarray, setting: dict[str,
         notes.append(f"{path.name}: the slide cannot follow a {HALF_ANGLES_DEG[0]:g}° circle; "
                      f"measured with {half_angle:g}°")
     write_trial_csv(replace(simulated, truth=csv_truth(simulated.truth)), path)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", TrialWarning)
-        trial = read_trial_csv(path, device=device)
-    notes.extend(f"{path.name}: {w.message}" for w in caught
-                 if issubclass(w.category, TrialWarning))
-    fit = fit_trial(trial, device)
+    result = fit_file(path, device=device)  # what `exodesign fit` does with the file
+    notes.extend(f"{path.name}: {w}" for w in result.reader_warnings)
+    fit, trial = result.fit, result.trial
+    assert trial is not None  # the demo wrote a trial CSV
     segments = fit_segments(trial, device)
     # With COR migration the COR moves during the trial: the alignment target is its mean.
     truth = np.asarray(simulated.truth["cor_path_m"], dtype=float).mean(axis=0)
