@@ -21,7 +21,7 @@ def test_active_bound_reports_the_travel_it_would_need(device: Device) -> None:
     (lim,) = adj.plan.limits
     assert lim.text(device.axis("width_right")) == "width_right: needs 23 mm beyond +20 mm"
     assert lim.end == "upper" and lim.needs == pytest.approx(0.023, abs=1e-12)
-    assert adj.to_dict()["limits"] == ["width_right: needs 23 mm beyond +20 mm"]
+    assert adj.to_json()["limits"] == ["width_right: needs 23 mm beyond +20 mm"]
 
 
 def test_lower_bound_and_continuous_needs(device: Device) -> None:
@@ -76,7 +76,7 @@ def test_current_setting_and_change(device: Device) -> None:
     assert adj.plan.change["depth_right"] == pytest.approx(0.0)
     assert adj.residual_before["right"] == pytest.approx(0.010)
     assert adj.residual["right"] == pytest.approx(0.0, abs=1e-12)
-    d = adj.to_dict()
+    d = adj.to_json()
     assert d["notch_before"]["width_right"] == 7 and d["notch"]["width_right"] == 5
 
 
@@ -155,7 +155,7 @@ def test_json_has_the_contract_keys_and_no_nan(device: Device) -> None:
     import json
 
     adj = recommend(device, {"right": COR, "left": np.array([0.0, 0.01, -0.004])})
-    d = adj.to_dict()
+    d = adj.to_json()
     for key in ("setting_mm", "change_mm", "residual_mm", "at_limit", "instructions"):
         assert key in d
     assert set(d["residual_mm"]) == {"right", "left"}

@@ -169,7 +169,7 @@ class Adjustment:
             out["instructions"] = instructions
         return out
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, Any]:
         """The ``exodesign adjust --json`` object (CONTRACT.md keys first; mm and degrees)."""
         plan = self.plan
         body_moves = moves(self.axes, self.current, self.on_body.setting, self.stepped)

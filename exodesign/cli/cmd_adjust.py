@@ -164,7 +164,7 @@ def run(args: argparse.Namespace) -> int:
                     uncertainty=args.uncertainty, confidence=args.confidence,
                     lock=args.lock, min_doff_gain=args.min_doff_gain_mm * 1e-3,
                     unobservable="hold" if args.hold_unobservable else "error")
-    out = adj.to_dict()
+    out = adj.to_json()
     out["warnings"] = notes + out["warnings"]
     out["cors_mm"] = {s: [[round(float(v) * 1e3, 6) + 0.0 for v in c.position] for c in cs]
                       for s, cs in cors.items()}

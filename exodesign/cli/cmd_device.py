@@ -19,7 +19,7 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Print the device description (text, or JSON with ``--json``)."""
     device = load_device(args)
-    desc = device.describe()
+    desc = device.to_json()
     if args.json:
         emit_json(desc)
         return 0

@@ -177,7 +177,7 @@ def run(args: argparse.Namespace) -> int:
                           else args.max_extension_mm * 1e-3,
                           time_limit=args.time_limit, explore=args.figures is not None,
                           progress=bar)
-        summary = study.summary()
+        summary = study.to_json()
         if args.figures is not None:
             from exodesign.viz.redesign_figures import write_study_figures
 

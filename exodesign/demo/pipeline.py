@@ -171,7 +171,7 @@ def wearer_json(device: Device, w: WearerResult, out: Path) -> dict[str, Any]:
                              "error_mm": _mm(a.second.error(a.second_truth_kcf))},
         }
     return {"subject": w.subject, "sex": w.sex, "arms": arms,
-            "adjustment": w.adjustment.to_dict(), "reader_warnings": list(w.notes)}
+            "adjustment": w.adjustment.to_json(), "reader_warnings": list(w.notes)}
 
 
 def run_demo(out_dir: str | Path = "exodesign-demo", *, device: Device | None = None,
@@ -194,14 +194,14 @@ def run_demo(out_dir: str | Path = "exodesign-demo", *, device: Device | None = 
     figures = write_figures(dev, wearers, study, out / "figures")
     scene = write_scene(dev, wearers[0], out / "scene.html")
     results: dict[str, Any] = {
-        "device": dev.describe(),
+        "device": dev.to_json(),
         "example_wearers": str(example_wearers_path().name),
         "protocol": PROTOCOL,
         "protocol_half_angles_deg": list(HALF_ANGLES_DEG),
         "errors": ERRORS,
         "seed": seed,
         "wearers": [wearer_json(dev, w, out) for w in wearers],
-        "population": study.summary(),
+        "population": study.to_json(),
         "files": {"scene": str(scene.relative_to(out)),
                   "figures": [str(p.relative_to(out)) for p in figures],
                   "report": "report.md"},

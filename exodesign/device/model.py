@@ -428,7 +428,7 @@ class Device:
             r = P - chain.points(x[:, 0], x[:, 1], x[:, 2] + shift)
         return x, np.linalg.norm(r, axis=1) <= _NEWTON_TOL_M
 
-    def describe(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, Any]:
         """The device as the ``exodesign device --json`` object (mm, degrees)."""
         origins = self.kcf_origin()
         axes = []

@@ -69,7 +69,7 @@ class Study:
             }
         return out
 
-    def summary(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, Any]:
         """The ``exodesign study --json`` object (mm)."""
         subj = self.accommodator.subjects
         stops: dict[str, dict[str, Any]] = {}
