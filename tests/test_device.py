@@ -20,7 +20,7 @@ SPEC = urdf_dir() / "lucy_like.toml"
 
 
 def contract_points(side: str, phi, theta, d_l, l_init=0.18):
-    """The CONTRACT formula, written out independently of the device code."""
+    """The link-direction formula of docs/frames.md, written out independently of the device."""
     s = 1.0 if side == "right" else -1.0
     u = np.stack([np.cos(phi) * np.sin(theta), np.sin(phi), s * np.cos(phi) * np.cos(theta)], 1)
     return (l_init + d_l)[:, None] * u

@@ -45,4 +45,6 @@ def main(src_dir: Path) -> None:
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]) if len(sys.argv) > 1 else Path("../shared/data/ansur2"))
+    if len(sys.argv) != 2:
+        sys.exit("usage: python tools/extract_ansur2.py /path/to/data/ansur2")
+    main(Path(sys.argv[1]))

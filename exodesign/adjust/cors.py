@@ -1,7 +1,7 @@
 """The adjustment's input: human COR estimates, each in its side's KCF at the current setting.
 
 A COR "in the KCF" is the vector from the KCF origin to the human COR, i.e. the misalignment
-(CONTRACT.md). A fit may leave part of it unobservable; then only the components along an
+(docs/frames.md). A fit may leave part of it unobservable; then only the components along an
 orthonormal ``observable`` basis are known, and the others must not be guessed.
 """
 

@@ -170,7 +170,7 @@ class Adjustment:
         return out
 
     def to_json(self) -> dict[str, Any]:
-        """The ``exodesign adjust --json`` object (CONTRACT.md keys first; mm and degrees)."""
+        """The ``exodesign adjust --json`` object (docs/cli.md; mm and degrees)."""
         plan = self.plan
         body_moves = moves(self.axes, self.current, self.on_body.setting, self.stepped)
         body = self.plan_dict(self.on_body, body_moves or ["leave every scale where it is"])

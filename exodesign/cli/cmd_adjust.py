@@ -1,6 +1,6 @@
 """``exodesign adjust``: best reachable settings for measured CORs, and what to do on the scales.
 
-Inputs (CONTRACT.md): ``--cor-mm X,Y,Z`` (the COR in the side's KCF at the current setting, i.e.
+Inputs (docs/cli.md): ``--cor-mm X,Y,Z`` (the COR in the side's KCF at the current setting, i.e.
 the misalignment) or ``--trial FILE`` (fitted here), with ``--side``; bilateral
 ``--cor-right-mm``/``--cor-left-mm`` (or ``--trial-right``/``--trial-left``); ``--setting-mm
 NAME=V,...`` the current setting (default: centred, or the setting a trial file records). A COR

@@ -1,7 +1,7 @@
 """The KCR (Cramér–Rao) bound on the COR for a planned protocol and sensor error model.
 
 For errors-in-variables sphere fitting with point noise covariances ``S_i`` the bound is
-(ARCHITECTURE.md; Kanatani, Chernov)
+(Kanatani; Chernov)
 
     Cov(c, R) ⪰ ( Σ_i g_i g_iᵀ / (n_iᵀ S_i n_i) )⁻¹,     g_i = [n_i; 1],
 

@@ -112,7 +112,7 @@ class CorFit:
         return float(np.linalg.norm(B.T @ (c - t)) if B.shape[1] < 3 else np.linalg.norm(c - t))
 
     def to_json(self) -> dict[str, Any]:
-        """The CONTRACT's ``fit`` JSON object (mm; ``null`` for undetermined numbers)."""
+        """The ``fit`` JSON object of docs/cli.md (mm; ``null`` for undetermined numbers)."""
         # 1e-9 mm^2: far below any real uncertainty, and above the last-bit differences of
         # the linear algebra between runs (same seed, same bytes).
         cov = [[None if not math.isfinite(v) else round(float(v) * 1e6, 9) + 0.0 for v in row]

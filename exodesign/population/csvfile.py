@@ -1,4 +1,4 @@
-"""Population CSV files (CONTRACT): ``subject, side, x_mm, y_mm, z_mm`` + optional columns.
+"""Population CSV files (docs/formats.md): ``subject, side, x_mm, y_mm, z_mm`` + optional columns.
 
 One row per shoulder, COR in the ``torso`` frame in millimetres. A header row is required
 (columns in any order, names case-insensitive); lines starting with ``#`` and blank lines are

@@ -1,4 +1,4 @@
-"""Reading trial CSV and points CSV files (CONTRACT.md), with validation.
+"""Reading trial CSV and points CSV files (docs/formats.md), with validation.
 
 A trial CSV has a header row with the columns ``time_s, phi_deg, theta_deg, dl_mm`` (any order,
 extra columns ignored) and one row per sample; lines starting with ``#`` are comments. Comment
@@ -257,7 +257,7 @@ def parse_trial_csv(text: str, *, source: str = "<trial>", side: str | None = No
 
 def read_trial_csv(path: str | Path, *, side: str | None = None, device: Device | None = None,
                    l_init: float | None = None) -> Trial:
-    """Read and validate a trial CSV file (CONTRACT.md: ``time_s, phi_deg, theta_deg, dl_mm``).
+    """Read and validate a trial CSV file (docs/formats.md: ``time_s, phi_deg, theta_deg, dl_mm``).
 
     Args:
         path: the file.

@@ -1,4 +1,4 @@
-"""Writing trial CSV files (CONTRACT: ``time_s, phi_deg, theta_deg, dl_mm``)."""
+"""Writing trial CSV files (docs/formats.md: ``time_s, phi_deg, theta_deg, dl_mm``)."""
 
 from __future__ import annotations
 
