@@ -368,7 +368,8 @@ class Device:
         """The readings ``(phi, theta, d_l)`` (rad, rad, m) at which the interface is at ``points``.
 
         Closed form for the geometry of docs/frames.md (axes intersecting at the KCF origin,
-        interface on the link axis); Newton steps on the chain's Jacobian refine it for other geometry.
+        interface on the link axis); Newton steps on the chain's Jacobian refine it for other
+        geometry.
         Of the two readings that reach a point, the one with ``|phi| <= 90 deg`` is returned
         unless only the other one lies within the joint limits (the arm raised over the top).
 
