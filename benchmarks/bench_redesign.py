@@ -1,24 +1,31 @@
-"""Benchmark: accommodation and redesign against the naive per-shoulder cvxpy loop.
+"""Benchmark: accommodation and redesign, each against what a user would pick instead.
 
-Run on demand:  python benchmarks/bench_redesign.py [--quick]
+Run on demand:  python benchmarks/bench_redesign.py [--quick] [--out FILE]
 
 1. Accommodation of 100,000 shoulders (50,000 resampled ANSUR II people, both sides): the
-   exact vectorised evaluation against the naive way, one freshly built cvxpy SOCP per
-   person (timed on a subset and extrapolated, as said in the output), same run.
+   exact vectorised evaluation against what a cvxpy user would write, one *parametrised* SOCP
+   built once and re-solved per person (continuous axes, the same answer; timed on a subset and
+   extrapolated, as said in the output), same run.
 2. Redesign for 95 % of the ANSUR population (6,068 people): the exact notch-lattice MILP
-   against the naive way, a greedy notch-by-notch search whose every accommodation count is
-   the per-person cvxpy loop (its evaluation count is measured by running the same greedy
-   with the fast evaluator; the naive time is that count times the naive evaluation time).
+   against a greedy notch-by-notch search using the *same* fast exact evaluator (like for like:
+   both get the package's evaluator), with the added travel each reaches.
+3. The continuous-axis and scattered variants, with whether the answer is proven optimal
+   (``optimal``): continuous axes are solved by a heuristic (a lattice MILP, then a convex
+   refinement), not exactly.
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
-import sys
+import io
 import time
+from contextlib import redirect_stdout
+from pathlib import Path
 
 import cvxpy as cp
 import numpy as np
+from environment import environment_lines
 
 from exodesign import Device
 from exodesign.population import ansur_population
@@ -39,20 +46,37 @@ def best_of(fn, repeat: int = 5) -> float:  # type: ignore[no-untyped-def]
     return min(times)
 
 
-def naive_misalignment(kcf: AffineKcf, cor: np.ndarray, present: np.ndarray,
-                       r: Ranges) -> np.ndarray:
-    """One cvxpy problem built and solved per person (continuous settings)."""
-    out = np.empty(cor.shape[0])
-    for i in range(cor.shape[0]):
-        q = cp.Variable(kcf.n_axes)
-        t = cp.Variable()
-        cons = [q >= r.lower, q <= r.upper]
-        for s in range(2):
-            if present[i, s]:
-                cons.append(cp.norm(kcf.origin0[s] + kcf.jacobian[s] @ q - cor[i, s]) <= t)
-        cp.Problem(cp.Minimize(t), cons).solve(solver=cp.CLARABEL)
-        out[i] = t.value
-    return out
+class CachedSocp:
+    """The per-person problem a cvxpy user would cache: built once per pattern of sides,
+    the person's CORs and the ranges as parameters, re-solved per person (continuous)."""
+
+    def __init__(self, kcf: AffineKcf) -> None:
+        self.kcf = kcf
+        self.problems: dict[tuple[bool, bool], tuple[cp.Problem, dict[str, object]]] = {}
+
+    def _problem(self, present: tuple[bool, bool]) -> tuple[cp.Problem, dict[str, object]]:
+        if present not in self.problems:
+            n = self.kcf.n_axes
+            q, t = cp.Variable(n), cp.Variable()
+            lo, hi = cp.Parameter(n), cp.Parameter(n)
+            h = {s: cp.Parameter(3) for s in range(2) if present[s]}
+            cons = [q >= lo, q <= hi]
+            cons += [cp.norm(self.kcf.origin0[s] + self.kcf.jacobian[s] @ q - h[s]) <= t
+                     for s in h]
+            self.problems[present] = (cp.Problem(cp.Minimize(t), cons),
+                                      {"lo": lo, "hi": hi, "h": h, "t": t})
+        return self.problems[present]
+
+    def misalignment(self, cor: np.ndarray, present: np.ndarray, r: Ranges) -> np.ndarray:
+        out = np.empty(cor.shape[0])
+        for i in range(cor.shape[0]):
+            prob, p = self._problem((bool(present[i, 0]), bool(present[i, 1])))
+            p["lo"].value, p["hi"].value = r.lower, r.upper  # type: ignore[attr-defined]
+            for s, par in p["h"].items():  # type: ignore[attr-defined]
+                par.value = cor[i, s]
+            prob.solve(solver=cp.CLARABEL)
+            out[i] = p["t"].value  # type: ignore[attr-defined]
+        return out
 
 
 def greedy(acc: Accommodator, target: float) -> tuple[Ranges, int]:
@@ -99,18 +123,20 @@ def main(quick: bool) -> None:
     t_step = best_of(lambda: acc.evaluate())
     t_cont = best_of(lambda: accc.evaluate())
     sub = 60 if quick else 300
+    cached = CachedSocp(kc)
+    cached.misalignment(accc.subjects.cor[:2], accc.present[:2], accc.ranges())  # compile once
     t0 = time.perf_counter()
-    naive = naive_misalignment(kc, accc.subjects.cor[:sub], accc.present[:sub], accc.ranges())
+    naive = cached.misalignment(accc.subjects.cor[:sub], accc.present[:sub], accc.ranges())
     t_naive_sub = time.perf_counter() - t0
     t_naive = t_naive_sub / sub * accc.n
     agree = float(np.abs(naive - accc.evaluate().misalignment[:sub]).max())
     print(f"set-up (targets from 100,000 CORs):     {t_build * 1e3:8.1f} ms")
     print(f"exact, notched (default device):        {t_step * 1e3:8.1f} ms")
     print(f"exact, continuous axes:                 {t_cont * 1e3:8.1f} ms")
-    print(f"naive cvxpy loop, continuous: {t_naive_sub:.2f} s for {sub} people -> "
+    print(f"cached parametrised cvxpy loop, continuous: {t_naive_sub:.2f} s for {sub} people -> "
           f"{t_naive:.0f} s extrapolated to {accc.n}")
-    print(f"ratio naive / exact (continuous):       {t_naive / t_cont:8.0f} x")
-    print(f"max |naive - exact| on the subset:      {agree * 1e3:.2e} mm")
+    print(f"ratio cvxpy loop / exact (continuous):  {t_naive / t_cont:8.0f} x")
+    print(f"max |cvxpy - exact| on the subset:      {agree * 1e3:.2e} mm")
     print(f"accommodated at 10 mm (5 mm scatter):   {acc.evaluate().fraction:.4f}")
 
     print("\n== redesign: ANSUR II population (6,068 people) for 95 % ==")
@@ -123,25 +149,19 @@ def main(quick: bool) -> None:
     print(f"MILP: {t_milp:.2f} s, adds {d.added_travel * 1e3:g} mm, reaches {d.fraction:.4f},"
           f" proven optimal: {d.optimal} (lower bound {d.lower_bound * 1e3:g} mm)")
     print(f"   ranges (mm): {d.ranges.to_mm()}")
-    t0 = time.perf_counter()
+    t_greedy = best_of(lambda: greedy(acc, 0.95), 1 if quick else 3)
     g, evals = greedy(acc, 0.95)
-    t_greedy = time.perf_counter() - t0
-    sub = 40 if quick else 150
-    sc = acc.subjects
-    t0 = time.perf_counter()
-    naive_misalignment(kcf, sc.cor[:sub], sc.present[:sub], acc.ranges())
-    t_eval_naive = (time.perf_counter() - t0) / sub * acc.n
-    print(f"greedy (fast evaluator): {t_greedy:.2f} s, {evals} evaluations, adds "
-          f"{g.added_travel(acc.ranges()) * 1e3:g} mm (MILP: {d.added_travel * 1e3:g} mm)")
-    print(f"naive greedy: {evals} x {t_eval_naive:.1f} s (one naive evaluation, extrapolated "
-          f"from {sub} people) = {evals * t_eval_naive / 3600:.1f} h")
-    print(f"ratio naive greedy / MILP:              {evals * t_eval_naive / t_milp:8.0f} x")
+    print(f"greedy, same fast evaluator: {t_greedy:.2f} s, {evals} evaluations, adds "
+          f"{g.added_travel(acc.ranges()) * 1e3:g} mm, reaches {acc.fraction(g):.4f}")
+    print(f"ratio MILP / greedy time:               {t_milp / t_greedy:8.1f} x  (the MILP also "
+          f"proves the least travel; the greedy does not)")
 
     t0 = time.perf_counter()
     dc = optimise_ranges(Accommodator(kc, pop, TOL), 0.95)
     t_c = time.perf_counter() - t0
     print(f"continuous-axis variant ({dc.method}): {t_c:.1f} s, adds "
-          f"{dc.added_travel * 1e3:.2f} mm, reaches {dc.fraction:.4f}")
+          f"{dc.added_travel * 1e3:.2f} mm, reaches {dc.fraction:.4f}, proven optimal "
+          f"{dc.optimal} (heuristic)")
     noisy = Accommodator(device, ansur_population(scatter_mm=5.0, seed=3), TOL)
     t0 = time.perf_counter()
     dn = optimise_ranges(noisy, 0.90, time_limit=120)
@@ -165,4 +185,16 @@ def main(quick: bool) -> None:
 
 
 if __name__ == "__main__":
-    main(quick="--quick" in sys.argv)
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="smaller subsets, no Pareto front")
+    parser.add_argument("--out", type=Path, default=None, help="also write the results here")
+    args = parser.parse_args()
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        main(quick=args.quick)
+    print(buf.getvalue(), end="")
+    if args.out is not None:
+        text = ["# Redesign benchmark (benchmarks/bench_redesign.py)", "",
+                "Each figure against what a user would pick instead, in the same run.", "",
+                "```", buf.getvalue().rstrip("\n"), "```", "", *environment_lines()]
+        args.out.write_text("\n".join(text) + "\n", encoding="utf-8")
