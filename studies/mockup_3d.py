@@ -126,6 +126,12 @@ def motion_bound(device, protocol, n_samples):
     return b.rms, float(np.sqrt(w0 @ cov @ w0))
 
 
+def _rms(e: np.ndarray) -> float:
+    """Root mean square of the finite errors (m)."""
+    e = e[np.isfinite(e)]
+    return float(np.sqrt(np.mean(e ** 2)))
+
+
 def stats_row(label: str, e_mm: np.ndarray, full: np.ndarray) -> str:
     """``| label | COR determined | mean ± SD | median | 90th pct | max |`` (finite errors)."""
     ok = e_mm[np.isfinite(e_mm)]
@@ -268,16 +274,24 @@ def main(argv: list[str] | None = None) -> int:
               f"The mock-up motion covers a {protocol.params().get('half_angle_deg', 0):g}° cap, "
               f"whose KCR bound for the preset's white noise alone is {b_rms * 1e3:.2f} mm RMS "
               f"({b_arm * 1e3:.2f} mm along the arm; the 50° spiral: {t_rms * 1e3:.3f} mm, "
-              f"{t_arm * 1e3:.3f} mm). The paper's pipeline is "
-              f"{np.nanmean(err['paper']) / b_rms:.1f}× that, and "
+              f"{t_arm * 1e3:.3f} mm). The paper's pipeline has an RMS error of "
+              f"{_rms(err['paper']) * 1e3:.2f} mm, {_rms(err['paper']) / b_rms:.1f}× that, and "
               f"{100 * np.sum(along ** 2) / np.sum(err['paper'] ** 2):.0f} % of its squared "
               f"error lies along the arm (mean {np.mean(along) * 1e3:+.2f} mm, towards the "
               f"contact points): the algebraic fit's known bias towards a small sphere on a "
               f"short arc. The default ML fit determines the whole COR in "
               f"{int(full['ml'].sum())} of {full['ml'].size} fits (a fit that cannot determine a "
-              f"direction to {MAX_SD * 1e3:g} mm SD leaves it out rather than guess) with a mean "
-              f"error {np.nanmean(err['ml']) / b_rms:.2f}× the bound; its median residual is "
-              f"{np.nanmedian(scale):.1f}× the assumed sensor noise.", "",
+              f"direction to {MAX_SD * 1e3:g} mm SD leaves it out rather than guess) with an RMS "
+              f"error of {_rms(err['ml']) * 1e3:.2f} mm, {_rms(err['ml']) / b_rms:.2f}× the bound "
+              f"(RMS against RMS; its mean error is {np.nanmean(err['ml']) * 1e3:.2f} mm); its "
+              f"median residual is {np.nanmedian(scale):.1f}× the assumed sensor noise.", "",
+              f"*Caveat.* The cap's half-angle ({protocol.params().get('half_angle_deg', 0):g}°) "
+              f"is not measured: it is calibrated (`benchmarks/calibrate_paper_presets.py`) so "
+              f"that the paper's pipeline reproduces the paper's mean error, and on so small a "
+              f"cap that error is mostly Kasa's noise bias. The gap between the paper's pipeline "
+              f"and the ML fit on this motion is therefore largely built into the calibration; "
+              f"it says how much of a small-cap error a bias-free fit removes under this error "
+              f"model, not what a real mock-up would show.", "",
               "## 2. The same presets with the tool's default motion (a spiral out to 50°)", "",
               "| estimator | COR determined | mean ± SD | median | 90th pct | max |",
               "|---|---|---|---|---|---|"]
