@@ -1,8 +1,11 @@
-"""The studies' quick modes: each script runs, writes plausible tables and stable bytes.
+"""The studies' quick modes: each script runs, writes tables that agree with independent
+computations and with the committed full results, and stable bytes.
 
 Every study in ``studies/`` is imported by path and its ``main(["--quick", "--out", DIR])`` run
 once into a temporary folder (shared by the tests of that study) and once more into another
-folder for the byte-for-byte comparison.
+folder for the byte-for-byte comparison. Where a quick figure has a counterpart in the
+committed ``studies/results/`` (same motion, same error model), it is compared with it, with a
+tolerance derived from the sampling error; elsewhere the test recomputes it from the library.
 """
 
 from __future__ import annotations
@@ -13,9 +16,12 @@ import re
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+from scipy import stats
 
 STUDIES = Path(__file__).resolve().parents[1] / "studies"
+COMMITTED = STUDIES / "results"
 NAMES = ("field_study", "range_redesign", "protocols", "mockup_2d", "mockup_3d")
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -65,6 +71,45 @@ def num(cell: str) -> float:
     return float(m.group(0))
 
 
+def _grid_table(md: str, title: str) -> dict[float, dict[float, float]]:
+    """The ``Z \\ X`` table after the line ``title``: z → x → value."""
+    block = md.split(title, 1)[1].split("\n\n", 2)[1]
+    lines = [ln for ln in block.splitlines() if ln.startswith("|")]
+    xs = [float(c) for c in lines[0].strip("|").split("|")[1:]]
+    out: dict[float, dict[float, float]] = {}
+    for ln in lines[2:]:
+        cells = [c.strip() for c in ln.strip("|").split("|")]
+        out[float(cells[0])] = {x: float(v) for x, v in zip(xs, cells[1:], strict=True)}
+    return out
+
+
+def _zero_preset_2d_errors() -> tuple[list[float], list[float]]:
+    """Kasa (in-plane) and default-fit errors, mm, of the 2D quick run's zero-preset trials."""
+    from exodesign import Device
+    from exodesign.cor import fit_trial
+    from exodesign.cor.algebraic import circle_in_plane
+    from exodesign.simulate import PAPER_MOCKUPS, paper_grid_2d, simulate_trial
+
+    grid = paper_grid_2d()
+    size = np.abs(grid).max(axis=1)
+    quick = grid[(size == 0) | (np.abs(grid[:, 0]) == grid[:, 0].max())
+                 & (np.abs(grid[:, 1]) == grid[:, 1].max())]
+    index = int(np.flatnonzero(np.abs(quick).max(axis=1) == 0)[0])
+    device = Device.default()
+    kasa_mm, ml_mm = [], []
+    for rep in range(2):
+        trial = simulate_trial(device, "right", np.zeros(3), protocol=PAPER_MOCKUPS["paper-2d"],
+                               errors="paper-2d", seed=2025 + 2 * index + rep, n_samples=300)
+        P = device.contact_points("right", trial.phi, trial.theta, trial.d_l, trial.l_init)
+        est, plane = circle_in_plane(P, "kasa")
+        e = est.centre - (est.centre @ plane.normal) * plane.normal
+        kasa_mm.append(float(np.linalg.norm(e)) * 1e3)
+        fit = fit_trial(trial, device)
+        B = fit.observable_basis
+        ml_mm.append(float(np.linalg.norm(B @ fit.centre_along(B.T))) * 1e3)
+    return kasa_mm, ml_mm
+
+
 def check_pngs(folder: Path, names: list[str]) -> None:
     for name in names:
         data = (folder / name).read_bytes()
@@ -87,7 +132,6 @@ def test_field_study_reduces_the_misalignment_and_splits_what_remains(quick):
     md = (out / "field_study.md").read_text(encoding="utf-8")
     table = {r[0]: r for r in rows(section(md, 1))}
     assert set(table) == {"ANSUR model", "+ 40 mm scatter", "paper"}
-    assert num(table["paper"][2]) == 73.1 and num(table["paper"][4]) == 42.7
     for name in ("ANSUR model", "+ 40 mm scatter"):
         initial, on_body, full = (num(table[name][i]) for i in (2, 4, 6))
         assert 0 < on_body < initial and 0 < full < initial
@@ -135,10 +179,26 @@ def test_protocols_bounds_errors_and_the_failing_cone(quick):
     md = (out / "protocols.md").read_text(encoding="utf-8")
     bound = {r[0]: num(r[1]) for r in rows(section(md, 1))}
     assert set(bound) == {"paper-circle", "spiral", "segments", "figure-eight", "cap"}
-    assert all(0 < b < 5 for b in bound.values())
+    # The bound falls as 1/sqrt(samples) for the same path: the quick 3 s bound is the committed
+    # 10 s bound (same 30° range, same rate) times sqrt(10 / 3), to the samples' discreteness.
+    full = (COMMITTED / "protocols.md").read_text(encoding="utf-8")
+    header = next(ln for ln in section(full, 1).splitlines() if ln.startswith("| protocol"))
+    col = [c.strip() for c in header.strip("|").split("|")].index("30°, 10 s")
+    committed = {r[0]: num(r[col]) for r in rows(section(full, 1))}
+    for name, b in bound.items():
+        assert b == pytest.approx(committed[name] * math.sqrt(10 / 3), rel=0.03), name
+    ratios = []
     for r in rows(section(md, 2)):
-        ratio = float(re.search(r"\(([\d.]+)\)", r[1]).group(1))
-        assert 0.1 < ratio < 5, r                            # 3 trials: loose, but not absurd
+        rms, ratio = num(r[1]), float(re.search(r"\(([\d.]+)\)", r[1]).group(1))
+        assert ratio == pytest.approx(rms / bound[r[0]], abs=0.006), r   # the ratio is RMS/bound
+        ratios.append(ratio)
+    # An efficient estimator's squared RMS error over 3 trials is at least as spread as
+    # bound² · chi²(3)/3 (all error along one direction); pooled over the 5 protocols,
+    # chi²(15)/15. The band holds with probability 0.998 for such an estimator and fails for
+    # one whose error is 1.6x the bound.
+    pooled = math.sqrt(np.mean(np.square(ratios)))
+    lo, hi = (math.sqrt(stats.chi2.ppf(p, 15) / 15) for p in (0.001, 0.999))
+    assert lo < pooled < hi, (pooled, lo, hi)
     cone = section(md, 5)
     assert "not observable along the cone axis" in cone and "`cor_mm` = [None, None, None]" in cone
     legs = rows(cone)
@@ -155,11 +215,13 @@ def test_mockup_2d_zero_preset_beats_the_grid(quick):
     grid = {r[0]: r for r in rows(section(md, 1))}
     zero = {r[0]: r for r in rows(section(md, 2))}
     paper = "Kasa on the raw points (the paper's pipeline)"
-    assert paper in grid and "ML, self-calibrating (default)" in grid
-    assert num(grid["paper"][1]) == 0.84 and num(zero["paper"][1]) == 0.40
-    for name, r in grid.items():
-        if name != "paper":
-            assert 0 < num(r[1]) < 5, r                      # mean error, mm
+    ml = "ML, self-calibrating (default)"
+    assert paper in grid and ml in grid
+    # The zero preset's errors, recomputed here from the library alone (the quick run: seed
+    # 2025 + run index, 300 samples, right arm, the calibrated 2D mock-up motion and errors).
+    kasa_mm, ml_mm = _zero_preset_2d_errors()
+    assert num(zero[paper][1]) == pytest.approx(np.mean(kasa_mm), abs=6e-4)
+    assert num(zero[ml][1]) == pytest.approx(np.mean(ml_mm), abs=6e-4)
     assert num(zero[paper][1]) < num(grid[paper][1])
     assert "| Y \\ X (mm) |" in section(md, 4)
     check_pngs(out, ["mockup_2d_grid_paper.png", "mockup_2d_grid_ml.png",
@@ -171,8 +233,19 @@ def test_mockup_3d_paper_pipeline_and_the_tools_motion(quick):
     md = (out / "mockup_3d.md").read_text(encoding="utf-8")
     grid = {r[0]: r for r in rows(section(md, 1))}
     paper = "Kasa on the raw points (the paper's pipeline)"
-    assert num(grid["paper"][2]) == 7.97
-    assert 1 < num(grid[paper][2]) < 30
+    full = (COMMITTED / "mockup_3d.md").read_text(encoding="utf-8")
+    # The bound of the mock-up motion does not depend on the presets: the committed sentence.
+    sentence = r"KCR bound for the preset's white noise alone is ([\d.]+) mm RMS"
+    assert re.search(sentence, md).group(1) == re.search(sentence, full).group(1)
+    # The quick presets (zero, four corners of the top Y level) are in the committed full run
+    # with other seeds: the quick Kasa mean (10 trials) agrees with the committed per-preset
+    # means of the same presets. Within-preset SD ~0.85 mm → SE of the difference ~0.4 mm;
+    # 1.5 mm is ~4 SE, and a Kasa bias moved by 2 mm fails.
+    top = _grid_table(full, "Y = 5 mm:")
+    corners = [top[z][x] for z in (min(top), max(top)) for x in (min(top[z]), max(top[z]))]
+    zero_full = num({r[0]: r for r in rows(section(full, 3))}[paper][1])
+    expected = (sum(corners) + zero_full) / 5
+    assert num(grid[paper][2]) == pytest.approx(expected, abs=1.5)
     for name, r in grid.items():                             # "k of n" determined
         if name != "paper":
             k, n = (int(v) for v in re.findall(r"\d+", r[1])[:2])
