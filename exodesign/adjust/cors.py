@@ -16,12 +16,12 @@ import numpy.typing as npt
 
 from exodesign.device import SIDES, Side
 from exodesign.exceptions import AdjustmentError, DeviceError
+from exodesign.typing import FloatArray
 
 if TYPE_CHECKING:
     from exodesign.cor import CorFit
     from exodesign.device import Device
 
-FloatArray = npt.NDArray[np.float64]
 
 _ORTHO_TOL = 1e-6
 _PSD_TOL = 1e-15  # m², absolute slack on the covariance's smallest eigenvalue

@@ -20,7 +20,6 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
 from exodesign.adjust.bilateral import AxisSplit, split_axes
 from exodesign.adjust.continuous import solve_convex
@@ -35,8 +34,7 @@ from exodesign.adjust.targets import SideTargets, side_targets
 from exodesign.adjust.unconstrained import unconstrained_optimum
 from exodesign.device import Device, Side
 from exodesign.exceptions import AdjustmentError, DeviceError
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 MIN_DOFF_GAIN = 1e-3
 """Default gain (m) that justifies taking the device off to adjust an off-body axis."""

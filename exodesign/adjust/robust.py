@@ -33,8 +33,7 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.exceptions import AdjustmentError
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 _BISECTIONS = 110
 

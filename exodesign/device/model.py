@@ -16,8 +16,8 @@ from exodesign.device.chain import ArmChain
 from exodesign.device.spec import SIDES, AdjustmentAxis, ArmSpec, DeviceSpec, Side, read_spec
 from exodesign.device.urdf import JointInfo, one_dof_axis, urdf_joints
 from exodesign.exceptions import DeviceError
+from exodesign.typing import FloatArray
 
-FloatArray = npt.NDArray[np.float64]
 Setting = Mapping[str, float]
 
 DEFAULT_DEVICE = "lucy_like.toml"

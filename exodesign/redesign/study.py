@@ -17,8 +17,7 @@ from exodesign.redesign.accommodation import Accommodation, Accommodator, fracti
 from exodesign.redesign.explore import GrowthCurves, ParetoFront, growth_curves, pareto_front
 from exodesign.redesign.optimise import Progress, RangeDesign, optimise_ranges
 from exodesign.redesign.stops import BoundStops, bound_stops
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 GROUP_COLUMN = "sex"
 

@@ -20,17 +20,16 @@ from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
-import numpy.typing as npt
 
 from exodesign.device import Side
 from exodesign.device.chain import rotate
 from exodesign.exceptions import SimulationError
 from exodesign.simulate.sources import ErrorSource, HumanMotion, Stage, check_magnitude
+from exodesign.typing import FloatArray
 
 if TYPE_CHECKING:
     from exodesign.device import Device
 
-FloatArray = npt.NDArray[np.float64]
 
 # Ludewig et al. 2004: maximum clavicular elevation 11-15° during arm elevation (midpoint 13°).
 CLAVICLE_ELEVATION_DEG = 13.0

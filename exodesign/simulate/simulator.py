@@ -33,11 +33,11 @@ from exodesign.simulate.protocols import DEFAULT_PROTOCOL, Protocol, make_protoc
 from exodesign.simulate.shoulder import StartPose
 from exodesign.simulate.sources import ErrorModel, ErrorSource, HumanMotion, Readings
 from exodesign.trial import Trial
+from exodesign.typing import FloatArray
 
 if TYPE_CHECKING:
     from exodesign.device import Device, Setting
 
-FloatArray = npt.NDArray[np.float64]
 
 DEFAULT_N_SAMPLES = 1000
 DEFAULT_RATE_HZ = 100.0

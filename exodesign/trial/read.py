@@ -22,16 +22,15 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import numpy.typing as npt
 
 from exodesign.device import SIDES, Side
 from exodesign.exceptions import DeviceError, TrialError
 from exodesign.trial.model import Trial
+from exodesign.typing import FloatArray
 
 if TYPE_CHECKING:
     from exodesign.device import Device
 
-FloatArray = npt.NDArray[np.float64]
 
 TRIAL_COLUMNS = ("time_s", "phi_deg", "theta_deg", "dl_mm")
 POINT_COLUMNS = ("x_mm", "y_mm", "z_mm")
