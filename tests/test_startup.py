@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -54,3 +55,20 @@ def test_every_public_name_imports(package: str) -> None:
 def test_unknown_name_is_an_attribute_error() -> None:
     with pytest.raises(AttributeError, match="no attribute 'Devise'"):
         exodesign.Devise  # noqa: B018
+
+
+def test_readme_api_names_import() -> None:
+    """Every ``exodesign.<package>.<name>`` the README names, and the names listed after it on
+    a ``Python:`` line, import from that package."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    named: list[tuple[str, str]] = []
+    for line in re.findall(r"Python: (.*)", text):
+        first = re.search(r"`(exodesign(?:\.[a-z_]+)+)\.([A-Za-z_]+)", line)
+        assert first, line
+        package = first.group(1)
+        named.append((package, first.group(2)))
+        named += [(package, n) for n in re.findall(r"`([a-z_]+)`", line)]
+    named += re.findall(r"`(exodesign\.[a-z_]+)\.([A-Za-z_]+)[`(]", text)
+    assert ("exodesign.cor", "fit_segments") in named and ("exodesign.cor", "kcr_bound") in named
+    for package, name in named:
+        assert hasattr(importlib.import_module(package), name), f"{package}.{name}"
