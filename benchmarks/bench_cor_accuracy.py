@@ -14,6 +14,11 @@
    plane of motion in 2D); the table says how many fits reported fewer observable
    directions than the motion has.
 
+Beside the paper's pipeline, both parts run what a user would pick off the shelf on the same
+trials: scikit-spatial's ``Sphere.best_fit`` on the raw contact points (in 2D its
+``Plane.best_fit`` and ``Circle.best_fit`` in that plane), when scikit-spatial is installed
+(``pip install ".[bench]"``).
+
 Run: ``python benchmarks/bench_cor_accuracy.py [--mc N] [--out FILE]`` (N = 2000 by default,
 about 6 minutes on the 2-core dev machine); results in ``benchmarks/results/cor_accuracy.md``.
 """
@@ -28,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from environment import environment_lines
 from scipy import stats
 
 from exodesign import Device
@@ -43,6 +49,7 @@ METHODS: list[tuple[str, str, dict[str, Any]]] = [
     ("ml, no self-cal", "ml", {"calibrate": "none"}), ("ml (default)", "ml", {}),
     ("robust", "robust", {})]
 DEFAULT = "ml (default)"
+SKSPATIAL = "scikit-spatial best_fit, raw points"
 COR_MM = np.array([8.0, -6.0, 12.0])
 HALF_ANGLES = (50.0, 30.0, 15.0)
 TRIM = 0.1
@@ -69,11 +76,19 @@ def pure_noise(device: Device, n_mc: int, seed0: int = 1000) -> list[str]:
                     "| half-angle | " + " | ".join(m[0] for m in METHODS) + " |",
                     "|---|" + "---|" * len(METHODS)]
     notes = []
+    labels = [m[0] for m in METHODS]
+    have_sk = skspatial_centre(np.eye(4, 3) + 0.1, planar=False) is not None
+    if have_sk:
+        labels.append(SKSPATIAL)
+        lines[-2] = "| half-angle | KCR RMS (mm) | " + " | ".join(labels) + " |"
+        lines[-1] = "|---|---|" + "---|" * len(labels)
+        robust_lines[-2] = "| half-angle | " + " | ".join(labels) + " |"
+        robust_lines[-1] = "|---|" + "---|" * len(labels)
     for half in HALF_ANGLES:
         t0 = time.perf_counter()
         bound = protocol_bound(device, "right", cor, protocol="cap", errors="noise",
                                n_samples=500, half_angle_deg=half)
-        errs: dict[str, list[np.ndarray]] = {m[0]: [] for m in METHODS}
+        errs: dict[str, list[np.ndarray]] = {label: [] for label in labels}
         kept = 0
         for k in range(n_mc):
             trial = simulate_trial(device, "right", cor, protocol="cap", errors="noise",
@@ -83,8 +98,12 @@ def pure_noise(device: Device, n_mc: int, seed0: int = 1000) -> list[str]:
                 errs[label].append(np.where(np.isfinite(fit.centre), fit.centre, np.inf) - cor)
                 if label == DEFAULT and fit.calibration:
                     kept += 1
+            if have_sk:
+                P = device.contact_points(trial.side, trial.phi, trial.theta, trial.d_l,
+                                          trial.l_init)
+                errs[SKSPATIAL].append(skspatial_centre(P, planar=False) - cor)
         cells, rob = [], []
-        for label, *_ in METHODS:
+        for label in labels:
             e = np.array(errs[label])
             r, se, up = ratio_stats(e, bound.rms)
             cells.append(f"{r:.3f} ± {se:.3f} [{up:.3f}]")
@@ -97,6 +116,24 @@ def pure_noise(device: Device, n_mc: int, seed0: int = 1000) -> list[str]:
     return [*lines, *robust_lines, "",
             "Trials in which the default's self-calibration kept a parameter (pure noise has "
             "none; each kept one is a false positive): " + "; ".join(notes) + ".", ""]
+
+
+def skspatial_centre(P: np.ndarray, planar: bool) -> np.ndarray | None:
+    """The centre scikit-spatial fits to the points (m); ``None`` without scikit-spatial."""
+    try:
+        from skspatial.objects import Circle, Plane, Sphere
+    except ImportError:
+        return None
+    if not planar:
+        return np.asarray(Sphere.best_fit(P).point, dtype=float)
+    plane = Plane.best_fit(P)
+    n = np.asarray(plane.normal.unit(), dtype=float)
+    u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    origin = np.asarray(plane.point, dtype=float)
+    circle = Circle.best_fit((P - origin) @ np.stack([u, v], axis=1))
+    return origin + circle.point[0] * u + circle.point[1] * v
 
 
 def baseline_error(dim: str, device: Device, trial: Any, cor: np.ndarray) -> float:
@@ -116,6 +153,9 @@ def grid(device: Device, dim: str, runs: list[Any], paper: str) -> list[str]:
     want = 2 if dim == "paper-2d" else 3
     base_label = "Kasa, raw points (paper's pipeline)"
     errs: dict[str, list[float]] = {base_label: [], **{m[0]: [] for m in METHODS}}
+    have_sk = skspatial_centre(np.eye(4, 3) + 0.1, planar=False) is not None
+    if have_sk:
+        errs[SKSPATIAL] = []
     fails = dict.fromkeys(errs, 0)
     partial = dict.fromkeys(errs, 0)
     t0 = time.perf_counter()
@@ -123,6 +163,14 @@ def grid(device: Device, dim: str, runs: list[Any], paper: str) -> list[str]:
         trial = simulate_trial(device, "right", run.cor_kcf, protocol=proto, errors=dim,
                                seed=run.seed)
         errs[base_label].append(baseline_error(dim, device, trial, run.cor_kcf))
+        if have_sk:
+            P = device.contact_points(trial.side, trial.phi, trial.theta, trial.d_l,
+                                      trial.l_init)
+            e = skspatial_centre(P, planar=dim == "paper-2d") - run.cor_kcf
+            if dim == "paper-2d":  # in the plane of motion, as the baseline
+                _, plane = circle_in_plane(P, "kasa")
+                e = e - (e @ plane.normal) * plane.normal
+            errs[SKSPATIAL].append(float(np.linalg.norm(e)))
         for label, method, opts in METHODS:
             try:
                 fit = fit_trial(trial, device, method=method, **opts)
@@ -172,7 +220,7 @@ def main() -> None:
                   "0.84 ± 0.24 mm (n = 231)")
     lines += grid(device, "paper-3d", list(grid_runs(paper_grid_3d(), 1, base_seed=10_000)),
                   "7.97 ± 1.30 mm (n = 159 over the 98 presets)")
-    lines.append(f"Total {time.perf_counter() - t0:.0f} s.")
+    lines += [f"Total {time.perf_counter() - t0:.0f} s.", "", *environment_lines()]
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text("\n".join(lines) + "\n", encoding="utf-8")
     print("\n".join(lines))

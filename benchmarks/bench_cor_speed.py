@@ -8,7 +8,9 @@ objects, best of ``--repeat`` runs after one warm-up, as wall-clock time (``perf
 and as this process's CPU time (``process_time``, less sensitive to other jobs on the
 machine). The baseline is the paper's pipeline: the contact points from the device chain and
 a Kasa sphere fit (``kasa``); ``fit_trial(method="kasa")`` is the same fit plus the
-observability judgement and covariance.
+observability judgement and covariance. What a user would pick off the shelf is timed too, on
+the same trials: the chain's contact points and scikit-spatial's ``Sphere.best_fit`` (when
+scikit-spatial is installed: ``pip install ".[bench]"``).
 
 Run: ``python benchmarks/bench_cor_speed.py [--repeat K] [--profile] [--out FILE]``; prints a
 Markdown table (and writes it to ``FILE``, e.g. ``benchmarks/results/cor_speed.md``).
@@ -24,6 +26,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from environment import environment_lines
 
 from exodesign import Device
 from exodesign.cor import METHODS, fit_trial, kasa
@@ -52,6 +55,14 @@ def raw_kasa(device: Device, trial: Trial) -> object:
     return kasa(P)
 
 
+def skspatial_fit(device: Device, trial: Trial) -> object:
+    """What a user would write: the contact points, then scikit-spatial's sphere fit."""
+    from skspatial.objects import Sphere
+
+    P = device.contact_points(trial.side, trial.phi, trial.theta, trial.d_l, trial.l_init)
+    return Sphere.best_fit(P)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=7)
@@ -67,6 +78,14 @@ def main() -> None:
     base = {e: best_of(lambda t=t: raw_kasa(device, t), args.repeat)
             for e, t in trials.items()}
     rows.append(("Kasa, raw points (baseline)", base))
+    try:
+        import skspatial  # noqa: F401
+    except ImportError:
+        pass
+    else:
+        rows.append(("scikit-spatial Sphere.best_fit, raw points", {
+            e: best_of(lambda t=t: skspatial_fit(device, t), args.repeat)
+            for e, t in trials.items()}))
     for m in METHODS:
         rows.append((m, {e: best_of(lambda t=t, m=m: fit_trial(t, device, method=m),
                                     args.repeat) for e, t in trials.items()}))
@@ -83,6 +102,7 @@ def main() -> None:
     lines += ["", "Default fit's self-calibration: " + "; ".join(
         f"{e}: kept {sorted(f.calibration) or 'none'}, {f.n_iter} iterations"
         for e, f in fits.items()) + "."]
+    lines += ["", *environment_lines()]
     print("\n".join(lines))
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
