@@ -109,10 +109,12 @@ def fit_file(path: str | Path, *, device: Device | None = None, side: str | None
             fit = fit_trial(trial, device, method=method)
             arm: Side | None = trial.side
         else:
-            if l_init is not None or drop_invalid:
-                raise TrialError("the initial interface length (--l-init-mm) and "
-                                 "--drop-invalid apply to trial files, this is a points file",
-                                 path=str(source))
+            given = [what for what, on in (("the initial interface length (--l-init-mm)",
+                                            l_init is not None),
+                                           ("--drop-invalid", drop_invalid)) if on]
+            if given:
+                raise TrialError(f"{' and '.join(given)} applies to trial files, this is a "
+                                 f"points file", path=str(source))
             arm = _points_side(side, source)
             fit = fit_points(read_points_csv(source), method=method)
     notes = tuple(str(w.message) for w in caught if issubclass(w.category, TrialWarning))
