@@ -30,7 +30,7 @@ from exodesign.viz import (
     render_png,
     save_figure,
 )
-from exodesign.viz.figures import TrialCors
+from exodesign.viz.figures.paper import TrialCors
 
 OUT = Path(__file__).resolve().parent
 #: The example wearer's right-shoulder COR in the KCF at the centred setting, m.

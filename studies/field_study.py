@@ -57,7 +57,7 @@ from exodesign.files import write_text_atomic
 from exodesign.population import ansur_population
 from exodesign.simulate import ERROR_PRESETS, ErrorModel, Migration, simulate_trial
 from exodesign.viz import adjustment_space_figure, save_figure
-from exodesign.viz.figures import TrialCors
+from exodesign.viz.figures.paper import TrialCors
 
 RESULTS = Path(__file__).resolve().parent / "results"
 DPI = 110                   # figure resolution, dots per inch

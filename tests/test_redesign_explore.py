@@ -14,7 +14,7 @@ from exodesign.population import ansur_population
 from exodesign.redesign import Accommodator
 from exodesign.redesign.explore import ALL_BOUNDS, growth_curves, pareto_front
 from exodesign.redesign.study import run_study
-from exodesign.viz.redesign_figures import (
+from exodesign.viz.figures.redesign import (
     accommodation_curves_figure,
     cor_cloud_figure,
     pareto_figure,

@@ -12,7 +12,7 @@ from matplotlib.patches import Polygon
 from exodesign.exceptions import OutputError, VisualisationError
 from exodesign.simulate import paper_grid_2d, paper_grid_3d
 from exodesign.viz import adjustment_space_figure, error_grid_figure, save_figure
-from exodesign.viz.figures import TrialCors
+from exodesign.viz.figures.paper import TrialCors
 
 
 def _offsets(ax, i=0):

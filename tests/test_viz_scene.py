@@ -12,10 +12,10 @@ import umsgpack
 
 from exodesign.exceptions import DeviceError, VisualisationError
 from exodesign.viz import View, adjustment_box, fit_scene, population_scene
-from exodesign.viz.device_view import moved_joints
-from exodesign.viz.framing import TORSO_TO_MESHCAT, shoulder_direction
-from exodesign.viz.primitives import tube_mesh, y_to
-from exodesign.viz.window import visualizer
+from exodesign.viz.plumbing.framing import TORSO_TO_MESHCAT, shoulder_direction
+from exodesign.viz.plumbing.primitives import tube_mesh, y_to
+from exodesign.viz.plumbing.window import visualizer
+from exodesign.viz.scenes.device import moved_joints
 
 COR = np.array([0.030, -0.025, 0.025])        # human COR in the right KCF, m
 RADIUS = 0.17

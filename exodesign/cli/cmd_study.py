@@ -179,7 +179,7 @@ def run(args: argparse.Namespace) -> int:
                           progress=bar)
         summary = study.to_json()
         if args.figures is not None:
-            from exodesign.viz.redesign_figures import write_study_figures
+            from exodesign.viz.figures.redesign import write_study_figures
 
             bar(1.0, "figures")
             summary["figures"] = [str(p) for p in write_study_figures(study, args.figures)]

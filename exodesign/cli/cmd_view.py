@@ -81,7 +81,7 @@ def build_scene(args: argparse.Namespace, device: Any, setting: dict[str, float]
     """Read FILE, fit it, recommend (trials); the fit scene and the JSON summary."""
     from exodesign.adjust import Cor, recommend
     from exodesign.cor.fit_file import fit_file
-    from exodesign.viz.scene_fit import fit_scene
+    from exodesign.viz.scenes.fit import fit_scene
 
     result = fit_file(args.file, device=device, side=args.side,
                       l_init=None if args.l_init_mm is None else args.l_init_mm * 1e-3,
@@ -121,7 +121,7 @@ def serve_until_interrupted(scene: Any, port: int | None,
 
     With ``summary`` (``--json``) stdout gets that object with the ``url`` added instead.
     """
-    from exodesign.viz.server import LiveServer
+    from exodesign.viz.plumbing.server import LiveServer
 
     server = LiveServer(scene, port)
     if summary is None:

@@ -16,8 +16,8 @@ def write_figures(device: Device, wearers: list[WearerResult], study: Study,
                   folder: Path) -> list[Path]:
     """Adjustment space per wearer (as fig. 8 of Ott et al.), accommodation, Pareto, COR cloud."""
     from exodesign.viz import adjustment_space_figure, save_figure
-    from exodesign.viz.figures import TrialCors
-    from exodesign.viz.redesign_figures import write_study_figures
+    from exodesign.viz.figures.paper import TrialCors
+    from exodesign.viz.figures.redesign import write_study_figures
 
     folder.mkdir(parents=True, exist_ok=True)
     written = []

@@ -1,5 +1,10 @@
 """Visualisation: meshcat scenes (live and static HTML) and matplotlib figures.
 
+Three groups: :mod:`~exodesign.viz.plumbing` (meshcat: the in-process window, the live server,
+static HTML, headless rendering, primitives, framing), :mod:`~exodesign.viz.scenes` (a COR
+fit, a population, the device) and :mod:`~exodesign.viz.figures` (matplotlib); ``palette``
+(colours, legend entries) and ``boxes`` (the adjustment box geometry) serve scenes and figures.
+
 Importing this package is cheap: meshcat, Pinocchio's visualiser and matplotlib load only when
 a name that needs them is first used, so ``import exodesign`` never pulls them in.
 
@@ -23,28 +28,28 @@ import importlib
 from typing import Any
 
 _LAZY = {
-    "Scene": "exodesign.viz.scene",
-    "View": "exodesign.viz.framing",
-    "fit_scene": "exodesign.viz.scene_fit",
-    "bilateral_fit_scene": "exodesign.viz.scene_fit",
-    "ArmFit": "exodesign.viz.scene_fit",
-    "arm_fit": "exodesign.viz.scene_fit",
-    "scene_png": "exodesign.viz.browser",
-    "accommodation_curves_figure": "exodesign.viz.redesign_figures",
-    "pareto_figure": "exodesign.viz.redesign_figures",
-    "cor_cloud_figure": "exodesign.viz.redesign_figures",
-    "population_scene": "exodesign.viz.scene_population",
+    "Scene": "exodesign.viz.scenes.scene",
+    "View": "exodesign.viz.plumbing.framing",
+    "fit_scene": "exodesign.viz.scenes.fit",
+    "bilateral_fit_scene": "exodesign.viz.scenes.fit",
+    "ArmFit": "exodesign.viz.scenes.fit",
+    "arm_fit": "exodesign.viz.scenes.fit",
+    "scene_png": "exodesign.viz.plumbing.browser",
+    "accommodation_curves_figure": "exodesign.viz.figures.redesign",
+    "pareto_figure": "exodesign.viz.figures.redesign",
+    "cor_cloud_figure": "exodesign.viz.figures.redesign",
+    "population_scene": "exodesign.viz.scenes.population",
     "AdjustmentBox": "exodesign.viz.boxes",
     "adjustment_box": "exodesign.viz.boxes",
-    "write_html": "exodesign.viz.static",
-    "scene_html": "exodesign.viz.static",
-    "LiveServer": "exodesign.viz.server",
-    "serve": "exodesign.viz.server",
-    "render_png": "exodesign.viz.browser",
-    "find_chromium": "exodesign.viz.browser",
-    "error_grid_figure": "exodesign.viz.figures",
-    "adjustment_space_figure": "exodesign.viz.figures",
-    "save_figure": "exodesign.viz.figures",
+    "write_html": "exodesign.viz.plumbing.static",
+    "scene_html": "exodesign.viz.plumbing.static",
+    "LiveServer": "exodesign.viz.plumbing.server",
+    "serve": "exodesign.viz.plumbing.server",
+    "render_png": "exodesign.viz.plumbing.browser",
+    "find_chromium": "exodesign.viz.plumbing.browser",
+    "error_grid_figure": "exodesign.viz.figures.paper",
+    "adjustment_space_figure": "exodesign.viz.figures.paper",
+    "save_figure": "exodesign.viz.figures.paper",
     "VisualisationError": "exodesign.exceptions",
 }
 

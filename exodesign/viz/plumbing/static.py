@@ -17,7 +17,7 @@ from exodesign.files import write_text_atomic
 from exodesign.viz.palette import LegendEntry, css
 
 if TYPE_CHECKING:
-    from exodesign.viz.scene import Scene
+    from exodesign.viz.scenes.scene import Scene
 
 HELP = "drag: orbit · right-drag: pan · wheel: zoom · Open Controls: show/hide objects"
 

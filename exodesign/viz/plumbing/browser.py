@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 from exodesign.exceptions import VisualisationError
 
 if TYPE_CHECKING:
-    from exodesign.viz.scene import Scene
+    from exodesign.viz.scenes.scene import Scene
 
 #: Executables tried in order (Debian's package installs ``chromium``).
 CANDIDATES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")

@@ -13,8 +13,8 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
-from exodesign.viz._meshcat import meshcat, mg
 from exodesign.viz.palette import RGB, hex_int, unit
+from exodesign.viz.plumbing._meshcat import meshcat, mg
 
 FloatArray = npt.NDArray[np.float64]
 

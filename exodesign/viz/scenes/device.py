@@ -16,8 +16,8 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from exodesign.device import Device, Setting, Side
-from exodesign.viz._meshcat import meshcat
 from exodesign.viz.palette import RGB, unit
+from exodesign.viz.plumbing._meshcat import meshcat
 
 FloatArray = npt.NDArray[np.float64]
 #: Readings of one arm: ``(phi, theta, d_l)`` in rad, rad, m.
@@ -79,7 +79,7 @@ def draw_device(parent: meshcat.Visualizer, name: str, device: Device, q: npt.Ar
         The Pinocchio visualiser (``pinocchio.visualize.MeshcatVisualizer``), to re-pose the
         drawing with ``display(q)``.
     """
-    # imported here, once exodesign.viz._meshcat has loaded meshcat without its warning
+    # imported here, once exodesign.viz.plumbing._meshcat has loaded meshcat without its warning
     from pinocchio.visualize import MeshcatVisualizer
 
     visual = pin.buildGeomFromUrdf(device.model, str(device.urdf_path), pin.GeometryType.VISUAL)

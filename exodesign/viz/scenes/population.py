@@ -16,10 +16,7 @@ import numpy.typing as npt
 
 from exodesign.device import SIDES, Device, Setting, Side
 from exodesign.exceptions import VisualisationError
-from exodesign.viz import primitives
 from exodesign.viz.boxes import AdjustmentBox, adjustment_box
-from exodesign.viz.device_view import device_configuration, draw_device
-from exodesign.viz.framing import View, shoulder_direction
 from exodesign.viz.palette import (
     ACCOMMODATED,
     BOX,
@@ -32,7 +29,10 @@ from exodesign.viz.palette import (
     RIGHT,
     LegendEntry,
 )
-from exodesign.viz.scene import Scene
+from exodesign.viz.plumbing import primitives
+from exodesign.viz.plumbing.framing import View, shoulder_direction
+from exodesign.viz.scenes.device import device_configuration, draw_device
+from exodesign.viz.scenes.scene import Scene
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -30,7 +30,7 @@ from exodesign.redesign.explore import GrowthCurves, ParetoFront
 from exodesign.redesign.optimise import RangeDesign
 from exodesign.redesign.ranges import Ranges
 from exodesign.redesign.study import Study
-from exodesign.viz.figures import save_figure
+from exodesign.viz.figures.paper import save_figure
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -4,7 +4,7 @@
 the scene tree and answers ``static_html()``. :class:`SceneWindow` hands every command straight
 to meshcat's own bridge object (``ZMQWebSocketBridge.handle_zmq``) in this process instead, so
 meshcat's ``static_html()`` works with nothing listening anywhere, and the same tree can later
-be served live (:mod:`exodesign.viz.server`).
+be served live (:mod:`exodesign.viz.plumbing.server`).
 
 meshcat names every geometry and material with a time-based UUID; the window renames them in
 order of first appearance, so the same scene gives the same bytes every time.
@@ -17,7 +17,7 @@ from typing import Any
 
 import umsgpack
 
-from exodesign.viz._meshcat import SceneTree, ZMQWebSocketBridge, meshcat
+from exodesign.viz.plumbing._meshcat import SceneTree, ZMQWebSocketBridge, meshcat
 
 _UUID = re.compile(r"^[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}$")
 
@@ -36,7 +36,7 @@ class SceneBridge(ZMQWebSocketBridge):
     """meshcat's bridge without its sockets: the scene tree plus the websocket pool.
 
     Only :meth:`handle_zmq`, :meth:`send_scene` and :meth:`make_app` of the parent are used;
-    the live server (:mod:`exodesign.viz.server`) adds the listening socket itself.
+    the live server (:mod:`exodesign.viz.plumbing.server`) adds the listening socket itself.
     """
 
     def __init__(self) -> None:  # the parent binds sockets: not called on purpose

@@ -2,11 +2,11 @@
 
 meshcat's own server (``meshcat.servers.zmqserver``) starts a separate process, opens a
 ZeroMQ socket for the scene commands and a web server that tornado binds on every interface.
-Here the scene tree already lives in this process (:mod:`exodesign.viz.window`), so the server
-is just meshcat's web application — its viewer files and its websocket handler, which sends
-the scene tree to each browser that connects — served by tornado on a socket bound to the
-loopback address. Nothing else listens. The page at ``/static/`` is meshcat's viewer page with
-the scene's title and legend.
+Here the scene tree already lives in this process (:mod:`exodesign.viz.plumbing.window`), so
+the server is just meshcat's web application — its viewer files and its websocket handler,
+which sends the scene tree to each browser that connects — served by tornado on a socket bound
+to the loopback address. Nothing else listens. The page at ``/static/`` is meshcat's viewer
+page with the scene's title and legend.
 """
 
 from __future__ import annotations
@@ -24,9 +24,9 @@ import tornado.netutil
 import tornado.web
 
 from exodesign.exceptions import VisualisationError
-from exodesign.viz._meshcat import VIEWER_ROOT, StaticFileHandlerNoCache, WebSocketHandler
-from exodesign.viz.scene import Scene
-from exodesign.viz.static import decorate
+from exodesign.viz.plumbing._meshcat import VIEWER_ROOT, StaticFileHandlerNoCache, WebSocketHandler
+from exodesign.viz.plumbing.static import decorate
+from exodesign.viz.scenes.scene import Scene
 
 HOST = "127.0.0.1"
 #: First port tried when none is asked for (meshcat's own default web port).

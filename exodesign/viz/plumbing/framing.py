@@ -25,8 +25,8 @@ import numpy.typing as npt
 
 from exodesign.device import Side
 from exodesign.exceptions import VisualisationError
-from exodesign.viz._meshcat import meshcat
 from exodesign.viz.palette import BACKGROUND_BOTTOM, BACKGROUND_TOP, unit
+from exodesign.viz.plumbing._meshcat import meshcat
 
 FloatArray = npt.NDArray[np.float64]
 

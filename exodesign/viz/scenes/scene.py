@@ -1,10 +1,11 @@
 """A meshcat scene with what a person needs to read it: title, legend, framing.
 
 A :class:`Scene` owns a ``meshcat.Visualizer`` drawing into an in-process window
-(:mod:`exodesign.viz.window`), the camera view it opened with, and its legend. The builders
-(:func:`~exodesign.viz.scene_fit.fit_scene`,
-:func:`~exodesign.viz.scene_population.population_scene`) fill it; :mod:`exodesign.viz.static`
-writes it as a self-contained HTML file and :mod:`exodesign.viz.server` serves it live.
+(:mod:`exodesign.viz.plumbing.window`), the camera view it opened with, and its legend. The
+builders (:func:`~exodesign.viz.scenes.fit.fit_scene`,
+:func:`~exodesign.viz.scenes.population.population_scene`) fill it;
+:mod:`exodesign.viz.plumbing.static` writes it as a self-contained HTML file and
+:mod:`exodesign.viz.plumbing.server` serves it live.
 """
 
 from __future__ import annotations
@@ -15,11 +16,11 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from exodesign.viz import primitives
-from exodesign.viz._meshcat import meshcat
-from exodesign.viz.framing import View, frame
 from exodesign.viz.palette import GRID, GRID_AXIS, LegendEntry
-from exodesign.viz.window import visualizer
+from exodesign.viz.plumbing import primitives
+from exodesign.viz.plumbing._meshcat import meshcat
+from exodesign.viz.plumbing.framing import View, frame
+from exodesign.viz.plumbing.window import visualizer
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -74,13 +75,13 @@ class Scene:
         return empty
 
     def static_html(self, *, legend: bool = True) -> str:
-        """The scene as one self-contained HTML document (see :mod:`exodesign.viz.static`)."""
-        from exodesign.viz.static import scene_html
+        """The scene as one self-contained HTML document (:mod:`exodesign.viz.plumbing.static`)."""
+        from exodesign.viz.plumbing.static import scene_html
 
         return scene_html(self, legend=legend)
 
     def write_html(self, path: str | Path, *, legend: bool = True) -> Path:
         """Write :meth:`static_html` to ``path`` atomically; returns the path."""
-        from exodesign.viz.static import write_html
+        from exodesign.viz.plumbing.static import write_html
 
         return write_html(self, path, legend=legend)

@@ -18,9 +18,6 @@ import numpy.typing as npt
 
 from exodesign.device import SIDES, Device, Setting, Side
 from exodesign.exceptions import VisualisationError
-from exodesign.viz import primitives
-from exodesign.viz.device_view import Readings, device_configuration, draw_device, moved_joints
-from exodesign.viz.framing import View, shoulder_direction
 from exodesign.viz.palette import (
     AFTER,
     AFTER_OPACITY,
@@ -31,7 +28,10 @@ from exodesign.viz.palette import (
     SPHERE_OPACITY,
     LegendEntry,
 )
-from exodesign.viz.scene import Scene
+from exodesign.viz.plumbing import primitives
+from exodesign.viz.plumbing.framing import View, shoulder_direction
+from exodesign.viz.scenes.device import Readings, device_configuration, draw_device, moved_joints
+from exodesign.viz.scenes.scene import Scene
 
 FloatArray = npt.NDArray[np.float64]
 

@@ -1,0 +1,1 @@
+"""matplotlib figures (Agg, no display): the method's paper figures and a population study's."""
