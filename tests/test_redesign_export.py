@@ -11,10 +11,11 @@ import pinocchio as pin
 import pytest
 
 from exodesign import Device
+from exodesign.device.spec import toml_text
 from exodesign.exceptions import DeviceError
 from exodesign.population import ansur_population
 from exodesign.redesign import Accommodator, Ranges
-from exodesign.redesign.export import export_device, toml_text
+from exodesign.redesign.export import export_device
 from exodesign.redesign.optimise import optimise_ranges
 
 DEVICE = Device.default()

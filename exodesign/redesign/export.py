@@ -8,19 +8,17 @@ names the new URDF. Both are written into a fresh folder, checked by loading the
 
 from __future__ import annotations
 
-import json
-import math
 import os
 import shutil
 import tempfile
 import tomllib
-from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import yourdfpy
 
 from exodesign.device import Device
+from exodesign.device.spec import toml_text
 from exodesign.exceptions import DeviceError
 from exodesign.redesign.ranges import Ranges
 
@@ -30,58 +28,6 @@ class ExportedDevice(NamedTuple):
 
     urdf: Path
     spec: Path
-
-
-def _toml_value(value: Any, where: str) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if not math.isfinite(value):
-            raise DeviceError(f"spec {where}: {value!r} cannot be written to TOML")
-        return repr(value)
-    if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)
-    if isinstance(value, list) and all(not isinstance(v, dict) for v in value):
-        return "[" + ", ".join(_toml_value(v, where) for v in value) + "]"
-    raise DeviceError(f"spec {where}: cannot write a value of type {type(value).__name__}")
-
-
-def toml_text(doc: Mapping[str, Any], header: str = "") -> str:
-    """A spec document (tables, arrays of tables, one level of sub-tables) as TOML text."""
-    lines = [f"# {ln}" if ln else "#" for ln in header.splitlines()]
-
-    def table(name: str, body: Mapping[str, Any], array: bool = False) -> None:
-        lines.append("")
-        lines.append(f"[[{name}]]" if array else f"[{name}]")
-        subs = []
-        for k, v in body.items():
-            if isinstance(v, dict):
-                subs.append((k, v))
-            else:
-                lines.append(f"{k} = {_toml_value(v, f'{name}.{k}')}")
-        for k, v in subs:
-            table(f"{name}.{k}", v)
-
-    for key, value in doc.items():
-        if not isinstance(value, dict) and not (
-                isinstance(value, list) and value and all(isinstance(v, dict) for v in value)):
-            lines.append(f"{key} = {_toml_value(value, key)}")
-    for key, value in doc.items():
-        if isinstance(value, dict):
-            if value and all(isinstance(v, dict) for v in value.values()):
-                for sub, body in value.items():
-                    table(f"{key}.{sub}", body)
-            else:
-                table(key, value)
-        elif isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
-            for body in value:
-                table(key, body, array=True)
-    text = "\n".join(lines).lstrip("\n") + "\n"
-    if tomllib.loads(text) != dict(doc):
-        raise DeviceError("spec could not be written to TOML faithfully")
-    return text
 
 
 def export_device(device: Device, ranges: Ranges, out_dir: str | Path, name: str | None = None,
