@@ -187,6 +187,30 @@ def add_method_flag(parser: argparse.ArgumentParser, *, flag: str = "--method",
                         f"points)")
 
 
+def add_fit_file_flags(parser: argparse.ArgumentParser, *, side_help: str) -> None:
+    """``FILE``, ``--side``, ``--l-init-mm`` and ``--method``: what :func:`fit_file_of` reads.
+
+    The flags of ``exodesign.cor.fit_file``, defined once for every command that fits a file
+    (``fit``, ``view``).
+    """
+    parser.add_argument("file", type=Path, metavar="FILE", help="trial CSV (time_s, phi_deg, "
+                        "theta_deg, dl_mm) or points CSV (x_mm, y_mm, z_mm)")
+    add_side_flag(parser, side_help)
+    parser.add_argument("--l-init-mm", type=positive_mm, default=None, metavar="MM",
+                        help="initial interface length of a trial, mm (default: the file's, "
+                        "else the device's)")
+    add_method_flag(parser)
+
+
+def fit_file_of(args: argparse.Namespace, device: Device | None) -> Any:
+    """``exodesign.cor.fit_file`` of the flags :func:`add_fit_file_flags` added."""
+    from exodesign.cor.fit_file import fit_file
+
+    return fit_file(args.file, device=device, side=args.side,
+                    l_init=None if args.l_init_mm is None else args.l_init_mm * 1e-3,
+                    method=args.method)
+
+
 def add_protocol_flags(parser: argparse.ArgumentParser) -> None:
     """``--protocol NAME``, ``--errors NAME`` and ``--n-samples N`` of a simulated trial."""
     from exodesign.simulate.presets import DEFAULT_ERRORS, ERROR_PRESETS

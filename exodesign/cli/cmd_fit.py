@@ -7,25 +7,18 @@ from typing import Any
 
 from exodesign.cli._common import (
     add_device_flag,
+    add_fit_file_flags,
     add_json_flag,
-    add_method_flag,
-    add_side_flag,
     emit_json,
     info,
-    positive_mm,
 )
 
 
 def register(sub: Any) -> None:
     """Add the ``fit`` subcommand."""
     p = sub.add_parser("fit", help="estimate the COR of a trial CSV or a points CSV")
-    p.add_argument("file", metavar="FILE", help="trial CSV (time_s, phi_deg, theta_deg, "
-                   "dl_mm) or points CSV (x_mm, y_mm, z_mm)")
-    add_side_flag(p, "the arm of a trial (default: the file's '# side:' comment); for points, "
-                  "the arm whose KCF they are in")
-    p.add_argument("--l-init-mm", type=positive_mm, default=None, metavar="MM",
-                   help="initial interface length (default: the file's, else the device's)")
-    add_method_flag(p)
+    add_fit_file_flags(p, side_help="the arm of a trial (default: the file's '# side:' "
+                       "comment); for points, the arm whose KCF they are in")
     add_device_flag(p)
     add_json_flag(p)
     p.set_defaults(func=run)
@@ -33,13 +26,9 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Fit and print the COR (text, or the ``fit`` JSON of docs/cli.md with ``--json``)."""
-    from exodesign.cli._common import device_or_none
-    from exodesign.cor.fit_file import fit_file
+    from exodesign.cli._common import device_or_none, fit_file_of
 
-    result = fit_file(args.file, device=device_or_none(args), side=args.side,
-                      l_init=None if args.l_init_mm is None else args.l_init_mm * 1e-3,
-                      method=args.method)
-    out = result.to_json()
+    out = fit_file_of(args, device_or_none(args)).to_json()
     if args.json:
         emit_json(out)
         return 0

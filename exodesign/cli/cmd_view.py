@@ -17,14 +17,13 @@ from typing import Any
 
 from exodesign.cli._common import (
     add_device_flag,
+    add_fit_file_flags,
     add_json_flag,
-    add_method_flag,
-    add_side_flag,
     emit_json,
+    fit_file_of,
     info,
     load_device,
     port,
-    positive_mm,
     setting_display,
     setting_from_display,
     setting_to_display,
@@ -35,14 +34,9 @@ def register(sub: Any) -> None:
     """Add the ``view`` subcommand."""
     p = sub.add_parser("view", help="show a COR fit in a 3D scene (meshcat): live on "
                        "127.0.0.1, or --html OUT for a self-contained file")
-    p.add_argument("file", type=Path, metavar="FILE", help="trial CSV or points CSV")
-    add_side_flag(p, "the arm (trials: required unless the file says; points: draws the "
-                  "device with the points in that arm's KCF)")
+    add_fit_file_flags(p, side_help="the arm (trials: required unless the file says; points: "
+                       "draws the device with the points in that arm's KCF)")
     add_device_flag(p)
-    p.add_argument("--l-init-mm", type=positive_mm, default=None, metavar="MM",
-                   help="initial interface length of the trial, mm (default: the file's, else "
-                        "the device's)")
-    add_method_flag(p)
     p.add_argument("--setting-mm", type=setting_display, default=None, metavar="NAME=V,...",
                    help="the device's setting during the trial (default: the file's, else "
                         "centred)")
@@ -80,12 +74,9 @@ def build_scene(args: argparse.Namespace, device: Any, setting: dict[str, float]
                 ) -> tuple[Any, dict[str, Any]]:
     """Read FILE, fit it, recommend (trials); the fit scene and the JSON summary."""
     from exodesign.adjust import Cor, recommend
-    from exodesign.cor.fit_file import fit_file
     from exodesign.viz.scenes.fit import fit_scene
 
-    result = fit_file(args.file, device=device, side=args.side,
-                      l_init=None if args.l_init_mm is None else args.l_init_mm * 1e-3,
-                      method=args.method)
+    result = fit_file_of(args, device)
     fit, side = result.fit, result.side
     notes = list(result.warnings)
     for line in notes:
