@@ -31,7 +31,7 @@ def test_mean_objective_full_plan_warns_about_the_worse_side(device: Device) -> 
     # the JSON full plan carries the note even when it is not the recommended one
     low = recommend(device, {"right": RIGHT, "left": LEFT}, objective="mean")
     assert low.recommended == "on_body"
-    assert any(text in line for line in low.to_dict()["full"]["instructions"])
+    assert any(text in line for line in low.to_json()["full"]["instructions"])
     assert not any("worse" in w for w in low.warnings)
 
 

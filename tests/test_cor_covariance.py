@@ -249,8 +249,8 @@ def test_combined_trials_agree_and_disagreement_is_flagged(device):
 
 def test_fit_quality_figure(device, tmp_path):
     from exodesign.exceptions import VisualisationError
-    from exodesign.viz.figures import save_figure
-    from exodesign.viz.fit_quality_figure import cap_map, fit_quality_figure
+    from exodesign.viz.figures.fit_quality import cap_map, fit_quality_figure
+    from exodesign.viz.figures.paper import save_figure
 
     trial = simulate_trial(device, "right", np.array([0.01, 0.005, -0.008]), errors="field",
                            seed=3, n_samples=800, half_angle_deg=50)

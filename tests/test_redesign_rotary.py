@@ -90,7 +90,7 @@ def test_rotary_redesign_reaches_its_target_by_brute_force(tilt: Device) -> None
     mis = brute(tilt, d.ranges.lower, d.ranges.upper)
     assert float(w[mis <= TOL + 1e-12].sum() / w.sum()) == pytest.approx(d.fraction)
     assert d.ranges.contains(Ranges.of(study.accommodator.kcf))
-    summary = study.summary()
+    summary = study.to_json()
     lo, hi = summary["current_ranges_mm"]["tilt_right"]
     assert (lo, hi) == pytest.approx((-15.0, 15.0))                  # degrees, not mrad
     with pytest.raises(DeviceError, match="prismatic"):

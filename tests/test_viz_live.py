@@ -9,8 +9,8 @@ import numpy as np
 import umsgpack
 from tornado.websocket import websocket_connect
 
-from exodesign.viz.live import LiveView, add_ellipsoid
-from exodesign.viz.scene_fit import fit_scene
+from exodesign.viz.scenes.fit import fit_scene
+from exodesign.viz.scenes.live import LiveView, add_ellipsoid
 
 
 def _scene(device, n, title):

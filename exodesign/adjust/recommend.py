@@ -20,11 +20,10 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
 from exodesign.adjust.bilateral import AxisSplit, split_axes
 from exodesign.adjust.continuous import solve_convex
-from exodesign.adjust.cors import CorsInput, as_cors
+from exodesign.adjust.cors import CorsInput, as_cors, measured_setting
 from exodesign.adjust.discrete import solve_mixed, solve_stepped
 from exodesign.adjust.instructions import moves, plan_instructions, worse_sides
 from exodesign.adjust.objective import Aggregate, Objective, Uncertainty, evaluate
@@ -35,8 +34,7 @@ from exodesign.adjust.unconstrained import unconstrained_optimum
 from exodesign.device import Device, Side
 from exodesign.device.kinematics import kinematics, linearise
 from exodesign.exceptions import AdjustmentError, DeviceError
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 MIN_DOFF_GAIN = 1e-3
 """Default gain (m) that justifies taking the device off to adjust an off-body axis."""
@@ -208,6 +206,9 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
             covariance and observability), a COR fit, or a sequence of these. Both sides →
             a bilateral recommendation (the shared axes serve both).
         setting: the current setting, axis → SI value (m, rad); missing axes are centred.
+            ``None``: the setting the CORs record (``Cor.setting``), else centred. CORs that
+            record different settings, or a ``setting`` other than the recorded one, are an
+            error (:func:`~exodesign.adjust.cors.measured_setting`).
         stepped: settings on the scales' notches (exact), or continuous.
         objective: how the misalignments over the CORs and the sides combine: ``rms``
             (root-mean-square, default), ``mean`` or ``worst``. The doffing gain is measured in
@@ -235,8 +236,8 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
             and min_doff_gain >= 0):
         raise AdjustmentError(f"min_doff_gain must be a length >= 0, got {min_doff_gain!r}")
     obj = Objective(objective, uncertainty, confidence)
-    current = current_setting(device, setting, stepped)
     cor_sets = as_cors(cors)
+    current = current_setting(device, measured_setting(device, cor_sets, setting), stepped)
     warnings = []
     for cs in cor_sets.values():
         for c in cs:

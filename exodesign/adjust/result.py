@@ -169,8 +169,8 @@ class Adjustment:
             out["instructions"] = instructions
         return out
 
-    def to_dict(self) -> dict[str, Any]:
-        """The ``exodesign adjust --json`` object (CONTRACT.md keys first; mm and degrees)."""
+    def to_json(self) -> dict[str, Any]:
+        """The ``exodesign adjust --json`` object (docs/cli.md; mm and degrees)."""
         plan = self.plan
         body_moves = moves(self.axes, self.current, self.on_body.setting, self.stepped)
         body_moves = body_moves or ["leave every scale where it is"]

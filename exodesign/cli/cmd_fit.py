@@ -1,85 +1,123 @@
-"""``exodesign fit FILE``: the COR of a trial CSV (``--side``) or a points CSV."""
+"""``exodesign fit FILE``: the COR of a trial (CSV, device log, ROS 2 bag) or a points CSV."""
 
 from __future__ import annotations
 
 import argparse
-import warnings
+from pathlib import Path
 from typing import Any
 
 from exodesign.cli._common import (
     add_device_flag,
+    add_fit_file_flags,
     add_json_flag,
-    add_trial_source_flags,
     emit_json,
     info,
-    is_trial_source,
-    load_device,
-    positive_mm,
-    read_trial_from,
-    setting_to_display,
 )
-from exodesign.cor import METHODS, fit_points, fit_trial
-from exodesign.exceptions import TrialError
-from exodesign.trial import TrialWarning, read_points_csv, sniff_csv_kind
 
 
 def register(sub: Any) -> None:
     """Add the ``fit`` subcommand."""
-    p = sub.add_parser("fit", help="estimate the COR of a trial CSV or a points CSV")
-    p.add_argument("file", metavar="FILE", help="trial CSV (time_s, phi_deg, theta_deg, "
-                   "dl_mm), points CSV (x_mm, y_mm, z_mm), device log (--map) or ROS 2 bag")
-    p.add_argument("--side", choices=("right", "left"), default=None,
-                   help="the arm of a trial (default: the file's '# side:' comment)")
-    p.add_argument("--l-init-mm", type=positive_mm, default=None, metavar="MM",
-                   help="initial interface length (default: the file's, else the device's)")
-    p.add_argument("--method", choices=tuple(METHODS), default=None,
-                   help="estimator (default: ml for trials, geometric for points)")
-    add_trial_source_flags(p)
+    p = sub.add_parser("fit", help="estimate the COR of a trial or a points CSV")
+    add_fit_file_flags(p, side_help="the arm of a trial (default: the file's '# side:' "
+                       "comment); for points, the arm whose KCF they are in")
+    p.add_argument("--repeat", type=Path, action="append", default=[], metavar="FILE",
+                   help="another trial of the same arm at the same setting (may be given "
+                   "more than once): the CORs are combined and checked for agreement")
+    p.add_argument("--plot", type=Path, default=None, metavar="FILE.png",
+                   help="write the fit-quality figure (residuals against time, covered part "
+                   "of the sphere) as a PNG")
     add_device_flag(p)
     add_json_flag(p)
     p.set_defaults(func=run)
 
 
+def _file_json(result: Any, device: Any) -> dict[str, Any]:
+    from exodesign.cli._common import setting_to_display
+
+    out: dict[str, Any] = result.to_json()
+    if result.side is not None:
+        out["side"] = result.side
+    if result.setting is not None and device is not None:
+        out["setting_mm"] = setting_to_display(device, result.setting)
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
-    """Fit and print the COR (text, or the CONTRACT's JSON with ``--json``)."""
-    device = load_device(args)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", TrialWarning)
-        kind = "trial" if is_trial_source(args, args.file) else sniff_csv_kind(args.file)
-        setting = None
-        if kind == "trial":
-            trial = read_trial_from(args, args.file, side=args.side, device=device,
-                                    l_init=None if args.l_init_mm is None
-                                    else args.l_init_mm * 1e-3)
-            fit = fit_trial(trial, device, method=args.method)
-            setting = trial.setting
-        else:
-            if args.side is not None or args.l_init_mm is not None:
-                raise TrialError("--side and --l-init-mm apply to trial files, this is a "
-                                 "points file", path=args.file)
-            fit = fit_points(read_points_csv(args.file), method=args.method)
-    out = fit.to_json()
-    if kind == "trial":
-        out["side"] = trial.side
-        if setting is not None:
-            out["setting_mm"] = setting_to_display(device, setting)
-    out["warnings"] = [str(w.message) for w in caught
-                       if issubclass(w.category, TrialWarning)] + out["warnings"]
+    """Fit and print the COR (text, or the ``fit`` JSON of docs/cli.md with ``--json``)."""
+    from exodesign.cli._common import device_or_none, fit_file_of
+
+    device = device_or_none(args)
+    result = fit_file_of(args, device)
+    fit = result.fit
+    if result.trial is not None and device is None:
+        from exodesign.device import Device
+
+        device = Device.default()
+    out = _file_json(result, device)
+    if args.repeat:
+        out = _combined(args, result, device, out)
+        fit = out.pop("_fit")
+    if args.plot is not None:
+        from exodesign.viz.figures.fit_quality import fit_quality_figure
+        from exodesign.viz.figures.paper import save_figure
+
+        save_figure(fit_quality_figure(fit), args.plot)
     if args.json:
         emit_json(out)
         return 0
+    print("\n".join(_text(out)))
+    for w in out["warnings"]:
+        info(f"warning: {w}")
+    return 0
+
+
+def _combined(args: argparse.Namespace, first: Any, device: Any, out: dict[str, Any]
+              ) -> dict[str, Any]:
+    """The combined fit of ``FILE`` and the ``--repeat`` files, with each trial's own JSON."""
+    from exodesign.cor.combine import combine_fits
+    from exodesign.cor.fit_file import fit_file
+    from exodesign.exceptions import TrialError
+
+    results = [first]
+    for path in args.repeat:
+        r = fit_file(path, device=device, side=first.side,
+                     l_init=None if args.l_init_mm is None else args.l_init_mm * 1e-3,
+                     method=args.method, zero_sd_deg=args.zero_sd_deg)
+        if r.kind != first.kind:
+            raise TrialError(f"--repeat: a {r.kind} file cannot be combined with the "
+                             f"{first.kind} file {first.path}", path=str(path))
+        if r.setting != first.setting:
+            raise TrialError(f"--repeat: recorded at another setting than {first.path}; only "
+                             f"trials at one setting can be combined", path=str(path))
+        results.append(r)
+    both = combine_fits([r.fit for r in results])
+    combined: dict[str, Any] = both.to_json()
+    for key in ("side", "setting_mm"):
+        if key in out:
+            combined[key] = out[key]
+    combined["trials"] = [{"file": str(r.path), **_file_json(r, device)} for r in results]
+    combined["_fit"] = both
+    return combined
+
+
+def _text(out: dict[str, Any]) -> list[str]:
     cor = ", ".join("null" if v is None else f"{v:.2f}" for v in out["cor_mm"])
     sd = ", ".join("-" if v is None else f"{v:.2f}" for v in out["cor_sd_mm"])
     lines = [f"COR [{cor}] mm (SD [{sd}] mm), radius {out['radius_mm']:.2f} mm, "
              f"{out['n_points']} points, method {out['method']}"]
     if "misalignment_mm" in out and out["misalignment_mm"] is not None:
         lines.append(f"misalignment {out['misalignment_mm']:.2f} mm")
+    if "quality" in out:
+        lines.append(f"fit quality: {out['quality']['verdict']} ({out['quality']['reason']})")
+    if "trials" in out:
+        lines.append(f"combined from {len(out['trials'])} trials")
     if "setting_mm" in out:
         lines.append("setting during the trial: " + ", ".join(
             f"{k}={v:g}" for k, v in out["setting_mm"].items()))
     for name, value in out.get("calibration", {}).items():
-        lines.append(f"calibration {name} = {value:.4g}")
-    print("\n".join(lines))
-    for w in out["warnings"]:
-        info(f"warning: {w}")
-    return 0
+        if isinstance(value, list):
+            shown = ", ".join("null" if v is None else f"{v:.4g}" for v in value)
+            lines.append(f"calibration {name} = [{shown}]")
+        else:
+            lines.append(f"calibration {name} = {value:.4g}")
+    return lines

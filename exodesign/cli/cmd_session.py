@@ -6,7 +6,7 @@ has not grown for ``--idle`` seconds, or on Ctrl-C, the final fit and the recomm
 are printed (text, or one JSON object with ``--json``, the keys of ``adjust --json`` plus
 ``fit``); ``--html OUT`` also writes the fit's scene, once, at the end. Nothing is written
 while the session runs. ``--view`` serves a live meshcat view on 127.0.0.1
-(:mod:`exodesign.viz.live`): the fit, its 95 % ellipsoid, the recommended KCF and the notch
+(:mod:`exodesign.viz.scenes.live`): the fit, its 95 % ellipsoid, the recommended KCF and the notch
 instructions, updated at every refit.
 """
 
@@ -90,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
 
     def draw(fit: Any) -> None:
         from exodesign.exceptions import ExodesignError
-        from exodesign.viz.live import LiveView, session_scene
+        from exodesign.viz.scenes.live import LiveView, session_scene
 
         try:
             plan = recommend(device, {args.side: fit}, setting)
@@ -130,13 +130,13 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if live:
             live[0].stop()
-    out = adj.to_dict()
+    out = adj.to_json()
     out["warnings"] = [str(w.message) for w in caught if issubclass(w.category, TrialWarning)] \
         + list(fit.warnings) + out["warnings"]
     out["fit"] = fit.to_json()
     out["interrupted"] = interrupted
     if args.html is not None:
-        from exodesign.viz.scene_fit import fit_scene
+        from exodesign.viz.scenes.fit import fit_scene
 
         scene = fit_scene(device, args.side, fit.points, fit.centre, fit.radius, setting=setting,
                           recommended_setting=adj.setting,

@@ -128,7 +128,7 @@ class CorFit:
         return float(np.linalg.norm(B.T @ (c - t)) if B.shape[1] < 3 else np.linalg.norm(c - t))
 
     def to_json(self) -> dict[str, Any]:
-        """The CONTRACT's ``fit`` JSON object (mm; ``null`` for undetermined numbers)."""
+        """The ``fit`` JSON object of docs/cli.md (mm; ``null`` for undetermined numbers)."""
         cov = _cov_mm2(self.covariance)
         sd = [None if not math.isfinite(self.covariance[j, j])
               else _mm(math.sqrt(max(self.covariance[j, j], 0.0))) for j in range(3)]

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -21,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from exodesign.adjust import Adjustment, recommend
-from exodesign.cor import CorFit, fit_trial
+from exodesign.cor import CorFit, fit_file
 from exodesign.cor.segments import fit_segments
 from exodesign.demo.examples import example_wearers, example_wearers_path
 from exodesign.device import SIDES, Device, Side
@@ -31,7 +30,7 @@ from exodesign.population import ansur_population
 from exodesign.redesign.explore import growth_curves, pareto_front
 from exodesign.redesign.study import Study, run_study
 from exodesign.simulate import csv_truth, simulate_trial
-from exodesign.trial import TrialWarning, read_trial_csv, write_trial_csv
+from exodesign.trial import write_trial_csv
 
 Progress = Callable[[str], None]
 
@@ -98,12 +97,10 @@ def _trial(device: Device, side: Side, cor_torso: np.ndarray, setting: dict[str,
         notes.append(f"{path.name}: the slide cannot follow a {HALF_ANGLES_DEG[0]:g}° circle; "
                      f"measured with {half_angle:g}°")
     write_trial_csv(replace(simulated, truth=csv_truth(simulated.truth)), path)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", TrialWarning)
-        trial = read_trial_csv(path, device=device)
-    notes.extend(f"{path.name}: {w.message}" for w in caught
-                 if issubclass(w.category, TrialWarning))
-    fit = fit_trial(trial, device)
+    result = fit_file(path, device=device)  # what `exodesign fit` does with the file
+    notes.extend(f"{path.name}: {w}" for w in result.reader_warnings)
+    fit, trial = result.fit, result.trial
+    assert trial is not None  # the demo wrote a trial CSV
     segments = fit_segments(trial, device)
     # With COR migration the COR moves during the trial: the alignment target is its mean.
     truth = np.asarray(simulated.truth["cor_path_m"], dtype=float).mean(axis=0)
@@ -172,7 +169,7 @@ def wearer_json(device: Device, w: WearerResult, out: Path) -> dict[str, Any]:
                              "error_mm": _mm(a.second.error(a.second_truth_kcf))},
         }
     return {"subject": w.subject, "sex": w.sex, "arms": arms,
-            "adjustment": w.adjustment.to_dict(), "reader_warnings": list(w.notes)}
+            "adjustment": w.adjustment.to_json(), "reader_warnings": list(w.notes)}
 
 
 def run_demo(out_dir: str | Path = "exodesign-demo", *, device: Device | None = None,
@@ -195,14 +192,14 @@ def run_demo(out_dir: str | Path = "exodesign-demo", *, device: Device | None = 
     figures = write_figures(dev, wearers, study, out / "figures")
     scene = write_scene(dev, wearers[0], out / "scene.html")
     results: dict[str, Any] = {
-        "device": dev.describe(),
+        "device": dev.to_json(),
         "example_wearers": str(example_wearers_path().name),
         "protocol": PROTOCOL,
         "protocol_half_angles_deg": list(HALF_ANGLES_DEG),
         "errors": ERRORS,
         "seed": seed,
         "wearers": [wearer_json(dev, w, out) for w in wearers],
-        "population": study.summary(),
+        "population": study.to_json(),
         "files": {"scene": str(scene.relative_to(out)),
                   "figures": [str(p.relative_to(out)) for p in figures],
                   "report": "report.md"},

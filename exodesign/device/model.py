@@ -17,8 +17,8 @@ from exodesign.device.chain import ArmChain
 from exodesign.device.spec import SIDES, AdjustmentAxis, ArmSpec, DeviceSpec, Side, read_spec
 from exodesign.device.urdf import JointInfo, one_dof_axis, urdf_joints
 from exodesign.exceptions import DeviceError
+from exodesign.typing import FloatArray
 
-FloatArray = npt.NDArray[np.float64]
 Setting = Mapping[str, float]
 
 DEFAULT_DEVICE = "lucy_like.toml"
@@ -388,8 +388,9 @@ class Device:
                  ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """The readings ``(phi, theta, d_l)`` (rad, rad, m) at which the interface is at ``points``.
 
-        Closed form for the CONTRACT geometry (axes intersecting at the KCF origin, interface
-        on the link axis); Newton steps on the chain's Jacobian refine it for other geometry.
+        Closed form for the geometry of docs/frames.md (axes intersecting at the KCF origin,
+        interface on the link axis); Newton steps on the chain's Jacobian refine it for other
+        geometry.
         Of the two readings that reach a point, the one with ``|phi| <= 90 deg`` is returned
         unless only the other one lies within the joint limits (the arm raised over the top).
 
@@ -449,7 +450,7 @@ class Device:
             r = P - chain.points(x[:, 0], x[:, 1], x[:, 2] + shift)
         return x, np.linalg.norm(r, axis=1) <= _NEWTON_TOL_M
 
-    def describe(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, Any]:
         """The device as the ``exodesign device --json`` object (mm, degrees)."""
         origins = self.kcf_origin()
         axes = []

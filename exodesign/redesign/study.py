@@ -25,8 +25,7 @@ from exodesign.redesign.explore import GrowthCurves, ParetoFront, growth_curves,
 from exodesign.redesign.onbody import misalignment_stats, on_body_accommodation
 from exodesign.redesign.optimise import Progress, RangeDesign, optimise_ranges
 from exodesign.redesign.stops import BoundStops, bound_stops
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 GROUP_COLUMN = "sex"
 
@@ -82,7 +81,7 @@ class Study:
             }
         return out
 
-    def summary(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, Any]:
         """The ``exodesign study --json`` object (mm)."""
         subj = self.accommodator.subjects
         stops: dict[str, dict[str, Any]] = {}

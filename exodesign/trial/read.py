@@ -1,4 +1,4 @@
-"""Reading trial CSV and points CSV files (CONTRACT.md), with validation.
+"""Reading trial CSV and points CSV files (docs/formats.md), with validation.
 
 A trial CSV has a header row with the columns ``time_s, phi_deg, theta_deg, dl_mm`` (any order,
 extra columns ignored) and one row per sample; lines starting with ``#`` are comments. Comment
@@ -19,16 +19,18 @@ import math
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import numpy.typing as npt
 
-from exodesign.device import SIDES, Device, Side
+from exodesign.device import SIDES, Side
 from exodesign.exceptions import DeviceError, TrialError
 from exodesign.trial.model import Trial
+from exodesign.typing import FloatArray
 
-FloatArray = npt.NDArray[np.float64]
+if TYPE_CHECKING:
+    from exodesign.device import Device
+
 
 TRIAL_COLUMNS = ("time_s", "phi_deg", "theta_deg", "dl_mm")
 POINT_COLUMNS = ("x_mm", "y_mm", "z_mm")
@@ -142,8 +144,8 @@ def _side(side: str | None, meta: Mapping[str, Any], source: str) -> Side:
                              path=source)
         side = from_file
     elif from_file is not None and from_file != side:
-        warnings.warn(f"{source}: file says side {from_file!r}, using {side!r} as asked",
-                      TrialWarning, stacklevel=3)
+        raise TrialError(f"the file is a trial of the {from_file} arm, not the {side} arm "
+                         f"asked for", path=source)
     if side not in SIDES:
         raise TrialError(f"side must be 'right' or 'left', got {side!r}", path=source)
     return side
@@ -227,7 +229,11 @@ def parse_trial_csv(text: str, *, source: str = "<trial>", side: str | None = No
     Raises:
         TrialError: the text is not a valid trial (names the row and column).
     """
-    dev = device if device is not None else Device.default()
+    if device is None:
+        from exodesign.device import Device  # Pinocchio: loaded when a trial is read
+
+        device = Device.default()
+    dev = device
     table = _table(text, source, TRIAL_COLUMNS)
     n = len(table.lines)
     if n < MIN_TRIAL_SAMPLES:
@@ -250,7 +256,7 @@ def parse_trial_csv(text: str, *, source: str = "<trial>", side: str | None = No
 
 def read_trial_csv(path: str | Path, *, side: str | None = None, device: Device | None = None,
                    l_init: float | None = None) -> Trial:
-    """Read and validate a trial CSV file (CONTRACT.md: ``time_s, phi_deg, theta_deg, dl_mm``).
+    """Read and validate a trial CSV file (docs/formats.md: ``time_s, phi_deg, theta_deg, dl_mm``).
 
     Args:
         path: the file.

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from exodesign.device import Device
 from exodesign.exceptions import TrialError
 from exodesign.trial.model import Trial
+
+if TYPE_CHECKING:
+    from exodesign.device import Device
 
 
 def trial_source_kind(path: str | Path, *, log_map: str | Path | None = None) -> str:

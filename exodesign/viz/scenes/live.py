@@ -1,6 +1,7 @@
 """A live meshcat view whose scene is replaced while browsers watch (``exodesign session``).
 
-:class:`LiveView` serves a first scene on 127.0.0.1 (:class:`~exodesign.viz.server.LiveServer`)
+:class:`LiveView` serves a first scene on 127.0.0.1
+(:class:`~exodesign.viz.plumbing.server.LiveServer`)
 and :meth:`LiveView.update` swaps in a new one: connected browsers get the new content under the
 scene root (the camera stays where the user put it), and the page's legend — where the notch
 instructions are — is fetched again about once a second. Every scene is re-framed on the first
@@ -17,12 +18,12 @@ import numpy.typing as npt
 import tornado.web
 import umsgpack
 
-from exodesign.viz._meshcat import mg, walk
-from exodesign.viz.framing import ROOT, frame
 from exodesign.viz.palette import COR, LegendEntry, hex_int
-from exodesign.viz.scene import Scene
-from exodesign.viz.server import LiveServer, viewer_page
-from exodesign.viz.static import decorate, legend_html
+from exodesign.viz.plumbing._meshcat import mg, walk
+from exodesign.viz.plumbing.framing import ROOT, frame
+from exodesign.viz.plumbing.server import LiveServer, viewer_page
+from exodesign.viz.plumbing.static import decorate, legend_html
+from exodesign.viz.scenes.scene import Scene
 
 CHI2_3_95 = 7.815
 """95 % quantile of χ² with 3 degrees of freedom: the COR's confidence ellipsoid."""
@@ -148,7 +149,7 @@ def session_scene(device: Any, side: Any, fit: Any, setting: Any, plan: Any | No
 
     The plan's instructions go into the legend.
     """
-    from exodesign.viz.scene_fit import fit_scene
+    from exodesign.viz.scenes.fit import fit_scene
 
     notes = list(plan.instructions) if plan is not None else \
         ["no recommendation yet (the COR is not fully observable)"]
