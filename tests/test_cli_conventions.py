@@ -28,9 +28,16 @@ def _value_flags() -> list[tuple[str, str, argparse.Action]]:
             for flag in a.option_strings if a.nargs is None and flag.startswith("--")]
 
 
+# ``mocap --method`` picks a joint-centre method (score, sara, sphere), not a sphere-fit
+# estimator: a different concept, with the name the motion-capture command was specified with.
+DIFFERENT_CONCEPTS = {("mocap", "--method")}
+
+
 def test_same_flag_same_choices_and_type_in_every_command() -> None:
     seen: dict[str, tuple[str, tuple | None, object]] = {}
     for name, flag, action in _value_flags():
+        if (name, flag) in DIFFERENT_CONCEPTS:
+            continue
         choices = None if action.choices is None else tuple(action.choices)
         if flag in seen:
             first, choices0, type0 = seen[flag]

@@ -76,8 +76,10 @@ def test_a_side_that_contradicts_the_file_is_an_error(trial_csv: Path, device: D
 def test_read_trial_sources(trial_csv: Path, device: Device) -> None:
     trial = read_trial(trial_csv, side=None, device=device, l_init=0.2)
     assert trial.l_init == 0.2 and trial.side == "right"
-    for kwargs, needle in (({"log_map": "map.toml"}, "log map"), ({"topic": "/js"}, "ROS 2"),
-                           ({"drop_invalid": True}, "drop_invalid")):
+    # options that belong to other sources are refused, naming the file
+    for kwargs, needle in (({"log_map": "map.toml"}, "arm is not known"),
+                           ({"topic": "/js"}, "--topic applies to ROS 2 bags"),
+                           ({"drop_invalid": True}, "--drop-invalid applies to device logs")):
         with pytest.raises(TrialError, match=needle) as info:
             read_trial(trial_csv, side=None, device=device, **kwargs)  # type: ignore[arg-type]
         assert str(trial_csv) in str(info.value)

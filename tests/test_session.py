@@ -110,7 +110,7 @@ def test_cli_session_bad_flags(tmp_path, capsys, bad, message):
 
 
 def test_cli_session_live_view(tmp_path, monkeypatch, capsys):
-    from exodesign.viz import live as live_module
+    from exodesign.viz.scenes import live as live_module
 
     rec = Recorder(tmp_path / "live.csv")
     monkeypatch.setattr(follow_module, "_time",

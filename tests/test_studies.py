@@ -144,8 +144,11 @@ def test_field_study_reduces_the_misalignment_and_splits_what_remains(quick):
         assert floor <= limits + 1e-9 and limits <= tool + 0.05
         assert 0 <= num(r[8]) <= 100
     ablation = [r for r in rows(section(md, 4).split("Where the error")[1])]
-    with_mig, without = num(ablation[0][1]), num(ablation[1][1])
-    assert ablation[0][0] == "field" and without < with_mig
+    # the migration model is what makes the fit work under migration: without it the COR
+    # error is several times larger (the migration itself costs the default fit little)
+    with_mig, sphere_only = num(ablation[0][1]), num(ablation[2][1])
+    assert ablation[0][0] == "field" and ablation[2][0].startswith("field, fit without")
+    assert sphere_only > 2 * with_mig
     check_pngs(out, ["field_study_misalignment.png", "field_study_adjustment_space.png"])
 
 

@@ -25,6 +25,7 @@ from exodesign.cli._common import (
     info,
     load_device,
     number,
+    port,
     setting_display,
     setting_from_display,
 )
@@ -52,7 +53,7 @@ def register(sub: Any) -> None:
     p.add_argument("--view", action="store_true",
                    help="show the fit, its 95%% ellipsoid and the notch instructions live in a "
                    "meshcat viewer on 127.0.0.1 (the URL goes to stderr)")
-    p.add_argument("--port", type=number(int, low=0, high=65535), default=None,
+    p.add_argument("--port", type=port, default=None,
                    help="port of the live view (default: 7000 or the next free)")
     p.add_argument("--html", type=Path, default=None, metavar="OUT",
                    help="at the end, write the fit's scene as a self-contained HTML file")

@@ -13,7 +13,7 @@ import math
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,13 +29,15 @@ from exodesign.cli._common import (
     setting_display,
     setting_from_display,
 )
-from exodesign.device import Device
 from exodesign.population import (
     Population,
     ansur_population,
     read_population_csv,
     write_population_csv,
 )
+
+if TYPE_CHECKING:
+    from exodesign.device import Device
 
 
 def _scatter(text: str) -> tuple[float, float, float]:

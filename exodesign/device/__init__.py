@@ -13,15 +13,15 @@ from exodesign.device.spec import SIDES, AdjustmentAxis, ArmSpec, Side
 if TYPE_CHECKING:
     from exodesign.device.affine import AffineKcf, Separable
     from exodesign.device.chain import ArmChain
-    from exodesign.device.kinematics import KcfKinematics, Linearisation, kinematics, linearise
+    from exodesign.device.kinematics import KcfKinematics, Linearisation, linearise
     from exodesign.device.model import Device, Setting
 
 __getattr__, __dir__ = lazy_exports(__name__, {
     "affine": ("AffineKcf", "Separable"),
     "chain": ("ArmChain",),
-    "kinematics": ("KcfKinematics", "Linearisation", "kinematics", "linearise"),
+    # not the function ``kinematics``: the submodule of that name would shadow it
+    "kinematics": ("KcfKinematics", "Linearisation", "linearise"),
     "model": ("Device", "Setting")})
 
 __all__ = ["SIDES", "AdjustmentAxis", "AffineKcf", "ArmChain", "ArmSpec", "Device",
-           "KcfKinematics", "Linearisation", "Separable", "Setting", "Side", "kinematics",
-           "linearise"]
+           "KcfKinematics", "Linearisation", "Separable", "Setting", "Side", "linearise"]

@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from exodesign.device import Device, Side, kinematics
+from exodesign.device import Device, Side
+from exodesign.device.kinematics import kinematics
 from exodesign.exceptions import DeviceError
 
 FloatArray = npt.NDArray[np.float64]
