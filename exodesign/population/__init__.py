@@ -12,7 +12,7 @@ from exodesign.population.csvfile import (
     read_population_csv,
     write_population_csv,
 )
-from exodesign.population.model import Population, SubjectTable
+from exodesign.population.model import Population, SubjectTable, relative_weights
 
 __all__ = [
     "ANSUR_SOURCE",
@@ -24,5 +24,6 @@ __all__ = [
     "ansur_table",
     "population_csv_text",
     "read_population_csv",
+    "relative_weights",
     "write_population_csv",
 ]

@@ -54,8 +54,9 @@ class SubjectTable:
     def fraction(self, mask: npt.ArrayLike) -> float:
         """Weighted fraction of subjects where ``mask`` is true (0 for an empty table)."""
         m = np.asarray(mask, dtype=bool)
-        total = float(self.weight.sum())
-        return float(self.weight[m].sum() / total) if total > 0 else 0.0
+        w = relative_weights(self.weight)
+        total = float(w.sum())
+        return float(w[m].sum() / total) if total > 0 else 0.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -178,6 +179,23 @@ class Population:
                                   f"{', '.join(sorted(self.subjects.attrs)) or 'none'}")
         return self.select_subjects(self.subjects.attrs[column] == value,
                                     source=f"{self.source} [{column}={value}]")
+
+
+def relative_weights(weight: npt.ArrayLike) -> FloatArray:
+    """Per-subject weights rescaled to a mean of 1: only their ratios mean anything.
+
+    A weight column of ``1e-9`` or ``1e100`` everywhere is the same population as no weights
+    at all; rescaling (by the largest weight first, so that nothing overflows) keeps sums,
+    tie tolerances and solver coefficients at the scale of a head count.
+    """
+    w = np.asarray(weight, dtype=float)
+    if w.size == 0:
+        return w.copy()
+    top = float(np.max(w))
+    if not (math.isfinite(top) and top > 0):
+        return w.copy()
+    w = w / top
+    return w / float(np.mean(w))
 
 
 def _parse_weights(values: StrArray, where: str) -> FloatArray:

@@ -27,7 +27,7 @@ import numpy.typing as npt
 
 from exodesign.device import Device
 from exodesign.exceptions import PopulationError
-from exodesign.population import Population, SubjectTable
+from exodesign.population import Population, SubjectTable, relative_weights
 from exodesign.redesign.general import GeneralSolver
 from exodesign.redesign.kinematics import AffineKcf, Separable
 from exodesign.redesign.ranges import Ranges, snap
@@ -71,8 +71,9 @@ class Accommodation:
 
 def fraction(mask: BoolArray, weight: FloatArray) -> float:
     """Weighted fraction of ``mask`` (0 for no subjects)."""
-    total = float(weight.sum())
-    return float(weight[mask].sum() / total) if total > 0 else 0.0
+    w = relative_weights(weight)
+    total = float(w.sum())
+    return float(w[mask].sum() / total) if total > 0 else 0.0
 
 
 class Accommodator:
@@ -94,7 +95,9 @@ class Accommodator:
             raise PopulationError("the population has no subjects")
         self.tolerance = float(tolerance)
         self.present = self.subjects.present
-        self.weight = self.subjects.weight
+        #: per-subject weights rescaled to mean 1 (only ratios matter; keeps the MILP's
+        #: coefficients and the tie tolerances at the scale of a head count).
+        self.weight = relative_weights(self.subjects.weight)
         #: human COR relative to the KCF origin at q = 0, (m, 2, 3); 0 where absent.
         self.target = np.where(self.present[..., None],
                                np.nan_to_num(self.subjects.cor) - self.kcf.origin0, 0.0)
