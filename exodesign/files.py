@@ -1,48 +1,343 @@
-"""Writing output files whole: a temporary file beside the target, then a rename."""
+"""Output files and folders: checked before anything is written, written whole, never destroying.
+
+The one owner of how exodesign writes (see ``docs/output-policy.md``):
+
+* A file is written to a temporary file beside it, then renamed into place: never half-written.
+* Only a missing path or a *regular*, writable file is a valid target. A folder, FIFO, device
+  file or socket at the path is refused; so is a read-only file (no write permission bit) or
+  a read-only folder, and a path with a control character (a newline, ...) in it.
+* A symbolic link is written *through*: the file it points to is the target (same rules), and
+  the link stays a link. A link to nothing is refused.
+* An existing file is replaced only when the caller says so (``force=True``; the command
+  line's ``--force``); it keeps its permission bits.
+* A command with several outputs checks every one before writing any (:class:`Outputs`), writes
+  them into hidden staging folders and renames them all into place at the end; a folder that
+  is itself the output (``demo --out``) is built beside its path and renamed into place whole.
+"""
 
 from __future__ import annotations
 
 import os
+import secrets
+import shutil
+import stat
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
+from functools import partial
 from pathlib import Path
 
 from exodesign.exceptions import OutputError
 
+STAGING_PREFIX = ".exodesign-"
+"""Hidden staging folders start with this (removed on failure)."""
 
-def write_atomic(path: str | Path, writer: Callable[[Path], object]) -> Path:
+
+def _no_control(path: Path) -> None:
+    text = str(path)
+    bad = next((c for c in text if ord(c) < 32 or ord(c) == 127), None)
+    if bad is not None:
+        raise OutputError(f"{text!r}: the path has a control character ({bad!r}); refused")
+
+
+def _kind(mode: int) -> str:
+    if stat.S_ISDIR(mode):
+        return "a folder"
+    if stat.S_ISFIFO(mode):
+        return "a FIFO"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device file"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def _read_only(path: Path, st: os.stat_result) -> bool:
+    return (st.st_mode & 0o222) == 0 or not os.access(path, os.W_OK)
+
+
+def _writable_folder(folder: Path, label: Path) -> None:
+    try:
+        st = folder.stat()
+    except OSError:
+        raise OutputError(f"{label}: folder {folder} does not exist") from None
+    if not stat.S_ISDIR(st.st_mode):
+        raise OutputError(f"{label}: {folder} is not a folder")
+    if _read_only(folder, st) or not os.access(folder, os.X_OK):
+        raise OutputError(f"{label}: folder {folder} is read-only; nothing written")
+
+
+def check_output_file(path: str | Path, *, force: bool = False) -> Path:
+    """The file that writing ``path`` would make or replace, or :class:`OutputError`.
+
+    Args:
+        path: the output path as the user gave it.
+        force: an existing regular file may be replaced.
+
+    Returns:
+        The real target: ``path`` itself, or the file a symbolic link at ``path`` points to.
+    """
+    given = Path(path)
+    _no_control(given)
+    target = given
+    if given.is_symlink():
+        target = Path(os.path.realpath(given))
+        if not os.path.lexists(target):
+            raise OutputError(f"{given}: is a symbolic link to nothing ({target}); refused")
+    if str(target) in ("", ".") or target.name in ("", ".", ".."):
+        raise OutputError(f"{given}: expected a file name")
+    _writable_folder(target.parent, given)
+    try:
+        st = target.stat()
+    except FileNotFoundError:
+        return target
+    except OSError as exc:
+        raise OutputError(f"{given}: cannot be checked ({exc.strerror})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise OutputError(f"{given}: is {_kind(st.st_mode)}, expected a file; not replaced")
+    if _read_only(target, st):
+        raise OutputError(f"{given}: is read-only; not replaced")
+    if not force:
+        raise OutputError(f"{given}: exists; not replaced (--force replaces it)")
+    return target
+
+
+def write_atomic(path: str | Path, writer: Callable[[Path], object], *,
+                 force: bool = True) -> Path:
     """Make ``path`` by ``writer(tmp)`` on a temporary file beside it, then rename it into place.
 
-    Nothing half-written is ever left at ``path``; the file gets the usual permissions
-    (``0o666`` less the umask).
+    Nothing half-written is ever left at ``path``. A new file gets the usual permissions
+    (``0o666`` less the umask), a replaced one keeps its own; a symbolic link is written
+    through. The library replaces an existing regular file by default (as ``open(path, "w")``
+    would); the command line checks its outputs with ``force=args.force`` first.
 
     Raises:
-        OutputError: the folder does not exist or cannot be written.
+        OutputError: the target is refused (see :func:`check_output_file`) or cannot be written.
     """
-    target = Path(path)
+    target = check_output_file(path, force=force)
     folder = target.parent
-    if not folder.is_dir():
-        raise OutputError(f"{target}: folder {folder} does not exist")
+    try:
+        mode = stat.S_IMODE(target.stat().st_mode)
+    except FileNotFoundError:
+        umask = os.umask(0)
+        os.umask(umask)
+        mode = 0o666 & ~umask
     try:
         fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix or ".tmp",
                                     dir=folder)
     except OSError as exc:
-        raise OutputError(f"{target}: cannot write ({exc.strerror})") from exc
+        raise OutputError(f"{path}: cannot write ({exc.strerror})") from exc
     os.close(fd)
     tmp = Path(name)
     try:
         writer(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
+        os.chmod(tmp, mode)
         os.replace(tmp, target)
     except OSError as exc:
-        raise OutputError(f"{target}: cannot write ({exc.strerror})") from exc
+        raise OutputError(f"{path}: cannot write ({exc.strerror})") from exc
     finally:
         tmp.unlink(missing_ok=True)
+    return Path(path)
+
+
+def write_text_atomic(path: str | Path, text: str, *, force: bool = True) -> Path:
+    """Write UTF-8 text with Unix line ends to ``path`` whole (see :func:`write_atomic`)."""
+    return write_atomic(path, lambda tmp: tmp.write_text(text, encoding="utf-8", newline="\n"),
+                        force=force)
+
+
+def check_output_folder(path: str | Path, *, force: bool = False,
+                        replaceable: Callable[[Path], bool] | None = None) -> Path:
+    """The folder that a whole-folder output at ``path`` would make or replace.
+
+    A missing folder (in an existing, writable parent) or an empty one is fine. An existing
+    non-empty folder needs ``force`` *and* ``replaceable(folder)`` (e.g. "holds only what the
+    demo writes"): ``--force`` never deletes a folder of the user's.
+    """
+    given = Path(path)
+    _no_control(given)
+    target = Path(os.path.realpath(given)) if given.is_symlink() else given
+    if target.name in ("", ".", "..") or str(target) in ("", ".", "/"):
+        target = Path(os.path.realpath(target))
+    if target.parent == target:
+        raise OutputError(f"{given}: cannot replace the root folder")
+    _writable_folder(target.parent, given)
+    try:
+        st = target.stat()
+    except FileNotFoundError:
+        return target
+    if not stat.S_ISDIR(st.st_mode):
+        kind = "a file" if stat.S_ISREG(st.st_mode) else _kind(st.st_mode)
+        raise OutputError(f"{given}: is {kind}, expected a folder; not replaced")
+    if not any(target.iterdir()):
+        return target
+    if not force:
+        raise OutputError(f"{given}: folder exists; not replaced (--force replaces it)")
+    if replaceable is not None and not replaceable(target):
+        raise OutputError(f"{given}: holds files exodesign did not write; not replaced, even "
+                          f"with --force")
+    if _read_only(target, st):
+        raise OutputError(f"{given}: folder is read-only; not replaced")
     return target
 
 
-def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Write UTF-8 text with Unix line ends to ``path`` whole (see :func:`write_atomic`)."""
-    return write_atomic(path, lambda tmp: tmp.write_text(text, encoding="utf-8", newline="\n"))
+@contextmanager
+def _named(flag: str) -> Iterator[None]:
+    try:
+        yield
+    except OutputError as exc:
+        if not flag:
+            raise
+        raise OutputError(f"{flag} {exc}") from None
+
+
+class Outputs:
+    """Every output of one command: checked before any is written, renamed in at the end.
+
+    Usage::
+
+        outputs = Outputs(force=args.force)
+        csv = outputs.file(args.out)                 # checked now; nothing made yet
+        figs = outputs.files_in(args.figures, names)  # a staging folder for those names
+        ...                                          # compute
+        with outputs:                                # makes the hidden staging folders
+            ... write to csv and into figs ...
+            outputs.commit()                         # rename everything into place
+
+    Leaving the ``with`` block (an error, Ctrl-C, or after :meth:`commit`) removes the
+    staging folders; what was not committed leaves every target as it was.
+    """
+
+    def __init__(self, force: bool = False) -> None:
+        self.force = force
+        self._moves: list[tuple[Path, Path, Path]] = []   # (staged, target, as given)
+        self._folders: list[tuple[Path, Path, Path]] = []  # (staged folder, target, as given)
+        self._staging: list[Path] = []
+        self._by_folder: dict[Path, Path] = {}
+        self._check: list[Callable[[], object]] = []
+        self._entered = False
+
+    def __exit__(self, kind: object, value: object, tb: object) -> None:
+        self.discard()
+
+    def __enter__(self) -> Outputs:
+        """Make the staging folders (hidden, beside their targets)."""
+        try:
+            for folder in self._staging:
+                folder.mkdir()
+            for staged, _target, _given in self._folders:
+                staged.mkdir()
+            for staged, _target, _given in self._moves:
+                staged.parent.mkdir(exist_ok=True)
+        except OSError as exc:
+            self.discard()
+            raise OutputError(f"{exc.filename}: cannot write ({exc.strerror})") from exc
+        self._entered = True
+        return self
+
+    def _stage_in(self, folder: Path) -> Path:
+        """A staging folder in ``folder``, named now and made on entering the ``with`` block."""
+        key = Path(os.path.realpath(folder))
+        if key not in self._by_folder:
+            self._by_folder[key] = key / f"{STAGING_PREFIX}{os.getpid()}-{secrets.token_hex(6)}"
+            self._staging.append(self._by_folder[key])
+        return self._by_folder[key]
+
+    def _claim(self, target: Path, given: Path) -> None:
+        real = Path(os.path.realpath(target))
+        if any(Path(os.path.realpath(t)) == real for _, t, _ in self._moves + self._folders):
+            raise OutputError(f"{given}: named twice as an output")
+
+    def file(self, path: str | Path, flag: str = "") -> Path:
+        """Check the output file ``path`` now; returns the staging path to write it at.
+
+        ``flag`` (e.g. ``"--out"``) starts the message of a refusal.
+        """
+        given = Path(path)
+        with _named(flag):
+            target = check_output_file(given, force=self.force)
+        self._claim(target, given)
+        self._check.append(lambda: check_output_file(given, force=self.force))
+        staged = self._stage_in(target.parent) / target.name
+        self._moves.append((staged, target, given))
+        return staged
+
+    def files_in(self, folder: str | Path, names: Iterable[str], flag: str = "") -> Path:
+        """Check ``folder/NAME`` for each name now; returns a staging folder to write them in.
+
+        A missing ``folder`` (in an existing parent) is made whole from the staging folder.
+        """
+        with _named(flag):
+            return self._files_in(Path(folder), list(names))
+
+    def _files_in(self, given: Path, names: list[str]) -> Path:
+        _no_control(given)
+        if given.exists() and not given.is_dir():
+            raise OutputError(f"{given}: is a file, expected a folder")
+        if not given.exists():
+            target = check_output_folder(given, force=False)
+            self._claim(target, given)
+            staged = self._stage_in(target.parent) / target.name
+            self._folders.append((staged, target, given))
+            self._check.append(lambda: check_output_folder(given, force=False))
+            return staged
+        stage = self._stage_in(given) / "files"
+        for name in names:
+            target = check_output_file(given / name, force=self.force)
+            self._claim(target, given / name)
+            self._check.append(partial(check_output_file, given / name, force=self.force))
+            self._moves.append((stage / name, target, given / name))
+        return stage
+
+    def folder(self, path: str | Path, replaceable: Callable[[Path], bool] | None = None,
+               flag: str = "") -> Path:
+        """Check a whole-folder output now; returns the staging folder to build it in."""
+        given = Path(path)
+        with _named(flag):
+            target = check_output_folder(given, force=self.force, replaceable=replaceable)
+        self._claim(target, given)
+        self._check.append(lambda: check_output_folder(given, force=self.force,
+                                                       replaceable=replaceable))
+        staged = self._stage_in(target.parent) / target.name
+        self._folders.append((staged, target, given))
+        return staged
+
+    def commit(self) -> None:
+        """Check the targets again, then rename every staged output into place."""
+        if not self._entered:
+            raise RuntimeError("Outputs.commit() outside its with block")
+        for check in self._check:
+            check()
+        try:
+            for staged, target, _given in self._moves:
+                if not staged.is_file():
+                    continue        # an optional output the command did not make
+                if target.exists():
+                    os.chmod(staged, stat.S_IMODE(target.stat().st_mode))
+                else:
+                    umask = os.umask(0)
+                    os.umask(umask)
+                    os.chmod(staged, 0o666 & ~umask)
+                os.replace(staged, target)
+            for staged, target, _given in self._folders:
+                if not staged.is_dir():
+                    continue
+                if target.exists():
+                    old = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=target.parent))
+                    os.replace(target, old / "old")
+                    os.replace(staged, target)
+                    self._staging.append(old)
+                else:
+                    os.replace(staged, target)
+        except OSError as exc:
+            raise OutputError(f"cannot write the outputs ({exc.strerror})") from exc
+        finally:
+            self.discard()
+
+    def discard(self) -> None:
+        """Remove the staging folders (what was not committed is lost; targets untouched)."""
+        for folder in self._staging:
+            shutil.rmtree(folder, ignore_errors=True)
+        self._staging.clear()
+        self._by_folder.clear()
+

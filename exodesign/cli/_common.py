@@ -87,6 +87,13 @@ def add_json_flag(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
 
+def add_force_flag(parser: argparse.ArgumentParser) -> None:
+    """``--force``: replace existing output files (see the output policy in ``docs/``)."""
+    parser.add_argument("--force", action="store_true",
+                        help="replace existing outputs (never a read-only file, a non-regular "
+                             "file, or a folder exodesign did not write)")
+
+
 def load_device(args: argparse.Namespace) -> Device:
     """The device selected by ``--device`` (the default device when absent)."""
     path = getattr(args, "device", None)

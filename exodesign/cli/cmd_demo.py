@@ -9,6 +9,7 @@ from typing import Any
 
 from exodesign.cli._common import (
     add_device_flag,
+    add_force_flag,
     add_json_flag,
     emit_json,
     info,
@@ -21,9 +22,11 @@ def register(sub: Any) -> None:
     """Add the ``demo`` subcommand."""
     p = sub.add_parser("demo", help="run the whole pipeline on packaged example data")
     p.add_argument("--out", type=Path, default=Path("exodesign-demo"), metavar="DIR",
-                   help="output folder (default: ./exodesign-demo)")
+                   help="output folder (default: ./exodesign-demo); an existing one needs --force, "
+                        "and is replaced whole only if it holds nothing but a demo's files")
     p.add_argument("--seed", type=seed, default=2025, help="seed of the simulated trials")
     add_device_flag(p)
+    add_force_flag(p)
     add_json_flag(p)
     p.set_defaults(func=run)
 
@@ -38,7 +41,8 @@ def run(args: argparse.Namespace) -> int:
     def progress(message: str) -> None:
         info(f"[{time.perf_counter() - start:5.1f} s] {message}")
 
-    results = run_demo(args.out, device=device, seed=args.seed, progress=progress)
+    results = run_demo(args.out, device=device, seed=args.seed, progress=progress,
+                       force=args.force)
     if args.json:
         emit_json(results)
         return 0

@@ -11,6 +11,7 @@ from exodesign import __version__
 from exodesign.cli._common import (
     CommandLineError,
     add_device_flag,
+    add_force_flag,
     add_json_flag,
     emit_json,
     info,
@@ -21,6 +22,7 @@ from exodesign.cli._common import (
     setting_from_display,
     vector_mm,
 )
+from exodesign.files import Outputs
 from exodesign.simulate import (
     DEFAULT_ERRORS,
     DEFAULT_N_SAMPLES,
@@ -61,6 +63,7 @@ def register(sub: Any) -> None:
     p.add_argument("--list", action="store_true",
                    help="list the protocols and error presets, and exit")
     add_device_flag(p)
+    add_force_flag(p)
     add_json_flag(p)
     p.set_defaults(func=run)
 
@@ -90,11 +93,8 @@ def run(args: argparse.Namespace) -> int:
         raise CommandLineError(f"exodesign simulate: the following arguments are required: "
                                f"{', '.join(missing)}")
     out: Path = args.out
-    if out.is_dir():
-        raise CommandLineError(f"exodesign simulate: --out {out}: is a folder, expected a file")
-    if not out.parent.is_dir():
-        raise CommandLineError(f"exodesign simulate: --out {out}: folder {out.parent} does not "
-                               f"exist")
+    outputs = Outputs(force=args.force)
+    staged = outputs.file(out, "--out")
     device = load_device(args)
     setting = setting_from_display(device, args.setting_mm)
     trial = simulate_trial(device, args.side, args.cor_mm, protocol=args.protocol,
@@ -102,12 +102,10 @@ def run(args: argparse.Namespace) -> int:
                            rate_hz=args.rate_hz, setting=setting)
     comments = {"generator": f"exodesign {__version__} simulate", "device": device.name,
                 "rate_hz": args.rate_hz}
-    try:
-        write_trial_csv(dataclasses.replace(trial, truth=csv_truth(trial.truth)), out,
+    with outputs:
+        write_trial_csv(dataclasses.replace(trial, truth=csv_truth(trial.truth)), staged,
                         comments=comments)
-    except OSError as exc:
-        raise CommandLineError(f"exodesign simulate: --out {out}: cannot write "
-                               f"({exc.strerror or exc})") from exc
+        outputs.commit()
     truth = trial.truth
     summary = {"out": str(out), "side": trial.side, "n_samples": trial.n_samples,
                "rate_hz": args.rate_hz, "protocol": truth["protocol"],

@@ -20,6 +20,7 @@ import numpy as np
 from exodesign.cli._common import (
     CommandLineError,
     add_device_flag,
+    add_force_flag,
     add_json_flag,
     emit_json,
     load_device,
@@ -27,6 +28,7 @@ from exodesign.cli._common import (
     positive_mm,
     seed,
 )
+from exodesign.files import Outputs
 from exodesign.population import (
     Population,
     ansur_population,
@@ -104,6 +106,7 @@ def register(sub: Any) -> None:
     p.add_argument("--save-population", type=Path, default=None, metavar="CSV",
                    help="also write the studied population as a population CSV")
     add_device_flag(p)
+    add_force_flag(p)
     add_json_flag(p)
     p.set_defaults(func=run)
 
@@ -159,9 +162,38 @@ def _population(args: argparse.Namespace) -> Population:
 
 def run(args: argparse.Namespace) -> int:
     """Run the study and print it (text, or one JSON object with ``--json``)."""
+    device = load_device(args)
+    outputs, staged = _outputs(args, device.name)
+    with outputs:
+        return _run(args, device, outputs, staged)
+
+
+FIGURES = ("accommodation_curves.png", "pareto_front.png", "cor_cloud.png")
+"""The files ``--figures DIR`` writes (see :func:`write_study_figures`)."""
+
+
+def _outputs(args: argparse.Namespace, device_name: str) -> tuple[Outputs, dict[str, Path]]:
+    """Check every output of the study before anything is computed or written."""
+    outputs = Outputs(force=args.force)
+    staged: dict[str, Path] = {}
+    if args.figures is not None:
+        staged["figures"] = outputs.files_in(args.figures, FIGURES, flag="--figures")
+    if args.export is not None:
+        stem = args.export_name or f"{device_name}-redesign"
+        if not stem or any(c in stem for c in '/\\:*?"<>|') or stem.startswith(".") or \
+                any(ord(c) < 32 for c in stem):
+            raise CommandLineError(f"study: --export-name {stem!r} is not a plain file name")
+        staged["export"] = outputs.files_in(args.export, (f"{stem}.urdf", f"{stem}.toml"),
+                                            flag="--export")
+    if args.save_population is not None:
+        staged["population"] = outputs.file(args.save_population, flag="--save-population")
+    return outputs, staged
+
+
+def _run(args: argparse.Namespace, device: Any, outputs: Outputs,
+         staged: dict[str, Path]) -> int:
     from exodesign.redesign.study import run_study
 
-    device = load_device(args)
     pop = _population(args)
     weights = None
     if args.axis_weight:
@@ -186,20 +218,23 @@ def run(args: argparse.Namespace) -> int:
             from exodesign.viz.redesign_figures import write_study_figures
 
             bar(1.0, "figures")
-            summary["figures"] = [str(p) for p in write_study_figures(study, args.figures)]
+            written = write_study_figures(study, staged["figures"])
+            summary["figures"] = [str(args.figures / p.name) for p in written]
         ok = True
     finally:
         bar.close(ok)
     if args.export is not None:
         from exodesign.redesign.export import export_device
 
-        files = export_device(device, study.design.ranges, args.export, args.export_name,
+        files = export_device(device, study.design.ranges, staged["export"], args.export_name,
                               note=f"Recommended for {args.target:g} accommodation at "
                                    f"{args.tolerance_mm:g} mm of {pop.source}.")
-        summary["export"] = {"urdf": str(files.urdf), "spec": str(files.spec)}
+        summary["export"] = {"urdf": str(args.export / files.urdf.name),
+                             "spec": str(args.export / files.spec.name)}
     if args.save_population is not None:
-        write_population_csv(pop, args.save_population, comments=[pop.source])
+        write_population_csv(pop, staged["population"], comments=[pop.source])
         summary["population_csv"] = str(args.save_population)
+    outputs.commit()
     if args.json:
         emit_json(summary)
         return 0

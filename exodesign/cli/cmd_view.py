@@ -18,12 +18,14 @@ from typing import Any
 
 from exodesign.cli._common import (
     add_device_flag,
+    add_force_flag,
     info,
     load_device,
     setting_display,
     setting_from_display,
 )
 from exodesign.cor import METHODS
+from exodesign.files import Outputs
 
 
 def register(sub: Any) -> None:
@@ -49,6 +51,7 @@ def register(sub: Any) -> None:
                    help="write a self-contained static HTML file instead of serving")
     p.add_argument("--port", type=int, default=None,
                    help="port of the live server on 127.0.0.1 (default: 7000 or the next free)")
+    add_force_flag(p)
     p.set_defaults(func=run)
 
 
@@ -60,13 +63,17 @@ def run(args: argparse.Namespace) -> int:
         raise VisualisationError(f"--port must be 0..65535, got {args.port}")
     if args.l_init_mm is not None and not (math.isfinite(args.l_init_mm) and args.l_init_mm > 0):
         raise VisualisationError(f"--l-init-mm must be a positive length, got {args.l_init_mm}")
+    outputs = Outputs(force=args.force)
+    staged = None if args.html is None else outputs.file(args.html, flag="--html")
     device = load_device(args)
     setting = None if args.setting_mm is None else setting_from_display(device, args.setting_mm)
-    scene = build_scene(args, device, setting)
-    if args.html is not None:
-        path = scene.write_html(args.html)
-        info(f"exodesign view: wrote {path}")
-        return 0
+    with outputs:
+        scene = build_scene(args, device, setting)
+        if staged is not None:
+            scene.write_html(staged)
+            outputs.commit()
+            info(f"exodesign view: wrote {args.html}")
+            return 0
     return serve_until_interrupted(scene, args.port)
 
 

@@ -25,7 +25,7 @@ from exodesign.cor.segments import fit_segments
 from exodesign.demo.examples import example_wearers, example_wearers_path
 from exodesign.device import SIDES, Device, Side
 from exodesign.exceptions import SimulationError
-from exodesign.files import write_text_atomic
+from exodesign.files import Outputs, write_text_atomic
 from exodesign.population import ansur_population
 from exodesign.redesign.explore import growth_curves, pareto_front
 from exodesign.redesign.study import Study, run_study
@@ -177,20 +177,43 @@ def wearer_json(device: Device, w: WearerResult, out: Path) -> dict[str, Any]:
             "adjustment": w.adjustment.to_dict(), "reader_warnings": list(w.notes)}
 
 
+DEMO_ENTRIES = frozenset({"trials", "figures", "scene.html", "report.md", "results.json"})
+"""What a demo folder holds: ``--force`` replaces a folder that holds nothing else."""
+
+
+def is_demo_folder(folder: Path) -> bool:
+    """Whether ``folder`` holds only what :func:`run_demo` writes (``--force`` may replace it)."""
+    return all(p.name in DEMO_ENTRIES for p in folder.iterdir())
+
+
 def run_demo(out_dir: str | Path = "exodesign-demo", *, device: Device | None = None,
-             seed: int = 2025, progress: Progress | None = None) -> dict[str, Any]:
+             seed: int = 2025, progress: Progress | None = None,
+             force: bool = False) -> dict[str, Any]:
     """Run the whole pipeline into ``out_dir``; returns the ``results.json`` object.
 
     Writes ``trials/*.csv``, ``figures/*.png``, ``scene.html``, ``report.md`` and
-    ``results.json`` (each file written whole, then renamed into place).
+    ``results.json``. The folder is built beside ``out_dir`` and renamed into place whole
+    at the end (an interrupted run leaves ``out_dir`` as it was). An existing non-empty
+    ``out_dir`` is refused unless ``force`` and it holds only what a demo writes.
+
+    Raises:
+        OutputError: ``out_dir`` is refused (see :mod:`exodesign.files`).
     """
+    say = progress or (lambda message: None)
+    dev = device or Device.default()
+    outputs = Outputs(force=force)
+    out = outputs.folder(out_dir, replaceable=is_demo_folder, flag="--out")
+    with outputs:
+        results = _run_into(dev, out, seed, say)
+        outputs.commit()
+    say(f"done: {Path(out_dir) / 'report.md'}")
+    return results
+
+
+def _run_into(dev: Device, out: Path, seed: int, say: Progress) -> dict[str, Any]:
     from exodesign.demo.outputs import write_figures, write_scene
     from exodesign.demo.report import report_markdown
 
-    say = progress or (lambda message: None)
-    dev = device or Device.default()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     wearers = run_wearers(dev, out, seed, say)
     study = run_population(dev, say)
     say("figures and the 3D scene")
@@ -211,6 +234,5 @@ def run_demo(out_dir: str | Path = "exodesign-demo", *, device: Device | None = 
     }
     write_text_atomic(out / "report.md", report_markdown(results))
     write_text_atomic(out / "results.json",
-                json.dumps(results, allow_nan=False, indent=2, sort_keys=False) + "\n")
-    say(f"done: {out / 'report.md'}")
+                      json.dumps(results, allow_nan=False, indent=2, sort_keys=False) + "\n")
     return results

@@ -22,6 +22,7 @@ import yourdfpy
 
 from exodesign.device import Device
 from exodesign.exceptions import DeviceError
+from exodesign.files import check_output_file
 from exodesign.redesign.ranges import Ranges
 
 
@@ -141,6 +142,8 @@ def export_device(device: Device, ranges: Ranges, out_dir: str | Path, name: str
         if any(abs(a.lower - lo) > 1e-12 or abs(a.upper - hi) > 1e-12
                for a, lo, hi in zip(check.axes, ranges.lower, ranges.upper, strict=True)):
             raise DeviceError(f"{stem}: the written URDF does not carry the new ranges")
+        for target in (out / f"{stem}.urdf", out / f"{stem}.toml"):
+            check_output_file(target, force=True)    # never onto a FIFO, device, folder
         os.replace(staging / f"{stem}.urdf", out / f"{stem}.urdf")
         os.replace(staging / f"{stem}.toml", out / f"{stem}.toml")
     finally:
