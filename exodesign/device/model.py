@@ -14,7 +14,7 @@ import pinocchio as pin
 from exodesign._resources import urdf_dir
 from exodesign.device.chain import ArmChain
 from exodesign.device.spec import SIDES, AdjustmentAxis, ArmSpec, DeviceSpec, Side, read_spec
-from exodesign.device.urdf import JointInfo, one_dof_axis, urdf_joints
+from exodesign.device.urdf import JointInfo, captured_stderr_fd, one_dof_axis, urdf_joints
 from exodesign.exceptions import DeviceError
 
 FloatArray = npt.NDArray[np.float64]
@@ -42,9 +42,12 @@ class Device:
             raise DeviceError(f"{spec.path}: URDF file {spec.urdf} does not exist")
         joints_doc = urdf_joints(spec.urdf)
         try:
-            self.model: pin.Model = pin.buildModelFromUrdf(str(spec.urdf))
+            with captured_stderr_fd() as parser_says:
+                self.model: pin.Model = pin.buildModelFromUrdf(str(spec.urdf))
         except (RuntimeError, ValueError) as exc:
-            raise DeviceError(f"{spec.urdf}: Pinocchio cannot build a model ({exc})") from exc
+            why = next((ln for ln in parser_says if ln.startswith("Error:")), str(exc))
+            raise DeviceError(f"{spec.urdf}: Pinocchio cannot build a model "
+                              f"({' '.join(why.split())})") from exc
         self.data: pin.Data = self.model.createData()
         pin.forwardKinematics(self.model, self.data, pin.neutral(self.model))
         self.axes: tuple[AdjustmentAxis, ...] = self._build_axes(joints_doc)
@@ -119,11 +122,15 @@ class Device:
             if not isinstance(on_body, bool):
                 raise DeviceError(f"{self.path}: {where}: on_body must be true or false")
             scale = 1e3 if kind == "prismatic" else 180.0 / math.pi
-            axes.append(AdjustmentAxis(
-                name=name, joint=joint, label=str(raw.get("label", name)),
-                positive=str(raw.get("positive", "positive")), kind=kind,  # type: ignore[arg-type]
-                lower=info.lower, upper=info.upper, step=float(step_disp) / scale,
-                scope=scope, on_body=on_body))
+            try:
+                axes.append(AdjustmentAxis(
+                    name=name, joint=joint, label=str(raw.get("label", name)),
+                    positive=str(raw.get("positive", "positive")),
+                    kind=kind,  # type: ignore[arg-type]
+                    lower=info.lower, upper=info.upper, step=float(step_disp) / scale,
+                    scope=scope, on_body=on_body))
+            except DeviceError as exc:
+                raise DeviceError(f"{self.path}: {exc}") from None
         return tuple(axes)
 
     def _check_arm(self, side: Side, joints_doc: Mapping[str, JointInfo]) -> None:

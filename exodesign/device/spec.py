@@ -18,6 +18,9 @@ from exodesign.exceptions import DeviceError
 Side = Literal["right", "left"]
 SIDES: tuple[Side, Side] = ("right", "left")
 SCOPES = ("shared", "right", "left")
+MAX_NOTCHES = 10_000
+"""Most notches a stepped axis may have: the adjustment and the redesign enumerate notches, so
+a finer scale (``step_mm = 1e-6``) is refused at load instead of exhausting the memory."""
 
 
 @dataclass(frozen=True)
@@ -57,8 +60,22 @@ class AdjustmentAxis:
                               f"upper bound {self.upper}")
         if self.step < 0 or not math.isfinite(self.step):
             raise DeviceError(f"axis {self.name!r}: step must be >= 0, got {self.step}")
+        width = self.upper - self.lower
+        if not math.isfinite(width):
+            raise DeviceError(f"axis {self.name!r}: range [{self.lower:g}, {self.upper:g}] is "
+                              f"not a finite width")
         if self.step > 0:
-            n = (self.upper - self.lower) / self.step
+            if width > 0 and self.step > width:
+                raise DeviceError(
+                    f"axis {self.name!r}: step {self.to_display(self.step):g} {self.unit} is "
+                    f"larger than the range [{self.to_display(self.lower):g}, "
+                    f"{self.to_display(self.upper):g}] {self.unit}")
+            n = width / self.step
+            if n > MAX_NOTCHES:
+                raise DeviceError(
+                    f"axis {self.name!r}: step {self.to_display(self.step):g} {self.unit} makes "
+                    f"{n:.3g} notches over the range; at most {MAX_NOTCHES} (use step 0 for a "
+                    f"continuous axis)")
             if abs(n - round(n)) > 1e-6:
                 raise DeviceError(
                     f"axis {self.name!r}: step {self.to_display(self.step):g} {self.unit} does "
@@ -142,15 +159,24 @@ def _require(table: Mapping[str, Any], key: str, kind: type | tuple[type, ...], 
 
 
 def read_spec(path: Path) -> DeviceSpec:
-    """Parse a device spec file (TOML).
+    """Parse a device spec file (TOML, UTF-8 with or without a byte-order mark).
 
     Raises:
-        DeviceError: unreadable file, bad TOML, missing or mistyped keys.
+        DeviceError: unreadable file, not UTF-8 text, bad TOML, missing or mistyped keys.
     """
     try:
-        text = path.read_text(encoding="utf-8")
+        raw = path.read_bytes()
     except OSError as exc:
         raise DeviceError(f"{path}: cannot read device spec ({exc.strerror})") from exc
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise DeviceError(f"{path}: line {line}: byte 0x{raw[exc.start]:02x} is not UTF-8 text; "
+                          f"a device spec is a UTF-8 TOML file") from None
+    text = text.replace("\r\n", "\n").replace("\r", "\n")   # Windows and classic-Mac lines
+    if "\x00" in text:
+        raise DeviceError(f"{path}: holds NUL bytes; a device spec is a UTF-8 TOML text file")
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
