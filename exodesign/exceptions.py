@@ -71,3 +71,7 @@ class VisualisationError(ExodesignError):
 
 class OutputError(ExodesignError):
     """An output file cannot be written (missing folder, no permission)."""
+
+
+class ResourceError(ExodesignError):
+    """An input asks for more memory than the machine has (refused up front, with an estimate)."""

@@ -145,7 +145,7 @@ def test_errors_pushing_a_reading_past_its_limit_raise(device):
     ({"half_angle_deg": 95}, r"protocol 'spiral': half_angle_deg must be a number in \[1, 89\]"),
     ({"seed": -1}, r"seed must be an integer >= 0"),
     ({"n_samples": 3}, r"n_samples must be an integer >= 5"),
-    ({"rate_hz": 0.0}, r"rate_hz must be a finite number > 0"),
+    ({"rate_hz": 0.0}, r"rate_hz must be between"),
     ({"cor_torso": [0, 0, 0]}, r"exactly one of them"),
     ({"protocol": Cone(), "turns": 2}, r"given with a protocol object"),
 ])

@@ -13,6 +13,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from exodesign.device import Device
+from exodesign.limits import MAX_LENGTH_MM
 
 
 class CommandLineError(Exception):
@@ -40,6 +41,9 @@ def vector_mm(text: str) -> np.ndarray:
             f"expected three comma-separated millimetres X,Y,Z, got {text!r}") from None
     if not all(math.isfinite(v) for v in values):
         raise argparse.ArgumentTypeError(f"vector {text!r} has a non-finite value")
+    if not all(abs(v) <= MAX_LENGTH_MM for v in values):
+        raise argparse.ArgumentTypeError(f"vector {text!r} is beyond ±{MAX_LENGTH_MM:g} mm "
+                                         f"(1 km); a unit mistake?")
     return np.array(values) * 1e-3
 
 
@@ -161,9 +165,11 @@ def number(kind: type[int] | type[float] = float, *, low: float | None = None,
 
 seed = number(int, low=0)
 """``--seed``: a whole number >= 0."""
-positive_mm = number(float, low=0, low_open=True, what="a positive length in mm")
+positive_mm = number(float, low=0, low_open=True, high=MAX_LENGTH_MM,
+                     what=f"a positive length in mm (at most {MAX_LENGTH_MM:g})")
 """A length > 0, mm."""
-non_negative_mm = number(float, low=0, what="millimetres >= 0")
+non_negative_mm = number(float, low=0, high=MAX_LENGTH_MM,
+                         what=f"millimetres >= 0 (at most {MAX_LENGTH_MM:g})")
 """A length >= 0, mm."""
 probability = number(float, low=0, high=1, low_open=True, high_open=True,
                      what="a number in (0, 1)")

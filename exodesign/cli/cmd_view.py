@@ -21,6 +21,7 @@ from exodesign.cli._common import (
     add_force_flag,
     info,
     load_device,
+    positive_mm,
     setting_display,
     setting_from_display,
 )
@@ -37,7 +38,7 @@ def register(sub: Any) -> None:
                    help="the arm (trials: required unless the file says; points: draws the "
                         "device with the points in that arm's KCF)")
     add_device_flag(p)
-    p.add_argument("--l-init-mm", type=float, default=None, metavar="MM",
+    p.add_argument("--l-init-mm", type=positive_mm, default=None, metavar="MM",
                    help="initial interface length of the trial, mm (default: the file's, else "
                         "the device's)")
     p.add_argument("--method", choices=tuple(METHODS), default=None,

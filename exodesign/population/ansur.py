@@ -36,6 +36,7 @@ import numpy.typing as npt
 
 from exodesign._resources import data_dir
 from exodesign.exceptions import PopulationError
+from exodesign.limits import BYTES_PER_SUBJECT, check_memory
 from exodesign.population.model import WEIGHT_COLUMN, Population
 
 FloatArray = npt.NDArray[np.float64]
@@ -112,9 +113,10 @@ class AnsurShoulderModel:
             if not (math.isfinite(v) and 0.0 <= v <= 1.0):
                 raise PopulationError(f"ANSUR model: {name} must be in [0, 1], got {v!r}")
         s = tuple(float(v) for v in self.scatter)
-        if len(s) != 3 or not all(math.isfinite(v) and v >= 0 for v in s):
+        if len(s) != 3 or not all(math.isfinite(v) and 0 <= v <= MAX_SCATTER_MM * 1e-3
+                                  for v in s):
             raise PopulationError(f"ANSUR model: scatter must be three finite SDs >= 0 (m), "
-                                  f"got {self.scatter!r}")
+                                  f"at most {MAX_SCATTER_MM:g} mm, got {self.scatter!r}")
         object.__setattr__(self, "scatter", s)
 
     def cors(self, table: AnsurTable, rng: np.random.Generator | None = None) -> FloatArray:
@@ -136,6 +138,9 @@ class AnsurShoulderModel:
             out += rng.standard_normal((table.n, 2, 3)) * np.array(self.scatter)
         return out
 
+
+MAX_SCATTER_MM = 1000.0
+"""Largest per-shoulder scatter SD accepted, mm: beyond a metre it is no longer a shoulder."""
 
 def _sex_weights(sex: npt.NDArray[np.str_], female_share: float | None) -> FloatArray:
     """Per-person weights giving the female share asked for (mean weight 1)."""
@@ -194,6 +199,7 @@ def ansur_population(*, sex: str | None = None, n: int | None = None, seed: int 
     if n is not None:
         if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
             raise PopulationError(f"n must be a positive whole number of people, got {n!r}")
+        check_memory(float(n) * BYTES_PER_SUBJECT, f"a population of {n} people")
         rows = rng.choice(table.n, size=int(n), replace=True, p=weights / weights.sum())
         table = table.take(rows)
         width = len(str(int(n) - 1))

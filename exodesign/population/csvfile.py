@@ -18,7 +18,7 @@ import numpy as np
 from exodesign.device import SIDES
 from exodesign.exceptions import PopulationError
 from exodesign.files import write_text_atomic
-from exodesign.population.model import WEIGHT_COLUMN, Population
+from exodesign.population.model import MAX_COR_MM, WEIGHT_COLUMN, Population
 
 REQUIRED = ("subject", "side", "x_mm", "y_mm", "z_mm")
 _COORDS = ("x_mm", "y_mm", "z_mm")
@@ -101,6 +101,9 @@ def read_population_csv(path: str | Path) -> Population:
                 raise _error(name, f"{rec[c]!r} is not a number (mm)", row, c) from None
             if not math.isfinite(v):
                 raise _error(name, f"{rec[c]!r} is not a finite number (mm)", row, c)
+            if abs(v) > MAX_COR_MM:
+                raise _error(name, f"{rec[c]!r} mm is beyond ±{MAX_COR_MM:g} mm of the torso "
+                             f"origin; coordinates are mm in the torso frame", row, c)
             xyz.append(v * 1e-3)
         if (subject, side) in where_listed:
             raise _error(name, f"subject {subject!r} already has a {side} shoulder (row "

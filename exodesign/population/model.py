@@ -25,6 +25,9 @@ BoolArray = npt.NDArray[np.bool_]
 StrArray = npt.NDArray[np.str_]
 
 WEIGHT_COLUMN = "weight"
+MAX_COR_MM = 2000.0
+"""Largest shoulder-COR coordinate accepted in the torso frame, mm: a shoulder 2 m from the
+torso origin is a unit or frame mistake, and the redesign's search reaches only so far."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,6 +98,11 @@ class Population:
         if not np.all(np.isfinite(cor)):
             i = int(np.argmax(~np.all(np.isfinite(cor), axis=1)))
             raise PopulationError(f"{self._where()}shoulder #{i + 1}: COR is not finite")
+        if np.any(np.abs(cor) > MAX_COR_MM * 1e-3):
+            i = int(np.argmax(np.any(np.abs(cor) > MAX_COR_MM * 1e-3, axis=1)))
+            raise PopulationError(f"{self._where()}shoulder #{i + 1}: COR "
+                                  f"{np.round(cor[i] * 1e3, 3).tolist()} mm is beyond "
+                                  f"±{MAX_COR_MM:g} mm of the torso origin")
         empty = np.char.str_len(subject) == 0
         if empty.any():
             raise PopulationError(f"{self._where()}shoulder #{int(np.argmax(empty)) + 1}: "

@@ -27,6 +27,7 @@ import numpy.typing as npt
 
 from exodesign.device import SIDES, Device, Setting, Side
 from exodesign.exceptions import DeviceError, SimulationError
+from exodesign.limits import BYTES_PER_SAMPLE, MAX_LENGTH_MM, check_memory
 from exodesign.simulate.motion import ArmFrame
 from exodesign.simulate.presets import DEFAULT_ERRORS, error_model
 from exodesign.simulate.protocols import DEFAULT_PROTOCOL, Protocol, make_protocol
@@ -41,10 +42,18 @@ DEFAULT_RATE_HZ = 100.0
 _LIMIT_TOL = 1e-9
 
 
+MIN_RATE_HZ = 1e-3
+"""Slowest sampling rate simulated, Hz (one sample per 1000 s)."""
+MAX_RATE_HZ = 1e6
+"""Fastest sampling rate simulated, Hz: trial CSVs carry time to 1e-9 s."""
+
 def _vector(value: npt.ArrayLike, what: str) -> FloatArray:
     v = np.asarray(value, dtype=float).reshape(-1)
     if v.shape != (3,) or not np.all(np.isfinite(v)):
         raise SimulationError(f"{what} must be three finite numbers (m), got {value!r}")
+    if np.any(np.abs(v) > MAX_LENGTH_MM * 1e-3):
+        raise SimulationError(f"{what} {np.round(v * 1e3, 3).tolist()} mm is beyond "
+                              f"±{MAX_LENGTH_MM:g} mm (1 km); a unit mistake?")
     return v
 
 
@@ -115,8 +124,11 @@ def simulate_trial(
     if not isinstance(n_samples, int | np.integer) or isinstance(n_samples, bool) \
             or n_samples < 5:
         raise SimulationError(f"n_samples must be an integer >= 5, got {n_samples!r}")
-    if not isinstance(rate_hz, int | float) or not math.isfinite(rate_hz) or rate_hz <= 0:
-        raise SimulationError(f"rate_hz must be a finite number > 0, got {rate_hz!r}")
+    if not isinstance(rate_hz, int | float) or not math.isfinite(rate_hz) \
+            or not MIN_RATE_HZ <= rate_hz <= MAX_RATE_HZ:
+        raise SimulationError(f"rate_hz must be between {MIN_RATE_HZ:g} and {MAX_RATE_HZ:g} Hz, "
+                              f"got {rate_hz!r}")
+    check_memory(float(n_samples) * BYTES_PER_SAMPLE, f"a trial of {n_samples} samples")
     proto = make_protocol(protocol, **options)
     model = error_model(errors)
     full_setting = device.check_setting(setting)

@@ -26,6 +26,7 @@ import numpy.typing as npt
 
 from exodesign.device import SIDES, Device, Side
 from exodesign.exceptions import DeviceError, TrialError
+from exodesign.limits import MAX_LENGTH_MM
 from exodesign.trial.model import Trial
 
 FloatArray = npt.NDArray[np.float64]
@@ -61,9 +62,10 @@ def _read_text(path: str | Path) -> str:
     except OSError as exc:
         raise TrialError(f"cannot read the file ({exc.strerror or exc})", path=str(p)) from exc
     try:
-        return raw.decode("utf-8-sig")
+        text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise TrialError(f"not UTF-8 text (byte {exc.start})", path=str(p)) from exc
+    return text.replace("\r\n", "\n").replace("\r", "\n")   # Windows, classic-Mac lines
 
 
 def _parse_meta(line: str, meta: dict[str, Any], source: str, row: int) -> None:
@@ -124,6 +126,9 @@ def _table(text: str, source: str, wanted: tuple[str, ...]) -> _Table:
             if not math.isfinite(v):
                 raise TrialError(f"{cell!r} is not a finite number", path=source, row=row,
                                  column=name)
+            if abs(v) > MAX_LENGTH_MM and not name.endswith("_s"):
+                raise TrialError(f"{cell[:40]!r} is beyond ±{MAX_LENGTH_MM:g} (mm or degrees); "
+                                 f"a unit mistake?", path=source, row=row, column=name)
             parsed.append(v)
         values.append(parsed)
         lines.append(row)
@@ -151,13 +156,17 @@ def _side(side: str | None, meta: Mapping[str, Any], source: str) -> Side:
 
 def _l_init(l_init: float | None, meta: Mapping[str, Any], source: str) -> float | None:
     if l_init is not None:
+        if not (math.isfinite(l_init) and 0 < l_init <= MAX_LENGTH_MM * 1e-3):
+            raise TrialError(f"l_init must be a positive length up to {MAX_LENGTH_MM:g} mm, "
+                             f"got {l_init * 1e3:g} mm", path=source)
         return float(l_init)
     value = meta.get("l_init_mm")
     if value is None:
         return None
     if isinstance(value, bool) or not isinstance(value, int | float) \
-            or not math.isfinite(value) or value <= 0:
-        raise TrialError(f"comment l_init_mm must be a positive number, got {value!r}",
+            or not math.isfinite(value) or not 0 < value <= MAX_LENGTH_MM:
+        raise TrialError(f"comment l_init_mm must be a positive number up to "
+                         f"{MAX_LENGTH_MM:g} mm, got {value!r}",
                          path=source)
     return float(value) * 1e-3
 

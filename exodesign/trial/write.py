@@ -9,7 +9,9 @@ from typing import Any
 
 import numpy as np
 
+from exodesign.exceptions import TrialError
 from exodesign.files import write_text_atomic
+from exodesign.limits import MAX_LENGTH_MM
 from exodesign.trial.model import Trial
 
 
@@ -41,9 +43,29 @@ def trial_csv_text(trial: Trial, comments: dict[str, Any] | None = None) -> str:
     buf.write("time_s,phi_deg,theta_deg,dl_mm\n")
     data = np.stack([trial.time, np.degrees(trial.phi), np.degrees(trial.theta),
                      trial.d_l * 1e3], axis=1)
-    for row in data:
-        buf.write(",".join(f"{v:.9f}" for v in row) + "\n")
+    rows = [",".join(f"{v:.9f}" for v in row) for row in data]
+    _check_round_trip(rows, data)
+    buf.write("\n".join(rows))
+    if rows:
+        buf.write("\n")
     return buf.getvalue()
+
+
+def _check_round_trip(rows: list[str], data: np.ndarray) -> None:
+    """The written samples must be ones the reader accepts: never write what it refuses."""
+    if not np.all(np.isfinite(data)):
+        raise TrialError("a sample is not finite; not written", column="time_s")
+    big = np.abs(data[:, 1:]) > MAX_LENGTH_MM
+    if np.any(big):
+        i, j = np.argwhere(big)[0]
+        raise TrialError(f"sample {i + 1}: {data[i, j + 1]:g} is beyond ±{MAX_LENGTH_MM:g} (mm "
+                         f"or degrees); not written", column=("phi_deg", "theta_deg", "dl_mm")[j])
+    written = np.array([float(r.partition(",")[0]) for r in rows])
+    back = np.flatnonzero(np.diff(written) <= 0)
+    if back.size:
+        i = int(back[0]) + 1
+        raise TrialError(f"samples {i} and {i + 1} get the same time stamp {rows[i].split(',')[0]}"
+                         f" s at the file's 1e-9 s resolution; not written", column="time_s")
 
 
 def write_trial_csv(trial: Trial, path: str | Path, comments: dict[str, Any] | None = None) -> Path:
