@@ -14,10 +14,12 @@ stuck at a value, readings at a joint limit) is reported as a :class:`TrialWarni
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import warnings
-from collections.abc import Mapping
+from array import array
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -48,7 +50,7 @@ class TrialWarning(UserWarning):
 class _Table:
     """The numeric columns of a CSV text, with the line number of every row."""
 
-    def __init__(self, columns: dict[str, FloatArray], lines: list[int],
+    def __init__(self, columns: dict[str, FloatArray], lines: Sequence[int],
                  meta: dict[str, Any]) -> None:
         self.columns = columns
         self.lines = lines
@@ -85,6 +87,69 @@ def _table(text: str, source: str, wanted: tuple[str, ...]) -> _Table:
     """Parse CSV text into the ``wanted`` numeric columns (strict, one error per problem)."""
     if "\x00" in text:
         raise TrialError("contains NUL bytes: not a CSV text file", path=source)
+    fast = _table_fast(text, wanted)
+    return fast if fast is not None else _table_strict(text, source, wanted)
+
+
+def _table_fast(text: str, wanted: tuple[str, ...]) -> _Table | None:
+    """The common case, a well-formed file, in linear time and 8 bytes per value.
+
+    Returns ``None`` at the first thing out of the ordinary (a bad cell, a field count, a
+    comment that is not JSON, a non-finite or huge value); :func:`_table_strict` then reads
+    the file again and names the problem. Both accept exactly the same files.
+    """
+    stream = io.BytesIO(text.encode("utf-8"))     # bytes: 1 byte per character, not 4
+    meta: dict[str, Any] = {}
+    header: list[str] | None = None
+    first = 0
+    for number, raw_line in enumerate(stream, start=1):
+        first = number
+        line = raw_line.decode("utf-8").strip()
+        if not line:
+            continue
+        if line.startswith("#"):
+            body = line.lstrip("#").strip()
+            key, sep, value = body.partition(":")
+            key = key.strip()
+            if sep and key and " " not in key:
+                try:
+                    meta[key] = json.loads(value)
+                except ValueError:
+                    return None
+            continue
+        header = [f.strip().strip('"').strip("'").strip().lower() for f in line.split(",")]
+        break
+    if header is None or len(set(header)) != len(header) or \
+            any(c not in header for c in wanted):
+        return None
+    n_fields = len(header)
+    cols = [header.index(c) for c in wanted]
+    values = array("d")
+    lines = array("q")
+    for row, raw in enumerate(stream, start=first + 1):
+        fields = raw.split(b",")
+        if len(fields) != n_fields:
+            stripped = raw.strip()
+            if not stripped or stripped.startswith(b"#"):
+                continue
+            return None
+        try:
+            for c in cols:
+                values.append(float(fields[c]))
+        except ValueError:
+            return None
+        lines.append(row)
+    data = np.frombuffer(values, dtype=float).reshape(-1, len(wanted)).copy()
+    if not np.all(np.isfinite(data)):
+        return None
+    lengths = [k for k, n in enumerate(wanted) if not n.endswith("_s")]
+    if np.any(np.abs(data[:, lengths]) > MAX_LENGTH_MM):
+        return None
+    return _Table({n: data[:, k].copy() for k, n in enumerate(wanted)}, lines, meta)
+
+
+def _table_strict(text: str, source: str, wanted: tuple[str, ...]) -> _Table:
+    """Parse CSV text line by line, raising at the first problem with its row and column."""
     header: list[str] | None = None
     index: dict[str, int] = {}
     values: list[list[float]] = []
