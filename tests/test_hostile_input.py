@@ -387,3 +387,33 @@ def test_random_population_rows_never_crash(tmp_path_factory, rows):
         for s, side, x, y, z, w in rows)
     _population_ok_or_population_error(tmp_path_factory.mktemp("p") / "p.csv", text.encode())
 
+
+
+# --- likely unit mistakes warn (one line each), the answer is still given ---------------------
+
+def test_slide_in_metres_and_angles_in_radians_warn(trial_csv):
+    from exodesign.trial import TrialWarning, parse_trial_csv
+
+    text = trial_csv.read_text()
+    head, _, body = text.partition("time_s,phi_deg,theta_deg,dl_mm\n")
+    rows = [[float(v) for v in ln.split(",")] for ln in body.splitlines()]
+    metres = "".join(f"{t},{p},{q},{d * 1e-3}\n" for t, p, q, d in rows)
+    radians = "".join(f"{t},{np.radians(p)},{np.radians(q)},{d}\n" for t, p, q, d in rows)
+    header = "time_s,phi_deg,theta_deg,dl_mm\n"
+    for body_text, words in ((metres, "slide readings in metres"),
+                             (radians, "angles in radians")):
+        with pytest.warns(TrialWarning, match=words):
+            parse_trial_csv(head + header + body_text, side="right")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", TrialWarning)
+        parse_trial_csv(text, side="right")        # the file as written: no such warning
+
+
+def test_population_in_metres_warns(device):
+    from exodesign.redesign.study import run_study
+
+    base = ansur_population(n=30, seed=2)
+    metres = Population(subject=base.subject, side=base.side, cor=base.cor * 1e-3,
+                        columns=base.columns, source="metres")
+    assert any("in metres" in w for w in run_study(device, metres, 0.010, 0.5).warnings)
+    assert not any("in metres" in w for w in run_study(device, base, 0.010, 0.5).warnings)

@@ -208,3 +208,18 @@ def test_default_protocol_makes_the_cor_observable(device):
         device, "right", cor, protocol="paper-circle", errors="none").truth["contact_true_m"],
         cor)
     assert s_circle[-1] / s_circle[0] > 1e-3  # weakly, through the radial legs and dips
+
+
+def test_truth_carries_the_time_averaged_cor_under_migration(device, tmp_path):
+    from exodesign.simulate import csv_truth
+    from exodesign.trial import read_trial_csv, write_trial_csv
+
+    trial = simulate_trial(device, "right", np.array([0.010, 0.0, 0.0]), errors="field",
+                           n_samples=200, seed=0)
+    mean = np.asarray(trial.truth["cor_path_m"]).mean(axis=0) * 1e3
+    assert np.allclose(trial.truth["cor_kcf_mean_mm"], mean, atol=1e-9)
+    assert np.linalg.norm(mean - np.asarray(trial.truth["cor_kcf_mm"])) > 0.01  # it migrates
+    path = tmp_path / "t.csv"
+    write_trial_csv(dataclasses.replace(trial, truth=csv_truth(trial.truth)), path)
+    back = read_trial_csv(path, device=device)
+    assert np.allclose(back.truth["cor_kcf_mean_mm"], mean, atol=1e-9)

@@ -50,7 +50,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         return int(args.func(args))
     except CommandLineError as exc:
-        print(f"exodesign: error: {exc}", file=sys.stderr)
+        print(f"exodesign: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
     except ExodesignError as exc:
         print(f"exodesign: error: {_one_line(str(exc))}", file=sys.stderr)

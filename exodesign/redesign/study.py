@@ -22,6 +22,9 @@ FloatArray = npt.NDArray[np.float64]
 
 GROUP_COLUMN = "sex"
 
+METRES_M = 0.005
+"""CORs all within this of the torso origin (m) were likely written in metres, not mm."""
+
 
 @dataclass(frozen=True, eq=False)
 class Study:
@@ -166,6 +169,10 @@ def run_study(device: Device, population: Population, tolerance: float = 0.010,
                         f"judged on that side alone")
     if not design.optimal:
         warnings.append(f"the redesign ({design.method}) is not proven least-travel")
+    cor = acc.subjects.cor[acc.present]
+    if cor.size and float(np.max(np.abs(cor))) < METRES_M:
+        warnings.append(f"every COR is within {METRES_M * 1e3:g} mm of the torso origin: "
+                        f"coordinates in metres? (population files are in mm)")
     curves = front = None
     if explore:
         note(0.4, "growth curves")

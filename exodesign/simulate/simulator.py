@@ -104,7 +104,9 @@ def simulate_trial(
 
     Returns:
         The trial: measured readings, ``l_init`` as stated (the design value), the setting, and
-        ground truth (``truth``): ``cor_kcf_mm``, ``cor_torso_mm``, ``radius_mm``,
+        ground truth (``truth``): ``cor_kcf_mm`` (at the start, zero elevation),
+        ``cor_kcf_mean_mm`` (its mean over the trial: what a fit estimates under migration),
+        ``cor_torso_mm``, ``radius_mm``,
         ``l_init_true_mm``, ``protocol``, ``protocol_params``, ``errors``, ``errors_params``,
         ``seed``, realised random values, protocol axes (``cone_axis_kcf``,
         ``plane_normal_kcf``) and, as arrays kept in memory only (see :func:`csv_truth`),
@@ -180,6 +182,8 @@ def simulate_trial(
 
     truth: dict[str, Any] = {
         "cor_kcf_mm": (c * 1e3).tolist(),
+        # With COR migration the COR moves during the trial; a fit estimates its mean.
+        "cor_kcf_mean_mm": np.round(human.cor.mean(axis=0) * 1e3, 9).tolist(),
         "cor_torso_mm": np.round((R @ c + t) * 1e3, 9).tolist(),
         "radius_mm": r * 1e3,
         "l_init_true_mm": l_true * 1e3,

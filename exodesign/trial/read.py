@@ -41,6 +41,7 @@ MIN_POINTS = 4
 """Fewest points of a points file (a sphere through four points)."""
 _LIMIT_TOL = 1e-9
 _GAP_FACTOR = 10.0
+_METRES_MM = 0.1   # a slide that moves but never beyond ±0.1 mm was likely logged in metres
 
 
 class TrialWarning(UserWarning):
@@ -280,6 +281,14 @@ def _suspicious(table: _Table, source: str) -> None:
             warnings.warn(f"{source}, row {table.lines[int(gaps[0]) + 1]}: {gaps.size} time "
                           f"gap(s) longer than {_GAP_FACTOR:g}x the median sample interval",
                           TrialWarning, stacklevel=3)
+    dl = table.columns["dl_mm"]
+    if 0.0 < np.ptp(dl) and np.max(np.abs(dl)) < _METRES_MM:
+        warnings.warn(f"{source}: column 'dl_mm' stays within ±{_METRES_MM:g} mm: slide "
+                      f"readings in metres?", TrialWarning, stacklevel=3)
+    angles = [table.columns[c] for c in ("phi_deg", "theta_deg")]
+    if all(0.0 < np.ptp(a) and np.max(np.abs(a)) <= math.pi for a in angles):
+        warnings.warn(f"{source}: columns 'phi_deg' and 'theta_deg' stay within ±π: angles "
+                      f"in radians?", TrialWarning, stacklevel=3)
     for column in ("phi_deg", "theta_deg", "dl_mm"):
         if np.ptp(table.columns[column]) == 0.0:
             warnings.warn(f"{source}: column {column!r} never changes (sensor disconnected, "
