@@ -161,6 +161,9 @@ def check_output_folder(path: str | Path, *, force: bool = False,
         target = Path(os.path.realpath(target))
     if target.parent == target:
         raise OutputError(f"{given}: cannot replace the root folder")
+    real, here = Path(os.path.realpath(target)), Path.cwd().resolve()
+    if real == here or real in here.parents:
+        raise OutputError(f"{given}: is the current folder or holds it; not replaced")
     _writable_folder(target.parent, given)
     try:
         st = target.stat()
@@ -214,6 +217,7 @@ class Outputs:
         self._folders: list[tuple[Path, Path, Path]] = []  # (staged folder, target, as given)
         self._staging: list[Path] = []
         self._by_folder: dict[Path, Path] = {}
+        self._new_folders: dict[Path, Path] = {}
         self._check: list[Callable[[], object]] = []
         self._entered = False
 
@@ -276,9 +280,13 @@ class Outputs:
             raise OutputError(f"{given}: is a file, expected a folder")
         if not given.exists():
             target = check_output_folder(given, force=False)
+            key = Path(os.path.realpath(target))
+            if key in self._new_folders:      # e.g. --figures and --export into one new folder
+                return self._new_folders[key]
             self._claim(target, given)
             staged = self._stage_in(target.parent) / target.name
             self._folders.append((staged, target, given))
+            self._new_folders[key] = staged
             self._check.append(lambda: check_output_folder(given, force=False))
             return staged
         stage = self._stage_in(given) / "files"

@@ -417,3 +417,22 @@ def test_population_in_metres_warns(device):
                         columns=base.columns, source="metres")
     assert any("in metres" in w for w in run_study(device, metres, 0.010, 0.5).warnings)
     assert not any("in metres" in w for w in run_study(device, base, 0.010, 0.5).warnings)
+
+
+def test_figures_and_export_may_share_one_new_folder(tmp_path, capfd):
+    out = tmp_path / "new"
+    assert main(["study", "--ansur", "--n", "20", "--figures", str(out), "--export", str(out),
+                 "--json"]) == 0
+    capfd.readouterr()
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["accommodation_curves.png", "pareto_front.png", "cor_cloud.png",
+         "lucy-like-redesign.urdf", "lucy-like-redesign.toml"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["new"]
+    assert Device.load(out / "lucy-like-redesign.toml").axis_names == \
+        Device.default().axis_names
+
+
+def test_the_current_folder_is_never_replaced(tmp_path, capfd, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "report.md").write_text("mine\n")
+    refused(capfd, ["demo", "--out", ".", "--force"], tmp_path, words="current folder")
