@@ -64,7 +64,9 @@ def run(args: argparse.Namespace) -> int:
     if "misalignment_mm" in out and out["misalignment_mm"] is not None:
         lines.append(f"misalignment {out['misalignment_mm']:.2f} mm")
     for name, value in out.get("calibration", {}).items():
-        lines.append(f"calibration {name} = {value:.4g}")
+        shown = (f"[{', '.join('-' if v is None else f'{v:.4g}' for v in value)}]"
+                 if isinstance(value, list) else f"{value:.4g}")
+        lines.append(f"calibration {name} = {shown}")
     print("\n".join(lines))
     for w in out["warnings"]:
         info(f"warning: {w}")
