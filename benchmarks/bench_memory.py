@@ -3,8 +3,8 @@
 Run on demand:  python benchmarks/bench_memory.py [--quick] [--out FILE.md]
 
 Each command runs in a fresh process on files of 10k, 100k and 1M rows (``--quick``: 10k and
-100k); the wall time and the peak resident memory (``ru_maxrss`` of that one child, from
-``os.wait4``) are measured. Baselines in the same run, like for like:
+100k); the wall time and the peak resident memory (``VmHWM`` of that one child, read at
+its exit) are measured. Baselines in the same run, like for like:
 
 * the fixed cost of the process: ``python -c "import exodesign.cli"`` (interpreter, numpy,
   pinocchio): what every command pays before it reads a byte;
@@ -40,13 +40,36 @@ from exodesign.trial import write_trial_csv
 PY = sys.executable
 
 
+_PEAK = """
+import atexit, runpy, sys
+def _peak():
+    with open("/proc/self/status", encoding="ascii") as f:
+        kb = next(int(ln.split()[1]) for ln in f if ln.startswith("VmHWM:"))
+    sys.stderr.write(f"\\nVMHWM_KB {kb}\\n")
+atexit.register(_peak)
+what, sys.argv = sys.argv[1], sys.argv[2:]
+if what == "-m":
+    runpy.run_module(sys.argv[0], run_name="__main__", alter_sys=True)
+else:
+    exec(what)
+"""
+
+
 def measure(argv: list[str]) -> tuple[float, float, int]:
-    """Wall time (s), peak RSS (bytes) and exit status of ``argv`` run as one child process."""
+    """Wall time (s), peak RSS (bytes) and exit status of one fresh child process.
+
+    ``argv`` is ``["-m", module, args...]`` or ``[code, args...]``. The peak is the child's own
+    ``VmHWM`` (``/proc/self/status``, read at exit): ``ru_maxrss`` would also count the memory
+    of the parent it was forked from.
+    """
     t = time.perf_counter()
-    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    _, status, usage = os.wait4(proc.pid, 0)
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    return time.perf_counter() - t, usage.ru_maxrss * 1024.0, proc.returncode
+    proc = subprocess.run([PY, "-c", _PEAK, *argv], stdout=subprocess.DEVNULL,
+                          stderr=subprocess.PIPE, text=True, check=False)
+    dt = time.perf_counter() - t
+    kb = [int(ln.split()[1]) for ln in proc.stderr.splitlines() if ln.startswith("VMHWM_KB ")]
+    if not kb:
+        raise SystemExit(f"{argv}: no peak memory reported (exit {proc.returncode})")
+    return dt, kb[-1] * 1024.0, proc.returncode
 
 
 def trial_file(folder: Path, n: int) -> Path:
@@ -103,7 +126,7 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        t0, base_rss, _ = measure([PY, "-c", "import exodesign.cli"])
+        t0, base_rss, _ = measure(["import exodesign.cli"])
         say("# Memory and time against size (`benchmarks/bench_memory.py`)")
         say()
         say(f"Fixed cost of a process (`python -c 'import exodesign.cli'`): {t0:.2f} s, "
@@ -125,19 +148,19 @@ def main() -> None:
             for n in sizes:
                 if command == "fit":
                     path = trial_file(folder, n)
-                    argv = [PY, "-m", "exodesign", "fit", str(path), "--json"]
+                    argv = ["-m", "exodesign", "fit", str(path), "--json"]
                     cols = "0,1,2,3"
                 else:
                     path = population_file(folder, n)
-                    argv = [PY, "-m", "exodesign", "study", str(path), "--json",
+                    argv = ["-m", "exodesign", "study", str(path), "--json",
                             "--time-limit", "120"]
                     cols = "2,3,4"
                 dt, rss, code = measure(argv)
                 if code != 0:
                     raise SystemExit(f"{' '.join(argv)} exited {code}")
-                lt, lrss, code = measure([PY, "-c", "import numpy, sys; numpy.loadtxt("
-                                          f"sys.argv[1], delimiter=',', comments='#', "
-                                          f"skiprows=1, usecols=({cols}))", str(path)])
+                lt, lrss, code = measure(["import numpy, sys; numpy.loadtxt(sys.argv[0], "
+                                          f"delimiter=',', comments='#', skiprows=1, "
+                                          f"usecols=({cols}))", str(path)])
                 above = rss - base_rss
                 per_row.append((n, dt, above))
                 row = (f"| {n:,} | {path.stat().st_size / 1e6:.1f} | {dt:.2f} | {mb(rss)} | "

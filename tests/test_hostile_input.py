@@ -436,3 +436,9 @@ def test_the_current_folder_is_never_replaced(tmp_path, capfd, monkeypatch):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "report.md").write_text("mine\n")
     refused(capfd, ["demo", "--out", ".", "--force"], tmp_path, words="current folder")
+
+
+@pytest.mark.skipif(not Path("/dev/zero").exists(), reason="no /dev/zero")
+@pytest.mark.parametrize("argv", [["fit", "/dev/zero"], ["study", "/dev/zero"]])
+def test_an_endless_input_is_refused_not_read_forever(tmp_path, capfd, argv):
+    refused(capfd, argv, tmp_path, words="not a regular file")

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from exodesign.exceptions import DeviceError
+from exodesign.limits import read_input_bytes
 
 Side = Literal["right", "left"]
 SIDES: tuple[Side, Side] = ("right", "left")
@@ -165,7 +166,7 @@ def read_spec(path: Path) -> DeviceSpec:
         DeviceError: unreadable file, not UTF-8 text, bad TOML, missing or mistyped keys.
     """
     try:
-        raw = path.read_bytes()
+        raw = read_input_bytes(path)
     except OSError as exc:
         raise DeviceError(f"{path}: cannot read device spec ({exc.strerror})") from exc
     try:

@@ -18,6 +18,7 @@ import numpy as np
 from exodesign.device import SIDES
 from exodesign.exceptions import PopulationError
 from exodesign.files import write_text_atomic
+from exodesign.limits import read_input_bytes
 from exodesign.population.model import MAX_COR_MM, WEIGHT_COLUMN, Population
 
 REQUIRED = ("subject", "side", "x_mm", "y_mm", "z_mm")
@@ -36,7 +37,7 @@ def _error(path: str, message: str, row: int | None = None, column: str | None =
 
 def _read_text(path: Path) -> str:
     try:
-        raw = path.read_bytes()
+        raw = read_input_bytes(path)
     except OSError as exc:
         raise _error(str(path), f"cannot read population file ({exc.strerror})") from exc
     try:

@@ -28,7 +28,7 @@ import numpy.typing as npt
 
 from exodesign.device import SIDES, Device, Side
 from exodesign.exceptions import DeviceError, TrialError
-from exodesign.limits import MAX_LENGTH_MM
+from exodesign.limits import MAX_LENGTH_MM, read_input_bytes
 from exodesign.trial.model import Trial
 
 FloatArray = npt.NDArray[np.float64]
@@ -61,7 +61,7 @@ class _Table:
 def _read_text(path: str | Path) -> str:
     p = Path(path)
     try:
-        raw = p.read_bytes()
+        raw = read_input_bytes(p)
     except OSError as exc:
         raise TrialError(f"cannot read the file ({exc.strerror or exc})", path=str(p)) from exc
     try:
