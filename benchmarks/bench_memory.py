@@ -108,6 +108,15 @@ def fast_read_time(path: Path) -> float:
     return time.perf_counter() - t
 
 
+def _header_line(path: Path) -> int:
+    """1-based line number of the header row (comment lines come before it)."""
+    with open(path, encoding="utf-8") as f:
+        for k, line in enumerate(f, start=1):
+            if line.strip() and not line.lstrip().startswith("#"):
+                return k
+    raise SystemExit(f"{path}: no header")
+
+
 def mb(x: float) -> str:
     return f"{x / 1e6:,.0f}"
 
@@ -158,9 +167,12 @@ def main() -> None:
                 dt, rss, code = measure(argv)
                 if code != 0:
                     raise SystemExit(f"{' '.join(argv)} exited {code}")
+                skip = _header_line(path)
                 lt, lrss, code = measure(["import numpy, sys; numpy.loadtxt(sys.argv[0], "
-                                          f"delimiter=',', comments='#', skiprows=1, "
+                                          f"delimiter=',', comments='#', skiprows={skip}, "
                                           f"usecols=({cols}))", str(path)])
+                if code != 0:
+                    raise SystemExit(f"numpy.loadtxt of {path} exited {code}")
                 above = rss - base_rss
                 per_row.append((n, dt, above))
                 row = (f"| {n:,} | {path.stat().st_size / 1e6:.1f} | {dt:.2f} | {mb(rss)} | "
