@@ -442,3 +442,16 @@ def test_the_current_folder_is_never_replaced(tmp_path, capfd, monkeypatch):
 @pytest.mark.parametrize("argv", [["fit", "/dev/zero"], ["study", "/dev/zero"]])
 def test_an_endless_input_is_refused_not_read_forever(tmp_path, capfd, argv):
     refused(capfd, argv, tmp_path, words="not a regular file")
+
+
+def test_holding_every_direction_is_refused_not_reported_as_zero(device):
+    from exodesign.adjust import recommend
+    from exodesign.adjust.cors import Cor
+    from exodesign.exceptions import AdjustmentError
+
+    blind = Cor(np.full(3, np.nan), observable=np.zeros((3, 0)))
+    with pytest.raises(AdjustmentError, match="nothing to adjust"):
+        recommend(device, {"right": blind}, None, unobservable="hold")
+    partly = Cor(np.array([0.012, np.nan, np.nan]), observable=np.eye(3)[:, :1])
+    adj = recommend(device, {"right": partly}, None, unobservable="hold")
+    assert adj.residual["right"] < 0.012      # the observable part is still adjusted

@@ -249,6 +249,10 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
             warnings.append(f"{c.label}: not observable along {c.describe_unobservable()} "
                             f"(KCF); the KCF is held there and residuals count the observable "
                             f"part only")
+    if all(c.observable is not None and c.observable.shape[1] == 0
+           for cs in cor_sets.values() for c in cs):
+        raise AdjustmentError("no COR has an observable direction: there is nothing to adjust "
+                              "on (holding every direction would report 0 mm misalignment)")
     locked = set()
     for name in lock:
         try:
