@@ -455,3 +455,13 @@ def test_holding_every_direction_is_refused_not_reported_as_zero(device):
     partly = Cor(np.array([0.012, np.nan, np.nan]), observable=np.eye(3)[:, :1])
     adj = recommend(device, {"right": partly}, None, unobservable="hold")
     assert adj.residual["right"] < 0.012      # the observable part is still adjusted
+
+
+def test_view_has_json_like_every_command(tmp_path, capfd, trial_csv):
+    import json
+
+    html = tmp_path / "scene.html"
+    assert main(["view", str(trial_csv), "--html", str(html), "--json"]) == 0
+    out, err = capfd.readouterr()
+    assert json.loads(out) == {"html": str(html), "file": str(trial_csv)}
+    assert "<html" in html.read_text()[:2000].lower()

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import warnings
 from pathlib import Path
 from typing import Any
@@ -19,6 +20,8 @@ from typing import Any
 from exodesign.cli._common import (
     add_device_flag,
     add_force_flag,
+    add_json_flag,
+    emit_json,
     info,
     load_device,
     positive_mm,
@@ -53,6 +56,7 @@ def register(sub: Any) -> None:
     p.add_argument("--port", type=int, default=None,
                    help="port of the live server on 127.0.0.1 (default: 7000 or the next free)")
     add_force_flag(p)
+    add_json_flag(p)
     p.set_defaults(func=run)
 
 
@@ -73,9 +77,12 @@ def run(args: argparse.Namespace) -> int:
         if staged is not None:
             scene.write_html(staged)
             outputs.commit()
-            info(f"exodesign view: wrote {args.html}")
+            if args.json:
+                emit_json({"html": str(args.html), "file": str(args.file)})
+            else:
+                info(f"exodesign view: wrote {args.html}")
             return 0
-    return serve_until_interrupted(scene, args.port)
+    return serve_until_interrupted(scene, args.port, as_json=args.json)
 
 
 def build_scene(args: argparse.Namespace, device: Any, setting: dict[str, float] | None) -> Any:
@@ -122,12 +129,16 @@ def build_scene(args: argparse.Namespace, device: Any, setting: dict[str, float]
                      setting=setting, recommended_setting=recommended, title=title, notes=notes)
 
 
-def serve_until_interrupted(scene: Any, port: int | None) -> int:
-    """Serve ``scene`` on 127.0.0.1 until Ctrl-C; the URL goes to stdout."""
+def serve_until_interrupted(scene: Any, port: int | None, as_json: bool = False) -> int:
+    """Serve ``scene`` on 127.0.0.1 until Ctrl-C; the URL (or ``{"url": ...}``) goes to stdout."""
     from exodesign.viz.server import LiveServer
 
     server = LiveServer(scene, port)
-    print(server.url, flush=True)
+    if as_json:
+        emit_json({"url": server.url})
+        sys.stdout.flush()
+    else:
+        print(server.url, flush=True)
     info("exodesign view: serving on 127.0.0.1 only; press Ctrl-C to stop")
     try:
         server.serve_forever()
