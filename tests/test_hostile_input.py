@@ -465,3 +465,22 @@ def test_view_has_json_like_every_command(tmp_path, capfd, trial_csv):
     out = capfd.readouterr().out
     assert json.loads(out) == {"html": str(html), "file": str(trial_csv)}
     assert "<html" in html.read_text()[:2000].lower()
+
+
+def test_fine_scales_are_counted_before_anything_is_enumerated(tmp_path, capfd):
+    import resource
+
+    spec = SPEC.replace("step_mm = 10.0", "step_mm = 0.006", 1).replace(
+        "step_mm = 5.0", "step_mm = 0.004", 2)      # 10 000 and 15 000 notches: accepted
+    path = _device(tmp_path, spec)
+    with open("/proc/self/status", encoding="ascii") as f:
+        size = next(int(ln.split()[1]) * 1024 for ln in f if ln.startswith("VmSize:"))
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    cap = size + (2 << 30)      # a regression fails here with MemoryError, not by exhausting RAM
+    resource.setrlimit(resource.RLIMIT_AS, (cap if hard == resource.RLIM_INFINITY
+                                            else min(cap, hard), hard))
+    try:
+        refused(capfd, ["adjust", "--cor-mm=10,5,3", "--side", "right", "--device", str(path)],
+                path, words="notch combinations")
+    finally:
+        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))

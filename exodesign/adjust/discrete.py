@@ -19,6 +19,7 @@ stepped axes, the convex solver over the continuous ones.
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import NamedTuple
 
@@ -94,6 +95,11 @@ def candidate_origins(device: Device, side: Side, Q: FloatArray, q_ref: FloatArr
     return out
 
 
+def _count(columns: tuple[int, ...], grids: Mapping[int, FloatArray]) -> int:
+    """How many rows :func:`_grid` would make (without making them)."""
+    return math.prod(int(grids[i].size) for i in columns)
+
+
 def _grid(columns: tuple[int, ...], grids: Mapping[int, FloatArray]) -> FloatArray:
     if not columns:
         return np.zeros((1, 0))
@@ -140,13 +146,13 @@ def solve_stepped(device: Device, targets: Mapping[Side, SideTargets], objective
             raise AdjustmentError(f"axis {device.axes[i].name!r} is continuous: the stepped "
                                   f"search needs a step on every moving axis")
         grids[i] = notch_values(lo[i], hi[i], steps[i])
+    total = _count(split.shared, grids) * sum(_count(split.own[s], grids) for s in sides)
+    if total > MAX_CANDIDATES:      # counted before anything is built: never exhaust memory
+        raise AdjustmentError(f"the stepped search would enumerate {total} notch combinations "
+                              f"(limit {MAX_CANDIDATES}); use continuous settings")
     S = _grid(split.shared, grids)
     shared_clicks = _clicks(S, split.shared, q0, steps)
     own = {s: _grid(split.own[s], grids) for s in sides}
-    total = S.shape[0] * sum(own[s].shape[0] for s in sides)
-    if total > MAX_CANDIDATES:
-        raise AdjustmentError(f"the stepped search would enumerate {total} notch combinations "
-                              f"(limit {MAX_CANDIDATES}); use continuous settings")
     origins: dict[Side, FloatArray] = {}
     feasible: dict[Side, FloatArray] = {}
     for s in sides:
@@ -233,10 +239,11 @@ def solve_mixed(device: Device, q_ref: npt.ArrayLike, lower: npt.ArrayLike,
     moving = split.shared + tuple(j for s in sides for j in split.own[s])
     stepped = tuple(i for i in moving if device.axes[i].step > 0)
     grids = {i: notch_values(lo[i], hi[i], device.axes[i].step) for i in stepped}
-    combos = _grid(stepped, grids)
-    if combos.shape[0] > MAX_MIXED:
-        raise AdjustmentError(f"{combos.shape[0]} combinations of stepped axes with continuous "
+    n_combos = _count(stepped, grids)
+    if n_combos > MAX_MIXED:
+        raise AdjustmentError(f"{n_combos} combinations of stepped axes with continuous "
                               f"ones (limit {MAX_MIXED}); use continuous settings")
+    combos = _grid(stepped, grids)
     steps = np.array([a.step if a.step > 0 else 1.0 for a in device.axes])
     free_lo = np.where(movable, lo, q0)
     free_hi = np.where(movable, hi, q0)
