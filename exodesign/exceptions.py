@@ -75,3 +75,7 @@ class OutputError(ExodesignError):
 
 class MocapError(ExodesignError):
     """A motion-capture file or a functional joint-centre computation is unusable."""
+
+
+class ResourceError(ExodesignError):
+    """An input asks for more memory than the machine has (refused up front, with an estimate)."""

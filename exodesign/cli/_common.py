@@ -20,6 +20,8 @@ from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 
+from exodesign.limits import MAX_LENGTH_MM
+
 if TYPE_CHECKING:
     from exodesign.device import Device
 
@@ -120,6 +122,9 @@ def vector_mm(text: str) -> np.ndarray:
             f"expected three comma-separated millimetres X,Y,Z, got {text!r}") from None
     if not all(math.isfinite(v) for v in values):
         raise argparse.ArgumentTypeError(f"vector {text!r} has a non-finite value")
+    if not all(abs(v) <= MAX_LENGTH_MM for v in values):
+        raise argparse.ArgumentTypeError(f"vector {text!r} is beyond ±{MAX_LENGTH_MM:g} mm "
+                                         f"(1 km); a unit mistake?")
     return np.array(values) * 1e-3
 
 
@@ -235,6 +240,13 @@ def add_protocol_flags(parser: argparse.ArgumentParser) -> None:
                         help=f"number of samples (default {DEFAULT_N_SAMPLES})")
 
 
+def add_force_flag(parser: argparse.ArgumentParser) -> None:
+    """``--force``: replace existing output files (see the output policy in ``docs/``)."""
+    parser.add_argument("--force", action="store_true",
+                        help="replace existing outputs (never a read-only file, a non-regular "
+                             "file, or a folder exodesign did not write)")
+
+
 def load_device(args: argparse.Namespace) -> Device:
     """The device selected by ``--device`` (the default device when absent)."""
     from exodesign.device import Device
@@ -312,9 +324,11 @@ def number(kind: type[int] | type[float] = float, *, low: float | None = None,
 
 seed = number(int, low=0)
 """``--seed``: a whole number >= 0."""
-positive_mm = number(float, low=0, low_open=True, what="a positive length in mm")
+positive_mm = number(float, low=0, low_open=True, high=MAX_LENGTH_MM,
+                     what=f"a positive length in mm (at most {MAX_LENGTH_MM:g})")
 """A length > 0, mm."""
-non_negative_mm = number(float, low=0, what="millimetres >= 0")
+non_negative_mm = number(float, low=0, high=MAX_LENGTH_MM,
+                         what=f"millimetres >= 0 (at most {MAX_LENGTH_MM:g})")
 """A length >= 0, mm."""
 non_negative_deg = number(float, low=0, high=90, what="degrees in [0, 90]")
 """An angle SD in degrees, 0..90."""

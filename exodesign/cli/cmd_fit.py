@@ -9,6 +9,7 @@ from typing import Any
 from exodesign.cli._common import (
     add_device_flag,
     add_fit_file_flags,
+    add_force_flag,
     add_json_flag,
     emit_json,
     info,
@@ -25,7 +26,8 @@ def register(sub: Any) -> None:
                    "more than once): the CORs are combined and checked for agreement")
     p.add_argument("--plot", type=Path, default=None, metavar="FILE.png",
                    help="write the fit-quality figure (residuals against time, covered part "
-                   "of the sphere) as a PNG")
+                   "of the sphere) of FILE's fit as a PNG")
+    add_force_flag(p)
     add_device_flag(p)
     add_json_flag(p)
     p.set_defaults(func=run)
@@ -45,7 +47,10 @@ def _file_json(result: Any, device: Any) -> dict[str, Any]:
 def run(args: argparse.Namespace) -> int:
     """Fit and print the COR (text, or the ``fit`` JSON of docs/cli.md with ``--json``)."""
     from exodesign.cli._common import device_or_none, fit_file_of
+    from exodesign.files import Outputs
 
+    outputs = Outputs(force=args.force)
+    staged = None if args.plot is None else outputs.file(args.plot, flag="--plot")
     device = device_or_none(args)
     result = fit_file_of(args, device)
     fit = result.fit
@@ -56,12 +61,15 @@ def run(args: argparse.Namespace) -> int:
     out = _file_json(result, device)
     if args.repeat:
         out = _combined(args, result, device, out)
-        fit = out.pop("_fit")
-    if args.plot is not None:
+        out.pop("_fit")
+    if staged is not None:
         from exodesign.viz.figures.fit_quality import fit_quality_figure
         from exodesign.viz.figures.paper import save_figure
 
-        save_figure(fit_quality_figure(fit), args.plot)
+        figure = fit_quality_figure(fit)
+        with outputs:
+            save_figure(figure, staged)
+            outputs.commit()
     if args.json:
         emit_json(out)
         return 0

@@ -18,6 +18,7 @@ from typing import Any
 from exodesign.cli._common import (
     add_device_flag,
     add_fit_file_flags,
+    add_force_flag,
     add_json_flag,
     emit_json,
     fit_file_of,
@@ -28,6 +29,7 @@ from exodesign.cli._common import (
     setting_from_display,
     setting_to_display,
 )
+from exodesign.files import Outputs
 
 
 def register(sub: Any) -> None:
@@ -37,6 +39,7 @@ def register(sub: Any) -> None:
     add_fit_file_flags(p, side_help="the arm (trials: required unless the file says; points: "
                        "draws the device with the points in that arm's KCF)")
     add_device_flag(p)
+    add_force_flag(p)
     p.add_argument("--setting-mm", type=setting_display, default=None, metavar="NAME=V,...",
                    help="the device's setting during the trial (default: the file's, else "
                         "centred)")
@@ -54,19 +57,25 @@ def run(args: argparse.Namespace) -> int:
     """Build the scene of the fit, then write it or serve it.
 
     With ``--json`` one JSON object goes to stdout: the ``fit``, the ``recommended_setting_mm``
-    and the ``html`` file written (or the live server's ``url``, before serving).
+    and the ``html`` file written (or the live server's ``url``, before serving). ``--html``
+    follows the output policy (``docs/output-policy.md``): checked before the fit, written
+    whole, an existing file replaced only with ``--force``.
     """
+    outputs = Outputs(force=args.force)
+    staged = None if args.html is None else outputs.file(args.html, flag="--html")
     device = load_device(args)
     setting = None if args.setting_mm is None else setting_from_display(device, args.setting_mm)
-    scene, out = build_scene(args, device, setting)
-    if args.html is not None:
-        path = scene.write_html(args.html)
-        out["html"] = str(path)
-        if args.json:
-            emit_json(out)
-        else:
-            info(f"exodesign view: wrote {path}")
-        return 0
+    with outputs:
+        scene, out = build_scene(args, device, setting)
+        if staged is not None:
+            scene.write_html(staged)
+            outputs.commit()
+            out["html"] = str(args.html)
+            if args.json:
+                emit_json(out)
+            else:
+                info(f"exodesign view: wrote {args.html}")
+            return 0
     return serve_until_interrupted(scene, args.port, out if args.json else None)
 
 

@@ -25,6 +25,9 @@ BoolArray = npt.NDArray[np.bool_]
 StrArray = npt.NDArray[np.str_]
 
 WEIGHT_COLUMN = "weight"
+MAX_COR_MM = 2000.0
+"""Largest shoulder-COR coordinate accepted in the torso frame, mm: a shoulder 2 m from the
+torso origin is a unit or frame mistake, and the redesign's search reaches only so far."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,8 +57,9 @@ class SubjectTable:
     def fraction(self, mask: npt.ArrayLike) -> float:
         """Weighted fraction of subjects where ``mask`` is true (0 for an empty table)."""
         m = np.asarray(mask, dtype=bool)
-        total = float(self.weight.sum())
-        return float(self.weight[m].sum() / total) if total > 0 else 0.0
+        w = relative_weights(self.weight)
+        total = float(w.sum())
+        return float(w[m].sum() / total) if total > 0 else 0.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,6 +98,11 @@ class Population:
         if not np.all(np.isfinite(cor)):
             i = int(np.argmax(~np.all(np.isfinite(cor), axis=1)))
             raise PopulationError(f"{self._where()}shoulder #{i + 1}: COR is not finite")
+        if np.any(np.abs(cor) > MAX_COR_MM * 1e-3):
+            i = int(np.argmax(np.any(np.abs(cor) > MAX_COR_MM * 1e-3, axis=1)))
+            raise PopulationError(f"{self._where()}shoulder #{i + 1}: COR "
+                                  f"{np.round(cor[i] * 1e3, 3).tolist()} mm is beyond "
+                                  f"±{MAX_COR_MM:g} mm of the torso origin")
         empty = np.char.str_len(subject) == 0
         if empty.any():
             raise PopulationError(f"{self._where()}shoulder #{int(np.argmax(empty)) + 1}: "
@@ -178,6 +187,23 @@ class Population:
                                   f"{', '.join(sorted(self.subjects.attrs)) or 'none'}")
         return self.select_subjects(self.subjects.attrs[column] == value,
                                     source=f"{self.source} [{column}={value}]")
+
+
+def relative_weights(weight: npt.ArrayLike) -> FloatArray:
+    """Per-subject weights rescaled to a mean of 1: only their ratios mean anything.
+
+    A weight column of ``1e-9`` or ``1e100`` everywhere is the same population as no weights
+    at all; rescaling (by the largest weight first, so that nothing overflows) keeps sums,
+    tie tolerances and solver coefficients at the scale of a head count.
+    """
+    w = np.asarray(weight, dtype=float)
+    if w.size == 0:
+        return w.copy()
+    top = float(np.max(w))
+    if not (math.isfinite(top) and top > 0):
+        return w.copy()
+    w = w / top
+    return w / float(np.mean(w))
 
 
 def _parse_weights(values: StrArray, where: str) -> FloatArray:

@@ -20,6 +20,7 @@ import yourdfpy
 from exodesign.device import Device
 from exodesign.device.spec import toml_text
 from exodesign.exceptions import DeviceError
+from exodesign.files import check_output_file
 from exodesign.redesign.ranges import Ranges
 
 
@@ -97,6 +98,8 @@ def export_device(device: Device, ranges: Ranges, out_dir: str | Path, name: str
         if any(abs(a.step - b.step) > 1e-12 or a.on_body != b.on_body
                for a, b in zip(check.axes, device.axes, strict=True)):
             raise DeviceError(f"{stem}: the written spec does not carry the device's scales")
+        for target in (out / f"{stem}.urdf", out / f"{stem}.toml"):
+            check_output_file(target, force=True)    # never onto a FIFO, device, folder
         os.replace(staging / f"{stem}.urdf", out / f"{stem}.urdf")
         os.replace(staging / f"{stem}.toml", out / f"{stem}.toml")
     finally:

@@ -14,10 +14,12 @@ stuck at a value, readings at a joint limit) is reported as a :class:`TrialWarni
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import warnings
-from collections.abc import Mapping
+from array import array
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -25,6 +27,7 @@ import numpy as np
 
 from exodesign.device import SIDES, Side
 from exodesign.exceptions import DeviceError, TrialError
+from exodesign.limits import MAX_LENGTH_MM, read_input_bytes
 from exodesign.trial.model import Trial
 from exodesign.typing import FloatArray
 
@@ -40,6 +43,7 @@ MIN_POINTS = 4
 """Fewest points of a points file (a sphere through four points)."""
 _LIMIT_TOL = 1e-9
 _GAP_FACTOR = 10.0
+_METRES_MM = 0.1   # a slide that moves but never beyond ±0.1 mm was likely logged in metres
 
 
 class TrialWarning(UserWarning):
@@ -49,7 +53,7 @@ class TrialWarning(UserWarning):
 class _Table:
     """The numeric columns of a CSV text, with the line number of every row."""
 
-    def __init__(self, columns: dict[str, FloatArray], lines: list[int],
+    def __init__(self, columns: dict[str, FloatArray], lines: Sequence[int],
                  meta: dict[str, Any]) -> None:
         self.columns = columns
         self.lines = lines
@@ -59,13 +63,14 @@ class _Table:
 def _read_text(path: str | Path) -> str:
     p = Path(path)
     try:
-        raw = p.read_bytes()
+        raw = read_input_bytes(p)
     except OSError as exc:
         raise TrialError(f"cannot read the file ({exc.strerror or exc})", path=str(p)) from exc
     try:
-        return raw.decode("utf-8-sig")
+        text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise TrialError(f"not UTF-8 text (byte {exc.start})", path=str(p)) from exc
+    return text.replace("\r\n", "\n").replace("\r", "\n")   # Windows, classic-Mac lines
 
 
 def _parse_meta(line: str, meta: dict[str, Any], source: str, row: int) -> None:
@@ -85,6 +90,69 @@ def _table(text: str, source: str, wanted: tuple[str, ...]) -> _Table:
     """Parse CSV text into the ``wanted`` numeric columns (strict, one error per problem)."""
     if "\x00" in text:
         raise TrialError("contains NUL bytes: not a CSV text file", path=source)
+    fast = _table_fast(text, wanted)
+    return fast if fast is not None else _table_strict(text, source, wanted)
+
+
+def _table_fast(text: str, wanted: tuple[str, ...]) -> _Table | None:
+    """The common case, a well-formed file, in linear time and 8 bytes per value.
+
+    Returns ``None`` at the first thing out of the ordinary (a bad cell, a field count, a
+    comment that is not JSON, a non-finite or huge value); :func:`_table_strict` then reads
+    the file again and names the problem. Both accept exactly the same files.
+    """
+    stream = io.BytesIO(text.encode("utf-8"))     # bytes: 1 byte per character, not 4
+    meta: dict[str, Any] = {}
+    header: list[str] | None = None
+    first = 0
+    for number, raw_line in enumerate(stream, start=1):
+        first = number
+        line = raw_line.decode("utf-8").strip()
+        if not line:
+            continue
+        if line.startswith("#"):
+            body = line.lstrip("#").strip()
+            key, sep, value = body.partition(":")
+            key = key.strip()
+            if sep and key and " " not in key:
+                try:
+                    meta[key] = json.loads(value)
+                except ValueError:
+                    return None
+            continue
+        header = [f.strip().strip('"').strip("'").strip().lower() for f in line.split(",")]
+        break
+    if header is None or len(set(header)) != len(header) or \
+            any(c not in header for c in wanted):
+        return None
+    n_fields = len(header)
+    cols = [header.index(c) for c in wanted]
+    values = array("d")
+    lines = array("q")
+    for row, raw in enumerate(stream, start=first + 1):
+        fields = raw.split(b",")
+        if len(fields) != n_fields:
+            stripped = raw.strip()
+            if not stripped or stripped.startswith(b"#"):
+                continue
+            return None
+        try:
+            for c in cols:
+                values.append(float(fields[c]))
+        except ValueError:
+            return None
+        lines.append(row)
+    data = np.frombuffer(values, dtype=float).reshape(-1, len(wanted)).copy()
+    if not np.all(np.isfinite(data)):
+        return None
+    lengths = [k for k, n in enumerate(wanted) if not n.endswith("_s")]
+    if np.any(np.abs(data[:, lengths]) > MAX_LENGTH_MM):
+        return None
+    return _Table({n: data[:, k].copy() for k, n in enumerate(wanted)}, lines, meta)
+
+
+def _table_strict(text: str, source: str, wanted: tuple[str, ...]) -> _Table:
+    """Parse CSV text line by line, raising at the first problem with its row and column."""
     header: list[str] | None = None
     index: dict[str, int] = {}
     values: list[list[float]] = []
@@ -126,6 +194,9 @@ def _table(text: str, source: str, wanted: tuple[str, ...]) -> _Table:
             if not math.isfinite(v):
                 raise TrialError(f"{cell!r} is not a finite number", path=source, row=row,
                                  column=name)
+            if abs(v) > MAX_LENGTH_MM and not name.endswith("_s"):
+                raise TrialError(f"{cell[:40]!r} is beyond ±{MAX_LENGTH_MM:g} (mm or degrees); "
+                                 f"a unit mistake?", path=source, row=row, column=name)
             parsed.append(v)
         values.append(parsed)
         lines.append(row)
@@ -153,13 +224,17 @@ def _side(side: str | None, meta: Mapping[str, Any], source: str) -> Side:
 
 def _l_init(l_init: float | None, meta: Mapping[str, Any], source: str) -> float | None:
     if l_init is not None:
+        if not (math.isfinite(l_init) and 0 < l_init <= MAX_LENGTH_MM * 1e-3):
+            raise TrialError(f"l_init must be a positive length up to {MAX_LENGTH_MM:g} mm, "
+                             f"got {l_init * 1e3:g} mm", path=source)
         return float(l_init)
     value = meta.get("l_init_mm")
     if value is None:
         return None
     if isinstance(value, bool) or not isinstance(value, int | float) \
-            or not math.isfinite(value) or value <= 0:
-        raise TrialError(f"comment l_init_mm must be a positive number, got {value!r}",
+            or not math.isfinite(value) or not 0 < value <= MAX_LENGTH_MM:
+        raise TrialError(f"comment l_init_mm must be a positive number up to "
+                         f"{MAX_LENGTH_MM:g} mm, got {value!r}",
                          path=source)
     return float(value) * 1e-3
 
@@ -208,6 +283,14 @@ def _suspicious(table: _Table, source: str) -> None:
             warnings.warn(f"{source}, row {table.lines[int(gaps[0]) + 1]}: {gaps.size} time "
                           f"gap(s) longer than {_GAP_FACTOR:g}x the median sample interval",
                           TrialWarning, stacklevel=3)
+    dl = table.columns["dl_mm"]
+    if 0.0 < np.ptp(dl) and np.max(np.abs(dl)) < _METRES_MM:
+        warnings.warn(f"{source}: column 'dl_mm' stays within ±{_METRES_MM:g} mm: slide "
+                      f"readings in metres?", TrialWarning, stacklevel=3)
+    angles = [table.columns[c] for c in ("phi_deg", "theta_deg")]
+    if all(0.0 < np.ptp(a) and np.max(np.abs(a)) <= math.pi for a in angles):
+        warnings.warn(f"{source}: columns 'phi_deg' and 'theta_deg' stay within ±π: angles "
+                      f"in radians?", TrialWarning, stacklevel=3)
     for column in ("phi_deg", "theta_deg", "dl_mm"):
         if np.ptp(table.columns[column]) == 0.0:
             warnings.warn(f"{source}: column {column!r} never changes (sensor disconnected, "
