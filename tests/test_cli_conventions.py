@@ -79,13 +79,15 @@ def test_bad_numbers_are_one_line_errors(capsys: pytest.CaptureFixture[str],
 
 
 def test_error_prefix_is_said_once(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-    for argv in (["simulate", "--side", "right"],
-                 ["simulate", "--n-samples", "2"],
-                 ["simulate", "--cor-mm=1,2,3", "--side", "right", "--out", str(tmp_path)]):
+    # flag errors name the command; output-policy errors name the flag and the path
+    for argv, start in ((["simulate", "--side", "right"], "exodesign: error: simulate: "),
+                        (["simulate", "--n-samples", "2"], "exodesign: error: simulate: "),
+                        (["simulate", "--cor-mm=1,2,3", "--side", "right", "--out",
+                          str(tmp_path)], f"exodesign: error: --out {tmp_path}: ")):
         assert main(argv) == 2
         err = capsys.readouterr().err
-        assert err.startswith("exodesign: error: simulate: "), err
-        assert err.count("exodesign") == 1, err
+        assert err.startswith(start), err
+        assert err.count("exodesign") == 1 and err.count("error:") == 1, err
 
 
 def test_negative_vector_after_a_space(capsys: pytest.CaptureFixture[str]) -> None:

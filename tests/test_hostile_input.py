@@ -463,7 +463,9 @@ def test_view_has_json_like_every_command(tmp_path, capfd, trial_csv):
     html = tmp_path / "scene.html"
     assert main(["view", str(trial_csv), "--html", str(html), "--json"]) == 0
     out = capfd.readouterr().out
-    assert json.loads(out) == {"html": str(html), "file": str(trial_csv)}
+    got = json.loads(out)
+    assert got["html"] == str(html) and got["file"] == str(trial_csv)
+    assert got["kind"] == "trial" and got["fit"]["n_points"] > 0
     assert "<html" in html.read_text()[:2000].lower()
 
 
