@@ -70,3 +70,54 @@ def test_bounds_command(capsys):
     assert code == 2 and err.count("\n") == 1
     code, _, err = _run(capsys, ["bounds", "--cor-mm=1,2,3", "--protocol", "nope"])
     assert code == 2 and "nope" in err
+
+
+def _field_trial(tmp_path: Path, capsys, name: str, seed: int, cor: str = "10,5,-8") -> Path:
+    f = tmp_path / name
+    assert main(["simulate", f"--cor-mm={cor}", "--side", "right", "--errors", "field",
+                 "--seed", str(seed), "--out", str(f), "--n-samples", "800"]) == 0
+    capsys.readouterr()
+    return f
+
+
+def test_fit_reports_quality_and_both_covariances(tmp_path: Path, capsys):
+    f = _field_trial(tmp_path, capsys, "t.csv", 3)
+    code, out, _ = _run(capsys, ["fit", str(f), "--json"])
+    js = json.loads(out)
+    assert code == 0
+    assert js["quality"]["verdict"] == "doubtful" and js["quality"]["reason"]
+    assert js["quality"]["effective_samples"] < 100
+    assert js["cor_cov_fisher_mm2"][2][2] < js["cor_cov_mm2"][2][2]
+    code, out, _ = _run(capsys, ["fit", str(f)])
+    assert code == 0 and "fit quality: doubtful" in out
+
+
+def test_fit_zero_tolerance_widens_the_covariance(tmp_path: Path, capsys):
+    f = _field_trial(tmp_path, capsys, "t.csv", 3)
+    base = json.loads(_run(capsys, ["fit", str(f), "--json"])[1])
+    wide = json.loads(_run(capsys, ["fit", str(f), "--json", "--zero-sd-deg", "1"])[1])
+    assert wide["cor_mm"] == base["cor_mm"]
+    assert wide["cor_cov_mm2"][0][0] > base["cor_cov_mm2"][0][0]
+    code, _, err = _run(capsys, ["fit", str(f), "--zero-sd-deg", "-1"])
+    assert code == 2 and err.count("\n") == 1 and "--zero-sd-deg" in err
+
+
+def test_fit_repeat_combines_trials_and_plot_writes_a_png(tmp_path: Path, capsys):
+    a = _field_trial(tmp_path, capsys, "a.csv", 3)
+    b = _field_trial(tmp_path, capsys, "b.csv", 4)
+    png = tmp_path / "q.png"
+    code, out, _ = _run(capsys, ["fit", str(a), "--repeat", str(b), "--plot", str(png),
+                                 "--json"])
+    js = json.loads(out)
+    assert code == 0 and js["method"] == "combined" and len(js["trials"]) == 2
+    assert js["n_points"] == 1600
+    singles = [t["cor_cov_mm2"][0][0] for t in js["trials"]]
+    assert js["cor_cov_mm2"][0][0] < min(singles)
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    # the figure is an output: an existing one is kept unless --force
+    code, _, err = _run(capsys, ["fit", str(a), "--plot", str(png)])
+    assert code == 2 and "--force" in err
+    pts = tmp_path / "p.csv"
+    pts.write_text("x_mm,y_mm,z_mm\n100,0,0\n0,100,0\n0,0,100\n-100,0,0\n0,-100,0\n")
+    code, _, err = _run(capsys, ["fit", str(a), "--repeat", str(pts)])
+    assert code == 2 and "cannot be combined" in err
