@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from environment import environment_lines
 
 from exodesign import Device
 from exodesign.adjust import recommend
@@ -69,7 +70,8 @@ def run(mc: int) -> str:
         lines.append(f"| {label} | {100 * p:.1f} % ± {100 * se:.1f} | "
                      f"{np.median([r[1] for r in rows[name]]) * 1e3:.2f} | "
                      f"{np.median([r[2] for r in rows[name]]) * 1e3:.2f} |")
-    lines += ["", f"Run time {time.perf_counter() - t0:.0f} s; numpy {np.__version__}."]
+    lines += ["", f"Run time {time.perf_counter() - t0:.0f} s."]
+    lines += ["", *environment_lines()]
     print(f"done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
     return "\n".join(lines) + "\n"
 

@@ -20,7 +20,7 @@ simulated COR averaged over the trial), with its Monte-Carlo standard error; the
 90–98 %. Also the median and 90th percentile error and the median reported SD (``√trace C``).
 
 The accuracy of the default fit before issue 11 on the same trials was measured once from its
-commit (bd0acc1) and appended to the results file by hand, with that provenance.
+commit (bd0acc1); :data:`BEFORE_ISSUE_11` quotes it, with that provenance.
 
 Run: ``python benchmarks/bench_cor_coverage.py [--mc N] [--out FILE]`` (N = 200 by default);
 results in ``benchmarks/results/cor_coverage.md``.
@@ -35,6 +35,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from environment import environment_lines
 
 from exodesign import Device
 from exodesign.cor import fit_trial
@@ -45,6 +46,9 @@ MODELS = ("noise", "paper-3d", "field", "correlated")
 CHI2_95_3 = 7.815
 ROWS = (("ml", "reported"), ("ml", "fisher"), ("ml+zero", "reported"), ("geometric", "reported"),
         ("kasa", "reported"))
+BEFORE_ISSUE_11 = ("Accuracy before issue 11, same 200 `field` trials (the default fit of commit "
+                   "bd0acc1, run once from that checkout with the same seeds): median 3.397 mm, "
+                   "90th percentile 6.722 mm.")
 ZERO_SD_DEG = {"field": 1.0}
 """The zero tolerance a user of that setup would declare (``--zero-sd-deg``): the ``field``
 model's sensors carry random 1° zero offsets; the other models' are zeroed."""
@@ -102,7 +106,10 @@ def run(mc: int) -> str:
                          f"{np.median(e):.3f} | {np.percentile(e, 90):.3f} | "
                          f"{np.median(sds[(m, which)]):.3f} | {h.size} |")
         print(f"{model}: done ({time.perf_counter() - t_start:.0f} s)", file=sys.stderr)
-    lines += ["", f"Run time {time.perf_counter() - t_start:.0f} s; numpy {np.__version__}."]
+    lines += ["", f"Run time {time.perf_counter() - t_start:.0f} s."]
+    if mc == 200:
+        lines += ["", BEFORE_ISSUE_11]
+    lines += ["", *environment_lines()]
     return "\n".join(lines) + "\n"
 
 
