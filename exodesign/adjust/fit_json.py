@@ -75,6 +75,9 @@ def parse_fit_json(text: str, *, source: str = "<fit.json>") -> FitFile:
     except json.JSONDecodeError as exc:
         raise AdjustmentError(f"{source}: line {exc.lineno}: not valid JSON ({exc.msg}); "
                               f"expected the output of 'exodesign fit --json'") from None
+    except RecursionError:
+        raise AdjustmentError(f"{source}: nested too deeply to be a fit; expected the output "
+                              f"of 'exodesign fit --json'") from None
     if not isinstance(data, dict):
         raise AdjustmentError(f"{source}: expected a JSON object (the output of 'exodesign fit "
                               f"--json'), got {type(data).__name__}")

@@ -18,7 +18,8 @@ from exodesign import __version__
 from exodesign.cli._common import CommandLineError, Parser
 from exodesign.exceptions import ExodesignError
 
-ORDER = ("device", "simulate", "fit", "bounds", "adjust", "study", "view", "demo")
+ORDER = ("device", "simulate", "fit", "bounds", "mocap", "adjust", "session", "study", "view",
+         "demo")
 
 
 def _command_modules() -> list[str]:

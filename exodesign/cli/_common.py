@@ -352,20 +352,3 @@ def add_trial_source_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--topic", default=None, metavar="TOPIC",
                         help="ROS 2 bags: the sensor_msgs/JointState topic (default "
                         "/joint_states)")
-
-
-def is_trial_source(args: argparse.Namespace, path: str | Path) -> bool:
-    """Whether ``path`` is a trial that is not a CSV to sniff: a log (``--map``) or a bag."""
-    from exodesign.trial.sources import trial_source_kind
-
-    return trial_source_kind(path, log_map=getattr(args, "map", None)) != "csv"
-
-
-def read_trial_from(args: argparse.Namespace, path: str | Path, *, side: str | None,
-                    device: Device, l_init: float | None = None) -> Any:
-    """The trial at ``path`` (trial CSV, log with ``--map``, ROS 2 bag), per the source flags."""
-    from exodesign.trial.sources import read_trial
-
-    return read_trial(path, side=side, device=device, l_init=l_init,
-                      log_map=getattr(args, "map", None), topic=getattr(args, "topic", None),
-                      drop_invalid=bool(getattr(args, "drop_invalid", False)))

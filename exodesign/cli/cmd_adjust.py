@@ -27,6 +27,7 @@ from exodesign.cli._common import (
     emit_json,
     info,
     load_device,
+    non_negative_deg,
     non_negative_mm,
     probability,
     setting_display,
@@ -94,6 +95,9 @@ def register(sub: Any) -> None:
                    help="accept a trial whose COR is not observable along some direction: the "
                    "KCF is held there and only the observable part is optimised")
     add_method_flag(p, flag="--fit-method", help="COR estimator for trials")
+    p.add_argument("--zero-sd-deg", type=non_negative_deg, default=0.0, metavar="DEG",
+                   help="trials: how well the angle sensors' zeros are known (SD, degrees; "
+                   "enters the COR covariance, so --uncertainty sees it; default 0)")
     add_trial_source_flags(p)
     add_device_flag(p)
     add_json_flag(p)
@@ -108,7 +112,8 @@ def _fit(device: Device, path: Path, side: Side | None, method: str | None,
     from exodesign.exceptions import TrialError
 
     result = fit_file(path, device=device, side=side, method=method,
-                      log_map=args.map, topic=args.topic, drop_invalid=args.drop_invalid)
+                      log_map=args.map, topic=args.topic, drop_invalid=args.drop_invalid,
+                      zero_sd_deg=args.zero_sd_deg)
     if result.trial is None or result.side is None:
         raise TrialError("--trial needs a trial (CSV, device log or ROS 2 bag), this is a "
                          "points file", path=str(path))

@@ -82,15 +82,22 @@ def run(args: argparse.Namespace) -> int:
 def _combined(args: argparse.Namespace, first: Any, device: Any, out: dict[str, Any]
               ) -> dict[str, Any]:
     """The combined fit of ``FILE`` and the ``--repeat`` files, with each trial's own JSON."""
+    import copy
+
+    from exodesign.cli._common import fit_file_of
     from exodesign.cor.combine import combine_fits
-    from exodesign.cor.fit_file import fit_file
     from exodesign.exceptions import TrialError
 
     results = [first]
+    seen = {Path(first.path).resolve()}
     for path in args.repeat:
-        r = fit_file(path, device=device, side=first.side,
-                     l_init=None if args.l_init_mm is None else args.l_init_mm * 1e-3,
-                     method=args.method, zero_sd_deg=args.zero_sd_deg)
+        if Path(path).resolve() in seen:
+            raise TrialError("--repeat: this file is already in the combination (a trial "
+                             "counted twice would halve its uncertainty)", path=str(path))
+        seen.add(Path(path).resolve())
+        again = copy.copy(args)
+        again.file, again.side = path, first.side
+        r = fit_file_of(again, device)
         if r.kind != first.kind:
             raise TrialError(f"--repeat: a {r.kind} file cannot be combined with the "
                              f"{first.kind} file {first.path}", path=str(path))

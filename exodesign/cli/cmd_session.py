@@ -20,6 +20,7 @@ from typing import Any
 
 from exodesign.cli._common import (
     add_device_flag,
+    add_force_flag,
     add_json_flag,
     emit_json,
     info,
@@ -56,7 +57,9 @@ def register(sub: Any) -> None:
     p.add_argument("--port", type=port, default=None,
                    help="port of the live view (default: 7000 or the next free)")
     p.add_argument("--html", type=Path, default=None, metavar="OUT",
-                   help="at the end, write the fit's scene as a self-contained HTML file")
+                   help="at the end, write the fit's scene as a self-contained HTML file "
+                   "(checked before following; the output policy applies)")
+    add_force_flag(p)
     add_device_flag(p)
     add_json_flag(p)
     p.set_defaults(func=run)
@@ -70,17 +73,26 @@ def _progress(update: Any) -> str:
     cor = ", ".join("-" if v is None else f"{v:.1f}" for v in out["cor_mm"])
     sd = max((v for v in out["cor_sd_mm"] if v is not None), default=float("nan"))
     mis = out.get("misalignment_mm")
+    shown = "not determined" if mis is None else f"{mis:.1f} mm"
     return (f"{update.elapsed:6.1f} s  {update.n_samples:6d} samples  COR [{cor}] mm  "
-            f"SD <= {sd:.2f} mm  misalignment {mis if mis is None else f'{mis:.1f}'} mm")
+            f"SD <= {sd:.2f} mm  misalignment {shown}")
 
 
 def run(args: argparse.Namespace) -> int:
     """Follow the log, then print the final fit and recommendation."""
     from exodesign.adjust import recommend
     from exodesign.cor import fit_trial
+    from exodesign.exceptions import TrialError
+    from exodesign.files import Outputs
     from exodesign.trial import TrialWarning
     from exodesign.trial.follow import LogFollower, follow
 
+    # The log may appear once recording starts, but its folder must be there.
+    if not args.follow.parent.is_dir() or args.follow.is_dir():
+        raise TrialError("no such folder for the log, or the log is a folder",
+                         path=str(args.follow))
+    outputs = Outputs(force=args.force)
+    staged = None if args.html is None else outputs.file(args.html, flag="--html")
     device = load_device(args)
     setting = None if args.setting_mm is None else setting_from_display(device, args.setting_mm)
     follower = LogFollower(args.follow, args.map, side=args.side, device=device,
@@ -136,14 +148,17 @@ def run(args: argparse.Namespace) -> int:
         + list(fit.warnings) + out["warnings"]
     out["fit"] = fit.to_json()
     out["interrupted"] = interrupted
-    if args.html is not None:
+    if staged is not None:
         from exodesign.viz.scenes.fit import fit_scene
 
         scene = fit_scene(device, args.side, fit.points, fit.centre, fit.radius, setting=setting,
                           recommended_setting=adj.setting,
                           title=f"{args.follow.name}: COR fit, {args.side} arm, "
                                 f"{fit.n_points} points (session)", notes=out["warnings"])
-        info(f"exodesign session: wrote {scene.write_html(args.html)}")
+        with outputs:
+            scene.write_html(staged)
+            outputs.commit()
+        info(f"exodesign session: wrote {args.html}")
     if args.json:
         emit_json(out)
         return 0

@@ -31,6 +31,9 @@ LEVEL = 0.95
 def combine_fits(fits: Sequence[CorFit]) -> CorFit:
     """One COR from fits of repeated trials (same arm, same setting, same frame).
 
+    The fits cannot say which arm or setting they were measured at: the caller makes sure they
+    are the same (``exodesign fit --repeat`` checks both, and that no file is counted twice).
+
     Returns:
         A :class:`CorFit` with method ``combined`` (``n_points`` summed, radius the weighted
         mean, residuals and points concatenated); its ``warnings`` carry each trial's and the
@@ -59,17 +62,25 @@ def combine_fits(fits: Sequence[CorFit]) -> CorFit:
         notes.append(f"the {len(fits)} trials disagree by more than their uncertainty allows "
                      f"(chi-squared {q:.1f} on {dof} degrees of freedom): the covariance is "
                      f"scaled by {ratio:.2f}; check the setting and the cuff between trials")
-    w = np.array([1.0 / max(f.radius_sd, 1e-12) ** 2 if math.isfinite(f.radius_sd) else 1.0
-                  for f in fits])
-    radius = float(np.sum(w * np.array([f.radius for f in fits])) / np.sum(w))
+    radii = np.array([f.radius for f in fits])
+    sds = np.array([f.radius_sd for f in fits])
+    if np.all(np.isfinite(sds) & (sds > 0)):
+        w = 1.0 / sds**2
+        radius, radius_sd = float(np.sum(w * radii) / np.sum(w)), float(1 / math.sqrt(np.sum(w)))
+    else:  # a radius without an SD: no weights to speak of
+        radius, radius_sd = float(np.mean(radii)), math.nan
     first = fits[0]
     return dataclasses.replace(
         first, centre=centre, radius=radius, covariance=0.5 * (cov + cov.T),
         residuals=np.concatenate([f.residuals for f in fits]),
         points=np.vstack([f.points for f in fits]),
         n_points=int(sum(f.n_points for f in fits)), method="combined",
-        warnings=tuple(notes), radius_sd=float(1.0 / math.sqrt(np.sum(w)))
-        if all(math.isfinite(f.radius_sd) for f in fits) else math.nan,
+        warnings=tuple(notes), radius_sd=radius_sd,
         calibration={}, calibration_sd={}, calibration_dropped={},
-        covariance_fisher=None, quality=None, gauge_centre=centre.copy(),
+        information=sum((f.information for f in fits), np.zeros_like(first.information))
+        if all(f.information.shape == first.information.shape for f in fits)
+        else first.information,
+        noise_scale=math.nan, n_iter=0, observable=np.ones(3, dtype=bool),
+        observable_basis=np.eye(3), covariance_fisher=None, quality=None,
+        gauge_centre=centre.copy(), is_trial=all(f.is_trial for f in fits),
         converged=all(f.converged for f in fits))

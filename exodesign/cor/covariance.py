@@ -64,8 +64,8 @@ class HonestCovariance(NamedTuple):
         n_blocks: number of time blocks ``K``.
         correlation_time: integrated autocorrelation time ``τ`` of the residuals, samples.
         lag1: lag-1 autocorrelation of the residuals.
-        block_centres: how far each block moves the centre (K, 3), m (``Δ_k``, centre part,
-            in the frame).
+        block_centres: how far each block moves the centre (K, 3), m (``Δ_k − Δ̄``, centre
+            part, in the frame; mean-removed, as the jackknife uses them).
         n_samples: number of samples ``n``.
     """
 
@@ -170,6 +170,7 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
     w = np.ones(n) if weights is None else np.asarray(weights, dtype=float)
     tau, lag1 = correlation_time(w * e)
     K = choose_blocks(n, tau, n_centre) if n_blocks is None else int(n_blocks)
+    K = max(2, min(K, n))
     Jw = J * w[:, None]
     H = Jw.T @ J
     H = 0.5 * (H + H.T)
@@ -182,7 +183,7 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
         D[b] = np.linalg.lstsq(0.5 * (Hb + Hb.T), G[b], rcond=1e-12)[0]
     D -= D.mean(axis=0)
     V = (K - 1) / K * (D.T @ D)
-    dof = max(n - p, 1)
+    dof = max(float(np.sum(w)) - p, 1.0)  # as exodesign.cor.engine.noise_variance
     fisher = float(np.sum(w * e * e)) / dof * np.linalg.pinv(H, rcond=1e-14, hermitian=True)
     scale = hotelling_scale(n_centre, K - 1)
     k = n_centre

@@ -4,11 +4,13 @@ Errors that are the same in every part of the motion (joint play that always act
 on a spiral, an angle dead band) bias the COR without making the time blocks disagree, so the
 block jackknife (:mod:`exodesign.cor.covariance`) cannot see them. The fit therefore refits with
 the error terms it did not keep (angle backlash of ``phi`` and ``theta``, the slide backlash and
-the ``l_init`` error where they were dropped) and compares: the shift ``Δc`` of the centre is
-tested against its own covariance ``V_ext − V`` (a Hausman test; under the fitted model
-``Δcᵀ (V_ext − V)⁺ Δc ~ χ²(k)``). When the shift is significant at 90 %, the model does not
-describe the data: ``Δc Δcᵀ`` is added to the covariance (the centre could be anywhere between
-the two fits) and a warning says by how much the COR moved.
+the ``l_init`` error where they were dropped), to first order (one Gauss–Newton step of the
+extended model from the solution), and compares: the shift ``Δc`` of the centre is tested
+against its own covariance ``V_ext − V`` (a Hausman test; under the fitted model
+``Δcᵀ (V_ext − V)⁺ Δc ~ χ²(r)``, ``r`` the rank of ``V_ext − V``). When the shift is
+significant at 90 %, the model does not describe the data: ``Δc Δcᵀ`` is added to the
+covariance (the centre could be anywhere between the two fits) and a warning says by how much
+the COR moved.
 
 Errors no trial can determine (a theta zero offset rotates every point and the COR with them)
 are handled as "consider" parameters: with a stated SD (the sensors' zero tolerance) their
@@ -63,7 +65,7 @@ def probe_terms(kept: tuple[CalParam, ...]) -> tuple[CalParam, ...]:
     return tuple(p for p in candidates(PROBES) if p.name not in names)
 
 
-def test_discrepancy(sol: Solution, extended_model: object, probes: tuple[CalParam, ...]
+def hausman_shift(sol: Solution, extended_model: object, probes: tuple[CalParam, ...]
                      ) -> Discrepancy | None:
     """Refit ``extended_model`` (the fitted model plus ``probes``) from ``sol`` and test.
 
@@ -102,9 +104,13 @@ def test_discrepancy(sol: Solution, extended_model: object, probes: tuple[CalPar
     s2 = float(e0 @ e0) / max(e0.size - lay.size, 1)
     tau, _ = correlation_time(e0)
     Dv = tau * s2 * (Hinv[:k, :k] - H0inv[:k, :k])
+    Dv = 0.5 * (Dv + Dv.T)
     dz = step[:k]
-    stat = float(dz @ np.linalg.pinv(0.5 * (Dv + Dv.T), rcond=1e-8, hermitian=True) @ dz)
-    return Discrepancy(lay.B @ dz, stat, float(chdtri(k, 1.0 - LEVEL)),
+    stat = float(dz @ np.linalg.pinv(Dv, rcond=1e-8, hermitian=True) @ dz)
+    # The shift lives in the span of what the probes can move: its rank, not k, is the
+    # statistic's number of degrees of freedom.
+    rank = max(int(np.linalg.matrix_rank(Dv, rtol=1e-8, hermitian=True)), 1)
+    return Discrepancy(lay.B @ dz, stat, float(chdtri(rank, 1.0 - LEVEL)),
                        tuple(p.name for p in probes))
 
 

@@ -7,7 +7,9 @@
 3. **Solve** by Gauss–Newton (:mod:`exodesign.cor.solver`), then re-judge observability at the
    solution and solve again if it changed.
 4. **Report** a :class:`~exodesign.cor.result.CorFit`: centre with NaN where undetermined,
-   covariance ``s² F⁻¹`` restricted to the observable subspace, warnings.
+   the time-series-aware covariance of :mod:`exodesign.cor.covariance` (the white-noise
+   ``s² F⁻¹`` kept beside it) restricted to the observable subspace, the fit's quality,
+   warnings.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.cor.algebraic import SphereEstimate, best_plane, circle_in_plane, hyper
-from exodesign.cor.covariance import honest_covariance
+from exodesign.cor.covariance import honest_covariance, hotelling_scale
 from exodesign.cor.discrepancy import Discrepancy
 from exodesign.cor.losses import LINEAR, Loss
 from exodesign.cor.observability import (
@@ -254,16 +256,19 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
         discrepancy_significant=bool(discrepancy is not None and discrepancy.significant),
         noise_scale=math.sqrt(s2), max_sd=max_sd, fully_observable=bool(obs.full),
         converged=bool(sol.converged), residual_dof=residual_dof)
-    # Radius and calibration SDs: the larger of the jackknife and the correlation-time
-    # inflated white-noise value, as for the centre (module exodesign.cor.covariance).
+    # Radius and calibration SDs: as for the centre (exodesign.cor.covariance), one parameter
+    # at a time: the larger of the Hotelling-scaled jackknife and the correlation-time inflated
+    # white-noise variance with the Hotelling factor of the effective samples.
     k = obs.basis.shape[1]
     V = honest.parameters
     tau = honest.correlation_time
+    jack_scale = hotelling_scale(1, honest.n_blocks - 1)
+    floor_scale = hotelling_scale(1, max(int(ev.e.size / tau), 2) - 1)
 
     def _sd(white_info: float, row: int) -> float:
         white = s2 / white_info if white_info > 0 else math.inf
         jack = float(V[row, row]) if row < V.shape[0] else 0.0
-        return math.sqrt(max(tau * white, jack))
+        return math.sqrt(max(floor_scale * tau * white, jack_scale * jack))
 
     radius_sd = math.nan
     if obs.full and not fixed_radius:

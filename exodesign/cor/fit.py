@@ -46,7 +46,6 @@ DEFAULT_TRIAL_METHOD = "ml"
 DEFAULT_POINTS_METHOD = "geometric"
 
 
-
 def _method(method: str | None, default: str) -> str:
     name = default if method is None else str(method)
     if name not in METHODS:
@@ -102,6 +101,9 @@ def fit_trial(trial: Trial, device: Device | None = None, *, method: str | None 
         raise FitError(f"need at least 4 samples, got {r.shape[0]}")
     sigma = sensor_sigma(_or(opt.sigma_deg, DEFAULT_SIGMA_DEG), _or(opt.sigma_mm, DEFAULT_SIGMA_MM),
                          opt.sigma_theta_deg)
+    if opt.zero_sd_deg > 0 and name not in ("ml", "robust"):
+        raise FitError(f"fit_trial: zero_sd_deg applies to the sensor-space fits (ml, robust), "
+                       f"not to {name}")
     if name in ("ml", "robust"):
         return fit_ml(dev, trial.side, r, l_init=length, sigma=sigma, calibrate=opt.calibrate,
                       loss=_loss(opt.loss, opt.loss_scale, name == "robust"), max_sd=max_sd,

@@ -113,7 +113,9 @@ def fit_file(path: str | Path, *, device: Device | None = None, side: str | None
         else:
             given = [what for what, on in (("the initial interface length (--l-init-mm)",
                                             l_init is not None),
-                                           ("--drop-invalid", drop_invalid)) if on]
+                                           ("--drop-invalid", drop_invalid),
+                                           ("the zero tolerance (--zero-sd-deg)",
+                                            zero_sd_deg > 0)) if on]
             if given:
                 raise TrialError(f"{' and '.join(given)} applies to trial files, this is a "
                                  f"points file", path=str(source))

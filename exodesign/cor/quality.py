@@ -42,8 +42,8 @@ class FitQuality:
         sd_inflation: ``sqrt(trace C / trace C_fisher)``: reported over white-noise SD.
         discrepancy_shift: how far the COR moved with more error terms, m (0 if not tested).
         discrepancy_significant: whether that shift was significant.
-        noise_scale: RMS normalised residual (1 when the assumed noise is right; NaN for
-            point fits without a noise model).
+        noise_scale: RMS normalised residual (1 when the assumed noise is right; for point
+            fits, against the assumed isotropic point noise; NaN for combined fits).
         max_sd: largest reported SD of a determined component, m (NaN if none).
         fully_observable: whether all three components are determined.
         converged: whether the solver converged.
@@ -78,7 +78,11 @@ class FitQuality:
             return "doubtful", ("exactly determined (zero residual degrees of freedom): the "
                                 "data cannot show their own noise; measure more points")
         why = []
-        if self.effective_samples < MIN_EFFECTIVE:
+        if math.isfinite(self.noise_scale) and self.noise_scale < 1e-6:
+            why.append("residuals are zero (exact data): the SDs rest on no measured noise")
+        if self.effective_samples < MIN_EFFECTIVE and self.correlation_time < 1.5:
+            why.append(f"only {self.effective_samples:.0f} samples")
+        elif self.effective_samples < MIN_EFFECTIVE:
             why.append(f"residuals time-correlated (lag-1 {self.lag1:.2f}, "
                        f"{self.effective_samples:.0f} effective samples)")
         if self.discrepancy_significant:

@@ -21,7 +21,7 @@ import numpy.typing as npt
 
 from exodesign.cor.algebraic import SphereEstimate
 from exodesign.cor.covariance import correlation_time
-from exodesign.cor.discrepancy import consider_covariance, probe_terms, test_discrepancy
+from exodesign.cor.discrepancy import consider_covariance, hausman_shift, probe_terms
 from exodesign.cor.engine import (
     MAX_SD,
     assemble,
@@ -322,9 +322,11 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
                 sol, obs, model = _refine_regressors(model, sol, obs, loss, noise, max_sd,
                                                      fixed_radius)
     disc = None
-    if not fixed_calibration and loss.name == "linear":
+    # Only where the whole COR is determined: on a circle or a plane the probes are nearly
+    # confounded with the missing direction and their one-step shift means nothing.
+    if not fixed_calibration and loss.name == "linear" and obs.full:
         probes = probe_terms(model.params)
-        disc = test_discrepancy(sol, model.with_params(model.params + probes), probes)
+        disc = hausman_shift(sol, model.with_params(model.params + probes), probes)
         if disc is not None and disc.significant:
             notes.append(f"the COR moves by {np.linalg.norm(disc.shift) * 1e3:.2f} mm when "
                          f"{', '.join(disc.probes)} are modelled too: errors the model does "

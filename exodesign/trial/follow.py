@@ -71,7 +71,12 @@ class LogFollower:
             raise TrialError(f"cannot read the log ({exc.strerror or exc})",
                              path=str(self.path)) from None
         end = raw.rfind(b"\n")
-        text = raw[: end + 1].decode("utf-8-sig", errors="strict") if end >= 0 else ""
+        try:
+            text = raw[: end + 1].decode("utf-8-sig", errors="strict") if end >= 0 else ""
+        except UnicodeDecodeError as exc:
+            line = raw[: exc.start].count(b"\n") + 1
+            raise TrialError(f"line {line}: not UTF-8 text (byte {raw[exc.start]:#04x})",
+                             path=str(self.path)) from None
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             return parse_log(text, self.log_map, source=str(self.path), side=self.side,
