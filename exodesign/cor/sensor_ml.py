@@ -463,16 +463,21 @@ def _significant(sol: Solution, params: tuple[CalParam, ...], fixed_radius: floa
 
 
 def _judged_variance(sol: Solution) -> float:
-    """Variance factor the calibration tests judge with: ``max(s², 1) · τ``.
+    """Variance factor the calibration tests judge with: ``max(s², 1) · √τ``.
 
     ``τ`` is the residuals' integrated autocorrelation time (:mod:`exodesign.cor.covariance`):
-    time-correlated residuals carry ``τ`` times less information than white ones, so a
-    parameter must be ``√τ`` times more significant to be kept (under correlated sensor noise a
-    white-noise test keeps spurious backlash and migration terms).
+    time-correlated residuals carry fewer independent samples, so a parameter must stand out
+    further to be kept (under correlated sensor noise a white-noise test keeps spurious backlash
+    and migration terms: median error 0.88 mm against 0.48 for a geometric fit). The full ``τ``
+    is the variance inflation of a mean, but it over-penalises periodic motions, whose residual
+    autocorrelation stays positive over a whole lap: on the paper's 30° circle under ``field``
+    errors it dropped a real COR migration in half the trials (mean error 13.4 mm against
+    4.9 mm). ``√τ`` keeps the migration there and most of the gain on correlated noise
+    (0.53 mm); ``benchmarks/results/cor_coverage.md`` has the figures.
     """
     s2 = max(noise_variance(sol.evaluation, sol.layout.size, sol.weights), 1.0)
     tau, _ = correlation_time(sol.weights * sol.evaluation.e)
-    return s2 * tau
+    return s2 * math.sqrt(tau)
 
 
 def _sphere(sol: Solution) -> SphereEstimate:
