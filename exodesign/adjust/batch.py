@@ -44,9 +44,7 @@ from exodesign.adjust.targets import SideTargets
 from exodesign.device import SIDES, Device, Side
 from exodesign.device.kinematics import linearise
 from exodesign.exceptions import AdjustmentError, DeviceError
-
-FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
+from exodesign.typing import BoolArray, FloatArray
 
 _AT_BOUND = 1e-9
 _MAX_OWN = 6

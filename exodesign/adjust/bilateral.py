@@ -19,11 +19,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
 from exodesign.device import Device, Side
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 _GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
 

@@ -21,8 +21,7 @@ from exodesign.adjust.targets import SideTargets
 from exodesign.device import Side
 from exodesign.device.kinematics import Linearisation
 from exodesign.exceptions import SolverError
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 MM = 1e3
 """Scale of the program's variables: metres → mm, radians → mrad."""

@@ -32,9 +32,7 @@ from exodesign.adjust.targets import SideTargets
 from exodesign.device import Device, Side
 from exodesign.device.kinematics import linearise
 from exodesign.exceptions import AdjustmentError
-
-FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
+from exodesign.typing import FloatArray, IntArray
 
 MAX_CANDIDATES = 4_000_000
 """Largest number of notch combinations (summed over the sides) searched exhaustively."""

@@ -34,8 +34,8 @@ from exodesign.adjust.uncertainty import Ellipsoid, confidence_scale, expected_d
 from exodesign.adjust.uncertainty import worst_case_distance as _worst_case
 from exodesign.device import Side
 from exodesign.exceptions import AdjustmentError
+from exodesign.typing import FloatArray
 
-FloatArray = npt.NDArray[np.float64]
 Aggregate = Literal["rms", "mean", "worst"]
 Uncertainty = Literal["nominal", "expected", "robust"]
 

@@ -26,8 +26,7 @@ from exodesign.adjust.targets import SideTargets
 from exodesign.device import Device, Side
 from exodesign.device.kinematics import kinematics
 from exodesign.exceptions import AdjustmentError
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 TOL = 1e-9
 """Convergence: largest KCF-origin motion of an accepted step, m (1e-6 mm)."""

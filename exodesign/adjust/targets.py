@@ -21,8 +21,7 @@ import numpy.typing as npt
 
 from exodesign.adjust.cors import Cor
 from exodesign.device import Device, Side
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 
 @dataclass(frozen=True)

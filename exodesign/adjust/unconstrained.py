@@ -21,15 +21,13 @@ import math
 from collections.abc import Callable, Mapping
 
 import numpy as np
-import numpy.typing as npt
 
 from exodesign.adjust.bilateral import AxisSplit
 from exodesign.adjust.objective import TIE_BAND, Objective
 from exodesign.adjust.targets import SideTargets
 from exodesign.device import Side
 from exodesign.device.kinematics import Linearisation
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 _ITERATIONS = 200

@@ -25,8 +25,8 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.exceptions import FitError
+from exodesign.typing import FloatArray
 
-FloatArray = npt.NDArray[np.float64]
 _EXACT_SV = 1e-8
 
 

@@ -23,8 +23,7 @@ from exodesign.cor.engine import MAX_SD
 from exodesign.cor.observability import Observability, centre_observability, restricted_covariance
 from exodesign.device import Device, Side
 from exodesign.exceptions import FitError
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 
 class Bound(NamedTuple):

@@ -32,12 +32,10 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-import numpy.typing as npt
 from scipy.special import chdtri, fdtri
 
 from exodesign.cor.problem import Evaluation
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 MIN_BLOCKS = 8
 """Fewest time blocks (fewer make the Hotelling factor explode: K = 8, k = 3 gives 2.9)."""

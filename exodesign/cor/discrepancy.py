@@ -22,15 +22,13 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-import numpy.typing as npt
 from scipy.special import chdtri
 
 from exodesign.cor.covariance import correlation_time
 from exodesign.cor.problem import Layout, evaluate
 from exodesign.cor.selfcal import CalParam, candidates
 from exodesign.cor.solver import Solution
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 PROBES = ("backlash_phi", "backlash_theta", "backlash_dl", "l_init_error")
 """Error terms the discrepancy test adds when the fit did not keep them."""

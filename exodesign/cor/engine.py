@@ -18,7 +18,6 @@ import math
 from collections.abc import Mapping
 
 import numpy as np
-import numpy.typing as npt
 
 from exodesign.cor.algebraic import SphereEstimate, best_plane, circle_in_plane, hyper
 from exodesign.cor.covariance import honest_covariance, hotelling_scale
@@ -36,8 +35,8 @@ from exodesign.cor.quality import DOUBTFUL_SD, NOISE_FACTOR, UNUSABLE_SD, FitQua
 from exodesign.cor.result import CorFit
 from exodesign.cor.solver import Solution, solve
 from exodesign.exceptions import FitError
+from exodesign.typing import FloatArray
 
-FloatArray = npt.NDArray[np.float64]
 MAX_SD = 0.02
 """Default largest SD (m) of a centre direction still reported as observable."""
 _INIT_SIGMA = 5e-4

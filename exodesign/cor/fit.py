@@ -33,8 +33,6 @@ from exodesign.device import Device
 from exodesign.exceptions import FitError
 from exodesign.trial import Trial
 
-FloatArray = npt.NDArray[np.float64]
-
 METHODS: dict[str, str] = {
     "kasa": "algebraic (Kasa) sphere fit of the contact points: the seed paper's baseline",
     "hyper": "bias-corrected algebraic (Hyper) sphere fit of the contact points",

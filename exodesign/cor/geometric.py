@@ -14,7 +14,6 @@ Kasa's small-arc noise bias does not, and it is not covered: see
 from __future__ import annotations
 
 import numpy as np
-import numpy.typing as npt
 
 from exodesign.cor.algebraic import SphereEstimate, circle_in_plane, hyper, kasa
 from exodesign.cor.covariance import choose_blocks, correlation_time, hotelling_scale
@@ -24,8 +23,8 @@ from exodesign.cor.problem import FixedPoints, Layout, PointModel, evaluate
 from exodesign.cor.result import CorFit
 from exodesign.cor.solver import Solution
 from exodesign.exceptions import FitError
+from exodesign.typing import FloatArray
 
-FloatArray = npt.NDArray[np.float64]
 POINT_SIGMA = 5e-4
 """Assumed isotropic point noise SD, m, for observability decisions on bare points."""
 

@@ -15,11 +15,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
 from exodesign.exceptions import FitError
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
 DEFAULT_SCALE = 2.5

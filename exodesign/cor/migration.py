@@ -30,9 +30,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import numpy.typing as npt
 
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 DOWN = np.array([0.0, -1.0, 0.0])
 """The downward vertical in the KCF (whose axes are the torso's: Y superior)."""

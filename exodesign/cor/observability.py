@@ -17,7 +17,8 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
+
 AXES = ("x", "y", "z")
 REL_TOL = 1e-10
 """Eigenvalues below this fraction of the largest are numerically zero."""

@@ -22,9 +22,9 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-import numpy.typing as npt
 
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
+
 _TINY = float(np.finfo(float).tiny)
 
 

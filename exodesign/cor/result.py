@@ -13,8 +13,7 @@ import numpy.typing as npt
 from exodesign.cor.observability import AXES
 from exodesign.cor.quality import FitQuality
 from exodesign.cor.selfcal import CATALOGUE, MIGRATION
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 
 def _mm(v: float) -> float | None:

@@ -22,7 +22,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
 from exodesign.cor.fit import fit_trial
 from exodesign.cor.result import CorFit
@@ -30,8 +29,7 @@ from exodesign.cor.selfcal import CATALOGUE, candidates
 from exodesign.device import Device
 from exodesign.exceptions import FitError
 from exodesign.trial import Trial
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 
 @dataclass(frozen=True)

@@ -41,8 +41,7 @@ from exodesign.cor.migration import (
 )
 from exodesign.cor.observability import schur_information
 from exodesign.exceptions import FitError
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 CHANNELS = ("phi", "theta", "dl")
 CONFOUNDED = 1e-6

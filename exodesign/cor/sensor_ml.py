@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import numpy.typing as npt
 
 from exodesign.cor.algebraic import SphereEstimate
 from exodesign.cor.covariance import correlation_time
@@ -45,8 +44,7 @@ from exodesign.cor.selfcal import Z_MIN, CalParam, candidates, decide, design
 from exodesign.cor.solver import Solution, solve
 from exodesign.device import Device, Side
 from exodesign.exceptions import FitError
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 DEFAULT_SIGMA_DEG = 0.2
 """Assumed SD of the angle sensors, degrees (the ``noise`` error model)."""

@@ -11,12 +11,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
 from exodesign.cor.losses import LINEAR, Loss
 from exodesign.cor.problem import Evaluation, Layout, PointModel, evaluate
+from exodesign.typing import FloatArray
 
-FloatArray = npt.NDArray[np.float64]
 _RCOND = 1e-12
 _HALVINGS = 12
 _FLAT = 1e-12

@@ -20,9 +20,7 @@ from exodesign.device.kinematics import linearise
 from exodesign.device.model import Device
 from exodesign.device.spec import SIDES, AdjustmentAxis
 from exodesign.exceptions import DeviceError
-
-FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
+from exodesign.typing import FloatArray, IntArray
 
 _ZERO = 1e-12          # a Jacobian entry below this (m/m) is a structural zero
 _AFFINE_TOL = 1e-9     # allowed change of A across the range (m/m)

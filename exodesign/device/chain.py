@@ -18,9 +18,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 
 def skew(axis: FloatArray) -> FloatArray:

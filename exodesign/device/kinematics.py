@@ -18,8 +18,7 @@ import numpy.typing as npt
 
 from exodesign.device.model import Device
 from exodesign.device.spec import Side
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 
 @dataclass(frozen=True)

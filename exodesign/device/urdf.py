@@ -12,12 +12,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import numpy.typing as npt
 import pinocchio as pin
 
 from exodesign.exceptions import DeviceError
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 
 @dataclass(frozen=True)

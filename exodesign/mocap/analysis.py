@@ -12,8 +12,7 @@ from exodesign.exceptions import MocapError
 from exodesign.mocap.frames import segment_frame
 from exodesign.mocap.functional import JointCentre, joint_centre
 from exodesign.mocap.markers import MarkerData
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 MAX_MISSING_FRACTION = 0.5
 """Most frames that may lack a used marker (occlusions) before the capture is refused."""

@@ -15,8 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.exceptions import MocapError
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 
 def segment_frame(origin: FloatArray, x_marker: FloatArray, y_marker: FloatArray

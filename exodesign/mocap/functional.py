@@ -25,13 +25,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 from scipy.optimize import least_squares
 
 from exodesign.exceptions import MocapError
 from exodesign.mocap.frames import cluster_poses
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 METHODS = ("score", "sara", "sphere")
 N_BLOCKS = 10

@@ -6,11 +6,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
 from exodesign.exceptions import MocapError
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 LENGTH_UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
 """Length units a TRC header or a C3D ``POINT:UNITS`` may name, to metres."""

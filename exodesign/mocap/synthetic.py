@@ -17,8 +17,7 @@ import numpy.typing as npt
 from scipy.spatial.transform import Rotation
 
 from exodesign.mocap.markers import MarkerData
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 FRAME_MARKERS = {"O": (0.0, 0.0, 0.0), "X": (0.15, 0.0, 0.0), "Y": (0.05, 0.12, 0.0)}
 """Proximal frame markers in the proximal frame, m (the frame they define is the identity)."""

@@ -38,8 +38,7 @@ from exodesign._resources import data_dir
 from exodesign.exceptions import PopulationError
 from exodesign.limits import BYTES_PER_SUBJECT, check_memory
 from exodesign.population.model import WEIGHT_COLUMN, Population
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 ANSUR_FILE = "ansur2/ansur2_shoulder.csv"
 SEXES = ("female", "male")

@@ -19,9 +19,8 @@ import numpy.typing as npt
 
 from exodesign.device import SIDES
 from exodesign.exceptions import PopulationError
+from exodesign.typing import BoolArray, FloatArray
 
-FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
 StrArray = npt.NDArray[np.str_]
 
 WEIGHT_COLUMN = "weight"

@@ -34,9 +34,7 @@ from exodesign.population import Population, SubjectTable, relative_weights
 from exodesign.redesign.general import GeneralSolver
 from exodesign.redesign.ranges import Ranges, snap
 from exodesign.redesign.rotary import RotarySolver
-
-FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
+from exodesign.typing import BoolArray, FloatArray
 
 TIE = 1e-12   # m: a misalignment this close above the tolerance still counts as within it
 

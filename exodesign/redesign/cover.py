@@ -24,9 +24,7 @@ import numpy.typing as npt
 from exodesign.exceptions import SolverError
 from exodesign.redesign.accommodation import Accommodator
 from exodesign.redesign.ranges import Ranges
-
-FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
+from exodesign.typing import FloatArray, IntArray
 
 MM = 1e3
 #: The program uses a tolerance this much tighter (m), so that its answer passes the exact

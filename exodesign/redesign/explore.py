@@ -22,8 +22,7 @@ from exodesign.redesign.accommodation import TIE, Accommodator
 from exodesign.redesign.optimise import Progress, RangeDesign, optimise_ranges
 from exodesign.redesign.ranges import Ranges, snap
 from exodesign.redesign.stops import BoundGroup, bound_needs, mirrored_bounds, unbounded
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 ALL_BOUNDS = "all bounds"
 

@@ -24,9 +24,7 @@ import numpy.typing as npt
 
 from exodesign.device.affine import AffineKcf
 from exodesign.exceptions import DeviceError, SolverError
-
-FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
+from exodesign.typing import BoolArray, FloatArray
 
 MAX_GRID = 200_000
 

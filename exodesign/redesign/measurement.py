@@ -26,8 +26,7 @@ from exodesign.exceptions import PopulationError
 from exodesign.redesign.accommodation import TIE, Accommodator
 from exodesign.redesign.onbody import weighted_quantile
 from exodesign.redesign.ranges import Ranges, snap
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 
 @dataclass(frozen=True, eq=False)

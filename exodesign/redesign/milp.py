@@ -41,9 +41,7 @@ from scipy.optimize import Bounds, LinearConstraint, milp
 from exodesign.exceptions import SolverError
 from exodesign.redesign.accommodation import TIE, Accommodator
 from exodesign.redesign.ranges import Ranges
-
-FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
+from exodesign.typing import FloatArray, IntArray
 
 
 @dataclass(frozen=True, eq=False)

@@ -17,13 +17,11 @@ import math
 from collections.abc import Mapping
 
 import numpy as np
-import numpy.typing as npt
 
 from exodesign.exceptions import DeviceError
 from exodesign.redesign.accommodation import Accommodation, Accommodator
 from exodesign.redesign.ranges import Ranges, snap
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 
 def centred(acc: Accommodator, ranges: Ranges) -> FloatArray:

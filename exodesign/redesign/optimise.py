@@ -34,10 +34,8 @@ from exodesign.redesign.accommodation import TIE, Accommodator, fraction
 from exodesign.redesign.milp import build_lattice_problem, solve_lattice_problem
 from exodesign.redesign.ranges import Ranges, snap
 from exodesign.redesign.stops import REACH, mirrored_bounds, reach_of, unbounded
+from exodesign.typing import FloatArray, IntArray
 
-FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
-IntArray = npt.NDArray[np.int64]
 Progress = Callable[[float, str], None]
 
 

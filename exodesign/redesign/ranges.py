@@ -17,8 +17,7 @@ import numpy.typing as npt
 from exodesign.device import AdjustmentAxis
 from exodesign.device.affine import AffineKcf
 from exodesign.exceptions import DeviceError
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 _GRID_TOL = 1e-9   # m: how far off a notch a bound may be (rounding of mm values)
 

@@ -17,16 +17,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import numpy.typing as npt
 
 from exodesign.adjust.discrete import candidate_origins, solve_stepped
 from exodesign.adjust.objective import Objective
 from exodesign.adjust.targets import SideTargets
 from exodesign.device import SIDES, Device
 from exodesign.exceptions import DeviceError
-
-FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
+from exodesign.typing import BoolArray, FloatArray
 
 ROTARY_REACH_M = 0.05
 """Most a slider's bound grows on a device with rotary axes, when "unlimited", m."""

@@ -22,9 +22,7 @@ import numpy.typing as npt
 from exodesign.device.affine import AffineKcf
 from exodesign.redesign.accommodation import TIE, Accommodation, Accommodator
 from exodesign.redesign.ranges import Ranges, snap
-
-FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
+from exodesign.typing import BoolArray, FloatArray
 
 BOUNDS = ("lower", "upper")
 REACH = 1.0          # m: farther than any range extension a shoulder device could need

@@ -30,8 +30,7 @@ import numpy.typing as npt
 
 from exodesign.exceptions import SimulationError
 from exodesign.simulate.sources import ErrorSource, Readings, Stage, check_magnitude
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 
 def play_operator(x: npt.ArrayLike, width: float) -> FloatArray:

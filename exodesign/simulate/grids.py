@@ -23,8 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.exceptions import SimulationError
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 PAPER_2D_X_MM = (0.0, 2.0, 4.0, 8.0, 15.0, 25.0)
 PAPER_2D_Y_MM = (0.0, 2.0, 4.0, 7.0)

@@ -24,9 +24,7 @@ import numpy.typing as npt
 
 from exodesign.device.chain import rotate
 from exodesign.exceptions import SimulationError
-
-FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
+from exodesign.typing import FloatArray, IntArray
 
 
 def _unit(v: FloatArray, what: str) -> FloatArray:

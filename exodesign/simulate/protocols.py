@@ -30,8 +30,8 @@ import numpy.typing as npt
 
 from exodesign.exceptions import SimulationError
 from exodesign.simulate.motion import ArmFrame, Motion, slerp_path
+from exodesign.typing import FloatArray
 
-FloatArray = npt.NDArray[np.float64]
 GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
 
 

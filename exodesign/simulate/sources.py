@@ -22,11 +22,10 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, ClassVar, Literal, NamedTuple
 
 import numpy as np
-import numpy.typing as npt
 
 from exodesign.exceptions import SimulationError
+from exodesign.typing import FloatArray
 
-FloatArray = npt.NDArray[np.float64]
 Stage = Literal["calibration", "human", "mechanism", "sensor"]
 
 

@@ -8,12 +8,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
 from exodesign.device import SIDES, Side
 from exodesign.exceptions import TrialError
-
-FloatArray = npt.NDArray[np.float64]
+from exodesign.typing import FloatArray
 
 
 @dataclass(frozen=True)

@@ -16,13 +16,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
 from exodesign.device import Device, Side
 from exodesign.device.kinematics import kinematics
 from exodesign.exceptions import DeviceError
+from exodesign.typing import FloatArray
 
-FloatArray = npt.NDArray[np.float64]
 Ranges = Mapping[str, tuple[float, float]]
 
 

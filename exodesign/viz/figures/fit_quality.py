@@ -10,14 +10,12 @@ map about their mean direction, coloured by time: the covered cap, its gaps, and
 from __future__ import annotations
 
 import numpy as np
-import numpy.typing as npt
 from matplotlib.figure import Figure
 
 from exodesign.cor.result import CorFit
 from exodesign.exceptions import VisualisationError
+from exodesign.typing import FloatArray
 from exodesign.viz.palette import COR, POINTS, unit
-
-FloatArray = npt.NDArray[np.float64]
 
 
 def _moving_mean(x: FloatArray, width: int) -> FloatArray:

@@ -26,10 +26,10 @@ from scipy.spatial import ConvexHull, QhullError
 from exodesign.device import Device, Setting, Side
 from exodesign.exceptions import VisualisationError
 from exodesign.files import write_atomic
+from exodesign.typing import FloatArray
 from exodesign.viz.boxes import AdjustmentBox, adjustment_box
 from exodesign.viz.palette import AFTER, BOX, COR, KCF, POINTS, REDESIGN, unit
 
-FloatArray = npt.NDArray[np.float64]
 _AXES = {"x": 0, "y": 1, "z": 2}
 #: Axis titles of the KCF / torso directions (mm at the boundary).
 AXIS_LABELS = {"x": "anterior X (mm)", "y": "superior Y (mm)", "z": "lateral Z (mm)"}

@@ -30,9 +30,8 @@ from exodesign.redesign.explore import GrowthCurves, ParetoFront
 from exodesign.redesign.optimise import RangeDesign
 from exodesign.redesign.ranges import Ranges
 from exodesign.redesign.study import Study
+from exodesign.typing import FloatArray
 from exodesign.viz.figures.paper import save_figure
-
-FloatArray = npt.NDArray[np.float64]
 
 #: (horizontal, vertical) torso coordinates and the name of each plane.
 PLANES = (((0, 1), "sagittal"), ((2, 1), "frontal"), ((2, 0), "transverse"))

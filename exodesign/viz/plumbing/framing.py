@@ -25,10 +25,9 @@ import numpy.typing as npt
 
 from exodesign.device import Side
 from exodesign.exceptions import VisualisationError
+from exodesign.typing import FloatArray
 from exodesign.viz.palette import BACKGROUND_BOTTOM, BACKGROUND_TOP, unit
 from exodesign.viz.plumbing._meshcat import meshcat
-
-FloatArray = npt.NDArray[np.float64]
 
 #: Rotation (3, 3) from torso coordinates to meshcat world coordinates.
 TORSO_TO_MESHCAT = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])

@@ -13,10 +13,9 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
+from exodesign.typing import FloatArray
 from exodesign.viz.palette import RGB, hex_int, unit
 from exodesign.viz.plumbing._meshcat import meshcat, mg
-
-FloatArray = npt.NDArray[np.float64]
 
 
 def _flat(colour: RGB, opacity: float = 1.0, *, on_top: bool = False) -> mg.MeshBasicMaterial:

@@ -16,10 +16,10 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from exodesign.device import Device, Setting, Side
+from exodesign.typing import FloatArray
 from exodesign.viz.palette import RGB, unit
 from exodesign.viz.plumbing._meshcat import meshcat
 
-FloatArray = npt.NDArray[np.float64]
 #: Readings of one arm: ``(phi, theta, d_l)`` in rad, rad, m.
 Readings = tuple[float, float, float]
 #: Scale of translucent copies of the device (see :func:`draw_device`).

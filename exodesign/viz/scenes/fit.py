@@ -18,6 +18,7 @@ import numpy.typing as npt
 
 from exodesign.device import SIDES, Device, Setting, Side
 from exodesign.exceptions import VisualisationError
+from exodesign.typing import FloatArray
 from exodesign.viz.palette import (
     AFTER,
     AFTER_OPACITY,
@@ -32,8 +33,6 @@ from exodesign.viz.plumbing import primitives
 from exodesign.viz.plumbing.framing import View, shoulder_direction
 from exodesign.viz.scenes.device import Readings, device_configuration, draw_device, moved_joints
 from exodesign.viz.scenes.scene import Scene
-
-FloatArray = npt.NDArray[np.float64]
 
 #: Sizes of the marks, m.
 COR_RADIUS = 0.007

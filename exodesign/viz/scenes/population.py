@@ -34,8 +34,6 @@ from exodesign.viz.plumbing.framing import View, shoulder_direction
 from exodesign.viz.scenes.device import device_configuration, draw_device
 from exodesign.viz.scenes.scene import Scene
 
-FloatArray = npt.NDArray[np.float64]
-
 POINT_SIZE = 0.0045
 EDGE_RADIUS = 0.0009
 FACE_OPACITY = 0.07

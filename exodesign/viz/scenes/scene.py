@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 import numpy.typing as npt
 
 from exodesign.viz.palette import GRID, GRID_AXIS, LegendEntry
@@ -21,8 +20,6 @@ from exodesign.viz.plumbing import primitives
 from exodesign.viz.plumbing._meshcat import meshcat
 from exodesign.viz.plumbing.framing import View, frame
 from exodesign.viz.plumbing.window import visualizer
-
-FloatArray = npt.NDArray[np.float64]
 
 
 @dataclass
