@@ -151,14 +151,22 @@ def fit_sphere(points: FloatArray) -> tuple[FloatArray, float, float]:
 
 
 def _blocks(n: int) -> list[FloatArray]:
-    edges = np.linspace(0, n, N_BLOCKS + 1).astype(int)
+    edges = np.linspace(0, n, N_BLOCKS + 1).round().astype(int)
     return [np.r_[0:edges[b], edges[b + 1]:n] for b in range(N_BLOCKS)]
 
 
 def _jackknife(estimate: Callable[[FloatArray], FloatArray], n: int) -> FloatArray:
+    """Delete-a-block jackknife covariance, Hotelling-scaled.
+
+    The factor for its ``N_BLOCKS − 1`` degrees of freedom makes its 95 % χ² ellipsoid mean
+    what ``fit``'s does (:func:`exodesign.cor.covariance.hotelling_scale`).
+    """
+    from exodesign.cor.covariance import hotelling_scale
+
     est = np.array([estimate(keep) for keep in _blocks(n)])
     dev = est - est.mean(axis=0)
-    return (N_BLOCKS - 1) / N_BLOCKS * dev.T @ dev
+    k = est.shape[1] if est.ndim == 2 else 1
+    return hotelling_scale(k, N_BLOCKS - 1) * (N_BLOCKS - 1) / N_BLOCKS * dev.T @ dev
 
 
 def joint_centre(distal: FloatArray, names: tuple[str, ...], method: str = "score"
