@@ -145,3 +145,20 @@ def test_adjust_trial_keeps_its_recorded_setting(capsys: pytest.CaptureFixture[s
     assert err.count("\n") == 1 and "differs from the one right COR" in err and str(csv) in err
     assert main(["adjust", "--trial", str(csv), "--setting-mm", "width_right=10", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["setting_mm"]
+
+
+def test_a_closed_stdout_is_not_an_internal_error(monkeypatch, capsys) -> None:
+    # ``exodesign ... | head``: the reader leaves; the command ends quietly (status 141)
+    import io
+    import sys
+
+    class Closed(io.StringIO):
+        def write(self, text: str) -> int:
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def fileno(self) -> int:
+            raise ValueError("no file descriptor")
+
+    monkeypatch.setattr(sys, "stdout", Closed())
+    assert main(["simulate", "--list"]) == 141
+    assert capsys.readouterr().err == ""

@@ -59,6 +59,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("exodesign: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader of stdout went away (``exodesign ... | head``): not an error of ours.
+        # Point stdout at /dev/null so that the interpreter's final flush stays quiet.
+        import os
+
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
+        return 141
     except SystemExit as exc:  # --version, --help
         return int(exc.code or 0)
     except Exception as exc:
