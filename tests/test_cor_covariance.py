@@ -267,3 +267,15 @@ def test_fit_quality_figure(device, tmp_path):
                                   [0.0707, 0.0707, 0]]))
     with pytest.raises(VisualisationError, match="three COR components"):
         fit_quality_figure(planar)
+
+
+def test_structured_residuals_make_a_fit_doubtful():
+    from exodesign.cor.quality import FitQuality
+
+    good = dict(lag1=0.1, correlation_time=1.2, effective_samples=1500.0, n_blocks=24,
+                hotelling_scale=1.29, block_scatter=1e-5, sd_inflation=1.2,
+                discrepancy_shift=0.0, discrepancy_significant=False, noise_scale=1.0,
+                max_sd=5e-4, fully_observable=True, converged=True)
+    assert FitQuality(**good).verdict()[0] == "good"
+    word, reason = FitQuality(**{**good, "sd_inflation": 8.0}).verdict()
+    assert word == "doubtful" and "8.0x the white-noise" in reason

@@ -6,8 +6,9 @@ The verdict is one word with its reason:
   reported SD of some component exceeds :data:`UNUSABLE_SD` (20 mm, the default device's
   whole width/depth slider half-range: an adjustment cannot act on it);
 - ``doubtful``: the residuals are strongly time-correlated (fewer than
-  :data:`MIN_EFFECTIVE` effective samples), the COR moved when the model was allowed more
-  errors (:mod:`exodesign.cor.discrepancy`), the residuals are far above the assumed sensor
+  :data:`MIN_EFFECTIVE` effective samples) or structured (reported SDs above
+  :data:`INFLATION_FACTOR` times the white-noise ones), the COR moved when the model was allowed
+  more errors (:mod:`exodesign.cor.discrepancy`), the residuals are far above the assumed sensor
   noise, or some SD exceeds :data:`DOUBTFUL_SD`;
 - ``good`` otherwise.
 """
@@ -26,6 +27,9 @@ MIN_EFFECTIVE = 30.0
 """Fewer effective samples than this: residuals too correlated to trust the fit blindly."""
 NOISE_FACTOR = 3.0
 """Residuals this many times the assumed sensor noise: errors the model does not describe."""
+INFLATION_FACTOR = 3.0
+"""Reported SDs this many times the white-noise ones: structured residuals (time-correlated
+errors, soft tissue) the model does not describe; the SDs cover them, the estimate may not."""
 
 
 @dataclass(frozen=True)
@@ -85,6 +89,10 @@ class FitQuality:
         elif self.effective_samples < MIN_EFFECTIVE:
             why.append(f"residuals time-correlated (lag-1 {self.lag1:.2f}, "
                        f"{self.effective_samples:.0f} effective samples)")
+        if math.isfinite(self.sd_inflation) and self.sd_inflation > INFLATION_FACTOR and \
+                self.effective_samples >= MIN_EFFECTIVE:
+            why.append(f"structured residuals: SDs {self.sd_inflation:.1f}x the white-noise "
+                       f"ones")
         if self.discrepancy_significant:
             why.append(f"COR moves {self.discrepancy_shift * 1e3:.2f} mm with more error "
                        f"terms")
