@@ -227,11 +227,12 @@ class LInitError(ErrorSource):
         return l_init + (self.error_mm + self.sd_mm * float(rng.standard_normal())) * 1e-3
 
 
-def gauss_markov(time: FloatArray, sd: float, tau_s: float, eps: FloatArray) -> FloatArray:
-    """A stationary Gauss–Markov (AR(1) on the sample grid) series with SD ``sd``.
+def gauss_markov(time: FloatArray, sd: float, tau_s: float, eps: FloatArray,
+                 start: float | None = None) -> FloatArray:
+    """A Gauss–Markov (AR(1) on the sample grid) series with SD ``sd``.
 
     ``x_k = a_k x_{k−1} + sqrt(1 − a_k²) sd ε_k``, ``a_k = exp(−Δt_k / tau_s)``, started in its
-    stationary distribution (``x_0 = sd ε_0``).
+    stationary distribution (``x_0 = sd ε_0``) or, with ``start``, at that value.
     """
     n = time.size
     x = np.empty(n)
@@ -240,7 +241,7 @@ def gauss_markov(time: FloatArray, sd: float, tau_s: float, eps: FloatArray) -> 
     dt = np.diff(time, prepend=time[0])
     a = np.exp(-dt / tau_s)
     b = np.sqrt(1.0 - a**2) * sd
-    x[0] = sd * eps[0]
+    x[0] = sd * eps[0] if start is None else start
     for k in range(1, n):
         x[k] = a[k] * x[k - 1] + b[k] * eps[k]
     return x

@@ -24,6 +24,7 @@ import numpy as np
 from exodesign.device import Side
 from exodesign.device.chain import rotate
 from exodesign.exceptions import SimulationError
+from exodesign.simulate.errors import gauss_markov
 from exodesign.simulate.sources import ErrorSource, HumanMotion, Stage, check_magnitude
 from exodesign.typing import FloatArray
 
@@ -174,13 +175,7 @@ class SoftTissue(ErrorSource):
         n = t.size
         eps = rng.standard_normal((2, n))
         dt = np.diff(t, prepend=t[0])
-        a = np.exp(-dt / self.tau_s)
-        gamma = np.empty(n)
-        g = 0.0
-        sd = math.radians(self.gamma_deg)
-        for k in range(n):
-            g = a[k] * g + math.sqrt(1.0 - a[k] ** 2) * sd * eps[0, k]
-            gamma[k] = g
+        gamma = gauss_markov(t, math.radians(self.gamma_deg), self.tau_s, eps[0], start=0.0)
         span = float(t[-1] - t[0]) if n > 1 else 1.0
         steps = np.sqrt(dt / span) * self.slip_mm * 1e-3 * eps[1]
         steps[0] = 0.0
