@@ -35,7 +35,7 @@ import numpy as np
 from scipy.special import chdtri, fdtri
 
 from exodesign.cor.problem import Evaluation
-from exodesign.typing import FloatArray
+from exodesign.typing import FloatArray, IntArray
 
 MIN_BLOCKS = 8
 """Fewest time blocks (fewer make the Hotelling factor explode: K = 8, k = 3 gives 2.9)."""
@@ -121,6 +121,11 @@ def choose_blocks(n: int, tau: float, n_centre: int = 3) -> int:
     return max(k, n_centre + 1)
 
 
+def block_edges(n: int, n_blocks: int) -> IntArray:
+    """Edges (K + 1,) of ``n_blocks`` contiguous, nearly equal blocks of ``n`` samples."""
+    return np.linspace(0, n, n_blocks + 1).round().astype(np.int64)
+
+
 def hotelling_scale(k: int, dof: int, coverage: float = COVERAGE) -> float:
     """``T²_q(k, ν) / χ²_q(k)``: the factor that makes a χ² ellipsoid hold ``coverage``.
 
@@ -172,7 +177,7 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
     Jw = J * w[:, None]
     H = Jw.T @ J
     H = 0.5 * (H + H.T)
-    edges = np.linspace(0, n, K + 1).round().astype(int)
+    edges = block_edges(n, K)
     G = np.add.reduceat(Jw * e[:, None], edges[:-1], axis=0)
     D = np.empty((K, p))
     for b in range(K):

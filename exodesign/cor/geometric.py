@@ -16,7 +16,12 @@ from __future__ import annotations
 import numpy as np
 
 from exodesign.cor.algebraic import SphereEstimate, circle_in_plane, hyper, kasa
-from exodesign.cor.covariance import choose_blocks, correlation_time, hotelling_scale
+from exodesign.cor.covariance import (
+    block_edges,
+    choose_blocks,
+    correlation_time,
+    hotelling_scale,
+)
 from exodesign.cor.engine import MAX_SD, assemble, fit_model, initial_estimate, judge
 from exodesign.cor.losses import LINEAR, Loss, robust_noise
 from exodesign.cor.problem import FixedPoints, Layout, PointModel, evaluate
@@ -110,7 +115,7 @@ def algebraic_covariance(P: FloatArray, algo: object, est: SphereEstimate, e: Fl
     K = choose_blocks(n, tau, 3)
     if n - n // K < 4:
         return None
-    edges = np.linspace(0, n, K + 1).round().astype(int)
+    edges = block_edges(n, K)
     cs = np.empty((K, 3))
     keep = np.ones(n, dtype=bool)
     for b in range(K):

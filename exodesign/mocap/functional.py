@@ -151,7 +151,9 @@ def fit_sphere(points: FloatArray) -> tuple[FloatArray, float, float]:
 
 
 def _blocks(n: int) -> list[FloatArray]:
-    edges = np.linspace(0, n, N_BLOCKS + 1).round().astype(int)
+    from exodesign.cor.covariance import block_edges
+
+    edges = block_edges(n, N_BLOCKS)
     return [np.r_[0:edges[b], edges[b + 1]:n] for b in range(N_BLOCKS)]
 
 
