@@ -12,6 +12,7 @@ import argparse
 import math
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -54,32 +55,26 @@ def _scatter(text: str) -> tuple[float, float, float]:
     return (values[0],) * 3 if len(values) == 1 else (values[0], values[1], values[2])
 
 
-def _weights(text: str) -> dict[str, float]:
-    out: dict[str, float] = {}
-    for item in text.split(","):
-        name, sep, value = item.partition("=")
-        try:
-            w = float(value)
-        except ValueError:
-            w = float("nan")
-        if not sep or not name.strip() or not (math.isfinite(w) and w > 0):
-            raise argparse.ArgumentTypeError(f"expected NAME=WEIGHT (> 0), got {item!r}")
-        out[name.strip()] = w
-    return out
+def _positive_named(expected: str) -> Callable[[str], dict[str, float]]:
+    """A parser of ``NAME=V,...`` with every ``V`` > 0; ``expected`` names ``V`` in errors."""
+    def parse(text: str) -> dict[str, float]:
+        out: dict[str, float] = {}
+        for item in text.split(","):
+            name, sep, value = item.partition("=")
+            try:
+                v = float(value)
+            except ValueError:
+                v = float("nan")
+            if not sep or not name.strip() or not (math.isfinite(v) and v > 0):
+                raise argparse.ArgumentTypeError(f"expected NAME={expected}, got {item!r}")
+            out[name.strip()] = v
+        return out
+
+    return parse
 
 
-def _values(text: str) -> dict[str, float]:
-    out: dict[str, float] = {}
-    for item in text.split(","):
-        name, sep, value = item.partition("=")
-        try:
-            v = float(value)
-        except ValueError:
-            v = float("nan")
-        if not sep or not name.strip() or not (math.isfinite(v) and v > 0):
-            raise argparse.ArgumentTypeError(f"expected NAME=STEP (mm, > 0), got {item!r}")
-        out[name.strip()] = v
-    return out
+_weights = _positive_named("WEIGHT (> 0)")
+_values = _positive_named("STEP (mm, > 0)")
 
 
 def _spans(text: str) -> dict[str, tuple[float, float]]:
