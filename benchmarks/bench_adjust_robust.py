@@ -22,32 +22,27 @@ from pathlib import Path
 
 import numpy as np
 from environment import environment_lines
+from spiral_trials import spiral_trials
 
 from exodesign import Device
 from exodesign.adjust import recommend
 from exodesign.cor import fit_trial
-from exodesign.exceptions import FitError, SimulationError
-from exodesign.simulate import simulate_trial
+from exodesign.exceptions import FitError
 
 
 def run(mc: int) -> str:
     device = Device.default()
-    rng = np.random.default_rng(12)
     centred = {a.name: 0.0 for a in device.axes}
     o0 = device.kcf_origin(centred)["right"]
     rows: dict[str, list[tuple[bool, float, float]]] = {"reported": [], "fisher": []}
-    seed = 0
+    trials = spiral_trials(device, "field", 12)
     t0 = time.perf_counter()
     while len(rows["reported"]) < mc:
-        seed += 1
-        cor = rng.uniform(-0.025, 0.025, 3)
+        trial, truth = next(trials)
         try:
-            trial = simulate_trial(device, "right", cor, protocol="spiral", errors="field",
-                                   seed=seed, n_samples=2000, half_angle_deg=50)
             fit = fit_trial(trial, device)
-        except (SimulationError, FitError):
+        except FitError:
             continue
-        truth = trial.truth["cor_path_m"].mean(axis=0)
         variants = {"reported": fit,
                     "fisher": dataclasses.replace(fit, covariance=fit.covariance_fisher)}
         for name, f in variants.items():

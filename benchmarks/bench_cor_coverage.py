@@ -36,11 +36,11 @@ from pathlib import Path
 
 import numpy as np
 from environment import environment_lines
+from spiral_trials import spiral_trials
 
 from exodesign import Device
 from exodesign.cor import fit_trial
-from exodesign.exceptions import FitError, SimulationError
-from exodesign.simulate import simulate_trial
+from exodesign.exceptions import FitError
 
 MODELS = ("noise", "paper-3d", "field", "correlated")
 CHI2_95_3 = 7.815
@@ -65,20 +65,12 @@ def run(mc: int) -> str:
              "|---|---|---|---|---|---|---|---|"]
     t_start = time.perf_counter()
     for model in MODELS:
-        rng = np.random.default_rng(11)
         hits: dict[tuple[str, str], list[bool]] = {r: [] for r in ROWS}
         errs: dict[str, list[float]] = {"ml": [], "ml+zero": [], "geometric": [], "kasa": []}
         sds: dict[tuple[str, str], list[float]] = {r: [] for r in ROWS}
-        seed = 0
+        trials = spiral_trials(device, model, 11)
         while len(errs["ml"]) < mc:
-            cor = rng.uniform(-0.025, 0.025, 3)
-            seed += 1
-            try:
-                trial = simulate_trial(device, "right", cor, protocol="spiral", errors=model,
-                                       seed=seed, n_samples=2000, half_angle_deg=50)
-            except SimulationError:
-                continue  # the misalignment took the slide out of range: draw again
-            truth = trial.truth["cor_path_m"].mean(axis=0)
+            trial, truth = next(trials)
             try:
                 fits = {m: fit_trial(trial, device, method=m) for m in errs if m != "ml+zero"}
                 fits["ml+zero"] = fit_trial(trial, device,
