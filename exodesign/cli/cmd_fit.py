@@ -61,7 +61,6 @@ def run(args: argparse.Namespace) -> int:
     out = _file_json(result, device)
     if args.repeat:
         out = _combined(args, result, device, out)
-        out.pop("_fit")
     if staged is not None:
         from exodesign.viz.figures.fit_quality import fit_quality_figure
         from exodesign.viz.figures.paper import save_figure
@@ -111,7 +110,6 @@ def _combined(args: argparse.Namespace, first: Any, device: Any, out: dict[str, 
         if key in out:
             combined[key] = out[key]
     combined["trials"] = [{"file": str(r.path), **_file_json(r, device)} for r in results]
-    combined["_fit"] = both
     return combined
 
 

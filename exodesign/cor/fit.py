@@ -89,8 +89,7 @@ def fit_trial(trial: Trial, device: Device | None = None, *, method: str | None 
             can be fitted.
     """
     name = _method(method, DEFAULT_TRIAL_METHOD)
-    opt = (options or TrialFitOptions()).replace(**changes) if changes else \
-        (options or TrialFitOptions())
+    opt = (options or TrialFitOptions()).replace(**changes)
     dev = device if device is not None else Device.default()
     length = l_init if l_init is not None else trial.l_init
     max_sd = _or(opt.max_sd, MAX_SD)
@@ -137,8 +136,7 @@ def fit_points(points_m: npt.ArrayLike, *, method: str | None = None,
         FitError: unknown method or option, too few or degenerate points.
     """
     name = _method(method, DEFAULT_POINTS_METHOD)
-    opt = (options or PointFitOptions()).replace(**changes) if changes else \
-        (options or PointFitOptions())
+    opt = (options or PointFitOptions()).replace(**changes)
     P = np.asarray(points_m, dtype=float)
     if P.ndim != 2 or P.shape[1] != 3:
         raise FitError(f"points must be an (n, 3) array, got shape {P.shape}")

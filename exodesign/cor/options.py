@@ -42,7 +42,9 @@ def _non_negative(where: str, name: str, value: float) -> None:
 
 class _Replace:
     def replace(self, **changes: Any) -> Any:
-        """A copy with ``changes``; unknown names are refused with the valid ones listed."""
+        """A copy with ``changes`` (itself when none); unknown names are refused, valid listed."""
+        if not changes:
+            return self
         names = [f.name for f in dataclasses.fields(self)]  # type: ignore[arg-type]
         unknown = sorted(set(changes) - set(names))
         if unknown:
