@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
+from exodesign.cor.covariance import block_edges, hotelling_scale
 from exodesign.exceptions import MocapError
 from exodesign.mocap.frames import cluster_poses
 from exodesign.typing import FloatArray
@@ -151,8 +152,6 @@ def fit_sphere(points: FloatArray) -> tuple[FloatArray, float, float]:
 
 
 def _blocks(n: int) -> list[FloatArray]:
-    from exodesign.cor.covariance import block_edges
-
     edges = block_edges(n, N_BLOCKS)
     return [np.r_[0:edges[b], edges[b + 1]:n] for b in range(N_BLOCKS)]
 
@@ -163,8 +162,6 @@ def _jackknife(estimate: Callable[[FloatArray], FloatArray], n: int) -> FloatArr
     The factor for its ``N_BLOCKS − 1`` degrees of freedom makes its 95 % χ² ellipsoid mean
     what ``fit``'s does (:func:`exodesign.cor.covariance.hotelling_scale`).
     """
-    from exodesign.cor.covariance import hotelling_scale
-
     est = np.array([estimate(keep) for keep in _blocks(n)])
     dev = est - est.mean(axis=0)
     k = est.shape[1] if est.ndim == 2 else 1
