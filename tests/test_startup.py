@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import json
 import os
 import re
@@ -71,4 +72,7 @@ def test_readme_api_names_import() -> None:
     named += re.findall(r"`(exodesign\.[a-z_]+)\.([A-Za-z_]+)[`(]", text)
     assert ("exodesign.cor", "fit_segments") in named and ("exodesign.cor", "kcr_bound") in named
     for package, name in named:
-        assert hasattr(importlib.import_module(package), name), f"{package}.{name}"
+        module = importlib.import_module(package)
+        # a name, or a submodule (``exodesign.adjust.fit_json``), whatever ran before
+        assert hasattr(module, name) or importlib.util.find_spec(f"{package}.{name}"), \
+            f"{package}.{name}"
