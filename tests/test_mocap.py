@@ -242,3 +242,20 @@ def test_c3d_point_with_negative_residual_is_occluded(tmp_path):
     data = read_markers(tmp_path / "r.c3d")
     assert np.isnan(data.points[3, 1]).all()
     assert np.isfinite(np.delete(data.points.reshape(10, 3), 3 * 2 + 1, axis=0)).all()
+
+
+def test_score_covariance_coverage_catches_half_and_double():
+    # 300 seeded captures with 0.5 mm white marker noise: the 95 % ellipsoid of the
+    # Hotelling-scaled block jackknife holds the true centre in 90-98.5 % of them, a band that
+    # the same covariance halved (≈ 85 % here) or doubled (≈ 99 % here) falls out of.
+    q = []
+    for seed in range(300):
+        data, centre = synthetic_capture(n_frames=200, marker_sd=0.5e-3, seed=1000 + seed)
+        result = functional_centre(data, FRAME, DISTAL, "score")
+        e = result.centre - centre
+        q.append(float(e @ np.linalg.solve(result.covariance, e)))
+    m2 = np.asarray(q)
+    band = (0.90, 0.985)
+    assert band[0] <= float(np.mean(m2 <= 7.815)) <= band[1]
+    assert not band[0] <= float(np.mean(m2 / 0.5 <= 7.815)) <= band[1]
+    assert not band[0] <= float(np.mean(m2 / 2.0 <= 7.815)) <= band[1]
