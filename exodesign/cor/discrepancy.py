@@ -8,9 +8,13 @@ the ``l_init`` error where they were dropped), to first order (one Gauss–Newto
 extended model from the solution), and compares: the shift ``Δc`` of the centre is tested
 against its own covariance ``V_ext − V`` (a Hausman test; under the fitted model
 ``Δcᵀ (V_ext − V)⁺ Δc ~ χ²(r)``, ``r`` the rank of ``V_ext − V``). When the shift is
-significant at 90 %, the model does not describe the data: ``Δc Δcᵀ`` is added to the
-covariance (the centre could be anywhere between the two fits) and a warning says by how much
-the COR moved.
+significant at 90 %, the model does not describe the data: the centre's covariance is then
+the block jackknife of the extended model (the probes free, evaluated at the solution: how
+far the centre could move if they were estimated, as the time blocks see it) and ``Δc Δcᵀ`` is
+added to it (the centre could be anywhere between the two fits); a warning says by how much
+the COR moved. On the paper's 3D mock-up (joint play the spiral biases the same way in every
+block) this brings the coverage of the 95 % ellipsoid from 85 % to 93 %; under white noise
+the test fires in about one trial in ten and the coverage stays at 96 %.
 
 Errors no trial can determine (a theta zero offset rotates every point and the COR with them)
 are handled as "consider" parameters: with a stated SD (the sensors' zero tolerance) their
@@ -24,7 +28,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.special import chdtri
 
-from exodesign.cor.covariance import correlation_time
+from exodesign.cor.covariance import correlation_time, honest_covariance
 from exodesign.cor.problem import Layout, evaluate
 from exodesign.cor.selfcal import CalParam, candidates
 from exodesign.cor.solver import Solution
@@ -44,12 +48,16 @@ class Discrepancy(NamedTuple):
         statistic: ``Δcᵀ (V_ext − V)⁺ Δc`` (dimensionless).
         threshold: its ``χ²`` quantile at :data:`LEVEL`.
         probes: the error terms added.
+        covariance: the reported covariance (3, 3), m², of the centre with the probes free
+            (block jackknife of the extended model, :func:`~exodesign.cor.covariance.
+            honest_covariance`); ``None`` when the shift is not significant.
     """
 
     shift: FloatArray
     statistic: float
     threshold: float
     probes: tuple[str, ...]
+    covariance: FloatArray | None = None
 
     @property
     def significant(self) -> bool:
@@ -64,7 +72,7 @@ def probe_terms(kept: tuple[CalParam, ...]) -> tuple[CalParam, ...]:
 
 
 def hausman_shift(sol: Solution, extended_model: object, probes: tuple[CalParam, ...]
-                     ) -> Discrepancy | None:
+                  ) -> Discrepancy | None:
     """Refit ``extended_model`` (the fitted model plus ``probes``) from ``sol`` and test.
 
     The refit is one Gauss–Newton step from the solution (the first-order shift). The shift's
@@ -108,8 +116,11 @@ def hausman_shift(sol: Solution, extended_model: object, probes: tuple[CalParam,
     # The shift lives in the span of what the probes can move: its rank, not k, is the
     # statistic's number of degrees of freedom.
     rank = max(int(np.linalg.matrix_rank(Dv, rtol=1e-8, hermitian=True)), 1)
-    return Discrepancy(lay.B @ dz, stat, float(chdtri(rank, 1.0 - LEVEL)),
-                       tuple(p.name for p in probes))
+    threshold = float(chdtri(rank, 1.0 - LEVEL))
+    cov = None
+    if stat > threshold:
+        cov = honest_covariance(ev, sol.weights, lay.B, lay.fixed_radius is not None).centre
+    return Discrepancy(lay.B @ dz, stat, threshold, tuple(p.name for p in probes), cov)
 
 
 def consider_covariance(sol: Solution, extended_model: object, terms: tuple[CalParam, ...],

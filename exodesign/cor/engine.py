@@ -20,7 +20,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from exodesign.cor.algebraic import SphereEstimate, best_plane, circle_in_plane, hyper
-from exodesign.cor.covariance import honest_covariance, hotelling_scale
+from exodesign.cor.covariance import honest_covariance, hotelling_scale, loewner_max
 from exodesign.cor.discrepancy import Discrepancy
 from exodesign.cor.losses import LINEAR, Loss
 from exodesign.cor.observability import (
@@ -187,8 +187,9 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
     The covariance is :mod:`exodesign.cor.covariance`'s (time-series aware) unless an
     estimator brings its own ``centre_covariance`` (3, 3), m² (the algebraic fits);
     ``extra_covariance`` (3, 3), m² (errors not estimated, "consider" parameters) is added, and
-    a significant ``discrepancy`` adds its shift (:mod:`exodesign.cor.discrepancy`). The
-    white-noise covariance is kept as ``covariance_fisher``.
+    a significant ``discrepancy`` widens it to the extended model's and adds its shift
+    (:mod:`exodesign.cor.discrepancy`). The white-noise covariance is kept as
+    ``covariance_fisher``.
     """
     layout = sol.layout
     ev = sol.evaluation
@@ -205,6 +206,11 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
     honest = honest_covariance(ev, w, obs.basis, fixed_radius)
     residual_dof = int(ev.e.size) - layout.size
     cov = honest.centre.copy() if centre_covariance is None else centre_covariance.copy()
+    if centre_covariance is None and discrepancy is not None and \
+            discrepancy.covariance is not None:
+        # A significant discrepancy: the centre as uncertain as with the probes free (and at
+        # least as uncertain as without them).
+        cov = loewner_max(discrepancy.covariance, honest.centre)
     if residual_dof <= 0:
         # Exactly determined (four points for a sphere): the data say nothing about their
         # noise, so the covariance is the assumed noise's, unscaled.

@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 from exodesign.cor.algebraic import SphereEstimate
-from exodesign.cor.covariance import correlation_time
+from exodesign.cor.covariance import block_jackknife, correlation_time, hotelling_scale
 from exodesign.cor.discrepancy import consider_covariance, hausman_shift, probe_terms
 from exodesign.cor.engine import (
     MAX_SD,
@@ -440,13 +440,13 @@ def _significant(sol: Solution, params: tuple[CalParam, ...], fixed_radius: floa
     Returns the indices kept and their estimates conditioned on the dropped ones being zero.
     """
     F = _info(sol, fixed_radius)
-    s2 = _judged_variance(sol)
+    s2 = _significance_variance(sol, params, z_min)
     kappa = sol.layout.kappa(sol.x).copy()
     keep = list(range(len(params)))
     while keep:
         idx = [0, 1, 2, 3] + [4 + j for j in keep]
         Fk = F[np.ix_(idx, idx)]
-        verdict = decide(Fk, kappa[keep], tuple(params[j] for j in keep), s2, z_min)
+        verdict = decide(Fk, kappa[keep], tuple(params[j] for j in keep), s2[keep], z_min)
         if verdict is None:
             break
         i, why = verdict
@@ -460,18 +460,44 @@ def _significant(sol: Solution, params: tuple[CalParam, ...], fixed_radius: floa
     return keep, kappa[keep]
 
 
+def _significance_variance(sol: Solution, params: tuple[CalParam, ...], z_min: float
+                           ) -> FloatArray:
+    """Variance factors ``s²_j`` (m,) the significance test of each calibration term uses.
+
+    A term is kept only if it stands out against its honest uncertainty: the block-jackknife
+    variance of its estimate (:func:`~exodesign.cor.covariance.block_jackknife`, valid for
+    time-correlated residuals), scaled by the Student factor of the ``K − 1`` block degrees of
+    freedom at the test's own level (two-sided ``z_min``: with 7 degrees of freedom 3 SD
+    become 4.0), and against its white-noise SD times its ``z_factor``. With
+    ``SD_j = sqrt(s²_j / info_j)`` the test ``|κ_j| ≥ z_min · z_factor_j · SD_j`` is both
+    ``|κ_j| ≥ z_min · SD_jackknife`` and ``|κ_j| ≥ z_min · z_factor_j · SD_white``.
+
+    Under correlated sensor noise a white-noise test, even one with the variance scaled by
+    ``√τ``, keeps spurious backlash and migration terms that follow slow sensor drift: median
+    error 0.53 mm against 0.48 mm for a plain geometric fit. A real COR migration stands out
+    against its jackknife SD by 4–15× on the paper's 30° circle under ``field`` errors, a
+    spurious one under correlated noise by less than 2.5× (issue 11's figures,
+    ``benchmarks/results/cor_coverage.md``).
+    """
+    base = max(noise_variance(sol.evaluation, sol.layout.size, sol.weights), 1.0)
+    m = len(params)
+    honest = block_jackknife(sol.evaluation.jac(sol.layout), sol.evaluation.e, sol.weights,
+                             sol.layout.k)
+    jack = np.diag(honest.parameters)[-m:]
+    white = np.diag(honest.fisher)[-m:]
+    student = hotelling_scale(1, honest.n_blocks - 1, math.erf(z_min / math.sqrt(2.0)))
+    inflation = student * np.divide(jack, white, out=np.ones(m), where=white > 0)
+    factor2 = np.array([p.z_factor for p in params]) ** 2
+    return base * np.maximum(inflation, factor2) / factor2
+
+
 def _judged_variance(sol: Solution) -> float:
-    """Variance factor the calibration tests judge with: ``max(s², 1) · √τ``.
+    """Variance factor the observability screen judges with: ``max(s², 1) · √τ``.
 
     ``τ`` is the residuals' integrated autocorrelation time (:mod:`exodesign.cor.covariance`):
-    time-correlated residuals carry fewer independent samples, so a parameter must stand out
-    further to be kept (under correlated sensor noise a white-noise test keeps spurious backlash
-    and migration terms: median error 0.88 mm against 0.48 for a geometric fit). The full ``τ``
-    is the variance inflation of a mean, but it over-penalises periodic motions, whose residual
-    autocorrelation stays positive over a whole lap: on the paper's 30° circle under ``field``
-    errors it dropped a real COR migration in half the trials (mean error 13.4 mm against
-    4.9 mm). ``√τ`` keeps the migration there and most of the gain on correlated noise
-    (0.53 mm); ``benchmarks/results/cor_coverage.md`` has the figures.
+    time-correlated residuals carry fewer independent samples, so a term must be determined
+    more tightly to count as observable. Its significance is judged against its block-jackknife
+    SD (:func:`_significance_variance`).
     """
     s2 = max(noise_variance(sol.evaluation, sol.layout.size, sol.weights), 1.0)
     tau, _ = correlation_time(sol.weights * sol.evaluation.e)
