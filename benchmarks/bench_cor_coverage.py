@@ -64,6 +64,7 @@ def run(mc: int) -> str:
              "median SD mm | trials |",
              "|---|---|---|---|---|---|---|---|"]
     t_start = time.perf_counter()
+    paired: list[str] = []
     for model in MODELS:
         hits: dict[tuple[str, str], list[bool]] = {r: [] for r in ROWS}
         errs: dict[str, list[float]] = {"ml": [], "ml+zero": [], "geometric": [], "kasa": []}
@@ -97,7 +98,16 @@ def run(mc: int) -> str:
             lines.append(f"| {model} | {m} | {label} | {100 * p:.1f} % ± {100 * se:.1f} | "
                          f"{np.median(e):.3f} | {np.percentile(e, 90):.3f} | "
                          f"{np.median(sds[(m, which)]):.3f} | {h.size} |")
+        d = np.asarray(errs["ml"]) - np.asarray(errs["geometric"])
+        paired.append(f"| {model} | {d.mean():+.4f} ± {d.std(ddof=1) / math.sqrt(d.size):.4f} | "
+                      f"{np.median(d):+.4f} | {100 * np.mean(d < 0):.1f} % | "
+                      f"{100 * np.mean(d > 0):.1f} % |")
         print(f"{model}: done ({time.perf_counter() - t_start:.0f} s)", file=sys.stderr)
+    lines += ["", "Default (`ml`) against a plain geometric fit, paired on the same trials "
+              "(error difference ml − geometric, mm; negative: the default is closer to the "
+              "truth):", "",
+              "| errors | mean difference ± SE | median difference | ml closer | "
+              "geometric closer |", "|---|---|---|---|---|", *paired]
     lines += ["", f"Run time {time.perf_counter() - t_start:.0f} s."]
     if mc == 200:
         lines += ["", BEFORE_ISSUE_11]
