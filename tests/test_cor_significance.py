@@ -98,6 +98,59 @@ def test_joint_play_is_found_and_halves_the_error(device):
     assert np.median(err) < 0.5 * np.median(err_old)
 
 
+def delayed_slide_readings(rng: np.random.Generator, n: int, delay_s: float, back: bool
+                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(readings (n, 3), times (n,) s, centre): the slide reads the contact ``delay_s`` late.
+
+    A spiral (out, and with ``back`` out and back along it, turning the other way) at 100 Hz;
+    the slide reading at ``t`` is the exact slide of the pose at ``t − delay_s``.
+    """
+    centre = rng.uniform(-0.02, 0.02, 3)
+    t = np.arange(n) * 0.01
+    w0 = rng.uniform(0, 2 * np.pi)
+
+    def angles(time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        s = np.clip(time / t[-1], 0.0, 1.0)
+        u = 1.0 - np.abs(2.0 * s - 1.0) if back else s
+        a = np.radians(5.0 + 40.0 * u)
+        w = 2 * np.pi * (2.5 if back else 4.0) * u + w0
+        return a * np.sin(w), np.radians(20.0) + a * np.cos(w)
+
+    phi, theta = angles(t)
+    dl = slide(*angles(t - delay_s), centre, 0.175)
+    white = np.array([math.radians(0.1), math.radians(0.1), 1e-4])
+    return np.stack([phi, theta, dl], axis=1) + white * rng.standard_normal((n, 3)), t, centre
+
+
+def test_slide_lag_is_measured_where_the_motion_turns_back(device):
+    rng = np.random.default_rng(9)
+    no_lag = (*OLD_DEFAULTS, "backlash_phi", "backlash_theta")
+    for _ in range(5):
+        r, t, centre = delayed_slide_readings(rng, 2000, 0.06, back=True)
+        fit = fit_ml(device, "right", r, l_init=L_INIT, time=t)
+        plain = fit_ml(device, "right", r, l_init=L_INIT, time=t, calibrate=no_lag)
+        assert fit.calibration["lag_dl"] == pytest.approx(0.06, abs=0.005)
+        # Out and back, the lag's rotations of the COR cancel, but the plain fit's residuals
+        # follow the motion (correlation time ~50 samples) and its SDs are ~1 mm; modelled,
+        # the residuals are nearly white again and the SDs a few tenths of a millimetre.
+        assert fit.error(centre) < 2e-4
+        assert plain.quality.correlation_time > 5.0 * fit.quality.correlation_time
+        assert np.sqrt(np.trace(fit.covariance)) < 0.2 * np.sqrt(np.trace(plain.covariance))
+        assert fit.to_json()["calibration"]["lag_dl_ms"] == pytest.approx(60.0, abs=5.0)
+
+
+def test_slide_lag_on_a_one_way_spiral_is_not_told_from_the_cor(device):
+    # Circling one way, a lag is (to first order) a rotation of the COR about the motion's
+    # axis: the fit cannot see it and says why; the COR is off by about a millimetre.
+    rng = np.random.default_rng(10)
+    r, t, centre = delayed_slide_readings(rng, 2000, 0.06, back=False)
+    fit = fit_ml(device, "right", r, l_init=L_INIT, time=t)
+    assert "lag_dl" not in fit.calibration
+    assert fit.calibration_dropped["lag_dl"].startswith(("too uncertain", "not significant"))
+    without_times = fit_ml(device, "right", r, l_init=L_INIT)
+    assert without_times.calibration_dropped["lag_dl"] == "no sample times"
+
+
 def _squared_distances(device, errors: str, calibrate: str, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     q = []

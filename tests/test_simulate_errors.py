@@ -165,7 +165,7 @@ def test_sources_apply_in_stage_order_whatever_the_listing(device):
 
 def test_presets_table(device):
     assert list(ERROR_PRESETS) == ["none", "noise", "paper-2d", "paper-3d", "field",
-                                   "correlated"]
+                                   "correlated", "cuff-lag"]
     assert all(m.description for m in ERROR_PRESETS.values())
     assert ERROR_PRESETS["none"].sources == ()
     noise = ERROR_PRESETS["noise"]
@@ -214,3 +214,25 @@ def test_correlated_noise_is_gauss_markov(device):
     assert float(np.corrcoef(e[:-1], e[1:])[0, 1]) > 0.9
     with pytest.raises(SimulationError, match="tau_s"):
         CorrelatedNoise(tau_s=0.0)
+
+
+def test_slide_lag_is_a_first_order_lag(device):
+    from exodesign.simulate import SlideLag
+    from exodesign.simulate.errors import first_order_lag
+
+    t = np.arange(1000) / 100.0
+    y = first_order_lag(t, 3.0 * t, 0.05)  # a ramp: behind by a fixed delay once settled
+    a = math.exp(-0.01 / 0.05)
+    delay = a * 0.01 / (1 - a)  # of the sampled lag: tau - dt/2 to second order
+    assert delay == pytest.approx(0.05 - 0.005, abs=2e-4)
+    np.testing.assert_allclose(y[100:], 3.0 * (t[100:] - delay), atol=1e-9)
+    assert y[0] == 0.0
+    clean = simulate_trial(device, "right", [0.01, 0, 0], errors="none", seed=3,
+                           n_samples=2000)
+    lagged = simulate_trial(device, "right", [0.01, 0, 0], errors=SlideLag(tau_ms=50.0),
+                            seed=3, n_samples=2000)
+    np.testing.assert_array_equal(lagged.phi, clean.phi)  # the angles are not touched
+    np.testing.assert_allclose(lagged.d_l, first_order_lag(clean.time, clean.d_l, 0.05),
+                               atol=1e-15)
+    with pytest.raises(SimulationError, match="tau_ms"):
+        SlideLag(tau_ms=0.0)

@@ -41,8 +41,8 @@ def test_frame_is_orthonormal_and_oriented():
 
 
 def test_registry_has_described_protocols_and_builds_by_name():
-    assert set(PROTOCOLS) == {"paper-circle", "cap", "spiral", "figure-eight", "planar",
-                              "segments", "cone"}
+    assert set(PROTOCOLS) == {"paper-circle", "cap", "spiral", "spiral-return",
+                              "figure-eight", "planar", "segments", "cone"}
     assert all(cls.description for cls in PROTOCOLS.values())
     p = make_protocol("cap", half_angle_deg=25.0)
     assert isinstance(p, Cap) and p.params()["half_angle_deg"] == 25.0
@@ -149,3 +149,16 @@ def test_paper_grid_3d():
     assert sorted(set(np.round(paper_grid_3d(y_mm=(0, -5))[:, 1] * 1e3, 9))) == [-5, 0]
     with pytest.raises(SimulationError, match="repetitions must be an integer >= 1"):
         list(grid_runs(g, 0))
+
+
+def test_spiral_return_retraces_the_spiral_turning_the_other_way():
+    m = make_protocol("spiral-return", half_angle_deg=40.0, turns=2.0).motion(S, FRAME)
+    w = m.directions
+    np.testing.assert_allclose(w, w[::-1], atol=1e-12)  # out and back along the same path
+    assert angle_from_start(w).max() == pytest.approx(40.0, abs=0.05)
+    assert angle_from_start(w[[0, -1]]).max() < 1e-6
+    # Turning sense (about the start direction): one way out, the other way back.
+    cross = np.einsum("ij,j->i", np.cross(w[:-1] - FRAME.start, w[1:] - FRAME.start),
+                      FRAME.start)
+    half = S.size // 2
+    assert np.sign(np.median(cross[10:half - 10])) == -np.sign(np.median(cross[half + 10:-10]))

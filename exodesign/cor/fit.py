@@ -108,7 +108,7 @@ def fit_trial(trial: Trial, device: Device | None = None, *, method: str | None 
                       fixed_calibration=None if opt.fixed_calibration is None
                       else dict(opt.fixed_calibration),
                       start=_start(opt.start_centre, opt.fixed_radius),
-                      zero_sd=math.radians(opt.zero_sd_deg))
+                      zero_sd=math.radians(opt.zero_sd_deg), time=trial.time)
     # The point fits do not weight the points, but what the motion determines is judged with
     # the trial's sensor noise (propagated through the chain), as for the ML fit.
     noise = ReadingModel(dev, trial.side, r, length, sigma)

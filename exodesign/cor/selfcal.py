@@ -1,4 +1,4 @@
-"""Self-calibration: sensor zero offsets, backlash, ``l_init`` error and COR migration.
+"""Self-calibration: sensor zero offsets, backlash, slide lag, ``l_init`` error, COR migration.
 
 Each parameter changes the readings before they become contact points,
 ``r_i' = r_i + D_i κ`` (``r = (phi, theta, d_l)``, ``D_i`` (3, m)):
@@ -10,6 +10,15 @@ Each parameter changes the readings before they become contact points,
 - ``backlash_<ch>`` ``b`` (full dead-band width, rad or m): the reading lags the motion by
   ``b / 2``, ``true = reading + (b / 2) s_i`` with ``s_i`` the direction of motion of that
   channel (+1, −1, or 0 while it is not clearly moving); ``D = (s_i / 2) e_ch``.
+- ``lag_dl`` ``λ`` (s, shown in ms): the slide follows the arm late, through the compliance
+  and damping of the cuff on the soft tissue (or a filter or skew of the DAQ channel):
+  ``reading(t) = true(t − λ)``, so ``true = reading + λ v_i`` with ``v_i`` the slide's velocity
+  (from the slide path the sphere predicts, smoothed; needs the sample times); ``D = v_i e_dl``.
+  Either sign is accepted (a DAQ skew can lead). A 50 ms first-order lag on a 50° spiral
+  moves a plain fit's COR by about 1 mm; the lag is told apart from the COR by its velocity
+  profile. (A cuff that sags with the gravity load, a slide offset proportional to the arm's
+  vertical component, is not: to first order it is the COR moved along the vertical, and no
+  trial can separate the two.)
 - ``migration_<axis>`` ``m_k`` (m/rad, shown in mm/deg): the COR moves with arm elevation,
   ``c_i = c0 + m (e_i − ē)`` (:mod:`exodesign.cor.migration`); it changes no reading
   (``D = 0``) but moves the points relative to the centre, ``∂p_i/∂m_k = −(e_i − ē) ê_k``.
@@ -56,9 +65,9 @@ class CalParam:
         name: its name (``backlash_dl``).
         channel: reading it acts on: 0 ``phi``, 1 ``theta``, 2 ``d_l``; −1 for none
             (migration moves the centre, not a reading).
-        kind: ``offset``, ``backlash``, ``l_init`` or ``migration``.
+        kind: ``offset``, ``backlash``, ``lag``, ``l_init`` or ``migration``.
         max_sd: largest SD (SI) at which it still counts as observable.
-        unit: display unit (``deg``, ``mm`` or ``mm_per_deg``).
+        unit: display unit (``deg``, ``mm``, ``ms`` or ``mm_per_deg``).
         axis: the KCF axis (0 x, 1 y, 2 z) a migration component moves the centre along.
         z_factor: factor on the significance threshold ``z_min`` for this parameter (the
             three migration components are tested together, and a false one costs the
@@ -70,9 +79,9 @@ class CalParam:
 
     name: str
     channel: int
-    kind: Literal["offset", "backlash", "l_init", "migration"]
+    kind: Literal["offset", "backlash", "lag", "l_init", "migration"]
     max_sd: float
-    unit: Literal["deg", "mm", "mm_per_deg"]
+    unit: Literal["deg", "mm", "ms", "mm_per_deg"]
     axis: int = -1
     z_factor: float = 1.0
     min_separation: float = CONFOUNDED
@@ -84,7 +93,7 @@ class CalParam:
             return 180.0 / math.pi
         if self.unit == "mm_per_deg":
             return 1e3 * math.pi / 180.0
-        return 1e3
+        return 1e3  # mm from m, ms from s
 
 
 CATALOGUE: dict[str, CalParam] = {p.name: p for p in (
@@ -94,6 +103,7 @@ CATALOGUE: dict[str, CalParam] = {p.name: p for p in (
     CalParam("phi_offset", 0, "offset", math.radians(1.0), "deg"),
     CalParam("theta_offset", 1, "offset", math.radians(1.0), "deg"),
     CalParam("l_init_error", 2, "l_init", 2.0e-3, "mm"),
+    CalParam("lag_dl", 2, "lag", 0.02, "ms"),
     CalParam("migration_x", -1, "migration", MIGRATION_MAX_SD, "mm_per_deg", 0,
              MIGRATION_Z_FACTOR, MIGRATION_MIN_SEPARATION),
     CalParam("migration_y", -1, "migration", MIGRATION_MAX_SD, "mm_per_deg", 1,
@@ -104,10 +114,11 @@ CATALOGUE: dict[str, CalParam] = {p.name: p for p in (
 MIGRATION = ("migration_x", "migration_y", "migration_z")
 """The migration rate's components (KCF axes), in the catalogue's order."""
 DEFAULT_CANDIDATES = ("backlash_dl", "l_init_error", "theta_offset", "backlash_phi",
-                      "backlash_theta", *MIGRATION)
+                      "backlash_theta", "lag_dl", *MIGRATION)
 """What ``"auto"`` tries: the slide backlash, the ``l_init`` error, the theta offset (which
 the default device always rejects as confounded, kept to show the logic), the play of the two
-angle joints and the three components of the COR migration with elevation. The phi offset is
+angle joints, the slide lag (where the trial has sample times) and the three components of
+the COR migration with elevation. The phi offset is
 available by name. The angle play joined in issue 11, once significance was judged against
 the block-jackknife SD: on the paper's 3D mock-up it halves the median COR error (0.080 →
 0.052 mm over 200 spirals), and it is kept in 1 of 200 pure-noise trials."""
@@ -283,13 +294,26 @@ def slide_backlash_regressor(true_dl: FloatArray, dl: FloatArray,
     return q
 
 
+def slide_velocity(path: FloatArray, time: FloatArray) -> FloatArray:
+    """The slide's velocity (n,) m/s along a path (n,) m at the sample times (n,) s.
+
+    The path is smoothed (:func:`smooth`), then differentiated (second-order differences).
+    """
+    if path.size < 3:
+        return np.zeros_like(path)
+    return np.gradient(smooth(path), time)
+
+
 def design(params: tuple[CalParam, ...], readings: FloatArray, sigma: FloatArray,
-           true_dl: FloatArray | None = None, slide_width: float | None = None) -> FloatArray:
+           true_dl: FloatArray | None = None, slide_width: float | None = None,
+           time: FloatArray | None = None) -> FloatArray:
     """``D`` (n, 3, m): reading change per unit of each parameter (see the module docstring).
 
     With ``true_dl`` (the slide path a first sphere fit predicts), the slide backlash uses
     :func:`slide_backlash_regressor` (with ``slide_width``, m, as its width when given);
-    otherwise every backlash uses the detected directions of motion of its own readings.
+    otherwise every backlash uses the detected directions of motion of its own readings. The
+    slide lag needs the sample times ``time`` (n,) s (without them its column is zero) and
+    uses the velocity of ``true_dl`` (else of the slide readings).
     """
     n = readings.shape[0]
     D = np.zeros((n, 3, len(params)))
@@ -303,6 +327,9 @@ def design(params: tuple[CalParam, ...], readings: FloatArray, sigma: FloatArray
             D[:, p.channel, j] = -1.0
         elif p.kind == "l_init":
             D[:, p.channel, j] = 1.0
+        elif p.kind == "lag":
+            if time is not None:
+                D[:, 2, j] = slide_velocity(readings[:, 2], time)
         elif p.channel == 2 and true_dl is not None:
             D[:, 2, j] = 0.5 * slide_backlash_regressor(true_dl, readings[:, 2], slide_width)
         else:

@@ -78,12 +78,13 @@ class ReadingModel:
             from the path).
         migration_centre: the centre (3,) m the arm elevation of the migration regressor is
             measured from (:mod:`exodesign.cor.migration`; default: the KCF origin).
+        time: sample times (n,) s, for the slide lag regressor (``None``: no lag column).
     """
 
     def __init__(self, device: Device, side: Side, readings: FloatArray, l_init: float | None,
                  sigma: FloatArray, params: tuple[CalParam, ...] = (),
                  true_dl: FloatArray | None = None, slide_width: float | None = None,
-                 migration_centre: FloatArray | None = None,
+                 migration_centre: FloatArray | None = None, time: FloatArray | None = None,
                  _base: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None,
                  _cache: dict[str, FloatArray] | None = None,
                  _migration: FloatArray | None = None) -> None:
@@ -93,6 +94,7 @@ class ReadingModel:
         self.l_init = l_init
         self.sigma = np.asarray(sigma, dtype=float)
         self.params = params
+        self.time = None if time is None else np.asarray(time, dtype=float)
         r = self.readings
         if _base is None:
             p0, J0 = device.contact_jacobian(side, r[:, 0], r[:, 1], r[:, 2], l_init)
@@ -111,7 +113,7 @@ class ReadingModel:
                 continue
             if p.name not in self._cache:
                 self._cache[p.name] = design((p,), r, self.sigma, true_dl,
-                                             slide_width)[:, :, 0]
+                                             slide_width, self.time)[:, :, 0]
             cols.append(self._cache[p.name])
         self.D = np.stack(cols, axis=2) if cols else np.zeros((r.shape[0], 3, 0))
         # Each parameter moves one reading channel: dp/dκ_j = J[:, :, ch] D[:, ch, j]. Stored
@@ -144,7 +146,7 @@ class ReadingModel:
         return ReadingModel(self.device, self.side, self.readings, self.l_init, self.sigma,
                             params, self.true_dl if same else true_dl, slide_width,
                             migration_centre if new_mig else self.migration_centre,
-                            _base=self._base, _cache=self._cache if same else None,
+                            self.time, _base=self._base, _cache=self._cache if same else None,
                             _migration=None if new_mig else self._migration)
 
     @property
@@ -229,12 +231,16 @@ class ReadingModel:
         return out
 
 
+LATE_KINDS = ("lag",)
+"""Calibration kinds tried after the others are settled (:func:`_forward_step`)."""
+
+
 def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | None = None,
            sigma: FloatArray | None = None, calibrate: str | tuple[str, ...] | None = "auto",
            loss: Loss = LINEAR, max_sd: float = MAX_SD, z_min: float = Z_MIN,
            method: str = "ml", start: SphereEstimate | None = None,
            fixed_radius: float | None = None, fixed_calibration: dict[str, float] | None = None,
-           zero_sd: float = 0.0) -> CorFit:
+           zero_sd: float = 0.0, time: FloatArray | None = None) -> CorFit:
     """Maximum-likelihood COR from readings, with self-calibration where the data allow it.
 
     Args:
@@ -254,12 +260,17 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         fixed_calibration: apply these calibration values (name → SI) and do not estimate any.
         zero_sd: SD (rad) of the angle sensors' zeros; the bias of the offsets not estimated
             enters the covariance (:func:`~exodesign.cor.discrepancy.consider_covariance`).
+        time: sample times (n,) s, increasing (the slide lag needs them; ``None``: not tried).
 
     Returns:
         The fit (centre in the arm's KCF).
     """
     sig = sensor_sigma() if sigma is None else np.asarray(sigma, dtype=float)
     r = np.asarray(readings, dtype=float)
+    t = None if time is None else np.asarray(time, dtype=float).reshape(-1)
+    if t is not None and (t.size != r.shape[0] or not np.all(np.isfinite(t))
+                          or np.any(np.diff(t) <= 0)):
+        raise FitError(f"time must be {r.shape[0]} finite, strictly increasing sample times (s)")
     notes: list[str] = []
     if fixed_calibration:
         params = candidates(tuple(fixed_calibration))
@@ -267,8 +278,8 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
             raise FitError("fixed_calibration: a COR migration cannot be held fixed (it is not "
                            "a reading correction); fit it, or leave it out")
         kap = np.array([fixed_calibration[p.name] for p in params])
-        r = ReadingModel(device, side, r, l_init, sig, params).corrected(kap)
-    base = ReadingModel(device, side, r, l_init, sig)
+        r = ReadingModel(device, side, r, l_init, sig, params, time=t).corrected(kap)
+    base = ReadingModel(device, side, r, l_init, sig, time=t)
     if start is None:
         # Geometric least squares first: a robust start for the weighted problem.
         geo, _ = fit_model(FixedPoints(base.p0), initial_estimate(base.p0, max_sd, base),
@@ -294,11 +305,15 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         for p in params:
             if p.kind == "migration" and no_migration:
                 dropped[p.name] = no_migration
+            elif p.kind == "lag" and t is None:
+                dropped[p.name] = "no sample times"
             elif np.any(base.with_params((p,)).dP0):
                 live.append(p)
             else:
                 dropped[p.name] = "no motion of that sensor in this trial"
         params = tuple(live)
+    late = tuple(p for p in params if p.kind in LATE_KINDS)
+    params = tuple(p for p in params if p.kind not in LATE_KINDS)
     if params:
         params = _observable_params(base, params, sol, fixed_radius, dropped)
     if params:
@@ -319,6 +334,10 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
             if any(p.name == "backlash_dl" or p.kind == "migration" for p in model.params):
                 sol, obs, model = _refine_regressors(model, sol, obs, loss, noise, max_sd,
                                                      fixed_radius)
+    if late:
+        sol, obs, model = _forward_step(model, sol, obs, late, loss=loss, noise=noise,
+                                        max_sd=max_sd, fixed_radius=fixed_radius, z_min=z_min,
+                                        dropped=dropped)
     disc = None
     # Only where the whole COR is determined: on a circle or a plane the probes are nearly
     # confounded with the missing direction and their one-step shift means nothing.
@@ -340,6 +359,41 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
                     extra_covariance=zero_cov,
                     cal_names=tuple(p.name for p in model.params), cal_dropped=dropped,
                     discrepancy=disc)
+
+
+def _forward_step(model: ReadingModel, sol: Solution, obs: Observability,
+                  late: tuple[CalParam, ...], *, loss: Loss, noise: float, max_sd: float,
+                  fixed_radius: float | None, z_min: float, dropped: dict[str, str]
+                  ) -> tuple[Solution, Observability, ReadingModel]:
+    """Try each of the ``late`` terms on top of the selected model, one at a time.
+
+    A term is kept when it passes :func:`_significant` in the model with it; terms kept before
+    that then fail (they stood in for it) are dropped. Tried jointly with the others from the
+    start instead, a term that is nearly confounded with them on the motion (the slide lag
+    with the slide backlash; on a one-way spiral, with a rotation of the COR) inflates their
+    SDs and pushes out terms the data do determine.
+    """
+    for p in late:
+        params = (*model.params, p)
+        extended = model.with_params(params)
+        kappa0 = np.concatenate([sol.layout.kappa(sol.x), [0.0]])
+        sol_ext, obs_ext = fit_model(extended, _sphere(sol), kappa0, loss=loss, noise=noise,
+                                     max_sd=max_sd, fixed_radius=fixed_radius)
+        why: dict[str, str] = {}
+        keep, kappa = _significant(sol_ext, params, fixed_radius, z_min, why)
+        if len(params) - 1 not in keep:
+            dropped[p.name] = why[p.name]
+            continue
+        # The term stands: terms that only stood in for it (a slide backlash or a migration
+        # mimicking a lag) now fail their test and go.
+        for name, reason in why.items():
+            dropped[name] = f"{reason}, once {p.name} is modelled"
+        sol, obs, model = sol_ext, obs_ext, extended
+        if len(keep) < len(params):
+            model = extended.with_params(tuple(params[j] for j in keep))
+            sol, obs = fit_model(model, _sphere(sol_ext), kappa, loss=loss, noise=noise,
+                                 max_sd=max_sd, fixed_radius=fixed_radius)
+    return sol, obs, model
 
 
 def _refine_regressors(model: ReadingModel, sol: Solution, obs: Observability, loss: Loss,

@@ -18,6 +18,7 @@ if TYPE_CHECKING:
         JointPlay,
         LInitError,
         Quantisation,
+        SlideLag,
         SlideNoise,
         ZeroOffset,
         play_operator,
@@ -43,6 +44,7 @@ if TYPE_CHECKING:
         Protocol,
         Segments,
         Spiral,
+        SpiralReturn,
         make_protocol,
     )
     from exodesign.simulate.shoulder import Migration, SoftTissue, StartPose
@@ -56,7 +58,7 @@ if TYPE_CHECKING:
 
 __getattr__, __dir__ = lazy_exports(__name__, {
     "errors": ("AngleNoise", "Backlash", "CorrelatedNoise", "JointPlay", "LInitError",
-        "Quantisation",
+        "Quantisation", "SlideLag",
         "SlideNoise", "ZeroOffset", "play_operator"),
     "grids": ("PAPER_2D_REPETITIONS", "GridRun", "grid_runs", "paper_grid_2d",
         "paper_grid_3d"),
@@ -64,7 +66,7 @@ __getattr__, __dir__ = lazy_exports(__name__, {
     "presets": ("DEFAULT_ERRORS", "ERROR_PRESETS", "error_model"),
     "protocols": ("DEFAULT_PROTOCOL", "PAPER_MOCKUPS", "PROTOCOLS", "Cap", "Cone",
         "FigureEight", "PaperCircle", "Planar", "Protocol", "Segments", "Spiral",
-        "make_protocol"),
+        "SpiralReturn", "make_protocol"),
     "shoulder": ("Migration", "SoftTissue", "StartPose"),
     "simulator": ("DEFAULT_N_SAMPLES", "DEFAULT_RATE_HZ", "csv_truth", "simulate_trial"),
     "sources": ("ErrorModel", "ErrorSource", "HumanMotion", "Readings"),
@@ -100,9 +102,11 @@ __all__ = [
     "Quantisation",
     "Readings",
     "Segments",
+    "SlideLag",
     "SlideNoise",
     "SoftTissue",
     "Spiral",
+    "SpiralReturn",
     "StartPose",
     "ZeroOffset",
     "csv_truth",

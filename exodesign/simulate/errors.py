@@ -11,6 +11,8 @@ Mechanism stage (applied first, to the true readings):
     stands still until the input has crossed the band. Moving up and moving down through the
     same true value therefore read ``b`` apart (a hysteresis of width ``b``). The output starts
     centred in the band.
+    :class:`SlideLag` (applied before them): the slide follows the arm through a compliant,
+    damped cuff, a first-order lag.
 Calibration stage:
     :class:`LInitError`: the trial states the design ``l_init``; the truth differs.
 Sensor stage (applied in this order):
@@ -139,6 +141,54 @@ class Backlash(ErrorSource):
                          notes: dict[str, Any]) -> Readings:
         """Pass ``d_l`` through the dead band."""
         return readings._replace(d_l=play_operator(readings.d_l, self.width_mm * 1e-3))
+
+
+def first_order_lag(time: FloatArray, x: FloatArray, tau_s: float) -> FloatArray:
+    """``x`` (n,) through a first-order lag of time constant ``tau_s`` s, starting at ``x[0]``.
+
+    ``y_k = a_k y_{k−1} + (1 − a_k) x_k`` with ``a_k = exp(−Δt_k / tau_s)``; for motions slow
+    against ``tau_s`` this is ``x`` delayed by ``tau_s``.
+    """
+    y = np.empty_like(x)
+    if x.size == 0:
+        return y
+    a = np.exp(-np.diff(time, prepend=time[0]) / tau_s)
+    cur = float(x[0])
+    for k, (ak, xk) in enumerate(zip(a.tolist(), x.tolist(), strict=True)):
+        cur = ak * cur + (1.0 - ak) * xk
+        y[k] = cur
+    return y
+
+
+@dataclass(frozen=True)
+class SlideLag(ErrorSource):
+    """The slide lags the arm: a compliant, damped cuff on soft tissue (a first-order lag).
+
+    The cuff couples the interface to the arm through the tissue's stiffness and damping, so
+    the slide follows the contact's true path late, with time constant ``tau_ms``; a filtered
+    or skewed DAQ channel does the same. With 50 ms the default spiral's COR moves by about
+    1 mm while its residuals show nothing (a one-way circling motion turns a lag into a
+    rotation of the COR about the motion's axis): ``spiral-return`` or ``figure-eight``
+    measure it (``lag_dl``, :mod:`exodesign.cor.selfcal`).
+    """
+
+    kind: ClassVar[str] = "slide-lag"
+    order: ClassVar[int] = 29
+    stage: ClassVar[Stage] = "mechanism"
+    tau_ms: float = 50.0
+
+    def __post_init__(self) -> None:
+        check_magnitude(self.kind, "tau_ms", self.tau_ms)
+        if self.tau_ms <= 0:
+            raise SimulationError(f"error source {self.kind!r}: tau_ms must be > 0, got "
+                                  f"{self.tau_ms!r}")
+
+    def perturb_readings(self, readings: Readings, time: FloatArray, rng: np.random.Generator,
+                         notes: dict[str, Any]) -> Readings:
+        """Pass ``d_l`` through the lag."""
+        t = np.asarray(time, dtype=float)
+        return readings._replace(d_l=first_order_lag(t, np.asarray(readings.d_l, dtype=float),
+                                                     self.tau_ms * 1e-3))
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,7 @@ from exodesign.simulate.errors import (
     JointPlay,
     LInitError,
     Quantisation,
+    SlideLag,
     SlideNoise,
     ZeroOffset,
 )
@@ -93,6 +94,12 @@ ERROR_PRESETS: dict[str, ErrorModel] = {
             CorrelatedNoise(phi_deg=0.3, theta_deg=0.3, dl_mm=0.3, tau_s=0.5),
         ), "time-correlated sensor noise: Gauss-Markov 0.3°/0.3 mm with 0.5 s correlation "
            "time on every reading, over 0.1°/0.1 mm white noise"),
+        ErrorModel("cuff-lag", (
+            AngleNoise(phi_deg=0.2, theta_deg=0.2),
+            SlideNoise(sd_mm=0.2),
+            SlideLag(tau_ms=50.0),
+        ), "white sensor noise and a compliant cuff: the slide follows the arm with a 50 ms "
+           "first-order lag"),
     )
 }
 """Preset name → error model; each has a one-line ``description``."""

@@ -171,6 +171,34 @@ class Spiral(Protocol):
 
 
 @dataclass(frozen=True, kw_only=True)
+class SpiralReturn(Protocol):
+    """The spiral out to the rim and back along it to the start, turning the other way.
+
+    ``u(s) = 1 − |2 s − 1|`` (0 → 1 → 0), ``rho = half_angle × u``, azimuth
+    ``psi = 2π × turns × u``: ``turns`` turns each way. On a one-way spiral or circle a lag of
+    the slide behind the arm (a compliant cuff, a filtered channel) is, to first order, a
+    rotation of the COR about the motion's axis, and no fit can tell the two apart; turning
+    back reverses that rotation, so the lag is measured and the COR freed of it.
+    """
+
+    name: ClassVar[str] = "spiral-return"
+    description: ClassVar[str] = ("a spiral out to the rim and back, turning the other way "
+                                  "(a slide lag becomes measurable)")
+    half_angle_deg: float = 50.0
+    turns: float = 2.5
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check(self.name, "half_angle_deg", self.half_angle_deg, 1, 89)
+        _check(self.name, "turns", self.turns, 0.5, 1000)
+
+    def _motion(self, s: FloatArray, frame: ArmFrame) -> Motion:
+        u = 1.0 - np.abs(2.0 * s - 1.0)
+        rho = math.radians(self.half_angle_deg) * u
+        return self._one_segment(frame.polar(rho, 2 * np.pi * self.turns * u))
+
+
+@dataclass(frozen=True, kw_only=True)
 class FigureEight(Protocol):
     """A figure-eight (1:2 Lissajous curve) centred on the start direction.
 
@@ -319,7 +347,8 @@ class Segments(Protocol):
 
 
 PROTOCOLS: dict[str, type[Protocol]] = {
-    p.name: p for p in (Spiral, PaperCircle, Cap, FigureEight, Planar, Segments, Cone)
+    p.name: p for p in (Spiral, PaperCircle, Cap, FigureEight, SpiralReturn, Planar, Segments,
+                        Cone)
 }
 """Protocol name → class (call it with keyword parameters); each has a ``description``."""
 
