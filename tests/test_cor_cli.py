@@ -1,6 +1,7 @@
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from exodesign.cli import main
@@ -100,6 +101,22 @@ def test_fit_zero_tolerance_widens_the_covariance(tmp_path: Path, capsys):
     assert wide["cor_cov_mm2"][0][0] > base["cor_cov_mm2"][0][0]
     code, _, err = _run(capsys, ["fit", str(f), "--zero-sd-deg", "-1"])
     assert code == 2 and err.count("\n") == 1 and "--zero-sd-deg" in err
+
+
+def test_fit_lag_tolerance_widens_the_covariance_and_is_refused_for_points(tmp_path: Path,
+                                                                          capsys):
+    f = _field_trial(tmp_path, capsys, "t.csv", 3)
+    base = json.loads(_run(capsys, ["fit", str(f), "--json"])[1])
+    wide = json.loads(_run(capsys, ["fit", str(f), "--json", "--lag-sd-ms", "50"])[1])
+    assert wide["cor_mm"] == base["cor_mm"]
+    assert np.trace(wide["cor_cov_mm2"]) > np.trace(base["cor_cov_mm2"])
+    pts = tmp_path / "p.csv"
+    pts.write_text("x_mm,y_mm,z_mm\n100,0,0\n0,100,0\n0,0,100\n-100,0,0\n0,-100,0\n",
+                   encoding="utf-8")
+    code, _, err = _run(capsys, ["fit", str(pts), "--lag-sd-ms", "50"])
+    assert code == 2 and err.count("\n") == 1 and "--lag-sd-ms" in err
+    code, _, err = _run(capsys, ["fit", str(f), "--lag-sd-ms", "-5"])
+    assert code == 2 and err.count("\n") == 1 and "--lag-sd-ms" in err
 
 
 def test_fit_repeat_combines_trials_and_plot_writes_a_png(tmp_path: Path, capsys):

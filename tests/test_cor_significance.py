@@ -147,6 +147,12 @@ def test_slide_lag_on_a_one_way_spiral_is_not_told_from_the_cor(device):
     fit = fit_ml(device, "right", r, l_init=L_INIT, time=t)
     assert "lag_dl" not in fit.calibration
     assert fit.calibration_dropped["lag_dl"].startswith(("too uncertain", "not significant"))
+    e = fit.centre - centre
+    assert e @ np.linalg.solve(fit.covariance, e) > 50.0  # far outside its ellipsoid
+    # A declared timing tolerance puts the lag's effect in the covariance.
+    declared = fit_ml(device, "right", r, l_init=L_INIT, time=t, lag_sd=0.06)
+    e = declared.centre - centre
+    assert e @ np.linalg.solve(declared.covariance, e) < CHI2
     without_times = fit_ml(device, "right", r, l_init=L_INIT)
     assert without_times.calibration_dropped["lag_dl"] == "no sample times"
 

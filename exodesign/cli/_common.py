@@ -209,6 +209,10 @@ def add_fit_file_flags(parser: argparse.ArgumentParser, *, side_help: str) -> No
                         help="how well the angle sensors' zeros are known (SD, degrees): an "
                         "undetectable zero offset's effect on the COR enters its covariance "
                         "(default 0: the zeros are trusted; docs/cor.md)")
+    parser.add_argument("--lag-sd-ms", type=non_negative_ms, default=0.0, metavar="MS",
+                        help="how well the slide's timing is known (SD, ms): a lag of the "
+                        "slide behind the arm that the motion cannot show enters the COR "
+                        "covariance (default 0: the timing is trusted; docs/cor.md)")
     add_trial_source_flags(parser)
 
 
@@ -221,7 +225,8 @@ def fit_file_of(args: argparse.Namespace, device: Device | None) -> Any:
                     method=args.method, log_map=getattr(args, "map", None),
                     topic=getattr(args, "topic", None),
                     drop_invalid=bool(getattr(args, "drop_invalid", False)),
-                    zero_sd_deg=float(getattr(args, "zero_sd_deg", 0.0)))
+                    zero_sd_deg=float(getattr(args, "zero_sd_deg", 0.0)),
+                    lag_sd_ms=float(getattr(args, "lag_sd_ms", 0.0)))
 
 
 def add_protocol_flags(parser: argparse.ArgumentParser) -> None:
@@ -332,6 +337,8 @@ non_negative_mm = number(float, low=0, high=MAX_LENGTH_MM,
 """A length >= 0, mm."""
 non_negative_deg = number(float, low=0, high=90, what="degrees in [0, 90]")
 """An angle SD in degrees, 0..90."""
+non_negative_ms = number(float, low=0, high=1000, what="milliseconds in [0, 1000]")
+"""A time SD in ms, 0..1000."""
 probability = number(float, low=0, high=1, low_open=True, high_open=True,
                      what="a number in (0, 1)")
 """A probability in (0, 1)."""

@@ -29,6 +29,7 @@ from exodesign.cli._common import (
     load_device,
     non_negative_deg,
     non_negative_mm,
+    non_negative_ms,
     probability,
     setting_display,
     setting_from_display,
@@ -98,6 +99,9 @@ def register(sub: Any) -> None:
     p.add_argument("--zero-sd-deg", type=non_negative_deg, default=0.0, metavar="DEG",
                    help="trials: how well the angle sensors' zeros are known (SD, degrees; "
                    "enters the COR covariance, so --uncertainty sees it; default 0)")
+    p.add_argument("--lag-sd-ms", type=non_negative_ms, default=0.0, metavar="MS",
+                   help="trials: how well the slide's timing is known (SD, ms; enters the COR "
+                   "covariance where the motion cannot show a lag; default 0)")
     add_trial_source_flags(p)
     add_device_flag(p)
     add_json_flag(p)
@@ -113,7 +117,7 @@ def _fit(device: Device, path: Path, side: Side | None, method: str | None,
 
     result = fit_file(path, device=device, side=side, method=method,
                       log_map=args.map, topic=args.topic, drop_invalid=args.drop_invalid,
-                      zero_sd_deg=args.zero_sd_deg)
+                      zero_sd_deg=args.zero_sd_deg, lag_sd_ms=args.lag_sd_ms)
     if result.trial is None or result.side is None:
         raise TrialError("--trial needs a trial (CSV, device log or ROS 2 bag), this is a "
                          "points file", path=str(path))

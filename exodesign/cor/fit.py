@@ -98,9 +98,10 @@ def fit_trial(trial: Trial, device: Device | None = None, *, method: str | None 
         raise FitError(f"need at least 4 samples, got {r.shape[0]}")
     sigma = sensor_sigma(_or(opt.sigma_deg, DEFAULT_SIGMA_DEG), _or(opt.sigma_mm, DEFAULT_SIGMA_MM),
                          opt.sigma_theta_deg)
-    if opt.zero_sd_deg > 0 and name not in ("ml", "robust"):
-        raise FitError(f"fit_trial: zero_sd_deg applies to the sensor-space fits (ml, robust), "
-                       f"not to {name}")
+    for what in ("zero_sd_deg", "lag_sd_ms"):
+        if getattr(opt, what) > 0 and name not in ("ml", "robust"):
+            raise FitError(f"fit_trial: {what} applies to the sensor-space fits (ml, robust), "
+                           f"not to {name}")
     if name in ("ml", "robust"):
         return fit_ml(dev, trial.side, r, l_init=length, sigma=sigma, calibrate=opt.calibrate,
                       loss=_loss(opt.loss, opt.loss_scale, name == "robust"), max_sd=max_sd,
@@ -108,7 +109,8 @@ def fit_trial(trial: Trial, device: Device | None = None, *, method: str | None 
                       fixed_calibration=None if opt.fixed_calibration is None
                       else dict(opt.fixed_calibration),
                       start=_start(opt.start_centre, opt.fixed_radius),
-                      zero_sd=math.radians(opt.zero_sd_deg), time=trial.time)
+                      zero_sd=math.radians(opt.zero_sd_deg), time=trial.time,
+                      lag_sd=opt.lag_sd_ms * 1e-3)
     # The point fits do not weight the points, but what the motion determines is judged with
     # the trial's sensor noise (propagated through the chain), as for the ML fit.
     noise = ReadingModel(dev, trial.side, r, length, sigma)

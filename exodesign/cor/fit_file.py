@@ -68,7 +68,8 @@ class FileFit:
 def fit_file(path: str | Path, *, device: Device | None = None, side: str | None = None,
              l_init: float | None = None, method: str | None = None,
              log_map: str | Path | None = None, topic: str | None = None,
-             drop_invalid: bool = False, zero_sd_deg: float = 0.0) -> FileFit:
+             drop_invalid: bool = False, zero_sd_deg: float = 0.0,
+             lag_sd_ms: float = 0.0) -> FileFit:
     """Read the trial or points file ``path`` and fit its COR.
 
     Args:
@@ -85,6 +86,7 @@ def fit_file(path: str | Path, *, device: Device | None = None, side: str | None
         drop_invalid: drop invalid log rows with a warning (passed to ``read_trial``).
         zero_sd_deg: the angle sensors' zero tolerance, SD in degrees (a trial fit option:
             :class:`~exodesign.cor.options.TrialFitOptions`).
+        lag_sd_ms: the slide timing's tolerance, SD in ms (a trial fit option, as above).
 
     Returns:
         The :class:`FileFit`.
@@ -108,14 +110,17 @@ def fit_file(path: str | Path, *, device: Device | None = None, side: str | None
         if kind == "trial":
             trial = read_trial(source, side=side, device=device, l_init=l_init,
                                log_map=log_map, topic=topic, drop_invalid=drop_invalid)
-            fit = fit_trial(trial, device, method=method, zero_sd_deg=zero_sd_deg)
+            fit = fit_trial(trial, device, method=method, zero_sd_deg=zero_sd_deg,
+                            lag_sd_ms=lag_sd_ms)
             arm: Side | None = trial.side
         else:
             given = [what for what, on in (("the initial interface length (--l-init-mm)",
                                             l_init is not None),
                                            ("--drop-invalid", drop_invalid),
                                            ("the zero tolerance (--zero-sd-deg)",
-                                            zero_sd_deg > 0)) if on]
+                                            zero_sd_deg > 0),
+                                           ("the lag tolerance (--lag-sd-ms)",
+                                            lag_sd_ms > 0)) if on]
             if given:
                 raise TrialError(f"{' and '.join(given)} applies to trial files, this is a "
                                  f"points file", path=str(source))

@@ -73,6 +73,11 @@ class TrialFitOptions(_Replace):
             the trial cannot determine (a theta offset rotates every point about the vertical
             and the COR with them) biases the COR; with ``zero_sd_deg > 0`` that bias is in the
             covariance (first order). 0 (the default) trusts the zeros.
+        lag_sd_ms: how well the slide's timing is known, SD in ms: a lag of the slide behind
+            the arm (a compliant cuff, a filtered channel) that the trial cannot determine
+            (a one-way spiral turns it into a rotation of the COR) enters the covariance
+            (first order). 0 (the default) trusts the timing; a lag the motion does show is
+            estimated (``lag_dl``) whatever this says.
     """
 
     sigma_deg: float | None = None
@@ -87,6 +92,7 @@ class TrialFitOptions(_Replace):
     fixed_calibration: Mapping[str, float] | None = None
     start_centre: npt.ArrayLike | None = None
     zero_sd_deg: float = 0.0
+    lag_sd_ms: float = 0.0
 
     def __post_init__(self) -> None:
         where = "fit_trial"
@@ -94,6 +100,7 @@ class TrialFitOptions(_Replace):
                      "z_min", "fixed_radius"):
             _positive(where, name, getattr(self, name), optional=True)
         _non_negative(where, "zero_sd_deg", self.zero_sd_deg)
+        _non_negative(where, "lag_sd_ms", self.lag_sd_ms)
         if self.loss is not None and self.loss not in LOSSES:
             raise FitError(f"{where}: unknown loss {self.loss!r}; losses are "
                            f"{', '.join(LOSSES)}")

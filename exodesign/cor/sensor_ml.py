@@ -240,7 +240,8 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
            loss: Loss = LINEAR, max_sd: float = MAX_SD, z_min: float = Z_MIN,
            method: str = "ml", start: SphereEstimate | None = None,
            fixed_radius: float | None = None, fixed_calibration: dict[str, float] | None = None,
-           zero_sd: float = 0.0, time: FloatArray | None = None) -> CorFit:
+           zero_sd: float = 0.0, time: FloatArray | None = None, lag_sd: float = 0.0
+           ) -> CorFit:
     """Maximum-likelihood COR from readings, with self-calibration where the data allow it.
 
     Args:
@@ -261,6 +262,9 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         zero_sd: SD (rad) of the angle sensors' zeros; the bias of the offsets not estimated
             enters the covariance (:func:`~exodesign.cor.discrepancy.consider_covariance`).
         time: sample times (n,) s, increasing (the slide lag needs them; ``None``: not tried).
+        lag_sd: SD (s) of the slide's lag behind the arm where the fit does not estimate it
+            (a one-way motion cannot tell a lag from the COR): its first-order effect enters
+            the covariance, as ``zero_sd`` does (needs ``time``).
 
     Returns:
         The fit (centre in the arm's KCF).
@@ -348,13 +352,17 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
             notes.append(f"the COR moves by {np.linalg.norm(disc.shift) * 1e3:.2f} mm when "
                          f"{', '.join(disc.probes)} are modelled too: errors the model does "
                          f"not describe; the covariance includes that shift")
+    consider = [(p, zero_sd) for p in candidates(("phi_offset", "theta_offset"))
+                if zero_sd > 0 and p not in model.params]
+    if lag_sd > 0:
+        if t is None:
+            raise FitError("a slide lag tolerance needs the trial's sample times")
+        consider += [(p, lag_sd) for p in candidates(("lag_dl",)) if p not in model.params]
     zero_cov = None
-    if zero_sd > 0:
-        terms = tuple(p for p in candidates(("phi_offset", "theta_offset"))
-                      if p not in model.params)
-        if terms and sol.layout.k:
-            zero_cov = consider_covariance(sol, model.with_params(model.params + terms), terms,
-                                           np.full(len(terms), zero_sd))
+    if consider and sol.layout.k:
+        terms = tuple(p for p, _ in consider)
+        zero_cov = consider_covariance(sol, model.with_params(model.params + terms), terms,
+                                       np.array([sd for _, sd in consider]))
     return assemble(sol, obs, method=method, is_trial=True, warnings=notes,
                     extra_covariance=zero_cov,
                     cal_names=tuple(p.name for p in model.params), cal_dropped=dropped,
