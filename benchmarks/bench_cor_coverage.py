@@ -1,19 +1,21 @@
 """Coverage of the reported COR uncertainty (issue 11), side by side with the alternatives.
 
 For each error model — ``noise`` (white), ``paper-3d`` (the rigid mock-up: play, backlash,
-ADC), ``field`` (worn device: soft tissue, migration, offsets, play) and ``correlated``
-(Gauss–Markov sensor noise, new in issue 11) — N seeded trials of the default protocol (spiral,
-50° half-angle, 2000 samples at 100 Hz, right arm) with a misalignment drawn uniformly within
-±25 mm per axis. Each trial is fitted by
+ADC), ``field`` (worn device: soft tissue, migration, offsets, play), ``correlated``
+(Gauss–Markov sensor noise) and ``cuff-lag`` (a compliant cuff: the slide 50 ms behind the
+arm; both new in issue 11) — N seeded trials of the default protocol (spiral, 50° half-angle,
+2000 samples at 100 Hz, right arm) with a misalignment drawn uniformly within ±25 mm per axis;
+``cuff-lag`` also on ``spiral-return`` (out and back along the spiral, where a lag is
+measurable). Each trial is fitted by
 
 - ``ml`` (the default) with the reported covariance ``cor_cov_mm2`` (block jackknife,
   Hotelling-scaled, floored, model discrepancy) and with its white-noise covariance
   ``cor_cov_fisher_mm2`` — what every release before issue 11 reported;
 - ``geometric`` (plain geometric least squares on the contact points) with its covariance;
 - ``kasa`` (the seed paper's fit) with its own block-jackknife covariance (bias included);
-- ``ml+zero``: the default with the zero tolerance the setup has declared
-  (``zero_sd_deg``: 1° for ``field``, whose sensors carry random 1° zero offsets; 0 for the
-  others, the same fit as ``ml`` there).
+- ``ml+declared``: the default with the tolerances the setup would declare
+  (:data:`DECLARED`: ``zero_sd_deg`` 1° for ``field``, whose sensors carry random 1° zero
+  offsets; ``lag_sd_ms`` 50 for ``cuff-lag``; none for the others, the same fit as ``ml``).
 
 Coverage is the share of trials whose 95 % ellipsoid ``eᵀ C⁻¹ e ≤ 7.815`` holds the truth (the
 simulated COR averaged over the trial), with its Monte-Carlo standard error; the target is
@@ -42,16 +44,19 @@ from exodesign import Device
 from exodesign.cor import fit_trial
 from exodesign.exceptions import FitError
 
-MODELS = ("noise", "paper-3d", "field", "correlated")
+MODELS = (("noise", "spiral"), ("paper-3d", "spiral"), ("field", "spiral"),
+          ("correlated", "spiral"), ("cuff-lag", "spiral"), ("cuff-lag", "spiral-return"))
 CHI2_95_3 = 7.815
-ROWS = (("ml", "reported"), ("ml", "fisher"), ("ml+zero", "reported"), ("geometric", "reported"),
-        ("kasa", "reported"))
+ROWS = (("ml", "reported"), ("ml", "fisher"), ("ml+declared", "reported"),
+        ("geometric", "reported"), ("kasa", "reported"))
 BEFORE_ISSUE_11 = ("Accuracy before issue 11, same 200 `field` trials (the default fit of commit "
                    "bd0acc1, run once from that checkout with the same seeds): median 3.397 mm, "
                    "90th percentile 6.722 mm.")
-ZERO_SD_DEG = {"field": 1.0}
-"""The zero tolerance a user of that setup would declare (``--zero-sd-deg``): the ``field``
-model's sensors carry random 1° zero offsets; the other models' are zeroed."""
+DECLARED: dict[str, dict[str, float]] = {"field": {"zero_sd_deg": 1.0},
+                                         "cuff-lag": {"lag_sd_ms": 50.0}}
+"""The tolerances a user of that setup would declare (``--zero-sd-deg``, ``--lag-sd-ms``): the
+``field`` model's sensors carry random 1° zero offsets, the ``cuff-lag`` slide lags by 50 ms;
+the other models' zeros and timing are right."""
 
 
 def run(mc: int) -> str:
@@ -60,22 +65,23 @@ def run(mc: int) -> str:
              "Spiral 50°, 2000 samples, right arm, misalignment uniform within ±25 mm. "
              "Coverage of the 95 % ellipsoid (target 90–98 %) ± its Monte-Carlo SE; errors "
              "against the time-averaged true COR.", "",
-             "| errors | fit | covariance | coverage | median error mm | p90 error mm | "
-             "median SD mm | trials |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| errors | protocol | fit | covariance | coverage | median error mm | "
+             "p90 error mm | median SD mm | trials |",
+             "|---|---|---|---|---|---|---|---|---|"]
     t_start = time.perf_counter()
     paired: list[str] = []
-    for model in MODELS:
+    for model, protocol in MODELS:
         hits: dict[tuple[str, str], list[bool]] = {r: [] for r in ROWS}
-        errs: dict[str, list[float]] = {"ml": [], "ml+zero": [], "geometric": [], "kasa": []}
+        errs: dict[str, list[float]] = {"ml": [], "ml+declared": [], "geometric": [],
+                                        "kasa": []}
         sds: dict[tuple[str, str], list[float]] = {r: [] for r in ROWS}
-        trials = spiral_trials(device, model, 11)
+        trials = spiral_trials(device, model, 11, protocol)
         while len(errs["ml"]) < mc:
             trial, truth = next(trials)
             try:
-                fits = {m: fit_trial(trial, device, method=m) for m in errs if m != "ml+zero"}
-                fits["ml+zero"] = fit_trial(trial, device,
-                                            zero_sd_deg=ZERO_SD_DEG.get(model, 0.0))
+                fits = {m: fit_trial(trial, device, method=m) for m in errs
+                        if m != "ml+declared"}
+                fits["ml+declared"] = fit_trial(trial, device, **DECLARED.get(model, {}))
             except FitError:
                 continue
             for m, fit in fits.items():
@@ -95,19 +101,21 @@ def run(mc: int) -> str:
             e = np.asarray(errs[m])
             label = {"reported": "reported (cor_cov_mm2)",
                      "fisher": "white-noise (before issue 11)"}[which]
-            lines.append(f"| {model} | {m} | {label} | {100 * p:.1f} % ± {100 * se:.1f} | "
-                         f"{np.median(e):.3f} | {np.percentile(e, 90):.3f} | "
+            lines.append(f"| {model} | {protocol} | {m} | {label} | {100 * p:.1f} % ± "
+                         f"{100 * se:.1f} | {np.median(e):.3f} | {np.percentile(e, 90):.3f} | "
                          f"{np.median(sds[(m, which)]):.3f} | {h.size} |")
         d = np.asarray(errs["ml"]) - np.asarray(errs["geometric"])
-        paired.append(f"| {model} | {d.mean():+.4f} ± {d.std(ddof=1) / math.sqrt(d.size):.4f} | "
+        se_d = d.std(ddof=1) / math.sqrt(d.size)
+        paired.append(f"| {model} | {protocol} | {d.mean():+.4f} ± {se_d:.4f} | "
                       f"{np.median(d):+.4f} | {100 * np.mean(d < 0):.1f} % | "
                       f"{100 * np.mean(d > 0):.1f} % |")
-        print(f"{model}: done ({time.perf_counter() - t_start:.0f} s)", file=sys.stderr)
+        print(f"{model} ({protocol}): done ({time.perf_counter() - t_start:.0f} s)",
+              file=sys.stderr)
     lines += ["", "Default (`ml`) against a plain geometric fit, paired on the same trials "
               "(error difference ml − geometric, mm; negative: the default is closer to the "
               "truth):", "",
-              "| errors | mean difference ± SE | median difference | ml closer | "
-              "geometric closer |", "|---|---|---|---|---|", *paired]
+              "| errors | protocol | mean difference ± SE | median difference | ml closer | "
+              "geometric closer |", "|---|---|---|---|---|---|", *paired]
     lines += ["", f"Run time {time.perf_counter() - t_start:.0f} s."]
     if mc == 200:
         lines += ["", BEFORE_ISSUE_11]

@@ -1,10 +1,10 @@
 """The seeded field of trials the COR benchmarks share: 50° spirals, 2000 samples, right arm.
 
-``spiral_trials(device, errors, rng_seed)`` yields ``(trial, truth)`` without end: each
-misalignment is drawn uniformly within ±25 mm per axis from ``numpy.random.default_rng
-(rng_seed)``, the trial is simulated with seed 1, 2, ... (one per draw), and a draw whose
-misalignment takes the slide out of range is skipped. ``truth`` is the trial's time-averaged
-true COR (m, in the KCF).
+``spiral_trials(device, errors, rng_seed, protocol="spiral")`` yields ``(trial, truth)``
+without end: each misalignment is drawn uniformly within ±25 mm per axis from
+``numpy.random.default_rng(rng_seed)``, the trial is simulated with seed 1, 2, ... (one per
+draw), and a draw whose misalignment takes the slide out of range is skipped. ``truth`` is the
+trial's time-averaged true COR (m, in the KCF).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ N_SAMPLES = 2000
 HALF_ANGLE_DEG = 50.0
 
 
-def spiral_trials(device: Device, errors: str, rng_seed: int
+def spiral_trials(device: Device, errors: str, rng_seed: int, protocol: str = "spiral"
                   ) -> Iterator[tuple[Trial, FloatArray]]:
     rng = np.random.default_rng(rng_seed)
     seed = 0
@@ -32,7 +32,7 @@ def spiral_trials(device: Device, errors: str, rng_seed: int
         cor = rng.uniform(-HALF_MISALIGNMENT_M, HALF_MISALIGNMENT_M, 3)
         seed += 1
         try:
-            trial = simulate_trial(device, "right", cor, protocol="spiral", errors=errors,
+            trial = simulate_trial(device, "right", cor, protocol=protocol, errors=errors,
                                    seed=seed, n_samples=N_SAMPLES,
                                    half_angle_deg=HALF_ANGLE_DEG)
         except SimulationError:
