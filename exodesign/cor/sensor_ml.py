@@ -321,6 +321,8 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
     if params:
         params = _observable_params(base, params, sol, fixed_radius, dropped)
     if params:
+        params = _screen(base, params, sol, fixed_radius, z_min, dropped)
+    if params:
         full = base.with_params(params)
         sol, obs = fit_model(full, _sphere(sol), np.zeros(len(params)), loss=loss, noise=noise,
                              max_sd=max_sd, fixed_radius=fixed_radius)
@@ -338,6 +340,12 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
             if any(p.name == "backlash_dl" or p.kind == "migration" for p in model.params):
                 sol, obs, model = _refine_regressors(model, sol, obs, loss, noise, max_sd,
                                                      fixed_radius)
+    if late:
+        # Screened alone first (with the COR and the radius, at the plain fit): on a one-way
+        # spiral the slide lag is too uncertain, and the extra fit is skipped.
+        late = _observable_params(base, late, sol_base, fixed_radius, dropped)
+    if late:
+        late = _screen(model, late, sol, fixed_radius, z_min, dropped)
     if late:
         sol, obs, model = _forward_step(model, sol, obs, late, loss=loss, noise=noise,
                                         max_sd=max_sd, fixed_radius=fixed_radius, z_min=z_min,
@@ -367,6 +375,44 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
                     extra_covariance=zero_cov,
                     cal_names=tuple(p.name for p in model.params), cal_dropped=dropped,
                     discrepancy=disc)
+
+
+SCREEN_MARGIN = 0.5
+"""Share of its significance threshold below which :func:`_screen` drops a term unfitted."""
+
+
+def _screen(model: ReadingModel, params: tuple[CalParam, ...], sol: Solution,
+            fixed_radius: float | None, z_min: float, dropped: dict[str, str]
+            ) -> tuple[CalParam, ...]:
+    """Drop, before any fit with them, the terms that are clearly not significant.
+
+    One Gauss–Newton step of ``model`` with ``params`` appended, from the solution ``sol``
+    (of ``model`` alone), estimates them to first order; a term whose estimate is below
+    :data:`SCREEN_MARGIN` of its threshold against its white-noise SD goes. The full test
+    (:func:`_significant`) judges against the larger of the white-noise and jackknife SDs, so
+    such a term could not pass it; screening spares the fits (angle terms go through the
+    chain at every step) that would only find that out.
+    """
+    lay = sol.layout
+    ext = Layout(lay.c_ref, lay.B, lay.n_cal + len(params), lay.fixed_radius)
+    extended = model.with_params((*model.params, *params))
+    ev = evaluate(extended, ext, np.concatenate([sol.x, np.zeros(len(params))]))
+    J = ev.jac(ext) * np.sqrt(sol.weights)[:, None]
+    H = J.T @ J
+    Hinv = np.linalg.pinv(0.5 * (H + H.T), rcond=1e-13, hermitian=True)
+    step = -Hinv @ (J.T @ (np.sqrt(sol.weights) * ev.e))
+    s2 = max(noise_variance(ev, ext.size, sol.weights), 1.0)
+    m = len(params)
+    sd = np.sqrt(s2 * np.maximum(np.diag(Hinv)[-m:], 0.0))
+    z = np.abs(step[-m:]) / np.where(sd > 0, sd, np.inf)
+    keep = []
+    for j, p in enumerate(params):
+        limit = SCREEN_MARGIN * z_min * p.z_factor
+        if z[j] < limit:
+            dropped[p.name] = f"not significant (|estimate| < {limit:g} SD at a first step)"
+        else:
+            keep.append(p)
+    return tuple(keep)
 
 
 def _forward_step(model: ReadingModel, sol: Solution, obs: Observability,

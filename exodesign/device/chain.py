@@ -28,10 +28,21 @@ def skew(axis: FloatArray) -> FloatArray:
 
 
 def rotate(axis: FloatArray, angle: FloatArray, v: FloatArray) -> FloatArray:
-    """Rotate vectors ``v`` (n, 3) about a unit ``axis`` (3,) by ``angle`` (n,) rad (Rodrigues)."""
-    c = np.cos(angle)[:, None]
-    s = np.sin(angle)[:, None]
-    return v * c + (v @ skew(axis).T) * s + np.outer(v @ axis, axis) * (1.0 - c)
+    """Rotate vectors ``v`` (n, 3) about a unit ``axis`` (3,) by ``angle`` (n,) rad (Rodrigues).
+
+    Written out per component (the cross and dot products with a constant axis), which is
+    faster than the matrix form for many samples.
+    """
+    c = np.cos(angle)
+    s = np.sin(angle)
+    x, y, z = np.ascontiguousarray(np.broadcast_to(v, (c.size, 3)).T)
+    a0, a1, a2 = (float(a) for a in axis)
+    k = (a0 * x + a1 * y + a2 * z) * (1.0 - c)
+    out = np.empty((c.size, 3))
+    out[:, 0] = x * c + (a1 * z - a2 * y) * s + a0 * k
+    out[:, 1] = y * c + (a2 * x - a0 * z) * s + a1 * k
+    out[:, 2] = z * c + (a0 * y - a1 * x) * s + a2 * k
+    return out
 
 
 @dataclass(frozen=True)
