@@ -575,17 +575,19 @@ def _significance_variance(sol: Solution, params: tuple[CalParam, ...], z_min: f
     A term is kept only if it stands out against its honest uncertainty: the block-jackknife
     variance of its estimate (:func:`~exodesign.cor.covariance.block_jackknife`, valid for
     time-correlated residuals), scaled by the Student factor of the ``K − 1`` block degrees of
-    freedom at the test's own level (two-sided ``z_min``: with 7 degrees of freedom 3 SD
-    become 4.0), and against its white-noise SD times its ``z_factor``. With
-    ``SD_j = sqrt(s²_j / info_j)`` the test ``|κ_j| ≥ z_min · z_factor_j · SD_j`` is both
-    ``|κ_j| ≥ z_min · SD_jackknife`` and ``|κ_j| ≥ z_min · z_factor_j · SD_white``.
+    freedom at the covariance's own 95 % level (the factor ``t²/z²``: 1.46 for 8 blocks), and
+    against its white-noise SD times its ``z_factor``. With ``SD_j = sqrt(s²_j / info_j)`` the
+    test ``|κ_j| ≥ z_min · z_factor_j · SD_j`` is both ``|κ_j| ≥ z_min · SD_jackknife`` (Student
+    scaled) and ``|κ_j| ≥ z_min · z_factor_j · SD_white``.
 
     Under correlated sensor noise a white-noise test, even one with the variance scaled by
     ``√τ``, keeps spurious backlash and migration terms that follow slow sensor drift: median
-    error 0.53 mm against 0.48 mm for a plain geometric fit. A real COR migration stands out
-    against its jackknife SD by 4–15× on the paper's 30° circle under ``field`` errors, a
-    spurious one under correlated noise by less than 2.5× (issue 11's figures,
-    ``benchmarks/results/cor_coverage.md``).
+    error 0.53 mm against 0.48 mm for a plain geometric fit; this test: 0.48 mm
+    (``benchmarks/results/cor_coverage.md``). The price is on the paper's circle under
+    ``field`` errors, where a real migration now fails the test more often (``docs/cor.md``).
+    The Student factor at the test's own 3-SD level was tried too: it cost more there
+    (field-study COR error at trial 1 with 40 mm scatter 8.0 ± 9.3 mm, against 7.4 ± 8.9 at the
+    95 % level and 5.6 ± 6.4 with the earlier rule) and gained nothing on correlated noise.
     """
     base = max(noise_variance(sol.evaluation, sol.layout.size, sol.weights), 1.0)
     m = len(params)
@@ -593,7 +595,7 @@ def _significance_variance(sol: Solution, params: tuple[CalParam, ...], z_min: f
                              sol.layout.k)
     jack = np.diag(honest.parameters)[-m:]
     white = np.diag(honest.fisher)[-m:]
-    student = hotelling_scale(1, honest.n_blocks - 1, math.erf(z_min / math.sqrt(2.0)))
+    student = hotelling_scale(1, honest.n_blocks - 1)
     inflation = student * np.divide(jack, white, out=np.ones(m), where=white > 0)
     factor2 = np.array([p.z_factor for p in params]) ** 2
     return base * np.maximum(inflation, factor2) / factor2
