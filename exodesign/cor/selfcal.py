@@ -13,7 +13,8 @@ Each parameter changes the readings before they become contact points,
 - ``lag_dl`` ``λ`` (s, shown in ms): the slide follows the arm late, through the compliance
   and damping of the cuff on the soft tissue (or a filter or skew of the DAQ channel):
   ``reading(t) = true(t − λ)``, so ``true = reading + λ v_i`` with ``v_i`` the slide's velocity
-  (from the slide path the sphere predicts, smoothed; needs the sample times); ``D = v_i e_dl``.
+  (from its smoothed readings and the sample times; the path a plain sphere predicts follows
+  the angles and carries no lag to fit); ``D = v_i e_dl``.
   Either sign is accepted (a DAQ skew can lead). A 50 ms first-order lag on a 50° spiral
   moves a plain fit's COR by about 1 mm; the lag is told apart from the COR by its velocity
   profile. (A cuff that sags with the gravity load, a slide offset proportional to the arm's
@@ -120,8 +121,8 @@ the default device always rejects as confounded, kept to show the logic), the pl
 angle joints, the slide lag (where the trial has sample times) and the three components of
 the COR migration with elevation. The phi offset is
 available by name. The angle play joined in issue 11, once significance was judged against
-the block-jackknife SD: on the paper's 3D mock-up it halves the median COR error (0.080 →
-0.052 mm over 200 spirals), and it is kept in 1 of 200 pure-noise trials."""
+the block-jackknife SD: on the paper's 3D mock-up it cuts the median COR error from 0.080 to
+0.050 mm over 200 spirals (``benchmarks/results/cor_coverage.md``)."""
 Z_MIN = 3.0
 """Significance (estimate / SD) a calibration parameter needs to be kept."""
 _PLAY_ITERATIONS = 5
@@ -313,7 +314,7 @@ def design(params: tuple[CalParam, ...], readings: FloatArray, sigma: FloatArray
     :func:`slide_backlash_regressor` (with ``slide_width``, m, as its width when given);
     otherwise every backlash uses the detected directions of motion of its own readings. The
     slide lag needs the sample times ``time`` (n,) s (without them its column is zero) and
-    uses the velocity of ``true_dl`` (else of the slide readings).
+    uses the velocity of the slide readings.
     """
     n = readings.shape[0]
     D = np.zeros((n, 3, len(params)))
