@@ -2,17 +2,20 @@
 
 For each error model — ``noise`` (white), ``paper-3d`` (the rigid mock-up: play, backlash,
 ADC), ``field`` (worn device: soft tissue, migration, offsets, play), ``correlated``
-(Gauss–Markov sensor noise) and ``cuff-lag`` (a compliant cuff: the slide 50 ms behind the
-arm; both new in issue 11) — N seeded trials of the default protocol (spiral, 50° half-angle,
-2000 samples at 100 Hz, right arm) with a misalignment drawn uniformly within ±25 mm per axis;
-``cuff-lag`` also on ``spiral-return`` (out and back along the spiral, where a lag is
-measurable). Each trial is fitted by
+(Gauss–Markov sensor noise), ``cuff-lag`` (a compliant cuff: the slide 50 ms behind the arm)
+and ``cuff-slip`` (the cuff slips 3 mm for 2 s; the last three new in issue 11) — N seeded
+trials of the default protocol (spiral, 50° half-angle, 2000 samples at 100 Hz, right arm)
+with a misalignment drawn uniformly within ±25 mm per axis; ``cuff-lag`` also on
+``spiral-return`` (out and back along the spiral, where a lag is measurable). Each trial is
+fitted by
 
 - ``ml`` (the default) with the reported covariance ``cor_cov_mm2`` (block jackknife,
   Hotelling-scaled, floored, model discrepancy) and with its white-noise covariance
   ``cor_cov_fisher_mm2`` — what every release before issue 11 reported;
 - ``geometric`` (plain geometric least squares on the contact points) with its covariance;
 - ``kasa`` (the seed paper's fit) with its own block-jackknife covariance (bias included);
+- ``ml, all blocks``: the default without leaving out outlying time blocks
+  (``reject_blocks=False``);
 - ``ml+declared``: the default with the tolerances the setup would declare
   (:data:`DECLARED`: ``zero_sd_deg`` 1° for ``field``, whose sensors carry random 1° zero
   offsets; ``lag_sd_ms`` 50 for ``cuff-lag``; none for the others, the same fit as ``ml``).
@@ -45,10 +48,13 @@ from exodesign.cor import fit_trial
 from exodesign.exceptions import FitError
 
 MODELS = (("noise", "spiral"), ("paper-3d", "spiral"), ("field", "spiral"),
-          ("correlated", "spiral"), ("cuff-lag", "spiral"), ("cuff-lag", "spiral-return"))
+          ("correlated", "spiral"), ("cuff-lag", "spiral"), ("cuff-lag", "spiral-return"),
+          ("cuff-slip", "spiral"))
 CHI2_95_3 = 7.815
-ROWS = (("ml", "reported"), ("ml", "fisher"), ("ml+declared", "reported"),
-        ("geometric", "reported"), ("kasa", "reported"))
+ROWS = (("ml", "reported"), ("ml", "fisher"), ("ml, all blocks", "reported"),
+        ("ml+declared", "reported"), ("geometric", "reported"), ("kasa", "reported"))
+VARIANTS: dict[str, dict[str, bool]] = {"ml, all blocks": {"reject_blocks": False}}
+"""The default fit with one option changed, by row name."""
 BEFORE_ISSUE_11 = ("Accuracy before issue 11, same 200 `field` trials (the default fit of commit "
                    "bd0acc1, run once from that checkout with the same seeds): median 3.397 mm, "
                    "90th percentile 6.722 mm.")
@@ -72,15 +78,16 @@ def run(mc: int) -> str:
     paired: list[str] = []
     for model, protocol in MODELS:
         hits: dict[tuple[str, str], list[bool]] = {r: [] for r in ROWS}
-        errs: dict[str, list[float]] = {"ml": [], "ml+declared": [], "geometric": [],
-                                        "kasa": []}
+        errs: dict[str, list[float]] = {"ml": [], "ml, all blocks": [], "ml+declared": [],
+                                        "geometric": [], "kasa": []}
         sds: dict[tuple[str, str], list[float]] = {r: [] for r in ROWS}
         trials = spiral_trials(device, model, 11, protocol)
         while len(errs["ml"]) < mc:
             trial, truth = next(trials)
             try:
                 fits = {m: fit_trial(trial, device, method=m) for m in errs
-                        if m != "ml+declared"}
+                        if m not in VARIANTS and m != "ml+declared"}
+                fits.update({m: fit_trial(trial, device, **kw) for m, kw in VARIANTS.items()})
                 fits["ml+declared"] = fit_trial(trial, device, **DECLARED.get(model, {}))
             except FitError:
                 continue

@@ -279,3 +279,22 @@ def test_structured_residuals_make_a_fit_doubtful():
     assert FitQuality(**good).verdict()[0] == "good"
     word, reason = FitQuality(**{**good, "sd_inflation": 8.0}).verdict()
     assert word == "doubtful" and "8.0x the white-noise" in reason
+
+
+def test_outlying_block_test_is_calibrated_and_finds_a_bad_block():
+    from exodesign.cor.covariance import OUTLIER_LEVEL, outlying_block
+
+    rng = np.random.default_rng(21)
+    for K in (8, 24):
+        for scale in (1.0, 20.0):  # white noise, and correlated errors (all blocks alike)
+            alarms = sum(outlying_block(scale * rng.chisquare(3, K), 3) is not None
+                         for _ in range(3000))
+            assert alarms / 3000 < 2 * OUTLIER_LEVEL
+        s = rng.chisquare(3, K)
+        s[3] = s[3] + 60.0  # one block far out
+        out = outlying_block(s, 3)
+        assert out is not None and out.block == 3 and out.statistic > out.threshold
+        s[4] = s[3]  # two neighbours spoiled alike: still found (neighbours are not the reference)
+        assert outlying_block(s, 3) is not None
+    assert outlying_block(1e-6 * rng.chisquare(3, 24), 3) is None  # nearly exact data
+    assert outlying_block(np.array([1.0, 50.0, 1.0, 1.0]), 3) is None  # too few blocks

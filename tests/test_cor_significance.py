@@ -16,8 +16,10 @@ import math
 import numpy as np
 import pytest
 
+from exodesign.cor import fit_trial
 from exodesign.cor.selfcal import play
 from exodesign.cor.sensor_ml import fit_ml
+from exodesign.trial import Trial
 
 CHI2 = 7.815  # chi-squared, 3 degrees of freedom, 95 %
 BAND = (0.89, 0.985)
@@ -183,3 +185,34 @@ def test_play_left_out_of_the_model_widens_the_ellipsoid(device):
     # conservative here (the ellipsoid halved still holds 95 % of these trials).
     q = _squared_distances(device, "play", "none", 11)
     assert np.mean(q <= CHI2) >= BAND[0]
+
+
+def _trial(r: np.ndarray, t: np.ndarray) -> Trial:
+    return Trial("right", t, r[:, 0], r[:, 1], r[:, 2], l_init=L_INIT)
+
+
+def test_a_slipped_cuff_is_left_out_and_white_noise_is_not_cut(device):
+    rng = np.random.default_rng(12)
+    err, err_kept, cut, found = [], [], 0, 0
+    for _ in range(12):
+        r, centre = readings(rng, 2000, "white")
+        t = np.arange(2000) * 0.01
+        start = rng.uniform(3.0, 15.0)
+        slipped = r.copy()
+        slipped[(t >= start) & (t < start + 2.0), 2] += 3e-3  # the slide reads 3 mm long
+        fit = fit_trial(_trial(slipped, t), device)
+        kept = fit_trial(_trial(slipped, t), device, reject_blocks=False)
+        err.append(fit.error(centre))
+        err_kept.append(kept.error(centre))
+        spans = fit.quality.rejected_spans
+        # Blocks are coarse (the slip makes the residuals correlated: 8 blocks of 2.5 s), so
+        # what goes is the slip and its neighbourhood, at most a quarter of the trial.
+        assert all(start - 3.0 < a and b < start + 5.0 for a, b in spans), spans
+        assert fit.n_points >= 1500
+        if spans:
+            found += 1
+            assert "left out" in fit.warnings[-1]
+        cut += bool(fit_trial(_trial(r, t), device).quality.rejected_spans)
+    assert found >= 10
+    assert np.median(err) < 0.2 * np.median(err_kept)
+    assert cut <= 1, f"{cut} of 12 clean trials lost a block"

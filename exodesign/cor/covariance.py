@@ -65,6 +65,11 @@ class HonestCovariance(NamedTuple):
         block_centres: how far each block moves the centre (K, 3), m (``Δ_k − Δ̄``, centre
             part, in the frame; mean-removed, as the jackknife uses them).
         n_samples: number of samples ``n``.
+        block_scores: each block's centre shift against the spread its own information
+            predicts (K,): ``Δ_kᵀ W_k⁻¹ Δ_k`` over the centre coordinates, ``W_k`` the centre
+            part of ``(H − H_k)⁻¹ H_k (H − H_k)⁻¹`` (the shift's covariance under unit white
+            noise); blocks of very different leverage (a spiral's first turns against its
+            rim) become comparable (:func:`outlying_block`).
     """
 
     centre: FloatArray
@@ -76,6 +81,7 @@ class HonestCovariance(NamedTuple):
     lag1: float
     block_centres: FloatArray
     n_samples: int
+    block_scores: FloatArray | None = None
 
     @property
     def effective_samples(self) -> float:
@@ -180,23 +186,82 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
     edges = block_edges(n, K)
     G = np.add.reduceat(Jw * e[:, None], edges[:-1], axis=0)
     D = np.empty((K, p))
+    k = n_centre
+    scores = np.full(K, np.nan)
     for b in range(K):
         lo, hi = edges[b], edges[b + 1]
-        Hb = H - Jw[lo:hi].T @ J[lo:hi]
-        D[b] = np.linalg.lstsq(0.5 * (Hb + Hb.T), G[b], rcond=1e-12)[0]
+        Hk = Jw[lo:hi].T @ J[lo:hi]
+        Hb = H - Hk
+        A = np.linalg.pinv(0.5 * (Hb + Hb.T), rcond=1e-12, hermitian=True)
+        D[b] = A @ G[b]
+        if k:
+            W = (A @ Hk @ A)[:k, :k]
+            try:
+                scores[b] = float(D[b, :k] @ np.linalg.solve(0.5 * (W + W.T), D[b, :k]))
+            except np.linalg.LinAlgError:
+                pass
     D -= D.mean(axis=0)
     V = (K - 1) / K * (D.T @ D)
     dof = max(float(np.sum(w)) - p, 1.0)  # as exodesign.cor.engine.noise_variance
     fisher = float(np.sum(w * e * e)) / dof * np.linalg.pinv(H, rcond=1e-14, hermitian=True)
     scale = hotelling_scale(n_centre, K - 1)
-    k = n_centre
     if k:
         n_eff = max(int(n / tau), k + 1)
         floor = hotelling_scale(k, n_eff - 1) * tau * fisher[:k, :k]
         Cc = loewner_max(scale * V[:k, :k], floor)
     else:
         Cc = np.zeros((0, 0))
-    return HonestCovariance(Cc, V, fisher, scale, K, tau, lag1, D[:, :k].copy(), n)
+    return HonestCovariance(Cc, V, fisher, scale, K, tau, lag1, D[:, :k].copy(), n, scores)
+
+
+class BlockOutlier(NamedTuple):
+    """A time block whose COR disagrees with the others' (:func:`outlying_block`).
+
+    Attributes:
+        block: the block (0-based, in time order).
+        statistic: its F statistic.
+        threshold: the F quantile it exceeds (Bonferroni over the blocks).
+    """
+
+    block: int
+    statistic: float
+    threshold: float
+
+
+OUTLIER_LEVEL = 0.01
+"""Family-wise false-alarm rate of the outlying-block test (over all blocks of a trial)."""
+
+
+def outlying_block(scores: FloatArray, k: int, level: float = OUTLIER_LEVEL
+                   ) -> BlockOutlier | None:
+    """The one time block whose COR stands apart from the rest of the trial's, if any.
+
+    ``scores`` (K,) are the blocks' standardised squared centre shifts
+    (:attr:`HonestCovariance.block_scores`, ``k`` centre coordinates): under the fitted model
+    each is ``c χ²(k)`` with a common factor ``c`` (1 for white noise, larger for correlated
+    errors). For each block, ``F = score / mean(scores of the blocks not next to it)`` follows
+    ``F(k, m k)`` approximately, ``m`` the number of those blocks (the neighbours are left out
+    of the reference: a slip across a block boundary spoils both). The most outlying block is
+    returned when its ``F`` exceeds the ``1 − level / K`` quantile (Bonferroni) and its score
+    exceeds the ``χ²(k)`` quantile of the same level (more than the assumed sensor noise could
+    do: nearly exact data, whose blocks differ by less than the noise, are left alone): one
+    block in which the cuff slipped, the wearer shifted or a sensor glitched, while the rest of
+    the trial agrees. ``None`` when no block stands out, or with fewer than 6 blocks.
+    """
+    s = np.asarray(scores, dtype=float)
+    K = s.size
+    if k == 0 or K < 6 or not np.all(np.isfinite(s)):
+        return None
+    near = s + np.concatenate([[0.0], s[:-1]]) + np.concatenate([s[1:], [0.0]])
+    idx = np.arange(K)
+    n_ref = K - 1 - (idx > 0).astype(int) - (idx < K - 1).astype(int)
+    others = (s.sum() - near) / n_ref
+    f = np.divide(s, others, out=np.zeros(K), where=others > 0)
+    j = int(np.argmax(f))
+    threshold = float(fdtri(k, int(n_ref[j]) * k, 1.0 - level / K))
+    if f[j] <= threshold or s[j] <= float(chdtri(k, level / K)):
+        return None
+    return BlockOutlier(j, float(f[j]), threshold)
 
 
 def honest_covariance(ev: Evaluation, weights: FloatArray | None, basis: FloatArray,

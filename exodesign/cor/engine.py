@@ -20,7 +20,12 @@ from collections.abc import Mapping
 import numpy as np
 
 from exodesign.cor.algebraic import SphereEstimate, best_plane, circle_in_plane, hyper
-from exodesign.cor.covariance import honest_covariance, hotelling_scale, loewner_max
+from exodesign.cor.covariance import (
+    honest_covariance,
+    hotelling_scale,
+    loewner_max,
+    outlying_block,
+)
 from exodesign.cor.discrepancy import Discrepancy
 from exodesign.cor.losses import LINEAR, Loss
 from exodesign.cor.observability import (
@@ -250,6 +255,9 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
         notes.append(f"COR SD {', '.join(vague)}: {limit}; repeat the trial or use a wider "
                      f"motion")
     tr_f = float(np.nansum(np.diag(fisher)))
+    outlier = None
+    if is_trial and honest.block_scores is not None:
+        outlier = outlying_block(honest.block_scores, obs.basis.shape[1])
     quality = FitQuality(
         lag1=honest.lag1, correlation_time=honest.correlation_time,
         effective_samples=honest.effective_samples, n_blocks=honest.n_blocks,
@@ -260,7 +268,8 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
         discrepancy_shift=float(np.linalg.norm(discrepancy.shift)) if discrepancy else 0.0,
         discrepancy_significant=bool(discrepancy is not None and discrepancy.significant),
         noise_scale=math.sqrt(s2), max_sd=max_sd, fully_observable=bool(obs.full),
-        converged=bool(sol.converged), residual_dof=residual_dof)
+        converged=bool(sol.converged), residual_dof=residual_dof,
+        outlying_block=-1 if outlier is None else outlier.block)
     # Radius and calibration SDs: as for the centre (exodesign.cor.covariance), one parameter
     # at a time: the larger of the Hotelling-scaled jackknife and the correlation-time inflated
     # white-noise variance with the Hotelling factor of the effective samples.

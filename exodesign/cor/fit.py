@@ -9,6 +9,7 @@ soft-L1 loss; on points, geometric with a soft-L1 loss). For points the default 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -16,6 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.cor.algebraic import SphereEstimate
+from exodesign.cor.covariance import block_edges
 from exodesign.cor.engine import MAX_SD
 from exodesign.cor.geometric import POINT_SIGMA, fit_algebraic, fit_geometric
 from exodesign.cor.losses import DEFAULT_SCALE, LINEAR, Loss
@@ -103,14 +105,17 @@ def fit_trial(trial: Trial, device: Device | None = None, *, method: str | None 
             raise FitError(f"fit_trial: {what} applies to the sensor-space fits (ml, robust), "
                            f"not to {name}")
     if name in ("ml", "robust"):
-        return fit_ml(dev, trial.side, r, l_init=length, sigma=sigma, calibrate=opt.calibrate,
+        fit = fit_ml(dev, trial.side, r, l_init=length, sigma=sigma, calibrate=opt.calibrate,
                       loss=_loss(opt.loss, opt.loss_scale, name == "robust"), max_sd=max_sd,
                       z_min=_or(opt.z_min, Z_MIN), method=name, fixed_radius=opt.fixed_radius,
                       fixed_calibration=None if opt.fixed_calibration is None
                       else dict(opt.fixed_calibration),
                       start=_start(opt.start_centre, opt.fixed_radius),
-                      zero_sd=math.radians(opt.zero_sd_deg), time=trial.time,
-                      lag_sd=opt.lag_sd_ms * 1e-3)
+                     zero_sd=math.radians(opt.zero_sd_deg), time=trial.time,
+                     lag_sd=opt.lag_sd_ms * 1e-3)
+        if opt.reject_blocks and fit.quality is not None and fit.quality.outlying_block >= 0:
+            return _without_blocks(trial, dev, name, length, opt, fit)
+        return fit
     # The point fits do not weight the points, but what the motion determines is judged with
     # the trial's sensor noise (propagated through the chain), as for the ML fit.
     noise = ReadingModel(dev, trial.side, r, length, sigma)
@@ -119,6 +124,50 @@ def fit_trial(trial: Trial, device: Device | None = None, *, method: str | None 
         return fit_algebraic(points, name, max_sd=max_sd, is_trial=True, judge_model=noise)
     return fit_geometric(points, max_sd=max_sd, method=name, is_trial=True,
                          fixed_radius=opt.fixed_radius, judge_model=noise)
+
+
+MAX_REJECTED_SHARE = 0.25
+"""Most of a trial's samples that outlying blocks may take out; beyond it the trial is kept."""
+
+
+def _without_blocks(trial: Trial, device: Device, method: str, l_init: float | None,
+                    opt: TrialFitOptions, fit: CorFit) -> CorFit:
+    """Fit again without the trial's outlying time blocks, one at a time, saying so.
+
+    A block found outlying (:func:`~exodesign.cor.covariance.outlying_block`) is left out and
+    the rest refitted, until no block stands out or :data:`MAX_REJECTED_SHARE` of the samples
+    are gone (a slip longer than one block takes several rounds). When the rest cannot be
+    fitted, or too much would go, the fit keeps the samples it has and its verdict says a
+    block disagrees.
+    """
+    single = opt.replace(reject_blocks=False)
+    current, result, spans = trial, fit, []
+    while result.quality is not None and result.quality.outlying_block >= 0:
+        q = result.quality
+        edges = block_edges(current.n_samples, q.n_blocks)
+        lo, hi = int(edges[q.outlying_block]), int(edges[q.outlying_block + 1])
+        if trial.n_samples - current.n_samples + (hi - lo) > MAX_REJECTED_SHARE * trial.n_samples:
+            break
+        keep = np.ones(current.n_samples, dtype=bool)
+        keep[lo:hi] = False
+        part = dataclasses.replace(current, time=current.time[keep], phi=current.phi[keep],
+                                   theta=current.theta[keep], d_l=current.d_l[keep], truth={})
+        try:
+            refit = fit_trial(part, device, method=method, l_init=l_init, options=single)
+        except FitError:
+            break
+        spans.append((float(current.time[lo]), float(current.time[hi - 1])))
+        current, result = part, refit
+    if not spans:
+        return fit
+    assert result.quality is not None
+    moved = float(np.linalg.norm(np.nan_to_num(result.centre - fit.centre))) * 1e3
+    shown = ", ".join(f"{a:.2f}–{b:.2f} s" for a, b in sorted(spans))
+    note = (f"{len(spans)} time block(s) disagreed with the rest of the trial and were left out "
+            f"({shown}); with them the COR was {moved:.2f} mm away")
+    return dataclasses.replace(
+        result, warnings=(*result.warnings, note),
+        quality=dataclasses.replace(result.quality, rejected_spans=tuple(sorted(spans))))
 
 
 def fit_points(points_m: npt.ArrayLike, *, method: str | None = None,

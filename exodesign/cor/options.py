@@ -78,6 +78,9 @@ class TrialFitOptions(_Replace):
             (a one-way spiral turns it into a rotation of the COR) enters the covariance
             (first order). 0 (the default) trusts the timing; a lag the motion does show is
             estimated (``lag_dl``) whatever this says.
+        reject_blocks: leave out one time block whose COR disagrees with the rest of the
+            trial (:func:`~exodesign.cor.covariance.outlying_block`: a cuff that slipped for a
+            while, a wearer who shifted) and fit again without it, saying so (default on).
     """
 
     sigma_deg: float | None = None
@@ -93,6 +96,7 @@ class TrialFitOptions(_Replace):
     start_centre: npt.ArrayLike | None = None
     zero_sd_deg: float = 0.0
     lag_sd_ms: float = 0.0
+    reject_blocks: bool = True
 
     def __post_init__(self) -> None:
         where = "fit_trial"

@@ -52,6 +52,10 @@ class FitQuality:
         fully_observable: whether all three components are determined.
         converged: whether the solver converged.
         residual_dof: residual degrees of freedom (samples minus parameters).
+        outlying_block: the time block whose COR disagrees with the rest of the trial's
+            (:func:`~exodesign.cor.covariance.outlying_block`; 0-based), −1 if none.
+        rejected_spans: ``(first, last)`` sample times, s, of each block the fit left out
+            because it was outlying (:func:`~exodesign.cor.fit.fit_trial`).
     """
 
     lag1: float
@@ -68,6 +72,8 @@ class FitQuality:
     fully_observable: bool
     converged: bool
     residual_dof: int = 1
+    outlying_block: int = -1
+    rejected_spans: tuple[tuple[float, float], ...] = ()
 
     def verdict(self) -> tuple[str, str]:
         """``(word, reason)``: ``good``, ``doubtful`` or ``unusable`` and why."""
@@ -100,6 +106,12 @@ class FitQuality:
             why.append(f"residuals {self.noise_scale:.1f}x the assumed noise")
         if math.isfinite(self.max_sd) and self.max_sd > DOUBTFUL_SD:
             why.append(f"SD up to {self.max_sd * 1e3:.1f} mm")
+        if self.outlying_block >= 0:
+            why.append(f"time block {self.outlying_block + 1} of {self.n_blocks} disagrees "
+                       f"with the rest")
+        if self.rejected_spans:
+            spans = ", ".join(f"{a:.2f}–{b:.2f} s" for a, b in self.rejected_spans)
+            why.append(f"samples left out as outlying ({spans})")
         if why:
             return "doubtful", "; ".join(why) + ": repeat the trial (a second trial's COR "\
                 "checks this one) or use a motion that revisits poses"
@@ -125,4 +137,7 @@ class FitQuality:
             "noise_scale": num(self.noise_scale),
             "max_sd_mm": num(self.max_sd * 1e3),
             "residual_dof": int(self.residual_dof),
+            "outlying_block": None if self.outlying_block < 0 else int(self.outlying_block),
+            "rejected_spans_s": [[round(float(a), 6), round(float(b), 6)]
+                                 for a, b in self.rejected_spans],
         }

@@ -47,7 +47,7 @@ if TYPE_CHECKING:
         SpiralReturn,
         make_protocol,
     )
-    from exodesign.simulate.shoulder import Migration, SoftTissue, StartPose
+    from exodesign.simulate.shoulder import CuffSlip, Migration, SoftTissue, StartPose
     from exodesign.simulate.simulator import (
         DEFAULT_N_SAMPLES,
         DEFAULT_RATE_HZ,
@@ -67,7 +67,7 @@ __getattr__, __dir__ = lazy_exports(__name__, {
     "protocols": ("DEFAULT_PROTOCOL", "PAPER_MOCKUPS", "PROTOCOLS", "Cap", "Cone",
         "FigureEight", "PaperCircle", "Planar", "Protocol", "Segments", "Spiral",
         "SpiralReturn", "make_protocol"),
-    "shoulder": ("Migration", "SoftTissue", "StartPose"),
+    "shoulder": ("CuffSlip", "Migration", "SoftTissue", "StartPose"),
     "simulator": ("DEFAULT_N_SAMPLES", "DEFAULT_RATE_HZ", "csv_truth", "simulate_trial"),
     "sources": ("ErrorModel", "ErrorSource", "HumanMotion", "Readings"),
 })
@@ -87,6 +87,7 @@ __all__ = [
     "Cap",
     "Cone",
     "CorrelatedNoise",
+    "CuffSlip",
     "ErrorModel",
     "ErrorSource",
     "FigureEight",

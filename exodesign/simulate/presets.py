@@ -47,7 +47,7 @@ from exodesign.simulate.errors import (
     SlideNoise,
     ZeroOffset,
 )
-from exodesign.simulate.shoulder import Migration, SoftTissue
+from exodesign.simulate.shoulder import CuffSlip, Migration, SoftTissue
 from exodesign.simulate.sources import ErrorModel, ErrorSource
 
 ADC_ANGLE_STEP_DEG = 360.0 / 4096
@@ -100,6 +100,12 @@ ERROR_PRESETS: dict[str, ErrorModel] = {
             SlideLag(tau_ms=50.0),
         ), "white sensor noise and a compliant cuff: the slide follows the arm with a 50 ms "
            "first-order lag"),
+        ErrorModel("cuff-slip", (
+            AngleNoise(phi_deg=0.2, theta_deg=0.2),
+            SlideNoise(sd_mm=0.2),
+            CuffSlip(step_mm=3.0, duration_s=2.0),
+        ), "white sensor noise and one slip of the cuff: 3 mm further out for 2 s, at a random "
+           "time"),
     )
 }
 """Preset name → error model; each has a one-line ``description``."""

@@ -184,3 +184,36 @@ class SoftTissue(ErrorSource):
         notes["slip_end_mm"] = float(slip[-1] * 1e3)
         radius = motion.radius + self.lever_mm * 1e-3 * np.sin(gamma) + slip
         return replace(motion, radius=radius)
+
+
+@dataclass(frozen=True)
+class CuffSlip(ErrorSource):
+    """One slip of the cuff: for ``duration_s`` the contact sits ``step_mm`` further out.
+
+    The cuff slides along the arm (the wearer bumped it, or it rode up over a muscle) and is
+    pushed back a moment later: the contact radius steps by ``step_mm`` at a time drawn
+    uniformly within the middle 80 % of the trial and steps back after ``duration_s``. The
+    realised start is in the truth (``slip_start_s``). A fit sees a stretch of samples that
+    disagrees with the rest (:func:`~exodesign.cor.covariance.outlying_block`).
+    """
+
+    kind: ClassVar[str] = "cuff-slip"
+    order: ClassVar[int] = 21
+    stage: ClassVar[Stage] = "human"
+    step_mm: float = 3.0
+    duration_s: float = 2.0
+
+    def __post_init__(self) -> None:
+        check_magnitude(self.kind, "step_mm", self.step_mm, signed=True)
+        check_magnitude(self.kind, "duration_s", self.duration_s)
+
+    def perturb_human(self, motion: HumanMotion, rng: np.random.Generator,
+                      notes: dict[str, Any]) -> HumanMotion:
+        """Step the radius out and back."""
+        t = motion.time
+        t0, t1 = float(t[0]), float(t[-1])
+        start = t0 + (t1 - t0) * (0.1 + 0.8 * float(rng.uniform()))
+        on = (t >= start) & (t < start + self.duration_s)
+        notes["slip_start_s"] = start
+        return replace(motion, radius=motion.radius + self.step_mm * 1e-3 * on)
+
