@@ -138,3 +138,20 @@ def test_fit_repeat_combines_trials_and_plot_writes_a_png(tmp_path: Path, capsys
     pts.write_text("x_mm,y_mm,z_mm\n100,0,0\n0,100,0\n0,0,100\n-100,0,0\n0,-100,0\n")
     code, _, err = _run(capsys, ["fit", str(a), "--repeat", str(pts)])
     assert code == 2 and "cannot be combined" in err
+
+
+def test_fit_leaves_out_a_slipped_block_unless_asked_to_keep_all(tmp_path: Path, capsys):
+    f = tmp_path / "slip.csv"
+    assert main(["simulate", "--cor-mm=10,5,-8", "--side", "right", "--errors", "cuff-slip",
+                 "--seed", "4", "--out", str(f), "--n-samples", "2000"]) == 0
+    capsys.readouterr()
+    cut = json.loads(_run(capsys, ["fit", str(f), "--json"])[1])
+    whole = json.loads(_run(capsys, ["fit", str(f), "--json", "--keep-all-blocks"])[1])
+    assert cut["quality"]["rejected_spans_s"] and not whole["quality"]["rejected_spans_s"]
+    assert cut["n_points"] < whole["n_points"] == 2000
+    assert any("left out" in w for w in cut["warnings"])
+    pts = tmp_path / "p.csv"
+    pts.write_text("x_mm,y_mm,z_mm\n100,0,0\n0,100,0\n0,0,100\n-100,0,0\n0,-100,0\n",
+                   encoding="utf-8")
+    code, _, err = _run(capsys, ["fit", str(pts), "--keep-all-blocks"])
+    assert code == 2 and err.count("\n") == 1 and "--keep-all-blocks" in err

@@ -213,6 +213,9 @@ def add_fit_file_flags(parser: argparse.ArgumentParser, *, side_help: str) -> No
                         help="how well the slide's timing is known (SD, ms): a lag of the "
                         "slide behind the arm that the motion cannot show enters the COR "
                         "covariance (default 0: the timing is trusted; docs/cor.md)")
+    parser.add_argument("--keep-all-blocks", action="store_true",
+                        help="keep a time block whose COR disagrees with the rest of the trial "
+                        "(default: leave it out and say so; docs/cor.md)")
     add_trial_source_flags(parser)
 
 
@@ -226,7 +229,8 @@ def fit_file_of(args: argparse.Namespace, device: Device | None) -> Any:
                     topic=getattr(args, "topic", None),
                     drop_invalid=bool(getattr(args, "drop_invalid", False)),
                     zero_sd_deg=float(getattr(args, "zero_sd_deg", 0.0)),
-                    lag_sd_ms=float(getattr(args, "lag_sd_ms", 0.0)))
+                    lag_sd_ms=float(getattr(args, "lag_sd_ms", 0.0)),
+                    reject_blocks=not bool(getattr(args, "keep_all_blocks", False)))
 
 
 def add_protocol_flags(parser: argparse.ArgumentParser) -> None:

@@ -102,6 +102,9 @@ def register(sub: Any) -> None:
     p.add_argument("--lag-sd-ms", type=non_negative_ms, default=0.0, metavar="MS",
                    help="trials: how well the slide's timing is known (SD, ms; enters the COR "
                    "covariance where the motion cannot show a lag; default 0)")
+    p.add_argument("--keep-all-blocks", action="store_true",
+                   help="trials: keep a time block whose COR disagrees with the rest (default: "
+                   "leave it out and say so)")
     add_trial_source_flags(p)
     add_device_flag(p)
     add_json_flag(p)
@@ -117,7 +120,8 @@ def _fit(device: Device, path: Path, side: Side | None, method: str | None,
 
     result = fit_file(path, device=device, side=side, method=method,
                       log_map=args.map, topic=args.topic, drop_invalid=args.drop_invalid,
-                      zero_sd_deg=args.zero_sd_deg, lag_sd_ms=args.lag_sd_ms)
+                      zero_sd_deg=args.zero_sd_deg, lag_sd_ms=args.lag_sd_ms,
+                      reject_blocks=not args.keep_all_blocks)
     if result.trial is None or result.side is None:
         raise TrialError("--trial needs a trial (CSV, device log or ROS 2 bag), this is a "
                          "points file", path=str(path))

@@ -69,7 +69,7 @@ def fit_file(path: str | Path, *, device: Device | None = None, side: str | None
              l_init: float | None = None, method: str | None = None,
              log_map: str | Path | None = None, topic: str | None = None,
              drop_invalid: bool = False, zero_sd_deg: float = 0.0,
-             lag_sd_ms: float = 0.0) -> FileFit:
+             lag_sd_ms: float = 0.0, reject_blocks: bool = True) -> FileFit:
     """Read the trial or points file ``path`` and fit its COR.
 
     Args:
@@ -87,6 +87,7 @@ def fit_file(path: str | Path, *, device: Device | None = None, side: str | None
         zero_sd_deg: the angle sensors' zero tolerance, SD in degrees (a trial fit option:
             :class:`~exodesign.cor.options.TrialFitOptions`).
         lag_sd_ms: the slide timing's tolerance, SD in ms (a trial fit option, as above).
+        reject_blocks: leave out outlying time blocks of a trial (a trial fit option).
 
     Returns:
         The :class:`FileFit`.
@@ -111,7 +112,7 @@ def fit_file(path: str | Path, *, device: Device | None = None, side: str | None
             trial = read_trial(source, side=side, device=device, l_init=l_init,
                                log_map=log_map, topic=topic, drop_invalid=drop_invalid)
             fit = fit_trial(trial, device, method=method, zero_sd_deg=zero_sd_deg,
-                            lag_sd_ms=lag_sd_ms)
+                            lag_sd_ms=lag_sd_ms, reject_blocks=reject_blocks)
             arm: Side | None = trial.side
         else:
             given = [what for what, on in (("the initial interface length (--l-init-mm)",
@@ -120,7 +121,8 @@ def fit_file(path: str | Path, *, device: Device | None = None, side: str | None
                                            ("the zero tolerance (--zero-sd-deg)",
                                             zero_sd_deg > 0),
                                            ("the lag tolerance (--lag-sd-ms)",
-                                            lag_sd_ms > 0)) if on]
+                                            lag_sd_ms > 0),
+                                           ("--keep-all-blocks", not reject_blocks)) if on]
             if given:
                 raise TrialError(f"{' and '.join(given)} applies to trial files, this is a "
                                  f"points file", path=str(source))
