@@ -291,7 +291,7 @@ def test_outlying_block_test_is_calibrated_and_finds_a_bad_block():
                          for _ in range(3000))
             assert alarms / 3000 < 2 * OUTLIER_LEVEL
         s = rng.chisquare(3, K)
-        s[3] = s[3] + 60.0  # one block far out
+        s[3] = s[3] + 150.0  # one block far out
         out = outlying_block(s, 3)
         assert out is not None and out.block == 3 and out.statistic > out.threshold
         s[4] = s[3]  # two neighbours spoiled alike: still found (neighbours are not the reference)

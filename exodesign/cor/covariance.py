@@ -228,7 +228,7 @@ class BlockOutlier(NamedTuple):
     threshold: float
 
 
-OUTLIER_LEVEL = 0.01
+OUTLIER_LEVEL = 1e-3
 """Family-wise false-alarm rate of the outlying-block test (over all blocks of a trial)."""
 
 

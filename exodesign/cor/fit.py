@@ -126,6 +126,20 @@ def fit_trial(trial: Trial, device: Device | None = None, *, method: str | None 
                          fixed_radius=opt.fixed_radius, judge_model=noise)
 
 
+def _more_certain(refit: CorFit, fit: CorFit) -> bool:
+    """Whether ``refit`` determines the COR better than ``fit``.
+
+    Smaller ``trace C`` over the same observable directions: a block that spoils the rest
+    inflates the jackknife, and leaving it out shrinks the covariance; a block with
+    information the rest lacks does the opposite.
+    """
+    if not np.array_equal(refit.observable, fit.observable):
+        return False
+    ok = fit.observable
+    return bool(np.trace(refit.covariance[np.ix_(ok, ok)]) <
+                np.trace(fit.covariance[np.ix_(ok, ok)]))
+
+
 MAX_REJECTED_SHARE = 0.25
 """Most of a trial's samples that outlying blocks may take out; beyond it the trial is kept."""
 
@@ -136,9 +150,10 @@ def _without_blocks(trial: Trial, device: Device, method: str, l_init: float | N
 
     A block found outlying (:func:`~exodesign.cor.covariance.outlying_block`) is left out and
     the rest refitted, until no block stands out or :data:`MAX_REJECTED_SHARE` of the samples
-    are gone (a slip longer than one block takes several rounds). When the rest cannot be
-    fitted, or too much would go, the fit keeps the samples it has and its verdict says a
-    block disagrees.
+    are gone (a slip longer than one block takes several rounds). A refit is taken only when it
+    is more certain than the fit with the block (:func:`_more_certain`); when it is not, when
+    the rest cannot be fitted, or when too much would go, the fit keeps the samples it has and
+    its verdict says a block disagrees.
     """
     single = opt.replace(reject_blocks=False)
     current, result, spans = trial, fit, []
@@ -156,6 +171,8 @@ def _without_blocks(trial: Trial, device: Device, method: str, l_init: float | N
             refit = fit_trial(part, device, method=method, l_init=l_init, options=single)
         except FitError:
             break
+        if not _more_certain(refit, result):
+            break  # the block carried information the rest lacks (a reversal, the rim)
         spans.append((float(current.time[lo]), float(current.time[hi - 1])))
         current, result = part, refit
     if not spans:
