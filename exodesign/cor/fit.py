@@ -77,6 +77,8 @@ def fit_trial(trial: Trial, device: Device | None = None, *, method: str | None 
     The default fit also estimates a COR migration with arm elevation where the motion shows
     one (:mod:`exodesign.cor.migration`); the centre is then the trial's time-averaged COR.
     Its covariance is valid for time-correlated residuals (:mod:`exodesign.cor.covariance`).
+    A time block whose COR disagrees with the rest of the trial is left out and the rest
+    refitted, with a warning (``reject_blocks``; :func:`_without_blocks`).
 
     Args:
         trial: the readings.
