@@ -29,7 +29,7 @@ import numpy as np
 from scipy.special import chdtri
 
 from exodesign.cor.covariance import correlation_time, honest_covariance
-from exodesign.cor.problem import Layout, evaluate
+from exodesign.cor.problem import Evaluation, Layout, evaluate
 from exodesign.cor.selfcal import CalParam, candidates
 from exodesign.cor.solver import Solution
 from exodesign.typing import FloatArray
@@ -65,6 +65,18 @@ class Discrepancy(NamedTuple):
         return bool(self.statistic > self.threshold)
 
 
+def extended_evaluation(sol: Solution, extended_model: object, n_extra: int
+                        ) -> tuple[Evaluation, Layout]:
+    """``extended_model`` evaluated at the solution ``sol``, and the layout it was evaluated in.
+
+    ``extended_model`` is the fitted model with ``n_extra`` terms appended; they are at zero.
+    """
+    lay = sol.layout
+    ext = Layout(lay.c_ref, lay.B, lay.n_cal + n_extra, lay.fixed_radius)
+    x0 = np.concatenate([sol.x, np.zeros(n_extra)])
+    return evaluate(extended_model, ext, x0), ext  # type: ignore[arg-type]
+
+
 def probe_terms(kept: tuple[CalParam, ...]) -> tuple[CalParam, ...]:
     """The probe terms not already in the model."""
     names = {p.name for p in kept}
@@ -92,11 +104,9 @@ def hausman_shift(sol: Solution, extended_model: object, probes: tuple[CalParam,
     k = lay.k
     if k == 0 or not probes:
         return None
-    ext = Layout(lay.c_ref, lay.B, lay.n_cal + len(probes), lay.fixed_radius)
-    x0 = np.concatenate([sol.x, np.zeros(len(probes))])
     # One Gauss-Newton step of the extended model from the solution: the first-order shift
     # (the fitted model's own gradient is zero there, so the step is the probes' doing).
-    ev = evaluate(extended_model, ext, x0)  # type: ignore[arg-type]
+    ev, ext = extended_evaluation(sol, extended_model, len(probes))
     J = ev.jac(ext)
     if not (np.all(np.isfinite(J)) and np.all(np.isfinite(ev.e))):
         return None
@@ -133,9 +143,7 @@ def consider_covariance(sol: Solution, extended_model: object, terms: tuple[CalP
     """
     lay = sol.layout
     k = lay.k
-    ext = Layout(lay.c_ref, lay.B, lay.n_cal + len(terms), lay.fixed_radius)
-    x = np.concatenate([sol.x, np.zeros(len(terms))])
-    ev = evaluate(extended_model, ext, x)  # type: ignore[arg-type]
+    ev, ext = extended_evaluation(sol, extended_model, len(terms))
     Jall = ev.jac(ext)
     p = lay.size
     J, Jk = Jall[:, :p], Jall[:, p:]

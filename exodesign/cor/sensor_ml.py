@@ -20,7 +20,12 @@ import numpy as np
 
 from exodesign.cor.algebraic import SphereEstimate
 from exodesign.cor.covariance import block_jackknife, correlation_time, hotelling_scale
-from exodesign.cor.discrepancy import consider_covariance, hausman_shift, probe_terms
+from exodesign.cor.discrepancy import (
+    consider_covariance,
+    extended_evaluation,
+    hausman_shift,
+    probe_terms,
+)
 from exodesign.cor.engine import (
     MAX_SD,
     assemble,
@@ -393,10 +398,7 @@ def _screen(model: ReadingModel, params: tuple[CalParam, ...], sol: Solution,
     such a term could not pass it; screening spares the fits (angle terms go through the
     chain at every step) that would only find that out.
     """
-    lay = sol.layout
-    ext = Layout(lay.c_ref, lay.B, lay.n_cal + len(params), lay.fixed_radius)
-    extended = model.with_params((*model.params, *params))
-    ev = evaluate(extended, ext, np.concatenate([sol.x, np.zeros(len(params))]))
+    ev, ext = extended_evaluation(sol, model.with_params((*model.params, *params)), len(params))
     J = ev.jac(ext) * np.sqrt(sol.weights)[:, None]
     H = J.T @ J
     Hinv = np.linalg.pinv(0.5 * (H + H.T), rcond=1e-13, hermitian=True)
