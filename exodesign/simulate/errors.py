@@ -30,8 +30,7 @@ from typing import Any, ClassVar
 import numpy as np
 import numpy.typing as npt
 
-from exodesign.exceptions import SimulationError
-from exodesign.simulate.sources import ErrorSource, Readings, Stage, check_magnitude
+from exodesign.simulate.sources import ErrorSource, Readings, Stage, check_magnitude, check_positive
 from exodesign.typing import FloatArray
 
 
@@ -179,9 +178,7 @@ class SlideLag(ErrorSource):
 
     def __post_init__(self) -> None:
         check_magnitude(self.kind, "tau_ms", self.tau_ms)
-        if self.tau_ms <= 0:
-            raise SimulationError(f"error source {self.kind!r}: tau_ms must be > 0, got "
-                                  f"{self.tau_ms!r}")
+        check_positive(self.kind, "tau_ms", self.tau_ms)
 
     def perturb_readings(self, readings: Readings, time: FloatArray, rng: np.random.Generator,
                          notes: dict[str, Any]) -> Readings:
@@ -317,9 +314,7 @@ class CorrelatedNoise(ErrorSource):
     def __post_init__(self) -> None:
         for name in ("phi_deg", "theta_deg", "dl_mm", "tau_s"):
             check_magnitude(self.kind, name, getattr(self, name))
-        if self.tau_s <= 0:
-            raise SimulationError(f"error source {self.kind!r}: tau_s must be > 0, got "
-                                  f"{self.tau_s!r}")
+        check_positive(self.kind, "tau_s", self.tau_s)
 
     def perturb_readings(self, readings: Readings, time: FloatArray, rng: np.random.Generator,
                          notes: dict[str, Any]) -> Readings:

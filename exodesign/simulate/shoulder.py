@@ -25,7 +25,13 @@ from exodesign.device import Side
 from exodesign.device.chain import rotate
 from exodesign.exceptions import SimulationError
 from exodesign.simulate.errors import gauss_markov
-from exodesign.simulate.sources import ErrorSource, HumanMotion, Stage, check_magnitude
+from exodesign.simulate.sources import (
+    ErrorSource,
+    HumanMotion,
+    Stage,
+    check_magnitude,
+    check_positive,
+)
 from exodesign.typing import FloatArray
 
 if TYPE_CHECKING:
@@ -164,9 +170,7 @@ class SoftTissue(ErrorSource):
     def __post_init__(self) -> None:
         for name in ("gamma_deg", "lever_mm", "tau_s", "slip_mm"):
             check_magnitude(self.kind, name, getattr(self, name))
-        if self.tau_s <= 0:
-            raise SimulationError(f"error source {self.kind!r}: tau_s must be > 0, got "
-                                  f"{self.tau_s!r}")
+        check_positive(self.kind, "tau_s", self.tau_s)
 
     def perturb_human(self, motion: HumanMotion, rng: np.random.Generator,
                       notes: dict[str, Any]) -> HumanMotion:

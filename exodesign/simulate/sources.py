@@ -112,6 +112,13 @@ def check_magnitude(source: str, name: str, value: float, *, signed: bool = Fals
         raise SimulationError(f"error source {source!r}: {name} must be {want}, got {value!r}")
 
 
+def check_positive(source: str, name: str, value: float) -> None:
+    """Raise unless ``value`` is a finite number > 0 (a time constant, a duration)."""
+    check_magnitude(source, name, value)
+    if value <= 0:
+        raise SimulationError(f"error source {source!r}: {name} must be > 0, got {value!r}")
+
+
 @dataclass(frozen=True)
 class ErrorModel:
     """A named composition of error sources.
