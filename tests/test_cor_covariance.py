@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 import pytest
+from time_series import ar1
 
 from exodesign.cor import fit_points, fit_trial
 from exodesign.cor.covariance import (
@@ -40,15 +41,6 @@ def spiral_points(rng: np.random.Generator, n: int, centre: np.ndarray, radius: 
     u = np.stack([np.sin(polar) * np.cos(azimuth), np.sin(polar) * np.sin(azimuth),
                   np.cos(polar)], axis=1)
     return centre + radius * u, u
-
-
-def ar1(rng: np.random.Generator, n: int, rho: float, sd: float) -> np.ndarray:
-    x = np.empty(n)
-    x[0] = sd * rng.standard_normal()
-    k = math.sqrt(1 - rho**2) * sd
-    for i in range(1, n):
-        x[i] = rho * x[i - 1] + k * rng.standard_normal()
-    return x
 
 
 def squared_distances(correlated: bool, seed: int) -> np.ndarray:

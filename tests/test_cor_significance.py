@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 import pytest
+from time_series import ar1
 
 from exodesign.cor import fit_trial
 from exodesign.cor.selfcal import play
@@ -42,15 +43,6 @@ def slide(phi: np.ndarray, theta: np.ndarray, centre: np.ndarray, radius: float)
     u = np.stack([np.cos(phi) * np.sin(theta), np.sin(phi), np.cos(phi) * np.cos(theta)], 1)
     uc = u @ centre
     return uc + np.sqrt(uc**2 - centre @ centre + radius**2) - L_INIT
-
-
-def ar1(rng: np.random.Generator, n: int, rho: float, sd: float) -> np.ndarray:
-    x = np.empty(n)
-    x[0] = sd * rng.standard_normal()
-    k = math.sqrt(1 - rho**2) * sd
-    for i in range(1, n):
-        x[i] = rho * x[i - 1] + k * rng.standard_normal()
-    return x
 
 
 def readings(rng: np.random.Generator, n: int, errors: str, rho: float = 0.9
