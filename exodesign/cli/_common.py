@@ -205,18 +205,35 @@ def add_fit_file_flags(parser: argparse.ArgumentParser, *, side_help: str) -> No
                         help="initial interface length of a trial, mm (default: the file's, "
                         "else the device's)")
     add_method_flag(parser)
+    add_trial_fit_flags(parser)
+    add_trial_source_flags(parser)
+
+
+def add_trial_fit_flags(parser: argparse.ArgumentParser, prefix: str = "") -> None:
+    """``--zero-sd-deg``, ``--lag-sd-ms`` and ``--keep-all-blocks``, the trial fit's options.
+
+    Read back by :func:`trial_fit_options`; ``prefix`` starts each help text.
+    """
     parser.add_argument("--zero-sd-deg", type=non_negative_deg, default=0.0, metavar="DEG",
-                        help="how well the angle sensors' zeros are known (SD, degrees): an "
-                        "undetectable zero offset's effect on the COR enters its covariance "
-                        "(default 0: the zeros are trusted; docs/cor.md)")
+                        help=f"{prefix}how well the angle sensors' zeros are known (SD, "
+                        "degrees): an undetectable zero offset's effect on the COR enters its "
+                        "covariance (default 0: the zeros are trusted; docs/cor.md)")
     parser.add_argument("--lag-sd-ms", type=non_negative_ms, default=0.0, metavar="MS",
-                        help="how well the slide's timing is known (SD, ms): a lag of the "
-                        "slide behind the arm that the motion cannot show enters the COR "
+                        help=f"{prefix}how well the slide's timing is known (SD, ms): a lag of "
+                        "the slide behind the arm that the motion cannot show enters the COR "
                         "covariance (default 0: the timing is trusted; docs/cor.md)")
     parser.add_argument("--keep-all-blocks", action="store_true",
-                        help="keep a time block whose COR disagrees with the rest of the trial "
-                        "(default: leave it out and say so; docs/cor.md)")
-    add_trial_source_flags(parser)
+                        help=f"{prefix}keep a time block whose COR disagrees with the rest of "
+                        "the trial (default: leave it out and say so; docs/cor.md)")
+
+
+def trial_fit_options(args: argparse.Namespace) -> Any:
+    """The ``exodesign.cor.options.TrialFitOptions`` of the :func:`add_trial_fit_flags` flags."""
+    from exodesign.cor.options import TrialFitOptions
+
+    return TrialFitOptions(zero_sd_deg=float(getattr(args, "zero_sd_deg", 0.0)),
+                           lag_sd_ms=float(getattr(args, "lag_sd_ms", 0.0)),
+                           reject_blocks=not bool(getattr(args, "keep_all_blocks", False)))
 
 
 def fit_file_of(args: argparse.Namespace, device: Device | None) -> Any:
@@ -228,9 +245,7 @@ def fit_file_of(args: argparse.Namespace, device: Device | None) -> Any:
                     method=args.method, log_map=getattr(args, "map", None),
                     topic=getattr(args, "topic", None),
                     drop_invalid=bool(getattr(args, "drop_invalid", False)),
-                    zero_sd_deg=float(getattr(args, "zero_sd_deg", 0.0)),
-                    lag_sd_ms=float(getattr(args, "lag_sd_ms", 0.0)),
-                    reject_blocks=not bool(getattr(args, "keep_all_blocks", False)))
+                    options=trial_fit_options(args))
 
 
 def add_protocol_flags(parser: argparse.ArgumentParser) -> None:

@@ -23,16 +23,16 @@ from exodesign.cli._common import (
     add_json_flag,
     add_method_flag,
     add_side_flag,
+    add_trial_fit_flags,
     add_trial_source_flags,
     emit_json,
     info,
     load_device,
-    non_negative_deg,
     non_negative_mm,
-    non_negative_ms,
     probability,
     setting_display,
     setting_from_display,
+    trial_fit_options,
     vector_mm,
 )
 from exodesign.device.spec import SIDES, Side
@@ -96,15 +96,7 @@ def register(sub: Any) -> None:
                    help="accept a trial whose COR is not observable along some direction: the "
                    "KCF is held there and only the observable part is optimised")
     add_method_flag(p, flag="--fit-method", help="COR estimator for trials")
-    p.add_argument("--zero-sd-deg", type=non_negative_deg, default=0.0, metavar="DEG",
-                   help="trials: how well the angle sensors' zeros are known (SD, degrees; "
-                   "enters the COR covariance, so --uncertainty sees it; default 0)")
-    p.add_argument("--lag-sd-ms", type=non_negative_ms, default=0.0, metavar="MS",
-                   help="trials: how well the slide's timing is known (SD, ms; enters the COR "
-                   "covariance where the motion cannot show a lag; default 0)")
-    p.add_argument("--keep-all-blocks", action="store_true",
-                   help="trials: keep a time block whose COR disagrees with the rest (default: "
-                   "leave it out and say so)")
+    add_trial_fit_flags(p, prefix="trials (the covariance --uncertainty uses): ")
     add_trial_source_flags(p)
     add_device_flag(p)
     add_json_flag(p)
@@ -120,8 +112,7 @@ def _fit(device: Device, path: Path, side: Side | None, method: str | None,
 
     result = fit_file(path, device=device, side=side, method=method,
                       log_map=args.map, topic=args.topic, drop_invalid=args.drop_invalid,
-                      zero_sd_deg=args.zero_sd_deg, lag_sd_ms=args.lag_sd_ms,
-                      reject_blocks=not args.keep_all_blocks)
+                      options=trial_fit_options(args))
     if result.trial is None or result.side is None:
         raise TrialError("--trial needs a trial (CSV, device log or ROS 2 bag), this is a "
                          "points file", path=str(path))

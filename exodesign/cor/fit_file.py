@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any, Literal
 from exodesign.exceptions import TrialError
 
 if TYPE_CHECKING:
+    from exodesign.cor.options import TrialFitOptions
     from exodesign.cor.result import CorFit
     from exodesign.device import Device, Side
     from exodesign.trial import Trial
@@ -68,8 +69,7 @@ class FileFit:
 def fit_file(path: str | Path, *, device: Device | None = None, side: str | None = None,
              l_init: float | None = None, method: str | None = None,
              log_map: str | Path | None = None, topic: str | None = None,
-             drop_invalid: bool = False, zero_sd_deg: float = 0.0,
-             lag_sd_ms: float = 0.0, reject_blocks: bool = True) -> FileFit:
+             drop_invalid: bool = False, options: TrialFitOptions | None = None) -> FileFit:
     """Read the trial or points file ``path`` and fit its COR.
 
     Args:
@@ -84,10 +84,9 @@ def fit_file(path: str | Path, *, device: Device | None = None, side: str | None
         log_map: a DAQ log's column map (passed to :func:`~exodesign.trial.read_trial`).
         topic: a ROS 2 bag's ``JointState`` topic (passed to ``read_trial``).
         drop_invalid: drop invalid log rows with a warning (passed to ``read_trial``).
-        zero_sd_deg: the angle sensors' zero tolerance, SD in degrees (a trial fit option:
-            :class:`~exodesign.cor.options.TrialFitOptions`).
-        lag_sd_ms: the slide timing's tolerance, SD in ms (a trial fit option, as above).
-        reject_blocks: leave out outlying time blocks of a trial (a trial fit option).
+        options: the trial fit's options (:class:`~exodesign.cor.options.TrialFitOptions`;
+            default: all defaults). Those that change a trial fit (the zero and lag tolerances,
+            keeping all blocks) are refused for a points file.
 
     Returns:
         The :class:`FileFit`.
@@ -98,9 +97,11 @@ def fit_file(path: str | Path, *, device: Device | None = None, side: str | None
         FitError: data from which no COR can be fitted, or an unknown method.
     """
     from exodesign.cor.fit import fit_points, fit_trial
+    from exodesign.cor.options import TrialFitOptions
     from exodesign.trial.read import TrialWarning, read_points_csv, sniff_csv_kind
     from exodesign.trial.sources import read_trial, trial_source_kind
 
+    opt = options if options is not None else TrialFitOptions()
     source = Path(path)
     kind: FileKind = "trial"
     if log_map is None and topic is None and trial_source_kind(source) == "csv":
@@ -111,18 +112,17 @@ def fit_file(path: str | Path, *, device: Device | None = None, side: str | None
         if kind == "trial":
             trial = read_trial(source, side=side, device=device, l_init=l_init,
                                log_map=log_map, topic=topic, drop_invalid=drop_invalid)
-            fit = fit_trial(trial, device, method=method, zero_sd_deg=zero_sd_deg,
-                            lag_sd_ms=lag_sd_ms, reject_blocks=reject_blocks)
+            fit = fit_trial(trial, device, method=method, options=opt)
             arm: Side | None = trial.side
         else:
             given = [what for what, on in (("the initial interface length (--l-init-mm)",
                                             l_init is not None),
                                            ("--drop-invalid", drop_invalid),
                                            ("the zero tolerance (--zero-sd-deg)",
-                                            zero_sd_deg > 0),
+                                            opt.zero_sd_deg > 0),
                                            ("the lag tolerance (--lag-sd-ms)",
-                                            lag_sd_ms > 0),
-                                           ("--keep-all-blocks", not reject_blocks)) if on]
+                                            opt.lag_sd_ms > 0),
+                                           ("--keep-all-blocks", not opt.reject_blocks)) if on]
             if given:
                 raise TrialError(f"{' and '.join(given)} applies to trial files, this is a "
                                  f"points file", path=str(source))
