@@ -1,0 +1,135 @@
+"""What limits the COR coverage: the ``field`` errors taken apart, and small circles (issue 11).
+
+1. ``field`` ablations on the benchmark's seeded 50° spirals (:mod:`spiral_trials`): the
+   preset as it is, without its random 1° sensor zero offsets, without its soft tissue, and
+   without both; each fitted by the default and with the zero tolerance declared
+   (``zero_sd_deg=1``). Coverage of the 95 % ellipsoid, median error and median SD.
+2. The paper's circle under ``field`` errors at 50°, 30° and 25° (the migration is harder to
+   tell from the COR on a small circle): coverage, mean and median error, median SD and how
+   often a COR migration was kept; beside it, a plain geometric fit of the same trials.
+
+Run: ``python benchmarks/bench_cor_ablations.py [--mc N] [--out FILE]`` (N = 100 by default);
+results in ``benchmarks/results/cor_ablations.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from environment import environment_lines
+from spiral_trials import spiral_trials
+
+from exodesign import Device
+from exodesign.cor import fit_trial
+from exodesign.exceptions import FitError, SimulationError
+from exodesign.simulate import ERROR_PRESETS, ErrorModel, simulate_trial
+
+CHI2_95 = {1: 3.841, 2: 5.991, 3: 7.815}
+ABLATIONS = (("field", ()), ("without zero offsets", ("zero-offset",)),
+             ("without soft tissue", ("soft-tissue",)),
+             ("without both", ("zero-offset", "soft-tissue")))
+CIRCLES_DEG = (50.0, 30.0, 25.0)
+
+
+def _inside(fit, truth) -> bool:  # type: ignore[no-untyped-def]
+    ok = np.isfinite(fit.centre)
+    e = (fit.centre - truth)[ok]
+    C = fit.covariance[np.ix_(ok, ok)]
+    return bool(e @ np.linalg.solve(C, e) <= CHI2_95[int(ok.sum())])
+
+
+def _sd(fit) -> float:  # type: ignore[no-untyped-def]
+    ok = np.isfinite(fit.centre)
+    return math.sqrt(float(np.trace(fit.covariance[np.ix_(ok, ok)]))) * 1e3
+
+
+def ablations(device: Device, mc: int) -> list[str]:
+    lines = ["## 1. `field` taken apart (50° spiral, 2000 samples)", "",
+             "| errors | fit | coverage | median error mm | median SD mm | trials |",
+             "|---|---|---|---|---|---|"]
+    field = ERROR_PRESETS["field"]
+    for label, drop in ABLATIONS:
+        model = ErrorModel(f"field-{label}", tuple(s for s in field.sources
+                                                   if s.kind not in drop), label)
+        rows: dict[str, tuple[list[bool], list[float], list[float]]] = {
+            "default": ([], [], []), "zero_sd_deg=1": ([], [], [])}
+        trials = spiral_trials(device, model, 11)  # type: ignore[arg-type]
+        while len(rows["default"][0]) < mc:
+            trial, truth = next(trials)
+            try:
+                fits = {"default": fit_trial(trial, device),
+                        "zero_sd_deg=1": fit_trial(trial, device, zero_sd_deg=1.0)}
+            except FitError:
+                continue
+            for name, fit in fits.items():
+                rows[name][0].append(_inside(fit, truth))
+                rows[name][1].append(float(np.linalg.norm(fit.centre - truth)) * 1e3)
+                rows[name][2].append(_sd(fit))
+        for name, (hit, err, sd) in rows.items():
+            lines.append(f"| {label} | {name} | {100 * np.mean(hit):.1f} % | "
+                         f"{np.median(err):.3f} | {np.median(sd):.3f} | {len(hit)} |")
+    return lines
+
+
+def circles(device: Device, mc: int) -> list[str]:
+    lines = ["", "## 2. The paper's circle under `field` errors (2000 samples)", "",
+             "| half-angle | coverage | mean error mm | median error mm | median SD mm | "
+             "migration kept | geometric: mean / median error mm | trials |",
+             "|---|---|---|---|---|---|---|---|"]
+    for half in CIRCLES_DEG:
+        rng = np.random.default_rng(5)
+        hit, err, sd, mig, geo = [], [], [], 0, []
+        seed = 0
+        while len(hit) < mc:
+            cor = rng.uniform(-0.025, 0.025, 3)
+            seed += 1
+            try:
+                trial = simulate_trial(device, "right", cor, protocol="paper-circle",
+                                       errors="field", seed=seed, n_samples=2000,
+                                       half_angle_deg=half)
+                fit = fit_trial(trial, device)
+                plain = fit_trial(trial, device, method="geometric")
+            except (SimulationError, FitError):
+                continue
+            truth = trial.truth["cor_path_m"].mean(axis=0)
+            ok = np.isfinite(fit.centre)
+            hit.append(_inside(fit, truth))
+            err.append(float(np.linalg.norm((fit.centre - truth)[ok])) * 1e3)
+            sd.append(_sd(fit))
+            ok_g = np.isfinite(plain.centre)
+            geo.append(float(np.linalg.norm((plain.centre - truth)[ok_g])) * 1e3)
+            mig += any(n.startswith("migration") for n in fit.calibration)
+        lines.append(f"| {half:g}° | {100 * np.mean(hit):.1f} % | {np.mean(err):.2f} | "
+                     f"{np.median(err):.2f} | {np.median(sd):.2f} | {mig} of {len(hit)} | "
+                     f"{np.mean(geo):.2f} / {np.median(geo):.2f} | {len(hit)} |")
+    return lines
+
+
+def run(mc: int) -> str:
+    device = Device.default()
+    t0 = time.perf_counter()
+    lines = [f"# What limits the COR coverage ({mc} trials per row)", "",
+             *ablations(device, mc), *circles(device, mc), "",
+             f"Run time {time.perf_counter() - t0:.0f} s.", "", *environment_lines()]
+    print(f"done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--mc", type=int, default=100)
+    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" /
+                        "cor_ablations.md")
+    args = parser.parse_args()
+    text = run(args.mc)
+    args.out.write_text(text, encoding="utf-8")
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
