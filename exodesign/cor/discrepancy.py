@@ -13,8 +13,10 @@ the block jackknife of the extended model (the probes free, evaluated at the sol
 far the centre could move if they were estimated, as the time blocks see it) and ``Δc Δcᵀ`` is
 added to it (the centre could be anywhere between the two fits); a warning says by how much
 the COR moved. On the paper's 3D mock-up (joint play the spiral biases the same way in every
-block) this brought the coverage of the 95 % ellipsoid from 85 % to about 94 %; under white
-noise the test fires in about one trial in ten and the coverage stays at 96.5 %.
+block) the 95 % ellipsoid holds the truth in 94 % of trials with this (79.5 % when only the
+shift was added and joint play was not yet tried by default); under white noise the test
+fires in about one trial in ten and the coverage is 96.5 %
+(``benchmarks/results/cor_coverage.md``).
 
 Errors no trial can determine (a theta zero offset rotates every point and the COR with them)
 are handled as "consider" parameters: with a stated SD (the sensors' zero tolerance) their

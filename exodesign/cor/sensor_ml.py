@@ -587,9 +587,8 @@ def _significance_variance(sol: Solution, params: tuple[CalParam, ...], z_min: f
     error 0.53 mm against 0.48 mm for a plain geometric fit; this test: 0.48 mm
     (``benchmarks/results/cor_coverage.md``). The price is on the paper's circle under
     ``field`` errors, where a real migration now fails the test more often (``docs/cor.md``).
-    The Student factor at the test's own 3-SD level was tried too: it cost more there
-    (field-study COR error at trial 1 with 40 mm scatter 8.0 ± 9.3 mm, against 7.4 ± 8.9 at the
-    95 % level and 5.6 ± 6.4 with the earlier rule) and gained nothing on correlated noise.
+    The Student factor at the test's own 3-SD level was tried too: it cost the field study
+    more and gained nothing on correlated noise.
     """
     base = max(noise_variance(sol.evaluation, sol.layout.size, sol.weights), 1.0)
     m = len(params)
