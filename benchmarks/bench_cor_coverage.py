@@ -16,9 +16,13 @@ fitted by
 - ``kasa`` (the seed paper's fit) with its own block-jackknife covariance (bias included);
 - ``ml, all blocks``: the default without leaving out outlying time blocks
   (``reject_blocks=False``);
-- ``ml+declared``: the default with the tolerances the setup would declare
-  (:data:`DECLARED`: ``zero_sd_deg`` 1° for ``field``, whose sensors carry random 1° zero
-  offsets; ``lag_sd_ms`` 50 for ``cuff-lag``; none for the others, the same fit as ``ml``).
+- ``ml, zeros trusted``: the default with ``zero_sd_deg=0`` — what a trial that states no
+  zero tolerance gets. ``field`` draws its sensors' zero offsets with a 1° SD and its trials
+  state that tolerance (``Trial.zero_sd``, a trial CSV's ``# zero_sd_deg: 1.0``), which the
+  default takes into the covariance; the other models' trials state none (the same fit as
+  ``ml``);
+- ``ml+declared``: the default with the tolerance the setup would declare on the command line
+  (:data:`DECLARED`: ``lag_sd_ms`` 50 for ``cuff-lag``; none for the others).
 
 Coverage is the share of trials whose 95 % ellipsoid ``eᵀ C⁻¹ e ≤ 7.815`` holds the truth (the
 simulated COR averaged over the trial), with its Monte-Carlo standard error; the target is
@@ -52,17 +56,17 @@ MODELS = (("noise", "spiral"), ("paper-3d", "spiral"), ("field", "spiral"),
           ("cuff-slip", "spiral"))
 CHI2_95_3 = 7.815
 ROWS = (("ml", "reported"), ("ml", "fisher"), ("ml, all blocks", "reported"),
-        ("ml+declared", "reported"), ("geometric", "reported"), ("kasa", "reported"))
-VARIANTS: dict[str, dict[str, bool]] = {"ml, all blocks": {"reject_blocks": False}}
+        ("ml, zeros trusted", "reported"), ("ml+declared", "reported"),
+        ("geometric", "reported"), ("kasa", "reported"))
+VARIANTS: dict[str, dict[str, bool | float]] = {"ml, all blocks": {"reject_blocks": False},
+                                                "ml, zeros trusted": {"zero_sd_deg": 0.0}}
 """The default fit with one option changed, by row name."""
 BEFORE_ISSUE_11 = ("Accuracy before issue 11, same 200 `field` trials (the default fit of commit "
                    "bd0acc1, run once from that checkout with the same seeds): median 3.397 mm, "
                    "90th percentile 6.722 mm.")
-DECLARED: dict[str, dict[str, float]] = {"field": {"zero_sd_deg": 1.0},
-                                         "cuff-lag": {"lag_sd_ms": 50.0}}
-"""The tolerances a user of that setup would declare (``--zero-sd-deg``, ``--lag-sd-ms``): the
-``field`` model's sensors carry random 1° zero offsets, the ``cuff-lag`` slide lags by 50 ms;
-the other models' zeros and timing are right."""
+DECLARED: dict[str, dict[str, float]] = {"cuff-lag": {"lag_sd_ms": 50.0}}
+"""The tolerance a user of that setup would declare (``--lag-sd-ms``): the ``cuff-lag`` slide
+lags by 50 ms; the other models' timing is right."""
 
 
 def run(mc: int) -> str:
@@ -78,8 +82,8 @@ def run(mc: int) -> str:
     paired: list[str] = []
     for model, protocol in MODELS:
         hits: dict[tuple[str, str], list[bool]] = {r: [] for r in ROWS}
-        errs: dict[str, list[float]] = {"ml": [], "ml, all blocks": [], "ml+declared": [],
-                                        "geometric": [], "kasa": []}
+        errs: dict[str, list[float]] = {"ml": [], "ml, all blocks": [], "ml, zeros trusted": [],
+                                        "ml+declared": [], "geometric": [], "kasa": []}
         sds: dict[tuple[str, str], list[float]] = {r: [] for r in ROWS}
         trials = spiral_trials(device, model, 11, protocol)
         cut = 0

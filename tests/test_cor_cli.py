@@ -95,10 +95,17 @@ def test_fit_reports_quality_and_both_covariances(tmp_path: Path, capsys):
 
 def test_fit_zero_tolerance_widens_the_covariance(tmp_path: Path, capsys):
     f = _field_trial(tmp_path, capsys, "t.csv", 3)
-    base = json.loads(_run(capsys, ["fit", str(f), "--json"])[1])
-    wide = json.loads(_run(capsys, ["fit", str(f), "--json", "--zero-sd-deg", "1"])[1])
-    assert wide["cor_mm"] == base["cor_mm"]
-    assert wide["cor_cov_mm2"][0][0] > base["cor_cov_mm2"][0][0]
+    assert "# zero_sd_deg: 1.0\n" in f.read_text()   # field draws its zeros with a 1° SD
+    base = json.loads(_run(capsys, ["fit", str(f), "--json", "--zero-sd-deg", "0"])[1])
+    stated = json.loads(_run(capsys, ["fit", str(f), "--json"])[1])
+    wide = json.loads(_run(capsys, ["fit", str(f), "--json", "--zero-sd-deg", "2"])[1])
+    assert wide["cor_mm"] == base["cor_mm"] == stated["cor_mm"]
+    assert base["cor_cov_mm2"][0][0] < stated["cor_cov_mm2"][0][0] < wide["cor_cov_mm2"][0][0]
+    assert (base["quality"]["zero_sd_deg"], stated["quality"]["zero_sd_deg"],
+            wide["quality"]["zero_sd_deg"]) == (0.0, 1.0, 2.0)
+    assert base["quality"]["tolerance_sd_mm"] == 0.0 < stated["quality"]["tolerance_sd_mm"]
+    # The tolerance is not the residuals' doing: the verdict's inflation leaves it out.
+    assert stated["quality"]["sd_inflation"] == pytest.approx(base["quality"]["sd_inflation"])
     code, _, err = _run(capsys, ["fit", str(f), "--zero-sd-deg", "-1"])
     assert code == 2 and err.count("\n") == 1 and "--zero-sd-deg" in err
 

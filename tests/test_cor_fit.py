@@ -118,3 +118,20 @@ def test_segments_give_cors_near_truth(device):
     assert len(seg.to_json()["segment_cors_mm"]) == seg.n_segments
     with pytest.raises(FitError, match="window_deg"):
         fit_segments(trial, device, window_deg=0.0)
+
+
+def test_a_stated_zero_tolerance_enters_ml_and_is_named_by_the_point_fits(device):
+    trial = simulate_trial(device, "right", [0.01, -0.005, 0.008], errors="field", seed=4,
+                           n_samples=800)
+    assert trial.zero_sd == pytest.approx(math.radians(1.0))
+    stated = fit_trial(trial, device)
+    trusted = fit_trial(trial, device, zero_sd_deg=0.0)
+    assert stated.quality.zero_sd == pytest.approx(math.radians(1.0))
+    assert trusted.quality.zero_sd == 0.0 and trusted.quality.tolerance_sd == 0.0
+    assert np.trace(stated.covariance) > np.trace(trusted.covariance)
+    for method in ("kasa", "hyper", "geometric"):
+        fit = fit_trial(trial, device, method=method)
+        assert any("zero_sd_deg" in w and f"the {method} fit leaves" in w
+                   for w in fit.warnings)
+        with pytest.raises(FitError, match="zero_sd_deg applies to the sensor-space fits"):
+            fit_trial(trial, device, method=method, zero_sd_deg=1.0)

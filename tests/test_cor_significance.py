@@ -208,3 +208,29 @@ def test_a_slipped_cuff_is_left_out_and_white_noise_is_not_cut(device):
     assert found >= 7  # a slip across two blocks can hide (0.1 % per trial)
     assert np.median(err) < 0.2 * np.median(err_kept)
     assert cut <= 1, f"{cut} of 12 clean trials lost a block"
+
+
+def test_stated_zero_tolerance_covers_zero_offsets_and_catches_half_and_double(device):
+    # Zero offsets drawn with a 1° SD on both angle sensors, over sensor drift: no trial can
+    # see a theta offset (it rotates the points, and the COR with them); a trial that states
+    # the tolerance gets the offsets into its covariance, one that does not is too sure.
+    # Over white noise alone the stated tolerance over-covers (98-99 % of such trials): a phi
+    # offset partly shows in the residuals, and both the discrepancy widening and the tolerance
+    # count it (docs/cor.md).
+    rng = np.random.default_rng(13)
+    q, q_trusted = [], []
+    for _ in range(200):
+        r, centre = readings(rng, 600, "drift")
+        r[:, :2] += np.radians(1.0) * rng.standard_normal(2)
+        t = np.arange(600) * 0.01
+        trial = Trial("right", t, r[:, 0], r[:, 1], r[:, 2], l_init=L_INIT,
+                      zero_sd=math.radians(1.0))
+        for out, fit in ((q, fit_trial(trial, device)),
+                         (q_trusted, fit_trial(trial, device, zero_sd_deg=0.0))):
+            e = fit.centre - centre
+            out.append(float(e @ np.linalg.solve(fit.covariance, e)))
+    qa = np.asarray(q)
+    assert BAND[0] <= np.mean(qa <= CHI2) <= BAND[1], np.mean(qa <= CHI2)
+    assert np.mean(qa / 0.5 <= CHI2) < BAND[0]   # covariance halved: caught
+    assert np.mean(qa / 2.0 <= CHI2) > BAND[1]   # covariance doubled: caught
+    assert np.mean(np.asarray(q_trusted) <= CHI2) < BAND[0]

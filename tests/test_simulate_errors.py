@@ -116,6 +116,7 @@ def test_fixed_zero_offsets_shift_the_mean(device):
     np.testing.assert_allclose(err(t, "theta"), math.radians(-0.7), atol=1e-12)
     np.testing.assert_allclose(err(t, "d_l"), 0.3e-3, atol=1e-12)
     assert t.truth["zero_offset_phi_deg"] == 1.5
+    assert t.zero_sd is None   # an offset nobody knew of: the trial states no tolerance
     noisy = run(device, ErrorModel("o", (ZeroOffset(phi_deg=1.5), AngleNoise())), n=2000)
     assert np.mean(err(noisy, "phi")) == pytest.approx(math.radians(1.5),
                                                        abs=4 * math.radians(0.2) / math.sqrt(2000))
@@ -128,7 +129,13 @@ def test_random_zero_offsets_are_drawn_per_trial_and_recorded(device):
         e = np.degrees(err(t, "phi"))
         np.testing.assert_allclose(e, t.truth["zero_offset_phi_deg"], atol=1e-9)
         drawn.append(e[0])
+        # A zero calibration good to 1°: the trial states the tolerance, not the offset.
+        assert t.zero_sd == pytest.approx(math.radians(1.0))
     assert 0.6 < np.std(drawn) < 1.4
+    assert run(device, AngleNoise(), n=20).zero_sd is None
+    both = ErrorModel("two", (ZeroOffset(phi_deg=0.3, random=True),
+                              ZeroOffset(theta_deg=0.4, random=True)))
+    assert run(device, both, n=20).zero_sd == pytest.approx(math.radians(0.5))
 
 
 def test_l_init_error_states_the_design_value_and_moves_the_truth(device):

@@ -1,3 +1,4 @@
+import dataclasses
 import warnings
 from pathlib import Path
 
@@ -37,6 +38,18 @@ def test_round_trip_keeps_readings_and_metadata(tmp_path: Path):
     assert back.side == "left" and back.l_init == pytest.approx(0.19)
     np.testing.assert_allclose(back.readings, t.readings, atol=1e-11)
     assert back.truth["cor_kcf_mm"] == [1.0, 2.0, 3.0]
+    assert back.zero_sd is None
+
+
+def test_zero_tolerance_round_trips_and_is_checked(tmp_path: Path):
+    t = dataclasses.replace(_trial(), zero_sd=np.radians(0.5))
+    text = trial_csv_text(t)
+    assert "# zero_sd_deg: 0.5\n" in text
+    assert parse_trial_csv(text, device=DEVICE).zero_sd == pytest.approx(np.radians(0.5),
+                                                                         rel=1e-12)
+    for bad in (-0.1, np.radians(11.0), float("nan"), True):
+        with pytest.raises(TrialError, match="zero_sd"):
+            dataclasses.replace(_trial(), zero_sd=bad)
 
 
 def test_columns_in_any_order_and_extra_columns_ignored():
@@ -61,6 +74,10 @@ def test_columns_in_any_order_and_extra_columns_ignored():
     (GOOD.replace(",0.30000000000000004", ",55"), 6, "dl_mm", "outside"),
     ("time_s,phi_deg,theta_deg,dl_mm\n0,0,0,0\n1,1,1,0\n", None, None, "too few"),
     (GOOD.replace('"right"', '"up"'), None, None, "side"),
+    ("# zero_sd_deg: -1\n" + GOOD, None, None, "zero_sd_deg"),
+    ("# zero_sd_deg: 12\n" + GOOD, None, None, "from 0 to 10"),
+    ("# zero_sd_deg: true\n" + GOOD, None, None, "zero_sd_deg"),
+    ('# zero_sd_deg: "1"\n' + GOOD, None, None, "zero_sd_deg"),
 ])
 def test_bad_trial_text_names_row_and_column(text, row, column, words):
     with pytest.raises(TrialError) as err:

@@ -214,10 +214,11 @@ def add_trial_fit_flags(parser: argparse.ArgumentParser, prefix: str = "") -> No
 
     Read back by :func:`trial_fit_options`; ``prefix`` starts each help text.
     """
-    parser.add_argument("--zero-sd-deg", type=non_negative_deg, default=0.0, metavar="DEG",
+    parser.add_argument("--zero-sd-deg", type=non_negative_deg, default=None, metavar="DEG",
                         help=f"{prefix}how well the angle sensors' zeros are known (SD, "
                         "degrees): an undetectable zero offset's effect on the COR enters its "
-                        "covariance (default 0: the zeros are trusted; docs/cor.md)")
+                        "covariance (default: the trial's '# zero_sd_deg:' comment, else 0, "
+                        "the zeros trusted; docs/cor.md)")
     parser.add_argument("--lag-sd-ms", type=non_negative_ms, default=0.0, metavar="MS",
                         help=f"{prefix}how well the slide's timing is known (SD, ms): a lag of "
                         "the slide behind the arm that the motion cannot show enters the COR "
@@ -231,7 +232,8 @@ def trial_fit_options(args: argparse.Namespace) -> Any:
     """The ``exodesign.cor.options.TrialFitOptions`` of the :func:`add_trial_fit_flags` flags."""
     from exodesign.cor.options import TrialFitOptions
 
-    return TrialFitOptions(zero_sd_deg=float(getattr(args, "zero_sd_deg", 0.0)),
+    zero = getattr(args, "zero_sd_deg", None)
+    return TrialFitOptions(zero_sd_deg=None if zero is None else float(zero),
                            lag_sd_ms=float(getattr(args, "lag_sd_ms", 0.0)),
                            reject_blocks=not bool(getattr(args, "keep_all_blocks", False)))
 

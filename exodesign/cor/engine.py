@@ -220,9 +220,11 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
         # Exactly determined (four points for a sphere): the data say nothing about their
         # noise, so the covariance is the assumed noise's, unscaled.
         cov = restricted_covariance(F, obs.basis, 1.0)
+    tr_consider = 0.0
     if extra_covariance is not None:
         P = obs.basis @ obs.basis.T
         cov += P @ extra_covariance @ P
+        tr_consider = float(np.trace(P @ extra_covariance @ P))
     if discrepancy is not None and discrepancy.significant:
         P = obs.basis @ obs.basis.T
         cov += P @ np.outer(discrepancy.shift, discrepancy.shift) @ P
@@ -264,7 +266,10 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
         hotelling_scale=honest.scale,
         block_scatter=float(np.sqrt(np.mean(np.sum(honest.block_centres**2, axis=1))))
         if honest.block_centres.size else 0.0,
-        sd_inflation=math.sqrt(float(np.nansum(np.diag(cov))) / tr_f) if tr_f > 0 else math.nan,
+        # What the residuals make of the SDs: declared tolerances are not the residuals' doing.
+        sd_inflation=math.sqrt(max(float(np.nansum(np.diag(cov))) - tr_consider, 0.0) / tr_f)
+        if tr_f > 0 else math.nan,
+        tolerance_sd=math.sqrt(tr_consider),
         discrepancy_shift=float(np.linalg.norm(discrepancy.shift)) if discrepancy else 0.0,
         discrepancy_significant=bool(discrepancy is not None and discrepancy.significant),
         noise_scale=math.sqrt(s2), max_sd=max_sd, fully_observable=bool(obs.full),

@@ -103,9 +103,11 @@ def fit_trial(trial: Trial, device: Device | None = None, *, method: str | None 
     sigma = sensor_sigma(_or(opt.sigma_deg, DEFAULT_SIGMA_DEG), _or(opt.sigma_mm, DEFAULT_SIGMA_MM),
                          opt.sigma_theta_deg)
     for what in ("zero_sd_deg", "lag_sd_ms"):
-        if getattr(opt, what) > 0 and name not in ("ml", "robust"):
+        value = getattr(opt, what)
+        if value is not None and value > 0 and name not in ("ml", "robust"):
             raise FitError(f"fit_trial: {what} applies to the sensor-space fits (ml, robust), "
                            f"not to {name}")
+    zero_sd = _zero_sd(opt, trial)
     if name in ("ml", "robust"):
         fit = fit_ml(dev, trial.side, r, l_init=length, sigma=sigma, calibrate=opt.calibrate,
                       loss=_loss(opt.loss, opt.loss_scale, name == "robust"), max_sd=max_sd,
@@ -113,7 +115,7 @@ def fit_trial(trial: Trial, device: Device | None = None, *, method: str | None 
                       fixed_calibration=None if opt.fixed_calibration is None
                       else dict(opt.fixed_calibration),
                       start=_start(opt.start_centre, opt.fixed_radius),
-                     zero_sd=math.radians(opt.zero_sd_deg), time=trial.time,
+                     zero_sd=zero_sd, time=trial.time,
                      lag_sd=opt.lag_sd_ms * 1e-3)
         if opt.reject_blocks and fit.quality is not None and fit.quality.outlying_block >= 0:
             return _without_blocks(trial, dev, name, length, opt, fit)
@@ -123,9 +125,22 @@ def fit_trial(trial: Trial, device: Device | None = None, *, method: str | None 
     noise = ReadingModel(dev, trial.side, r, length, sigma)
     points = noise.p0
     if name in ("kasa", "hyper"):
-        return fit_algebraic(points, name, max_sd=max_sd, is_trial=True, judge_model=noise)
-    return fit_geometric(points, max_sd=max_sd, method=name, is_trial=True,
-                         fixed_radius=opt.fixed_radius, judge_model=noise)
+        point_fit = fit_algebraic(points, name, max_sd=max_sd, is_trial=True, judge_model=noise)
+    else:
+        point_fit = fit_geometric(points, max_sd=max_sd, method=name, is_trial=True,
+                                  fixed_radius=opt.fixed_radius, judge_model=noise)
+    if zero_sd == 0:
+        return point_fit
+    note = (f"the trial states its sensor zeros to {math.degrees(zero_sd):g}° (zero_sd_deg); "
+            f"the {name} fit leaves that out of its covariance (the ml fit takes it in)")
+    return dataclasses.replace(point_fit, warnings=(*point_fit.warnings, note))
+
+
+def _zero_sd(opt: TrialFitOptions, trial: Trial) -> float:
+    """The sensor zero tolerance of a fit, rad: the option's, else the trial's, else 0."""
+    if opt.zero_sd_deg is not None:
+        return math.radians(opt.zero_sd_deg)
+    return 0.0 if trial.zero_sd is None else float(trial.zero_sd)
 
 
 def _more_certain(refit: CorFit, fit: CorFit) -> bool:

@@ -119,7 +119,7 @@ def fit_file(path: str | Path, *, device: Device | None = None, side: str | None
                                             l_init is not None),
                                            ("--drop-invalid", drop_invalid),
                                            ("the zero tolerance (--zero-sd-deg)",
-                                            opt.zero_sd_deg > 0),
+                                            bool(opt.zero_sd_deg)),
                                            ("the lag tolerance (--lag-sd-ms)",
                                             opt.lag_sd_ms > 0),
                                            ("--keep-all-blocks", not opt.reject_blocks)) if on]

@@ -72,7 +72,9 @@ class TrialFitOptions(_Replace):
         zero_sd_deg: how well the angle sensors' zeros are known, SD in degrees. A zero offset
             the trial cannot determine (a theta offset rotates every point about the vertical
             and the COR with them) biases the COR; with ``zero_sd_deg > 0`` that bias is in the
-            covariance (first order). 0 (the default) trusts the zeros.
+            covariance (first order). ``None`` (the default) takes the tolerance the trial
+            states (:attr:`~exodesign.trial.Trial.zero_sd`, a trial CSV's ``# zero_sd_deg:``)
+            and trusts the zeros (0) if it states none; a number overrides the trial's.
         lag_sd_ms: how well the slide's timing is known, SD in ms: a lag of the slide behind
             the arm (a compliant cuff, a filtered channel) that the trial cannot determine
             (a one-way spiral turns it into a rotation of the COR) enters the covariance
@@ -94,7 +96,7 @@ class TrialFitOptions(_Replace):
     fixed_radius: float | None = None
     fixed_calibration: Mapping[str, float] | None = None
     start_centre: npt.ArrayLike | None = None
-    zero_sd_deg: float = 0.0
+    zero_sd_deg: float | None = None
     lag_sd_ms: float = 0.0
     reject_blocks: bool = True
 
@@ -103,7 +105,8 @@ class TrialFitOptions(_Replace):
         for name in ("sigma_deg", "sigma_theta_deg", "sigma_mm", "loss_scale", "max_sd",
                      "z_min", "fixed_radius"):
             _positive(where, name, getattr(self, name), optional=True)
-        _non_negative(where, "zero_sd_deg", self.zero_sd_deg)
+        if self.zero_sd_deg is not None:
+            _non_negative(where, "zero_sd_deg", self.zero_sd_deg)
         _non_negative(where, "lag_sd_ms", self.lag_sd_ms)
         if self.loss is not None and self.loss not in LOSSES:
             raise FitError(f"{where}: unknown loss {self.loss!r}; losses are "

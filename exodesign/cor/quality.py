@@ -56,6 +56,9 @@ class FitQuality:
             (:func:`~exodesign.cor.covariance.outlying_block`; 0-based), −1 if none.
         rejected_spans: ``(first, last)`` sample times, s, of each block the fit left out
             because it was outlying (:func:`~exodesign.cor.fit.fit_trial`).
+        zero_sd: the sensor zero tolerance that entered the covariance, rad (0: none).
+        lag_sd: the slide timing tolerance that entered the covariance, s (0: none).
+        tolerance_sd: ``sqrt(trace)`` of the covariance those tolerances added, m.
     """
 
     lag1: float
@@ -74,6 +77,9 @@ class FitQuality:
     residual_dof: int = 1
     outlying_block: int = -1
     rejected_spans: tuple[tuple[float, float], ...] = ()
+    zero_sd: float = 0.0
+    lag_sd: float = 0.0
+    tolerance_sd: float = 0.0
 
     def verdict(self) -> tuple[str, str]:
         """``(word, reason)``: ``good``, ``doubtful`` or ``unusable`` and why."""
@@ -140,4 +146,7 @@ class FitQuality:
             "outlying_block": None if self.outlying_block < 0 else int(self.outlying_block),
             "rejected_spans_s": [[round(float(a), 6), round(float(b), 6)]
                                  for a, b in self.rejected_spans],
+            "zero_sd_deg": num(math.degrees(self.zero_sd)),
+            "lag_sd_ms": num(self.lag_sd * 1e3),
+            "tolerance_sd_mm": num(self.tolerance_sd * 1e3),
         }

@@ -14,6 +14,7 @@ significant.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -376,10 +377,17 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         terms = tuple(p for p, _ in consider)
         zero_cov = consider_covariance(sol, model.with_params(model.params + terms), terms,
                                        np.array([sd for _, sd in consider]))
-    return assemble(sol, obs, method=method, is_trial=True, warnings=notes,
-                    extra_covariance=zero_cov,
-                    cal_names=tuple(p.name for p in model.params), cal_dropped=dropped,
-                    discrepancy=disc)
+    fit = assemble(sol, obs, method=method, is_trial=True, warnings=notes,
+                   extra_covariance=zero_cov,
+                   cal_names=tuple(p.name for p in model.params), cal_dropped=dropped,
+                   discrepancy=disc)
+    if fit.quality is None or zero_cov is None:
+        return fit
+    # The tolerances that did enter (not the zeros or the lag the fit estimated itself).
+    entered = {p.name for p, _ in consider}
+    return dataclasses.replace(fit, quality=dataclasses.replace(
+        fit.quality, zero_sd=zero_sd if entered - {"lag_dl"} else 0.0,
+        lag_sd=lag_sd if "lag_dl" in entered else 0.0))
 
 
 SCREEN_MARGIN = 0.5

@@ -218,9 +218,11 @@ class JointPlay(ErrorSource):
 class ZeroOffset(ErrorSource):
     """Sensor zero offsets: constants added to the readings.
 
-    With ``random=False`` the offsets are the given values; with ``random=True`` each trial
-    draws them from normal distributions with these SDs. The realised offsets are recorded in
-    the ground truth (``zero_offset_phi_deg`` etc.).
+    With ``random=False`` the offsets are the given values, which the trial does not know of
+    (a device mis-zeroed without anyone knowing). With ``random=True`` each trial draws them
+    from normal distributions with these SDs: a zero calibration good to that tolerance, which
+    the trial states (``zero_sd_deg``, the larger of the two angle SDs). The realised offsets are
+    recorded in the ground truth (``zero_offset_phi_deg`` etc.).
     """
 
     kind: ClassVar[str] = "zero-offset"
@@ -234,6 +236,10 @@ class ZeroOffset(ErrorSource):
     def __post_init__(self) -> None:
         for name in ("phi_deg", "theta_deg", "dl_mm"):
             check_magnitude(self.kind, name, getattr(self, name), signed=not self.random)
+
+    def stated_zero_sd_deg(self) -> float | None:
+        """The angle zeros' tolerance when the offsets are drawn, else ``None``."""
+        return max(self.phi_deg, self.theta_deg) if self.random else None
 
     def perturb_readings(self, readings: Readings, time: FloatArray, rng: np.random.Generator,
                          notes: dict[str, Any]) -> Readings:

@@ -206,8 +206,10 @@ def simulate_trial(
         "segment": motion.segment,
         "gamma_geom_deg": gamma_geom,
     }
+    stated = model.stated_zero_sd_deg()
     return Trial(side=side, time=time, phi=measured.phi, theta=measured.theta, d_l=measured.d_l,
-                 l_init=device.l_init, setting=full_setting, truth=truth)
+                 l_init=device.l_init, setting=full_setting, truth=truth,
+                 zero_sd=None if stated is None else math.radians(stated))
 
 
 def csv_truth(truth: Mapping[str, Any]) -> dict[str, Any]:

@@ -103,6 +103,15 @@ class ErrorSource(ABC):
         """This source's kind and magnitudes (display units), for the ground truth."""
         return {"kind": self.kind, **asdict(self)}
 
+    def stated_zero_sd_deg(self) -> float | None:
+        """The sensor zero tolerance (SD, degrees) a trial record states for this source.
+
+        ``None`` for sources that say nothing about the zeros. A lab knows how well it set
+        the zeros, not the offset itself; the simulator writes what the sources state into the
+        trial (:attr:`~exodesign.trial.Trial.zero_sd`), as such a record would.
+        """
+        return None
+
 
 def check_magnitude(source: str, name: str, value: float, *, signed: bool = False) -> None:
     """Raise unless ``value`` is a finite number (and >= 0 unless ``signed``)."""
@@ -165,6 +174,11 @@ class ErrorModel:
     def params(self) -> list[dict[str, Any]]:
         """Every source's parameters, in application order."""
         return [s.params() for s in self.ordered()]
+
+    def stated_zero_sd_deg(self) -> float | None:
+        """The zero tolerance the sources state, degrees (root sum of squares), or ``None``."""
+        stated = [v for v in (s.stated_zero_sd_deg() for s in self.sources) if v is not None]
+        return float(np.hypot.reduce(stated)) if stated else None
 
     def of_kind(self, kind: str) -> Iterable[ErrorSource]:
         """The sources of one kind."""

@@ -13,6 +13,10 @@ from exodesign.device import SIDES, Side
 from exodesign.exceptions import TrialError
 from exodesign.typing import FloatArray
 
+MAX_ZERO_SD = math.radians(10.0)
+"""Largest sensor zero tolerance a trial may state, rad: its effect on the COR is taken to
+first order, which a larger angle would not justify."""
+
 
 @dataclass(frozen=True)
 class Trial:
@@ -28,6 +32,10 @@ class Trial:
         setting: the adjustment setting during the trial (axis → SI value); ``None`` = centred.
         truth: ground truth kept beside simulated trials (e.g. ``cor_kcf`` (3,) m, ``radius``
             m); empty for measured trials. Never used by estimators.
+        zero_sd: how well the angle sensors' zeros were known when the trial was recorded
+            (the zero calibration's tolerance, an SD), rad; ``None`` = not stated. No trial
+            can measure a zero offset; a fit takes this into the COR covariance
+            (:attr:`~exodesign.cor.options.TrialFitOptions.zero_sd_deg`).
     """
 
     side: Side
@@ -38,6 +46,7 @@ class Trial:
     l_init: float | None = None
     setting: Mapping[str, float] | None = None
     truth: Mapping[str, Any] = field(default_factory=dict)
+    zero_sd: float | None = None
 
     def __post_init__(self) -> None:
         if self.side not in SIDES:
@@ -57,6 +66,12 @@ class Trial:
             raise TrialError(f"time must be strictly increasing (sample {i})", column="time_s")
         if self.l_init is not None and not (math.isfinite(self.l_init) and self.l_init > 0):
             raise TrialError(f"l_init must be a positive length, got {self.l_init!r}")
+        if self.zero_sd is not None and not (
+                isinstance(self.zero_sd, int | float) and not isinstance(self.zero_sd, bool)
+                and 0 <= self.zero_sd <= MAX_ZERO_SD):
+            top = math.degrees(MAX_ZERO_SD)
+            raise TrialError(f"zero_sd must be an angle (rad) from 0 to that of {top:g}°, got "
+                             f"{self.zero_sd!r}")
 
     @property
     def n_samples(self) -> int:

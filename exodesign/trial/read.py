@@ -28,7 +28,7 @@ import numpy as np
 from exodesign.device import SIDES, Side
 from exodesign.exceptions import DeviceError, TrialError
 from exodesign.limits import MAX_LENGTH_MM, read_input_bytes
-from exodesign.trial.model import Trial
+from exodesign.trial.model import MAX_ZERO_SD, Trial
 from exodesign.typing import FloatArray
 
 if TYPE_CHECKING:
@@ -239,6 +239,18 @@ def _l_init(l_init: float | None, meta: Mapping[str, Any], source: str) -> float
     return float(value) * 1e-3
 
 
+def _zero_sd(meta: Mapping[str, Any], source: str) -> float | None:
+    value = meta.get("zero_sd_deg")
+    if value is None:
+        return None
+    top = math.degrees(MAX_ZERO_SD)
+    if isinstance(value, bool) or not isinstance(value, int | float) \
+            or not 0 <= value <= top:
+        raise TrialError(f"comment zero_sd_deg must be a number of degrees from 0 to {top:g} "
+                         f"(the sensors' zero tolerance, an SD), got {value!r}"[:200], path=source)
+    return math.radians(float(value))
+
+
 def _setting(meta: Mapping[str, Any], device: Device, source: str) -> dict[str, float] | None:
     raw = meta.get("setting_si")
     if raw is None:
@@ -334,7 +346,8 @@ def parse_trial_csv(text: str, *, source: str = "<trial>", side: str | None = No
     return Trial(side=arm, time=t, phi=np.radians(table.columns["phi_deg"]),
                  theta=np.radians(table.columns["theta_deg"]),
                  d_l=table.columns["dl_mm"] * 1e-3, l_init=_l_init(l_init, table.meta, source),
-                 setting=_setting(table.meta, dev, source), truth=truth)
+                 setting=_setting(table.meta, dev, source), truth=truth,
+                 zero_sd=_zero_sd(table.meta, source))
 
 
 def read_trial_csv(path: str | Path, *, side: str | None = None, device: Device | None = None,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +37,8 @@ def trial_csv_text(trial: Trial, comments: dict[str, Any] | None = None) -> str:
         meta["l_init_mm"] = trial.l_init * 1e3
     if trial.setting is not None:
         meta["setting_si"] = dict(trial.setting)
+    if trial.zero_sd is not None:
+        meta["zero_sd_deg"] = round(math.degrees(trial.zero_sd), 9)
     for key, value in {**meta, **(comments or {})}.items():
         buf.write(f"# {key}: {json.dumps(_json_value(value), sort_keys=True)}\n")
     for key, value in trial.truth.items():
