@@ -582,21 +582,25 @@ def _significance_variance(sol: Solution, params: tuple[CalParam, ...], z_min: f
                            ) -> FloatArray:
     """Variance factors ``s²_j`` (m,) the significance test of each calibration term uses.
 
-    A term is kept only if it stands out against its honest uncertainty: the block-jackknife
+    A term is kept only if it stands out against its honest uncertainty, the one the fit
+    reports for it (:func:`~exodesign.cor.engine.assemble`): the larger of the block-jackknife
     variance of its estimate (:func:`~exodesign.cor.covariance.block_jackknife`, valid for
-    time-correlated residuals), scaled by the Student factor of the ``K − 1`` block degrees of
+    time-correlated residuals) scaled by the Student factor of the ``K − 1`` block degrees of
     freedom at the covariance's own 95 % level (the factor ``t²/z²``: 1.46 for 8 blocks), and
-    against its white-noise SD times its ``z_factor``. With ``SD_j = sqrt(s²_j / info_j)`` the
-    test ``|κ_j| ≥ z_min · z_factor_j · SD_j`` is both ``|κ_j| ≥ z_min · SD_jackknife`` (Student
-    scaled) and ``|κ_j| ≥ z_min · z_factor_j · SD_white``.
+    the white-noise variance inflated by the residuals' correlation time ``τ`` (with the
+    Student factor of the ``n / τ`` effective samples); and against its white-noise SD times
+    its ``z_factor``. With ``SD_j = sqrt(s²_j / info_j)`` the test
+    ``|κ_j| ≥ z_min · z_factor_j · SD_j`` is both ``|κ_j| ≥ z_min · SD_reported`` and
+    ``|κ_j| ≥ z_min · z_factor_j · SD_white``.
 
     Under correlated sensor noise a white-noise test, even one with the variance scaled by
-    ``√τ``, keeps spurious backlash and migration terms that follow slow sensor drift: median
-    error 0.53 mm against 0.48 mm for a plain geometric fit; this test: 0.48 mm
-    (``benchmarks/results/cor_coverage.md``). The price is on the paper's circle under
-    ``field`` errors, where a real migration now fails the test more often (``docs/cor.md``).
-    The Student factor at the test's own 3-SD level was tried too: it cost the field study
-    more and gained nothing on correlated noise.
+    ``√τ``, keeps spurious backlash and migration terms that follow slow sensor drift. The
+    jackknife alone, from 8 blocks, still let one in 20 such trials keep a term its own
+    reported SD put within 1–2 SD of zero, and the default's mean error was worse than a plain
+    geometric fit's (+0.018 ± 0.009 mm over 200 trials); with the ``τ`` floor as well that
+    difference and the trials that keep a term are in ``benchmarks/results/cor_coverage.md``.
+    The price is on the paper's circle under ``field`` errors, where a real migration fails the
+    test more often (``docs/cor.md``).
     """
     base = max(noise_variance(sol.evaluation, sol.layout.size, sol.weights), 1.0)
     m = len(params)
@@ -605,7 +609,10 @@ def _significance_variance(sol: Solution, params: tuple[CalParam, ...], z_min: f
     jack = np.diag(honest.parameters)[-m:]
     white = np.diag(honest.fisher)[-m:]
     student = hotelling_scale(1, honest.n_blocks - 1)
-    inflation = student * np.divide(jack, white, out=np.ones(m), where=white > 0)
+    tau = honest.correlation_time
+    floor = hotelling_scale(1, max(int(sol.evaluation.e.size / tau), 2) - 1) * tau
+    inflation = np.maximum(student * np.divide(jack, white, out=np.ones(m), where=white > 0),
+                           floor)
     factor2 = np.array([p.z_factor for p in params]) ** 2
     return base * np.maximum(inflation, factor2) / factor2
 
