@@ -2,8 +2,11 @@
 
 1. ``field`` ablations on the benchmark's seeded 50° spirals (:mod:`spiral_trials`): the
    preset as it is, without its random 1° sensor zero offsets, without its soft tissue, and
-   without both; each fitted by the default and with the zero tolerance declared
-   (``zero_sd_deg=1``). Coverage of the 95 % ellipsoid, median error and median SD.
+   without both; each fitted by the default (which takes the zero tolerance a trial states:
+   ``field`` draws its zero offsets with a 1° SD and its trials say so), with the zeros
+   trusted (``zero_sd_deg=0``, what a trial that states nothing gets) and with a 1° tolerance
+   declared by hand (``zero_sd_deg=1``, also where there are no offsets). Coverage of the 95 %
+   ellipsoid, median error and median SD.
 2. The paper's circle under ``field`` errors at 50°, 30° and 25° (the migration is harder to
    tell from the COR on a small circle): coverage, mean and median error, median SD and how
    often a COR migration was kept; beside it, a plain geometric fit of the same trials.
@@ -57,12 +60,14 @@ def ablations(device: Device, mc: int) -> list[str]:
         model = ErrorModel(f"field-{label}", tuple(s for s in field.sources
                                                    if s.kind not in drop), label)
         rows: dict[str, tuple[list[bool], list[float], list[float]]] = {
-            "default": ([], [], []), "zero_sd_deg=1": ([], [], [])}
+            "default": ([], [], []), "zero_sd_deg=0": ([], [], []),
+            "zero_sd_deg=1": ([], [], [])}
         trials = spiral_trials(device, model, 11)  # type: ignore[arg-type]
         while len(rows["default"][0]) < mc:
             trial, truth = next(trials)
             try:
                 fits = {"default": fit_trial(trial, device),
+                        "zero_sd_deg=0": fit_trial(trial, device, zero_sd_deg=0.0),
                         "zero_sd_deg=1": fit_trial(trial, device, zero_sd_deg=1.0)}
             except FitError:
                 continue
