@@ -10,6 +10,11 @@ with the consistency statistic ``Q = Σ (c_i − ĉ)ᵀ C_i⁻¹ (c_i − ĉ)`` 
 degrees of freedom when the covariances are right). When ``Q`` exceeds its 95 % quantile the
 trials disagree by more than their covariances allow: ``C`` is scaled by the Birge ratio
 ``Q / (3 (m − 1))`` and a warning says so.
+
+What a repeat cannot average down is left out of ``C_i`` above and added back whole: the
+systematic part of each fit (``CorFit.systematic``: a stated sensor zero or timing tolerance,
+the same device in every trial) shifts every trial's centre together. With ``A_i = C C_i⁻¹``
+the combined shift per stated SD is ``g = Σ A_i g_i`` and ``C + Σ g gᵀ`` is reported.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from scipy.special import chdtri
 
 from exodesign.cor.result import CorFit
 from exodesign.exceptions import FitError
+from exodesign.typing import FloatArray
 
 LEVEL = 0.95
 """Level of the consistency test."""
@@ -48,11 +54,12 @@ def combine_fits(fits: Sequence[CorFit]) -> CorFit:
         if not f.fully_observable or not np.all(np.isfinite(f.covariance)):
             raise FitError(f"fit {j + 1} does not determine all three COR components: it "
                            f"cannot be combined")
-    infos = [np.linalg.pinv(f.covariance, hermitian=True) for f in fits]
+    infos = [np.linalg.pinv(_random_part(f), hermitian=True) for f in fits]
     info = sum(infos, np.zeros((3, 3)))
     cov = np.linalg.pinv(info, hermitian=True)
     pairs = list(zip(infos, fits, strict=True))
-    centre = cov @ sum((info_i @ f.centre for info_i, f in pairs), np.zeros(3))
+    weights = [cov @ info_i for info_i in infos]   # A_i: they sum to the identity
+    centre = sum((a @ f.centre for a, f in zip(weights, fits, strict=True)), np.zeros(3))
     q = float(sum((f.centre - centre) @ info_i @ (f.centre - centre) for info_i, f in pairs))
     dof = 3 * (len(fits) - 1)
     notes = [f"trial {j + 1}: {w}" for j, f in enumerate(fits) for w in f.warnings]
@@ -62,6 +69,12 @@ def combine_fits(fits: Sequence[CorFit]) -> CorFit:
         notes.append(f"the {len(fits)} trials disagree by more than their uncertainty allows "
                      f"(chi-squared {q:.1f} on {dof} degrees of freedom): the covariance is "
                      f"scaled by {ratio:.2f}; check the setting and the cuff between trials")
+    names = sorted({name for f in fits for name in f.systematic})
+    systematic = {name: sum((a @ f.systematic.get(name, np.zeros(3))
+                             for a, f in zip(weights, fits, strict=True)), np.zeros(3))
+                  for name in names}
+    for g in systematic.values():
+        cov = cov + np.outer(g, g)
     radii = np.array([f.radius for f in fits])
     sds = np.array([f.radius_sd for f in fits])
     if np.all(np.isfinite(sds) & (sds > 0)):
@@ -83,4 +96,10 @@ def combine_fits(fits: Sequence[CorFit]) -> CorFit:
         noise_scale=math.nan, n_iter=0, observable=np.ones(3, dtype=bool),
         observable_basis=np.eye(3), covariance_fisher=None, quality=None,
         gauge_centre=centre.copy(), is_trial=all(f.is_trial for f in fits),
-        converged=all(f.converged for f in fits))
+        converged=all(f.converged for f in fits), systematic=systematic)
+
+
+def _random_part(fit: CorFit) -> FloatArray:
+    """The part (3, 3), m², of a fit's covariance that a repeated trial averages down."""
+    shared = sum((np.outer(g, g) for g in fit.systematic.values()), np.zeros((3, 3)))
+    return fit.covariance - shared

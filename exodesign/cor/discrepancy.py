@@ -20,7 +20,7 @@ fires in about one trial in ten and the coverage is 96.5 %
 
 Errors no trial can determine (a theta zero offset rotates every point and the COR with them)
 are handled as "consider" parameters: with a stated SD (the sensors' zero tolerance) their
-first-order effect on the centre is added to the covariance (:func:`consider_covariance`).
+first-order effect on the centre is added to the covariance (:func:`consider_shifts`).
 """
 
 from __future__ import annotations
@@ -135,13 +135,14 @@ def hausman_shift(sol: Solution, extended_model: object, probes: tuple[CalParam,
     return Discrepancy(lay.B @ dz, stat, threshold, tuple(p.name for p in probes), cov)
 
 
-def consider_covariance(sol: Solution, extended_model: object, terms: tuple[CalParam, ...],
-                        sds: FloatArray) -> FloatArray:
-    """Covariance (3, 3), m², of the centre from errors that are not estimated ("consider").
+def consider_shifts(sol: Solution, extended_model: object, terms: tuple[CalParam, ...],
+                    sds: FloatArray) -> dict[str, FloatArray]:
+    """The centre's shift (3,), m, per one stated SD of each error the fit does not estimate.
 
-    A term ``κ_j`` with prior SD ``σ_j`` that the fit does not estimate biases the solution by
-    ``b = −H⁻¹ Jᵀ J_κ κ`` (first order); over the prior the centre's covariance grows by
-    ``S diag(σ²) Sᵀ`` with ``S`` the centre rows of ``−H⁻¹ Jᵀ J_κ``.
+    A term ``κ_j`` with prior SD ``σ_j`` that the fit does not estimate ("consider") biases the
+    solution by ``b = −H⁻¹ Jᵀ J_κ κ`` (first order); the centre rows ``S`` of ``−H⁻¹ Jᵀ J_κ``
+    times ``σ_j`` are the shifts ``g_j``, and the centre's covariance grows by
+    ``Σ_j g_j g_jᵀ = S diag(σ²) Sᵀ``. Term name → ``g_j`` in the frame.
     """
     lay = sol.layout
     k = lay.k
@@ -151,5 +152,5 @@ def consider_covariance(sol: Solution, extended_model: object, terms: tuple[CalP
     J, Jk = Jall[:, :p], Jall[:, p:]
     H = J.T @ J
     S = -np.linalg.lstsq(0.5 * (H + H.T), J.T @ Jk, rcond=1e-12)[0][:k]
-    Cz = (S * np.asarray(sds) ** 2) @ S.T
-    return lay.B @ Cz @ lay.B.T
+    G = lay.B @ (S * np.asarray(sds, dtype=float))
+    return {t.name: G[:, j].copy() for j, t in enumerate(terms)}

@@ -186,12 +186,13 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
              cal_dropped: Mapping[str, str] | None = None, n_iter: int | None = None,
              discrepancy: Discrepancy | None = None,
              centre_covariance: FloatArray | None = None,
-             extra_covariance: FloatArray | None = None) -> CorFit:
+             systematic: Mapping[str, FloatArray] | None = None) -> CorFit:
     """The :class:`CorFit` of a solution: NaN for unobservable components, covariance, notes.
 
     The covariance is :mod:`exodesign.cor.covariance`'s (time-series aware) unless an
     estimator brings its own ``centre_covariance`` (3, 3), m² (the algebraic fits);
-    ``extra_covariance`` (3, 3), m² (errors not estimated, "consider" parameters) is added, and
+    the outer products of the ``systematic`` shifts (name → (3,), m, per one stated SD of an
+    error not estimated, "consider" parameters; kept as ``CorFit.systematic``) are added, and
     a significant ``discrepancy`` widens it to the extended model's and adds its shift
     (:mod:`exodesign.cor.discrepancy`). The white-noise covariance is kept as
     ``covariance_fisher``.
@@ -220,13 +221,12 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
         # Exactly determined (four points for a sphere): the data say nothing about their
         # noise, so the covariance is the assumed noise's, unscaled.
         cov = restricted_covariance(F, obs.basis, 1.0)
-    tr_consider = 0.0
-    if extra_covariance is not None:
-        P = obs.basis @ obs.basis.T
-        cov += P @ extra_covariance @ P
-        tr_consider = float(np.trace(P @ extra_covariance @ P))
+    P = obs.basis @ obs.basis.T
+    shifts = {name: P @ np.asarray(g, dtype=float) for name, g in (systematic or {}).items()}
+    for g in shifts.values():
+        cov += np.outer(g, g)
+    tr_consider = float(sum(g @ g for g in shifts.values()))
     if discrepancy is not None and discrepancy.significant:
-        P = obs.basis @ obs.basis.T
         cov += P @ np.outer(discrepancy.shift, discrepancy.shift) @ P
     centre_out = centre.copy()
     centre_out[~obs.axes] = np.nan
@@ -305,4 +305,4 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
         calibration_sd=cal_sd, calibration_dropped=dict(cal_dropped or {}), information=F,
         parameter_names=names, noise_scale=math.sqrt(s2), n_iter=sol.n_iter if n_iter is None
         else n_iter, converged=sol.converged, is_trial=is_trial, gauge_centre=centre.copy(),
-        covariance_fisher=fisher, quality=quality)
+        covariance_fisher=fisher, quality=quality, systematic=shifts)

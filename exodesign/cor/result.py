@@ -66,6 +66,11 @@ class CorFit:
         covariance_fisher: the white-noise (Fisher) covariance ``s² F⁻¹`` (3, 3), m²: right
             only when the residuals are independent.
         quality: residual structure and the verdict (:class:`~exodesign.cor.quality.FitQuality`).
+        systematic: the centre's first-order shift (3,), m, per one stated SD of each error
+            the fit did not estimate but was told about (a sensor zero tolerance, a timing
+            tolerance), by term name; their outer products are part of ``covariance``. They
+            are systematic: trials on one device share them, so
+            :func:`~exodesign.cor.combine.combine_fits` does not average them down.
     """
 
     centre: FloatArray
@@ -91,6 +96,7 @@ class CorFit:
     gauge_centre: FloatArray | None = None
     covariance_fisher: FloatArray | None = None
     quality: FitQuality | None = None
+    systematic: Mapping[str, FloatArray] = field(default_factory=dict)
 
     @property
     def fully_observable(self) -> bool:

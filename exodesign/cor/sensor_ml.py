@@ -22,7 +22,7 @@ import numpy as np
 from exodesign.cor.algebraic import SphereEstimate
 from exodesign.cor.covariance import block_jackknife, correlation_time, hotelling_scale
 from exodesign.cor.discrepancy import (
-    consider_covariance,
+    consider_shifts,
     extended_evaluation,
     hausman_shift,
     probe_terms,
@@ -266,7 +266,7 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         fixed_radius: hold the radius at this value, m.
         fixed_calibration: apply these calibration values (name → SI) and do not estimate any.
         zero_sd: SD (rad) of the angle sensors' zeros; the bias of the offsets not estimated
-            enters the covariance (:func:`~exodesign.cor.discrepancy.consider_covariance`).
+            enters the covariance (:func:`~exodesign.cor.discrepancy.consider_shifts`).
         time: sample times (n,) s, increasing (the slide lag needs them; ``None``: not tried).
         lag_sd: SD (s) of the slide's lag behind the arm where the fit does not estimate it
             (a one-way motion cannot tell a lag from the COR): its first-order effect enters
@@ -372,22 +372,21 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         if t is None:
             raise FitError("a slide lag tolerance needs the trial's sample times")
         consider += [(p, lag_sd) for p in candidates(("lag_dl",)) if p not in model.params]
-    zero_cov = None
+    systematic: dict[str, FloatArray] = {}
     if consider and sol.layout.k:
         terms = tuple(p for p, _ in consider)
-        zero_cov = consider_covariance(sol, model.with_params(model.params + terms), terms,
-                                       np.array([sd for _, sd in consider]))
+        systematic = consider_shifts(sol, model.with_params(model.params + terms), terms,
+                                     np.array([sd for _, sd in consider]))
     fit = assemble(sol, obs, method=method, is_trial=True, warnings=notes,
-                   extra_covariance=zero_cov,
+                   systematic=systematic,
                    cal_names=tuple(p.name for p in model.params), cal_dropped=dropped,
                    discrepancy=disc)
-    if fit.quality is None or zero_cov is None:
+    if fit.quality is None or not systematic:
         return fit
     # The tolerances that did enter (not the zeros or the lag the fit estimated itself).
-    entered = {p.name for p, _ in consider}
     return dataclasses.replace(fit, quality=dataclasses.replace(
-        fit.quality, zero_sd=zero_sd if entered - {"lag_dl"} else 0.0,
-        lag_sd=lag_sd if "lag_dl" in entered else 0.0))
+        fit.quality, zero_sd=zero_sd if set(systematic) - {"lag_dl"} else 0.0,
+        lag_sd=lag_sd if "lag_dl" in systematic else 0.0))
 
 
 SCREEN_MARGIN = 0.5
@@ -578,29 +577,37 @@ def _significant(sol: Solution, params: tuple[CalParam, ...], fixed_radius: floa
     return keep, kappa[keep]
 
 
+REPORTED_Z = 1.96
+"""A kept term must also lie this many of its reported SDs from zero (their 95 % level)."""
+
+
 def _significance_variance(sol: Solution, params: tuple[CalParam, ...], z_min: float
                            ) -> FloatArray:
     """Variance factors ``s²_j`` (m,) the significance test of each calibration term uses.
 
-    A term is kept only if it stands out against its honest uncertainty, the one the fit
-    reports for it (:func:`~exodesign.cor.engine.assemble`): the larger of the block-jackknife
-    variance of its estimate (:func:`~exodesign.cor.covariance.block_jackknife`, valid for
-    time-correlated residuals) scaled by the Student factor of the ``K − 1`` block degrees of
-    freedom at the covariance's own 95 % level (the factor ``t²/z²``: 1.46 for 8 blocks), and
-    the white-noise variance inflated by the residuals' correlation time ``τ`` (with the
-    Student factor of the ``n / τ`` effective samples); and against its white-noise SD times
-    its ``z_factor``. With ``SD_j = sqrt(s²_j / info_j)`` the test
-    ``|κ_j| ≥ z_min · z_factor_j · SD_j`` is both ``|κ_j| ≥ z_min · SD_reported`` and
-    ``|κ_j| ≥ z_min · z_factor_j · SD_white``.
+    A term is kept only if it stands out against its honest uncertainty, three ways:
+
+    - by ``z_min`` (3) SD against the block-jackknife SD of its estimate
+      (:func:`~exodesign.cor.covariance.block_jackknife`, valid for time-correlated
+      residuals), scaled by the Student factor of the ``K − 1`` block degrees of freedom at the
+      covariance's own 95 % level (the factor ``t²/z²``: 1.46 for 8 blocks);
+    - by :data:`REPORTED_Z` (1.96) SD against the white-noise SD inflated by the residuals'
+      correlation time ``τ`` (with the Student factor of the ``n / τ`` effective samples):
+      the floor of the SD the fit reports for the term (:func:`~exodesign.cor.engine.
+      assemble`), so that no kept term's own reported 95 % interval holds zero;
+    - by ``z_min · z_factor`` SD against its white-noise SD.
+
+    With ``SD_j = sqrt(s²_j / info_j)`` all three are ``|κ_j| ≥ z_min · z_factor_j · SD_j``.
 
     Under correlated sensor noise a white-noise test, even one with the variance scaled by
     ``√τ``, keeps spurious backlash and migration terms that follow slow sensor drift. The
-    jackknife alone, from 8 blocks, still let one in 20 such trials keep a term its own
-    reported SD put within 1–2 SD of zero, and the default's mean error was worse than a plain
-    geometric fit's (+0.018 ± 0.009 mm over 200 trials); with the ``τ`` floor as well that
-    difference and the trials that keep a term are in ``benchmarks/results/cor_coverage.md``.
-    The price is on the paper's circle under ``field`` errors, where a real migration fails the
-    test more often (``docs/cor.md``).
+    jackknife alone, from 8 blocks, still let one in 20 such trials keep a term that its own
+    reported SD put within 1–2.5 SD of zero, and the default's mean error was worse than a
+    plain geometric fit's (+0.018 ± 0.009 mm over 200 trials); the second test takes those
+    out (``benchmarks/results/cor_coverage.md``). Asking for 3 reported SDs instead took out
+    real migrations: the field study's COR error at trial 1 grew from 2.3 to 3.0 mm
+    (measured in passing). The price of the jackknife test is on the paper's circle under
+    ``field`` errors, where a real migration fails it more often (``docs/cor.md``).
     """
     base = max(noise_variance(sol.evaluation, sol.layout.size, sol.weights), 1.0)
     m = len(params)
@@ -612,7 +619,7 @@ def _significance_variance(sol: Solution, params: tuple[CalParam, ...], z_min: f
     tau = honest.correlation_time
     floor = hotelling_scale(1, max(int(sol.evaluation.e.size / tau), 2) - 1) * tau
     inflation = np.maximum(student * np.divide(jack, white, out=np.ones(m), where=white > 0),
-                           floor)
+                           (REPORTED_Z / z_min) ** 2 * floor)
     factor2 = np.array([p.z_factor for p in params]) ** 2
     return base * np.maximum(inflation, factor2) / factor2
 
