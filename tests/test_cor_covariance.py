@@ -10,6 +10,7 @@ trials (binomial SD 1.5 %), and rejects one 2× too small (≈ 73 % coverage) or
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -290,3 +291,25 @@ def test_outlying_block_test_is_calibrated_and_finds_a_bad_block():
         assert outlying_block(s, 3) is not None
     assert outlying_block(1e-6 * rng.chisquare(3, 24), 3) is None  # nearly exact data
     assert outlying_block(np.array([1.0, 50.0, 1.0, 1.0]), 3) is None  # too few blocks
+
+
+def test_combined_trials_keep_their_shared_zero_tolerance_whole(device):
+    from exodesign.cor.combine import combine_fits
+
+    cor = np.array([0.008, -0.006, 0.012])
+    trials = [simulate_trial(device, "right", cor, seed=s, n_samples=400) for s in (1, 2)]
+    stated = [fit_trial(dataclasses.replace(t, zero_sd=math.radians(1.0)), device)
+              for t in trials]
+    trusted = [fit_trial(t, device) for t in trials]
+    for f in stated:
+        shared = sum(np.outer(g, g) for g in f.systematic.values())
+        assert set(f.systematic) == {"phi_offset", "theta_offset"}
+        assert np.trace(shared) > 4 * np.trace(f.covariance - shared)  # the zeros dominate
+    both, both_trusted = combine_fits(stated), combine_fits(trusted)
+    # A repeat averages the noise down, not the zeros both trials share.
+    np.testing.assert_allclose(both.centre, both_trusted.centre, atol=1e-9)
+    single = min(np.trace(f.covariance) for f in stated)
+    assert np.trace(both.covariance) > 0.9 * single
+    shared = sum(np.outer(g, g) for g in both.systematic.values())
+    np.testing.assert_allclose(both.covariance - shared, both_trusted.covariance, rtol=0.05,
+                               atol=1e-12)

@@ -11,6 +11,7 @@ on the same trials).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -234,3 +235,38 @@ def test_stated_zero_tolerance_covers_zero_offsets_and_catches_half_and_double(d
     assert np.mean(qa / 0.5 <= CHI2) < BAND[0]   # covariance halved: caught
     assert np.mean(qa / 2.0 <= CHI2) > BAND[1]   # covariance doubled: caught
     assert np.mean(np.asarray(q_trusted) <= CHI2) < BAND[0]
+
+
+def test_repeated_trials_share_their_zero_offsets_and_the_combined_ellipsoid_knows(device):
+    # Two trials on one device: the same zero offsets, independent drift. The combined fit
+    # keeps the shared zeros' part whole; averaging it down as if each trial had its own
+    # offsets would claim what a repeat cannot show.
+    from exodesign.cor.combine import combine_fits
+
+    rng = np.random.default_rng(14)
+    q, q_averaged = [], []
+    for _ in range(200):
+        offsets = np.radians(1.0) * rng.standard_normal(2)
+        centre = rng.uniform(-0.02, 0.02, 3)
+        fits = []
+        for _ in range(2):
+            phi, theta = spiral_angles(rng, 600)
+            r = np.stack([phi, theta, slide(phi, theta, centre, 0.175)], axis=1)
+            r += np.array([math.radians(0.1), math.radians(0.1), 1e-4]) \
+                * rng.standard_normal((600, 3))
+            r += np.stack([ar1(rng, 600, 0.9, sd) for sd in
+                           (math.radians(0.3), math.radians(0.3), 3e-4)], axis=1)
+            r[:, :2] += offsets
+            t = np.arange(600) * 0.01
+            fits.append(fit_trial(Trial("right", t, r[:, 0], r[:, 1], r[:, 2], l_init=L_INIT,
+                                        zero_sd=math.radians(1.0)), device))
+        both = combine_fits(fits)
+        averaged = combine_fits([dataclasses.replace(f, systematic={}) for f in fits])
+        for out, fit in ((q, both), (q_averaged, averaged)):
+            e = fit.centre - centre
+            out.append(float(e @ np.linalg.solve(fit.covariance, e)))
+    qa = np.asarray(q)
+    assert BAND[0] <= np.mean(qa <= CHI2) <= BAND[1], np.mean(qa <= CHI2)
+    assert np.mean(qa / 0.5 <= CHI2) < BAND[0]   # covariance halved: caught
+    assert np.mean(qa / 2.0 <= CHI2) > BAND[1]   # covariance doubled: caught
+    assert np.mean(np.asarray(q_averaged) <= CHI2) < np.mean(qa <= CHI2)
