@@ -106,6 +106,9 @@ def test_fit_zero_tolerance_widens_the_covariance(tmp_path: Path, capsys):
     assert base["quality"]["tolerance_sd_mm"] == 0.0 < stated["quality"]["tolerance_sd_mm"]
     # The tolerance is not the residuals' doing: the verdict's inflation leaves it out.
     assert stated["quality"]["sd_inflation"] == pytest.approx(base["quality"]["sd_inflation"])
+    text = _run(capsys, ["fit", str(f)])[1]
+    assert "tolerances in the covariance: sensor zeros 1° (alone √trace" in text
+    assert "tolerances" not in _run(capsys, ["fit", str(f), "--zero-sd-deg", "0"])[1]
     code, _, err = _run(capsys, ["fit", str(f), "--zero-sd-deg", "-1"])
     assert code == 2 and err.count("\n") == 1 and "--zero-sd-deg" in err
 

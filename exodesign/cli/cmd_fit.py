@@ -121,7 +121,13 @@ def _text(out: dict[str, Any]) -> list[str]:
     if "misalignment_mm" in out and out["misalignment_mm"] is not None:
         lines.append(f"misalignment {out['misalignment_mm']:.2f} mm")
     if "quality" in out:
-        lines.append(f"fit quality: {out['quality']['verdict']} ({out['quality']['reason']})")
+        q = out["quality"]
+        lines.append(f"fit quality: {q['verdict']} ({q['reason']})")
+        stated = [f"sensor zeros {q['zero_sd_deg']:g}°" if q.get("zero_sd_deg") else "",
+                  f"slide timing {q['lag_sd_ms']:g} ms" if q.get("lag_sd_ms") else ""]
+        if any(stated):
+            lines.append(f"tolerances in the covariance: {', '.join(x for x in stated if x)} "
+                         f"(alone √trace {q['tolerance_sd_mm']:.2f} mm)")
     if "trials" in out:
         lines.append(f"combined from {len(out['trials'])} trials")
     if "setting_mm" in out:
