@@ -5,8 +5,9 @@
    without both; each fitted by the default (which takes the zero tolerance a trial states:
    ``field`` draws its zero offsets with a 1° SD and its trials say so), with the zeros
    trusted (``zero_sd_deg=0``, what a trial that states nothing gets) and with a 1° tolerance
-   declared by hand (``zero_sd_deg=1``, also where there are no offsets). Coverage of the 95 %
-   ellipsoid, median error and median SD.
+   declared by hand (``zero_sd_deg=1``, also where there are no offsets); and white noise
+   (``noise``) with ``field``'s zero offsets alone. Coverage of the 95 % ellipsoid, median
+   error and median SD.
 2. The paper's circle under ``field`` errors at 50°, 30° and 25° (the migration is harder to
    tell from the COR on a small circle): coverage, mean and median error, median SD and how
    often a COR migration was kept; beside it, a plain geometric fit of the same trials.
@@ -56,9 +57,14 @@ def ablations(device: Device, mc: int) -> list[str]:
              "| errors | fit | coverage | median error mm | median SD mm | trials |",
              "|---|---|---|---|---|---|"]
     field = ERROR_PRESETS["field"]
-    for label, drop in ABLATIONS:
-        model = ErrorModel(f"field-{label}", tuple(s for s in field.sources
-                                                   if s.kind not in drop), label)
+    zeros = next(iter(field.of_kind("zero-offset")))
+    models = [ErrorModel(f"field-{label}", tuple(s for s in field.sources
+                                                 if s.kind not in drop), label)
+              for label, drop in ABLATIONS]
+    models.append(ERROR_PRESETS["noise"] + zeros)  # white noise and the zeros only
+    for model in models:
+        label = model.description if model.name.startswith("field-") else \
+            "noise + field's zero offsets"
         rows: dict[str, tuple[list[bool], list[float], list[float]]] = {
             "default": ([], [], []), "zero_sd_deg=0": ([], [], []),
             "zero_sd_deg=1": ([], [], [])}

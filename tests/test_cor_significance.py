@@ -215,7 +215,7 @@ def test_stated_zero_tolerance_covers_zero_offsets_and_catches_half_and_double(d
     # Zero offsets drawn with a 1° SD on both angle sensors, over sensor drift: no trial can
     # see a theta offset (it rotates the points, and the COR with them); a trial that states
     # the tolerance gets the offsets into its covariance, one that does not is too sure.
-    # Over white noise alone the stated tolerance over-covers (98-99 % of such trials): a phi
+    # Over white noise alone, on these short spirals, the stated tolerance over-covers: a phi
     # offset partly shows in the residuals, and both the discrepancy widening and the tolerance
     # count it (docs/cor.md).
     rng = np.random.default_rng(13)
