@@ -10,6 +10,7 @@ from exodesign.cor.selfcal import (
     decide,
     play,
     slide_backlash_regressor,
+    slide_velocity,
     smooth,
 )
 from exodesign.cor.sensor_ml import ReadingModel, sensor_sigma
@@ -58,6 +59,17 @@ def test_slide_regressor_with_a_known_width_is_the_play_state():
     q_free = slide_backlash_regressor(x, measured)
     half = float(q_free @ (x - measured - np.mean(x - measured))) / float(q_free @ q_free)
     assert half == pytest.approx(b / 2, rel=0.05)
+
+
+def test_slide_velocity_keeps_the_turns():
+    # A slide swinging with a 4 s period, sampled at 100 Hz for 20 s: the velocity the lag
+    # regresses on must keep its amplitude (a 41-sample moving average loses 1.7 % of it).
+    t = np.arange(2000) * 0.01
+    w = 2 * np.pi / 4.0
+    v = slide_velocity(0.01 * np.sin(w * t), t)
+    inner = slice(50, -50)
+    np.testing.assert_allclose(v[inner], 0.01 * w * np.cos(w * t[inner]), atol=2e-4 * 0.01 * w)
+    assert np.all(slide_velocity(np.full(4, 0.01), t[:4]) == 0.0)
 
 
 def _information(n_cal, scale=1e10):

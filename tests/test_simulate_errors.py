@@ -228,12 +228,14 @@ def test_slide_lag_is_a_first_order_lag(device):
     from exodesign.simulate.errors import first_order_lag
 
     t = np.arange(1000) / 100.0
-    y = first_order_lag(t, 3.0 * t, 0.05)  # a ramp: behind by a fixed delay once settled
-    a = math.exp(-0.01 / 0.05)
-    delay = a * 0.01 / (1 - a)  # of the sampled lag: tau - dt/2 to second order
-    assert delay == pytest.approx(0.05 - 0.005, abs=2e-4)
-    np.testing.assert_allclose(y[100:], 3.0 * (t[100:] - delay), atol=1e-9)
+    y = first_order_lag(t, 3.0 * t, 0.05)  # a ramp: behind by tau once settled
+    np.testing.assert_allclose(y[100:], 3.0 * (t[100:] - 0.05), atol=1e-9)
     assert y[0] == 0.0
+    # A step (linear over its one sample interval) settles as exp(-t / tau) after it.
+    step = first_order_lag(t, (t >= 0.5).astype(float), 0.05)
+    after = t >= 0.5
+    gap = 1.0 - step[after][:40]
+    np.testing.assert_allclose(gap[1:] / gap[:-1], math.exp(-0.01 / 0.05), rtol=1e-6)
     clean = simulate_trial(device, "right", [0.01, 0, 0], errors="none", seed=3,
                            n_samples=2000)
     lagged = simulate_trial(device, "right", [0.01, 0, 0], errors=SlideLag(tau_ms=50.0),

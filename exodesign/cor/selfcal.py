@@ -298,11 +298,21 @@ def slide_backlash_regressor(true_dl: FloatArray, dl: FloatArray,
 def slide_velocity(path: FloatArray, time: FloatArray) -> FloatArray:
     """The slide's velocity (n,) m/s along a path (n,) m at the sample times (n,) s.
 
-    The path is smoothed (:func:`smooth`), then differentiated (second-order differences).
+    The path is smoothed by a local cubic over ``2 k + 1`` samples (Savitzky–Golay, ``k`` as
+    :func:`smooth`'s), then differentiated (second-order differences at the sample times). A
+    moving average there flattens the slide's turns: the lag it regressed on was then wrong
+    by an amount that flips sign with the direction of motion, which the block jackknife of a
+    motion that turns back saw as scatter (a noise-free ``spiral-return`` with a lag: SD 0.11
+    mm for an error of 0.015 mm). Trials too short for the cubic fall back to :func:`smooth`.
     """
     if path.size < 3:
         return np.zeros_like(path)
-    return np.gradient(smooth(path), time)
+    k = max(2, path.size // 100)
+    if path.size < 2 * k + 1:
+        return np.gradient(smooth(path), time)
+    from scipy.signal import savgol_filter
+
+    return np.gradient(savgol_filter(path, 2 * k + 1, 3), time)
 
 
 def design(params: tuple[CalParam, ...], readings: FloatArray, sigma: FloatArray,

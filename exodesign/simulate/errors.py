@@ -145,16 +145,22 @@ class Backlash(ErrorSource):
 def first_order_lag(time: FloatArray, x: FloatArray, tau_s: float) -> FloatArray:
     """``x`` (n,) through a first-order lag of time constant ``tau_s`` s, starting at ``x[0]``.
 
-    ``y_k = a_k y_{k−1} + (1 − a_k) x_k`` with ``a_k = exp(−Δt_k / tau_s)``; for motions slow
-    against ``tau_s`` this is ``x`` delayed by ``tau_s``.
+    The exact solution of ``tau ẏ + y = x`` for ``x`` linear between samples:
+    ``y_k = a y_{k−1} + x_k − a x_{k−1} − (tau / Δt_k)(1 − a)(x_k − x_{k−1})`` with
+    ``a = exp(−Δt_k / tau)``; a ramp comes out delayed by exactly ``tau`` once settled.
     """
     y = np.empty_like(x)
     if x.size == 0:
         return y
-    a = np.exp(-np.diff(time, prepend=time[0]) / tau_s)
-    cur = float(x[0])
-    for k, (ak, xk) in enumerate(zip(a.tolist(), x.tolist(), strict=True)):
-        cur = ak * cur + (1.0 - ak) * xk
+    dt = np.diff(time)
+    a = np.exp(-dt / tau_s)
+    ramp = tau_s / dt * (1.0 - a)
+    cur, prev = float(x[0]), float(x[0])
+    y[0] = cur
+    for k, (ak, rk, xk) in enumerate(zip(a.tolist(), ramp.tolist(), x[1:].tolist(),
+                                         strict=True), start=1):
+        cur = ak * cur + xk - ak * prev - rk * (xk - prev)
+        prev = xk
         y[k] = cur
     return y
 
