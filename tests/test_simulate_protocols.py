@@ -162,3 +162,7 @@ def test_spiral_return_retraces_the_spiral_turning_the_other_way():
                       FRAME.start)
     half = S.size // 2
     assert np.sign(np.median(cross[10:half - 10])) == -np.sign(np.median(cross[half + 10:-10]))
+    # From rest, to a stop at the rim, back to rest: no kink for a cuff to miss.
+    step = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", w[1:], w[:-1]), -1, 1)))
+    assert step[0] < 0.01 * step.max() and step[half - 1] < 0.05 * step.max()
+    assert step[-1] < 0.01 * step.max()

@@ -302,8 +302,9 @@ def slide_velocity(path: FloatArray, time: FloatArray) -> FloatArray:
     :func:`smooth`'s), then differentiated (second-order differences at the sample times). A
     moving average there flattens the slide's turns: the lag it regressed on was then wrong
     by an amount that flips sign with the direction of motion, which the block jackknife of a
-    motion that turns back saw as scatter (a noise-free ``spiral-return`` with a lag: SD 0.11
-    mm for an error of 0.015 mm). Trials too short for the cubic fall back to :func:`smooth`.
+    motion that turns back saw as scatter (on noise-free ``spiral-return`` trials with a lag,
+    an SD several times the error; measured in passing). Trials too short for the cubic fall
+    back to :func:`smooth`.
     """
     if path.size < 3:
         return np.zeros_like(path)

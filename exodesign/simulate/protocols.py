@@ -174,11 +174,16 @@ class Spiral(Protocol):
 class SpiralReturn(Protocol):
     """The spiral out to the rim and back along it to the start, turning the other way.
 
-    ``u(s) = 1 − |2 s − 1|`` (0 → 1 → 0), ``rho = half_angle × u``, azimuth
-    ``psi = 2π × turns × u``: ``turns`` turns each way. On a one-way spiral or circle a lag of
-    the slide behind the arm (a compliant cuff, a filtered channel) is, to first order, a
-    rotation of the COR about the motion's axis, and no fit can tell the two apart; turning
-    back reverses that rotation, so the lag is measured and the COR freed of it.
+    ``u(s) = (1 − cos 2π s) / 2`` (0 → 1 → 0), ``rho = half_angle × u``, azimuth
+    ``psi = 2π × turns × u``: ``turns`` turns each way. The arm starts from rest, slows to a
+    stop at the rim and turns back, as an arm does: a motion that reversed instantly (the
+    first version, ``u = 1 − |2 s − 1|``) had a kink no cuff follows, and a lag fitted across
+    it left a misfit at the turn that the time blocks saw as scatter (the median reported SD
+    was then 2.5 times the median error, ``benchmarks/results/cor_coverage.md`` at commit
+    f28a25e). On a one-way spiral or circle a lag of the slide behind the arm
+    (a compliant cuff, a filtered channel) is, to first order, a rotation of the COR about the
+    motion's axis, and no fit can tell the two apart; turning back reverses that rotation, so
+    the lag is measured and the COR freed of it.
     """
 
     name: ClassVar[str] = "spiral-return"
@@ -193,7 +198,7 @@ class SpiralReturn(Protocol):
         _check(self.name, "turns", self.turns, 0.5, 1000)
 
     def _motion(self, s: FloatArray, frame: ArmFrame) -> Motion:
-        u = 1.0 - np.abs(2.0 * s - 1.0)
+        u = 0.5 * (1.0 - np.cos(2.0 * np.pi * s))
         rho = math.radians(self.half_angle_deg) * u
         return self._one_segment(frame.polar(rho, 2 * np.pi * self.turns * u))
 
