@@ -31,6 +31,14 @@ OLD_DEFAULTS = ("backlash_dl", "l_init_error", "theta_offset",
 """What ``"auto"`` tried before issue 11's significance change (no angle play)."""
 
 
+def assert_calibrated(q: np.ndarray) -> None:
+    """Coverage of the squared distances ``q`` in the band; halved or doubled, outside it."""
+    coverage = float(np.mean(q <= CHI2))
+    assert BAND[0] <= coverage <= BAND[1], coverage
+    assert np.mean(q / 0.5 <= CHI2) < BAND[0]   # covariance halved: caught
+    assert np.mean(q / 2.0 <= CHI2) > BAND[1]   # covariance doubled: caught
+
+
 def spiral_angles(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
     """phi, theta (rad): four turns of a spiral whose radius grows from 5° to 45°."""
     s = np.linspace(0.0, 1.0, n)
@@ -165,11 +173,7 @@ def _squared_distances(device, errors: str, calibrate: str, seed: int) -> np.nda
 
 @pytest.mark.parametrize("errors", ["white", "drift"])
 def test_trial_coverage_catches_half_and_double(device, errors):
-    q = _squared_distances(device, errors, "auto", 11)
-    coverage = float(np.mean(q <= CHI2))
-    assert BAND[0] <= coverage <= BAND[1], coverage
-    assert np.mean(q / 0.5 <= CHI2) < BAND[0]   # covariance halved: caught
-    assert np.mean(q / 2.0 <= CHI2) > BAND[1]   # covariance doubled: caught
+    assert_calibrated(_squared_distances(device, errors, "auto", 11))
 
 
 def test_play_left_out_of_the_model_widens_the_ellipsoid(device):
@@ -231,9 +235,7 @@ def test_stated_zero_tolerance_covers_zero_offsets_and_catches_half_and_double(d
             e = fit.centre - centre
             out.append(float(e @ np.linalg.solve(fit.covariance, e)))
     qa = np.asarray(q)
-    assert BAND[0] <= np.mean(qa <= CHI2) <= BAND[1], np.mean(qa <= CHI2)
-    assert np.mean(qa / 0.5 <= CHI2) < BAND[0]   # covariance halved: caught
-    assert np.mean(qa / 2.0 <= CHI2) > BAND[1]   # covariance doubled: caught
+    assert_calibrated(qa)
     assert np.mean(np.asarray(q_trusted) <= CHI2) < BAND[0]
 
 
@@ -266,7 +268,5 @@ def test_repeated_trials_share_their_zero_offsets_and_the_combined_ellipsoid_kno
             e = fit.centre - centre
             out.append(float(e @ np.linalg.solve(fit.covariance, e)))
     qa = np.asarray(q)
-    assert BAND[0] <= np.mean(qa <= CHI2) <= BAND[1], np.mean(qa <= CHI2)
-    assert np.mean(qa / 0.5 <= CHI2) < BAND[0]   # covariance halved: caught
-    assert np.mean(qa / 2.0 <= CHI2) > BAND[1]   # covariance doubled: caught
+    assert_calibrated(qa)
     assert np.mean(np.asarray(q_averaged) <= CHI2) < np.mean(qa <= CHI2)
