@@ -136,6 +136,8 @@ def test_random_zero_offsets_are_drawn_per_trial_and_recorded(device):
     both = ErrorModel("two", (ZeroOffset(phi_deg=0.3, random=True),
                               ZeroOffset(theta_deg=0.4, random=True)))
     assert run(device, both, n=20).zero_sd == pytest.approx(math.radians(0.5))
+    with pytest.raises(SimulationError, match="up to 10°"):
+        ZeroOffset(theta_deg=12.0, random=True)
 
 
 def test_l_init_error_states_the_design_value_and_moves_the_truth(device):

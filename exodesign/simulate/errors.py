@@ -30,7 +30,9 @@ from typing import Any, ClassVar
 import numpy as np
 import numpy.typing as npt
 
+from exodesign.exceptions import SimulationError
 from exodesign.simulate.sources import ErrorSource, Readings, Stage, check_magnitude, check_positive
+from exodesign.trial.model import MAX_ZERO_SD
 from exodesign.typing import FloatArray
 
 
@@ -242,6 +244,11 @@ class ZeroOffset(ErrorSource):
     def __post_init__(self) -> None:
         for name in ("phi_deg", "theta_deg", "dl_mm"):
             check_magnitude(self.kind, name, getattr(self, name), signed=not self.random)
+        top = math.degrees(MAX_ZERO_SD)
+        if self.random and max(self.phi_deg, self.theta_deg) > top:
+            raise SimulationError(f"error source {self.kind!r}: drawn angle offsets need SDs up "
+                                  f"to {top:g}° (the tolerance a trial can state), got "
+                                  f"{max(self.phi_deg, self.theta_deg)!r}")
 
     def stated_zero_sd_deg(self) -> float | None:
         """The angle zeros' tolerance when the offsets are drawn, else ``None``."""
