@@ -86,7 +86,7 @@ def run(mc: int) -> str:
                                         "ml+declared": [], "geometric": [], "kasa": []}
         sds: dict[tuple[str, str], list[float]] = {r: [] for r in ROWS}
         trials = spiral_trials(device, model, 11, protocol)
-        cut = kept_term = 0
+        cut = kept_term = unseen_lag = 0
         while len(errs["ml"]) < mc:
             trial, truth = next(trials)
             try:
@@ -100,6 +100,8 @@ def run(mc: int) -> str:
                 errs[m].append(float(np.linalg.norm(fit.centre - truth)) * 1e3)
             cut += bool(fits["ml"].quality and fits["ml"].quality.rejected_spans)
             kept_term += bool(fits["ml"].calibration)
+            unseen_lag += any(w.startswith("a slide lag is hard to tell")
+                              for w in fits["ml"].warnings)
             for m, which in ROWS:
                 fit = fits[m]
                 C = fit.covariance if which == "reported" else fit.covariance_fisher
@@ -122,7 +124,7 @@ def run(mc: int) -> str:
         se_d = d.std(ddof=1) / math.sqrt(d.size)
         paired.append(f"| {model} | {protocol} | {d.mean():+.4f} ± {se_d:.4f} | "
                       f"{np.median(d):+.4f} | {100 * np.mean(d < 0):.1f} % | "
-                      f"{100 * np.mean(d > 0):.1f} % | {cut} | {kept_term} |")
+                      f"{100 * np.mean(d > 0):.1f} % | {cut} | {kept_term} | {unseen_lag} |")
         print(f"{model} ({protocol}): done ({time.perf_counter() - t_start:.0f} s)",
               file=sys.stderr)
     lines += ["", "Default (`ml`) against a plain geometric fit, paired on the same trials "
@@ -130,8 +132,8 @@ def run(mc: int) -> str:
               "truth):", "",
               "| errors | protocol | mean difference ± SE | median difference | ml closer | "
               "geometric closer | trials where ml left out blocks | trials where ml kept a "
-              "calibration term |",
-              "|---|---|---|---|---|---|---|---|", *paired]
+              "calibration term | trials warned of an unseen slide lag |",
+              "|---|---|---|---|---|---|---|---|---|", *paired]
     lines += ["", f"Run time {time.perf_counter() - t_start:.0f} s."]
     if mc == 200:
         lines += ["", BEFORE_ISSUE_11]

@@ -160,6 +160,22 @@ def test_slide_lag_on_a_one_way_spiral_is_not_told_from_the_cor(device):
     assert without_times.calibration_dropped["lag_dl"] == "no sample times"
 
 
+def test_a_lag_the_motion_cannot_show_is_named_with_its_effect(device):
+    # No lag at all: on a one-way spiral the fit still says what 10 ms of lag would do to the
+    # COR, unseen; out and back, or with a stated timing tolerance, there is nothing to say.
+    rng = np.random.default_rng(15)
+
+    def lag_notes(back: bool, lag_sd: float = 0.0) -> list[str]:
+        r, t, _ = delayed_slide_readings(rng, 2000, 0.0, back=back)
+        fit = fit_ml(device, "right", r, l_init=L_INIT, time=t, lag_sd=lag_sd)
+        return [w for w in fit.warnings if w.startswith("a slide lag is hard to tell")]
+
+    one_way = lag_notes(back=False)
+    assert len(one_way) == 1 and "10 ms of lag would move the COR by" in one_way[0]
+    assert lag_notes(back=True) == []
+    assert lag_notes(back=False, lag_sd=0.01) == []
+
+
 def _squared_distances(device, errors: str, calibrate: str, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     q = []

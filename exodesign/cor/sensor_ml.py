@@ -381,12 +381,44 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
                    systematic=systematic,
                    cal_names=tuple(p.name for p in model.params), cal_dropped=dropped,
                    discrepancy=disc)
+    if t is not None and lag_sd == 0 and "lag_dl" in dropped and sol.layout.k:
+        fit = _unseen_lag_warning(fit, sol, model)
     if fit.quality is None or not systematic:
         return fit
     # The tolerances that did enter (not the zeros or the lag the fit estimated itself).
     return dataclasses.replace(fit, quality=dataclasses.replace(
         fit.quality, zero_sd=zero_sd if set(systematic) - {"lag_dl"} else 0.0,
         lag_sd=lag_sd if "lag_dl" in systematic else 0.0))
+
+
+LAG_PROBE = 0.01
+"""Slide lag, s, whose unseen effect on the COR :func:`_unseen_lag_warning` reports."""
+
+
+def _unseen_lag_warning(fit: CorFit, sol: Solution, model: ReadingModel) -> CorFit:
+    """``fit`` with a warning when a small slide lag would move its COR by more than its SD.
+
+    On a motion that circles one way a slide lag is, to first order, a rotation of the COR
+    (:mod:`exodesign.cor.selfcal`): the fit finds no lag to keep, and a lag there would still
+    be there, unseen. The first-order shift of the centre for :data:`LAG_PROBE` of lag
+    (:func:`~exodesign.cor.discrepancy.consider_shifts`) is compared with the reported SD
+    along it; on a motion that turns back, the out and back legs cancel it.
+    """
+    lag = candidates(("lag_dl",))
+    g = consider_shifts(sol, model.with_params(model.params + lag), lag,
+                        np.array([LAG_PROBE]))["lag_dl"]
+    size = float(np.linalg.norm(g))
+    ok = np.isfinite(np.diag(fit.covariance))
+    if size == 0 or not np.all(ok):
+        return fit
+    sd = math.sqrt(max(float(g @ fit.covariance @ g) / size**2, 0.0))
+    if size <= sd:
+        return fit
+    note = (f"a slide lag is hard to tell from the COR on this motion: {LAG_PROBE * 1e3:g} ms "
+            f"of lag would move the COR by {size * 1e3:.2f} mm unseen ({size / sd:.1f}x its SD "
+            f"that way); if the cuff or the channel may lag, turn back at the end of the motion "
+            f"(spiral-return) or state --lag-sd-ms")
+    return dataclasses.replace(fit, warnings=(*fit.warnings, note))
 
 
 SCREEN_MARGIN = 0.5
