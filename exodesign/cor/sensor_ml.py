@@ -633,13 +633,14 @@ def _significance_variance(sol: Solution, params: tuple[CalParam, ...], z_min: f
 
     Under correlated sensor noise a white-noise test, even one with the variance scaled by
     ``√τ``, keeps spurious backlash and migration terms that follow slow sensor drift. The
-    jackknife alone, from 8 blocks, still let one in 20 such trials keep a term that its own
-    reported SD put within 1–2.5 SD of zero, and the default's mean error was worse than a
-    plain geometric fit's (+0.018 ± 0.009 mm over 200 trials); the second test takes those
-    out (``benchmarks/results/cor_coverage.md``). Asking for 3 reported SDs instead took out
-    real migrations and made the field study's COR error at trial 1 clearly worse (measured in
-    passing, not committed). The price of the jackknife test is on the paper's circle under
-    ``field`` errors, where a real migration fails it more often (``docs/cor.md``).
+    jackknife alone, from 8 blocks, still let about one in 20 such trials keep a term that its
+    own reported SD put within 1–2.5 SD of zero (counted in passing), and the default's mean
+    error was worse than a plain geometric fit's (+0.018 ± 0.009 mm over 200 trials); the
+    second test takes those out (``benchmarks/results/cor_coverage.md``). Asking for 3
+    reported SDs instead took out real migrations and made the field study's COR error at
+    trial 1 clearly worse (measured in passing, not committed). The price of the jackknife
+    test is on the paper's circle under ``field`` errors, where a real migration fails it more
+    often (``docs/cor.md``).
     """
     base = max(noise_variance(sol.evaluation, sol.layout.size, sol.weights), 1.0)
     m = len(params)
