@@ -18,14 +18,13 @@ results in ``benchmarks/results/cor_ablations.md``.
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 from environment import environment_lines
+from monte_carlo_cli import main_mc
 from spiral_trials import spiral_trials
 
 from exodesign import Device
@@ -132,14 +131,7 @@ def run(mc: int) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--mc", type=int, default=100)
-    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" /
-                        "cor_ablations.md")
-    args = parser.parse_args()
-    text = run(args.mc)
-    args.out.write_text(text, encoding="utf-8")
-    print(text)
+    main_mc(__doc__, run, 100, "cor_ablations.md")
 
 
 if __name__ == "__main__":

@@ -37,14 +37,13 @@ results in ``benchmarks/results/cor_coverage.md``.
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 from environment import environment_lines
+from monte_carlo_cli import main_mc
 from spiral_trials import spiral_trials
 
 from exodesign import Device
@@ -142,14 +141,7 @@ def run(mc: int) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--mc", type=int, default=200)
-    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" /
-                        "cor_coverage.md")
-    args = parser.parse_args()
-    text = run(args.mc)
-    args.out.write_text(text, encoding="utf-8")
-    print(text)
+    main_mc(__doc__, run, 200, "cor_coverage.md")
 
 
 if __name__ == "__main__":
