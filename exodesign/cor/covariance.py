@@ -146,6 +146,15 @@ def hotelling_scale(k: int, dof: int, coverage: float = COVERAGE) -> float:
     return t2 / float(chdtri(k, 1.0 - coverage))
 
 
+def floor_factor(k: int, n: int, tau: float) -> float:
+    """The effective-sample floor's factor on a white-noise covariance of ``k`` dimensions.
+
+    ``τ`` (the residuals' correlation time, samples) times the Hotelling factor of the
+    ``n / τ`` effective samples (at least ``k + 1``).
+    """
+    return hotelling_scale(k, max(int(n / tau), k + 1) - 1) * tau
+
+
 def loewner_max(A: FloatArray, B: FloatArray) -> FloatArray:
     """The covariance ``C ⪰ A`` and ``C ⪰ B`` that is ``max`` of the two in ``B``'s metric.
 
@@ -206,8 +215,7 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
     fisher = float(np.sum(w * e * e)) / dof * np.linalg.pinv(H, rcond=1e-14, hermitian=True)
     scale = hotelling_scale(n_centre, K - 1)
     if k:
-        n_eff = max(int(n / tau), k + 1)
-        floor = hotelling_scale(k, n_eff - 1) * tau * fisher[:k, :k]
+        floor = floor_factor(k, n, tau) * fisher[:k, :k]
         Cc = loewner_max(scale * V[:k, :k], floor)
     else:
         Cc = np.zeros((0, 0))

@@ -21,6 +21,7 @@ import numpy as np
 
 from exodesign.cor.algebraic import SphereEstimate, best_plane, circle_in_plane, hyper
 from exodesign.cor.covariance import (
+    floor_factor,
     honest_covariance,
     hotelling_scale,
     loewner_max,
@@ -282,12 +283,12 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
     V = honest.parameters
     tau = honest.correlation_time
     jack_scale = hotelling_scale(1, honest.n_blocks - 1)
-    floor_scale = hotelling_scale(1, max(int(ev.e.size / tau), 2) - 1)
+    floor = floor_factor(1, int(ev.e.size), tau)
 
     def _sd(white_info: float, row: int) -> float:
         white = s2 / white_info if white_info > 0 else math.inf
         jack = float(V[row, row]) if row < V.shape[0] else 0.0
-        return math.sqrt(max(floor_scale * tau * white, jack_scale * jack))
+        return math.sqrt(max(floor * white, jack_scale * jack))
 
     radius_sd = math.nan
     if obs.full and not fixed_radius:

@@ -20,7 +20,12 @@ import math
 import numpy as np
 
 from exodesign.cor.algebraic import SphereEstimate
-from exodesign.cor.covariance import block_jackknife, correlation_time, hotelling_scale
+from exodesign.cor.covariance import (
+    block_jackknife,
+    correlation_time,
+    floor_factor,
+    hotelling_scale,
+)
 from exodesign.cor.discrepancy import (
     consider_shifts,
     extended_evaluation,
@@ -649,8 +654,7 @@ def _significance_variance(sol: Solution, params: tuple[CalParam, ...], z_min: f
     jack = np.diag(honest.parameters)[-m:]
     white = np.diag(honest.fisher)[-m:]
     student = hotelling_scale(1, honest.n_blocks - 1)
-    tau = honest.correlation_time
-    floor = hotelling_scale(1, max(int(sol.evaluation.e.size / tau), 2) - 1) * tau
+    floor = floor_factor(1, int(sol.evaluation.e.size), honest.correlation_time)
     inflation = np.maximum(student * np.divide(jack, white, out=np.ones(m), where=white > 0),
                            (REPORTED_Z / z_min) ** 2 * floor)
     factor2 = np.array([p.z_factor for p in params]) ** 2
