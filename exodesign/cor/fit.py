@@ -110,13 +110,12 @@ def fit_trial(trial: Trial, device: Device | None = None, *, method: str | None 
     zero_sd = _zero_sd(opt, trial)
     if name in ("ml", "robust"):
         fit = fit_ml(dev, trial.side, r, l_init=length, sigma=sigma, calibrate=opt.calibrate,
-                      loss=_loss(opt.loss, opt.loss_scale, name == "robust"), max_sd=max_sd,
-                      z_min=_or(opt.z_min, Z_MIN), method=name, fixed_radius=opt.fixed_radius,
-                      fixed_calibration=None if opt.fixed_calibration is None
-                      else dict(opt.fixed_calibration),
-                      start=_start(opt.start_centre, opt.fixed_radius),
-                     zero_sd=zero_sd, time=trial.time,
-                     lag_sd=opt.lag_sd_ms * 1e-3)
+                     loss=_loss(opt.loss, opt.loss_scale, name == "robust"), max_sd=max_sd,
+                     z_min=_or(opt.z_min, Z_MIN), method=name, fixed_radius=opt.fixed_radius,
+                     fixed_calibration=None if opt.fixed_calibration is None
+                     else dict(opt.fixed_calibration),
+                     start=_start(opt.start_centre, opt.fixed_radius), zero_sd=zero_sd,
+                     time=trial.time, lag_sd=opt.lag_sd_ms * 1e-3)
         if opt.reject_blocks and fit.quality is not None and fit.quality.outlying_block >= 0:
             return _without_blocks(trial, dev, name, length, opt, fit)
         return fit

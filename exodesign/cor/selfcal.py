@@ -164,7 +164,7 @@ def motion_direction(x: FloatArray, sigma: float, window: int | None = None
         window: ``k``; default ``max(2, n // 100)``.
     """
     n = x.size
-    k = max(2, n // 100) if window is None else int(window)
+    k = _half_window(n) if window is None else int(window)
     s = np.zeros(n, dtype=np.int8)
     if n < 4 * k + 1:
         return s
@@ -245,6 +245,11 @@ def play(x: FloatArray, width: float) -> FloatArray:
     return out
 
 
+def _half_window(n: int) -> int:
+    """Default half-width ``k`` (samples) of the smoothing windows over ``n`` samples."""
+    return max(2, n // 100)
+
+
 def smooth(x: FloatArray, window: int | None = None) -> FloatArray:
     """Centred moving average over ``2 k + 1`` samples, shrinking the window at the ends.
 
@@ -308,7 +313,7 @@ def slide_velocity(path: FloatArray, time: FloatArray) -> FloatArray:
     """
     if path.size < 3:
         return np.zeros_like(path)
-    k = max(2, path.size // 100)
+    k = _half_window(path.size)
     if path.size < 2 * k + 1:
         return np.gradient(smooth(path), time)
     from scipy.signal import savgol_filter
