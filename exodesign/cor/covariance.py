@@ -3,27 +3,34 @@
 A trial's samples are a time series. Soft tissue, joint play and a slowly slipping cuff make
 neighbouring residuals alike (lag-1 autocorrelation 0.8–0.9 in the ``field`` error model), so
 the white-noise (Fisher) covariance ``s² H⁻¹`` counts every sample as new information and is
-10–50× too small. The reported covariance (``docs/cor.md``) is built in three steps:
+10–50× too small. The reported covariance (``docs/cor.md``) is one long-run estimate, a block
+jackknife with a data-driven block length, scaled for its degrees of freedom:
 
-1. **Block jackknife.** The samples are cut into ``K`` contiguous time blocks; ``Δ_k`` is how
-   far the estimate moves when block ``k`` is left out, to first order
-   ``Δ_k = (H − H_k)⁻¹ G_k`` with ``H = Σ w_i ∇e_i ∇e_iᵀ`` (Gauss–Newton Hessian), ``H_k`` its
-   part from block ``k`` and ``G_k = Σ_{i∈k} w_i e_i ∇e_i`` the block's score. Then
+1. **Block length from the data.** The residuals' integrated autocorrelation time ``τ``
+   (samples, :func:`correlation_time`) sets the block length ``b = BLOCK_TIMES · τ``
+   (:data:`BLOCK_TIMES`), and the trial is cut into ``K = n / b`` contiguous blocks, clipped
+   to [:data:`MIN_BLOCKS`, :data:`MAX_BLOCKS`].
+2. **Block jackknife.** ``Δ_k`` is how far the estimate moves when block ``k`` is left out,
+   to first order ``Δ_k = (H − H_k)⁻¹ G_k`` with ``H = Σ w_i ∇e_i ∇e_iᵀ`` (Gauss–Newton
+   Hessian), ``H_k`` its part from block ``k`` and ``G_k`` the block's score. Then
    ``V_J = (K−1)/K Σ_k (Δ_k − Δ̄)(Δ_k − Δ̄)ᵀ``. It assumes nothing about the correlation within
-   a block and it grows with every error the model does not describe in so far as it differs
-   from one part of the motion to another (model discrepancy: soft tissue, leftover migration).
-   Using ``H − H_k`` rather than ``H`` accounts for the leverage of each block (a plain
-   batch-means sandwich under-covers when blocks are few).
-2. **Few blocks, wider ellipsoid.** ``V_J`` rests on ``K − 1`` degrees of freedom, so
-   ``eᵀ V_J⁻¹ e`` follows Hotelling's ``T²(k, K − 1)``, not ``χ²(k)``: ``V_J`` is scaled by
-   ``T²₀.₉₅ / χ²₀.₉₅`` so that the χ² ellipsoid ``eᵀ C⁻¹ e ≤ 7.815`` (``k = 3``) holds 95 %.
-3. **Effective-sample floor.** A few blocks estimate the *shape* of the ellipsoid poorly (its
-   thinnest axis most of all), so the result is at least the Fisher covariance inflated by the
-   residuals' integrated autocorrelation time ``τ`` (``n_eff = n / τ`` effective samples, with
-   its own Hotelling factor), in the Loewner order:
-   ``C = max(scale · V_J, T²-factor(n_eff − 1) · τ s² H⁻¹)``.
+   a block, and it grows with every error the model does not describe in so far as it differs
+   from one part of the motion to another (model discrepancy: soft tissue, leftover
+   migration). Using ``H − H_k`` rather than ``H`` accounts for the leverage of each block.
+   Blocks of finite length miss the correlation across their ends: to first order the
+   estimate is low by ``τ / (2 b)`` for exponentially decaying correlations (the batch-means
+   bias, ``2 Σ_k k ρ_k / (b Σ_k ρ_k)``), so ``V_J`` is divided by ``1 − τ / (2 b)``
+   (:func:`block_bias_factor`).
+3. **Few blocks, wider ellipsoid.** ``V_J`` rests on ``K − 1`` degrees of freedom, so
+   ``eᵀ V_J⁻¹ e`` follows Hotelling's ``T²(k, K − 1)``, not ``χ²(k)``: the reported centre
+   covariance is ``C = T²₀.₉₅ / χ²₀.₉₅ · V_J``, so that the χ² ellipsoid ``eᵀ C⁻¹ e ≤ 7.815``
+   (``k = 3``) holds 95 %.
 
-Under white noise ``τ ≈ 1``, ``K`` is large and ``C`` is close to the Fisher covariance.
+Under white noise the block length is one or two samples, ``K`` is :data:`MAX_BLOCKS` and
+``C`` is the Fisher covariance to within the jackknife's own scatter and a factor 1.04.
+Nothing else is stacked on it: an earlier floor at ``τ`` times the Fisher covariance
+(Loewner maximum) double-counted the few blocks' uncertainty and made clean fits' SDs
+1.3–1.5× too wide (issue 20).
 """
 
 from __future__ import annotations
@@ -38,11 +45,15 @@ from exodesign.cor.problem import Evaluation
 from exodesign.typing import FloatArray, IntArray
 
 MIN_BLOCKS = 8
-"""Fewest time blocks (fewer make the Hotelling factor explode: K = 8, k = 3 gives 2.9)."""
-MAX_BLOCKS = 24
-"""Most time blocks (more buy little and shorten the blocks against the correlation time)."""
+"""Fewest time blocks: fewer make the Hotelling factor explode (K = 8, k = 3 gives 2.9; K = 6,
+5.6). A trial whose residuals stay correlated over more than an eighth of it is short against
+its errors whatever the estimator, and its verdict says so (few effective samples)."""
+MAX_BLOCKS = 100
+"""Most time blocks: the Hotelling factor is then 1.04 (k = 3) and the jackknife's scatter
+small; more blocks cost time and buy nothing a white-noise fit could use."""
 BLOCK_TIMES = 4.0
-"""A block spans at least this many integrated autocorrelation times, where ``n`` allows."""
+"""Block length in correlation times: the blocks' first-order bias ``τ / (2 b)`` is then at
+most 1/8 before it is corrected (:func:`block_bias_factor`), so the correction stays small."""
 COVERAGE = 0.95
 """The probability the reported ellipsoid is scaled for."""
 _RHO_STOP = 0.05
@@ -53,7 +64,7 @@ class HonestCovariance(NamedTuple):
 
     Attributes:
         centre: covariance (3, 3) of the centre in the frame, m², zero along unobservable
-            directions (the block jackknife, scaled, floored; module docstring).
+            directions (the block jackknife, Hotelling-scaled; module docstring).
         parameters: the unscaled block-jackknife covariance (p, p) of the solver's parameters
             ``[z, R, κ]`` (centre along the observable basis, radius unless fixed,
             calibration), SI.
@@ -119,12 +130,28 @@ def choose_blocks(n: int, tau: float, n_centre: int = 3) -> int:
     """Number of contiguous time blocks for ``n`` samples with correlation time ``tau``.
 
     As many as fit at ``BLOCK_TIMES · tau`` samples each, clipped to
-    [``MIN_BLOCKS``, ``MAX_BLOCKS``] and to ``n / 2`` (blocks of two samples at least), and
-    never fewer than ``n_centre + 1`` (so that the centre's covariance can have full rank).
+    [:data:`MIN_BLOCKS`, :data:`MAX_BLOCKS`] and to ``n / 2`` (blocks of two samples at
+    least), and never fewer than ``n_centre + 1`` (so that the centre's covariance can have
+    full rank).
     """
     k = int(n // max(BLOCK_TIMES * tau, 1.0))
     k = min(max(k, MIN_BLOCKS), MAX_BLOCKS, n // 2)
     return max(k, n_centre + 1)
+
+
+MAX_BIAS_CORRECTION = 2.0
+"""Largest factor :func:`block_bias_factor` applies (blocks of one correlation time)."""
+
+
+def block_bias_factor(n: int, n_blocks: int, tau: float) -> float:
+    """``1 / (1 − τ / (2 b))``, ``b = n / K``: the first-order bias correction of the blocks.
+
+    At most :data:`MAX_BIAS_CORRECTION`; 1 for uncorrelated residuals (``τ = 1``: the bias
+    term of white noise is zero, and ``τ`` estimated a little above 1 is noise).
+    """
+    b = n / max(n_blocks, 1)
+    excess = max(tau - 1.0, 0.0)
+    return min(1.0 / max(1.0 - excess / (2.0 * b), 1e-12), MAX_BIAS_CORRECTION)
 
 
 def block_edges(n: int, n_blocks: int) -> IntArray:
@@ -144,15 +171,6 @@ def hotelling_scale(k: int, dof: int, coverage: float = COVERAGE) -> float:
     d2 = dof - k + 1
     t2 = dof * k / d2 * float(fdtri(k, d2, coverage))
     return t2 / float(chdtri(k, 1.0 - coverage))
-
-
-def floor_factor(k: int, n: int, tau: float) -> float:
-    """The effective-sample floor's factor on a white-noise covariance of ``k`` dimensions.
-
-    ``τ`` (the residuals' correlation time, samples) times the Hotelling factor of the
-    ``n / τ`` effective samples (at least ``k + 1``).
-    """
-    return hotelling_scale(k, max(int(n / tau), k + 1) - 1) * tau
 
 
 def loewner_max(A: FloatArray, B: FloatArray) -> FloatArray:
@@ -187,16 +205,17 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
     n, p = J.shape
     w = np.ones(n) if weights is None else np.asarray(weights, dtype=float)
     tau, lag1 = correlation_time(w * e)
+    Jw = J * w[:, None]
+    scores_t = Jw * e[:, None]
+    k = n_centre
     K = choose_blocks(n, tau, n_centre) if n_blocks is None else int(n_blocks)
     K = max(2, min(K, n))
-    Jw = J * w[:, None]
     H = Jw.T @ J
     H = 0.5 * (H + H.T)
     edges = block_edges(n, K)
-    G = np.add.reduceat(Jw * e[:, None], edges[:-1], axis=0)
+    G = np.add.reduceat(scores_t, edges[:-1], axis=0)
     D = np.empty((K, p))
-    k = n_centre
-    scores = np.full(K, np.nan)
+    scores = np.empty(K)
     for b in range(K):
         lo, hi = edges[b], edges[b + 1]
         Hk = Jw[lo:hi].T @ J[lo:hi]
@@ -205,21 +224,27 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
         D[b] = A @ G[b]
         if k:
             W = (A @ Hk @ A)[:k, :k]
-            try:
-                scores[b] = float(D[b, :k] @ np.linalg.solve(0.5 * (W + W.T), D[b, :k]))
-            except np.linalg.LinAlgError:
-                pass
+            Winv = np.linalg.pinv(0.5 * (W + W.T), rcond=1e-12, hermitian=True)
+            scores[b] = float(D[b, :k] @ Winv @ D[b, :k])
     D -= D.mean(axis=0)
-    V = (K - 1) / K * (D.T @ D)
+    V = (K - 1) / K * (D.T @ D) * block_bias_factor(n, K, tau)
     dof = max(float(np.sum(w)) - p, 1.0)  # as exodesign.cor.engine.noise_variance
     fisher = float(np.sum(w * e * e)) / dof * np.linalg.pinv(H, rcond=1e-14, hermitian=True)
     scale = hotelling_scale(n_centre, K - 1)
-    if k:
-        floor = floor_factor(k, n, tau) * fisher[:k, :k]
-        Cc = loewner_max(scale * V[:k, :k], floor)
-    else:
-        Cc = np.zeros((0, 0))
-    return HonestCovariance(Cc, V, fisher, scale, K, tau, lag1, D[:, :k].copy(), n, scores)
+    Cc = scale * V[:k, :k] if k else np.zeros((0, 0))
+    return HonestCovariance(Cc, V, fisher, scale, K, tau, lag1, D[:, :k].copy(), n,
+                            scores if k else None)
+
+
+def parameter_sd(cov: HonestCovariance, row: int) -> float:
+    """The reported SD of one solver parameter (row of ``[z, R, κ]``), SI.
+
+    The block-jackknife SD scaled by the Student factor of its ``K − 1`` degrees of freedom
+    (:func:`hotelling_scale` with ``k = 1``): the one rule for the radius and every
+    calibration term, as the centre's covariance is scaled by Hotelling's.
+    """
+    return math.sqrt(hotelling_scale(1, cov.n_blocks - 1) * max(float(cov.parameters[row, row]),
+                                                                0.0))
 
 
 class BlockOutlier(NamedTuple):

@@ -21,11 +21,10 @@ import numpy as np
 
 from exodesign.cor.algebraic import SphereEstimate, best_plane, circle_in_plane, hyper
 from exodesign.cor.covariance import (
-    floor_factor,
     honest_covariance,
-    hotelling_scale,
     loewner_max,
     outlying_block,
+    parameter_sd,
 )
 from exodesign.cor.discrepancy import Discrepancy
 from exodesign.cor.losses import LINEAR, Loss
@@ -34,7 +33,6 @@ from exodesign.cor.observability import (
     Observability,
     centre_observability,
     restricted_covariance,
-    schur_information,
 )
 from exodesign.cor.problem import Evaluation, FixedPoints, Layout, PointModel, evaluate
 from exodesign.cor.quality import DOUBTFUL_SD, NOISE_FACTOR, UNUSABLE_SD, FitQuality
@@ -213,7 +211,7 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
     honest = honest_covariance(ev, w, obs.basis, fixed_radius)
     residual_dof = int(ev.e.size) - layout.size
     cov = honest.centre.copy() if centre_covariance is None else centre_covariance.copy()
-    if centre_covariance is None and discrepancy is not None and \
+    if centre_covariance is None and discrepancy is not None and discrepancy.detected and \
             discrepancy.covariance is not None:
         # A significant discrepancy: the centre as uncertain as with the probes free (and at
         # least as uncertain as without them).
@@ -227,7 +225,7 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
     for g in shifts.values():
         cov += np.outer(g, g)
     tr_consider = float(sum(g @ g for g in shifts.values()))
-    if discrepancy is not None and discrepancy.significant:
+    if discrepancy is not None and discrepancy.detected:
         cov += P @ np.outer(discrepancy.shift, discrepancy.shift) @ P
     centre_out = centre.copy()
     centre_out[~obs.axes] = np.nan
@@ -276,27 +274,15 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
         noise_scale=math.sqrt(s2), max_sd=max_sd, fully_observable=bool(obs.full),
         converged=bool(sol.converged), residual_dof=residual_dof,
         outlying_block=-1 if outlier is None else outlier.block)
-    # Radius and calibration SDs: as for the centre (exodesign.cor.covariance), one parameter
-    # at a time: the larger of the Hotelling-scaled jackknife and the correlation-time inflated
-    # white-noise variance with the Hotelling factor of the effective samples.
+    # Radius and calibration SDs: the same block jackknife, one parameter at a time, with the
+    # Student factor of its degrees of freedom (exodesign.cor.covariance.parameter_sd).
     k = obs.basis.shape[1]
-    V = honest.parameters
-    tau = honest.correlation_time
-    jack_scale = hotelling_scale(1, honest.n_blocks - 1)
-    floor = floor_factor(1, int(ev.e.size), tau)
-
-    def _sd(white_info: float, row: int) -> float:
-        white = s2 / white_info if white_info > 0 else math.inf
-        jack = float(V[row, row]) if row < V.shape[0] else 0.0
-        return math.sqrt(max(floor * white, jack_scale * jack))
-
     radius_sd = math.nan
     if obs.full and not fixed_radius:
-        radius_sd = _sd(float(schur_information(F, [3])[0, 0]), k)
+        radius_sd = parameter_sd(honest, k)
     cal_sd: dict[str, float] = {}
     for j, name in enumerate(cal_names):
-        cal_sd[name] = _sd(float(schur_information(F, [4 + j])[0, 0]),
-                           k + (not fixed_radius) + j)
+        cal_sd[name] = parameter_sd(honest, k + (not fixed_radius) + j)
     names = ("cx", "cy", "cz", "radius", *cal_names)
     return CorFit(
         centre=centre_out, radius=radius, covariance=cov, residuals=ev.d.copy(),

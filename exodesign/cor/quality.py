@@ -23,6 +23,10 @@ UNUSABLE_SD = 0.020
 """SD (m) above which a COR component is of no use for adjusting the device."""
 DOUBTFUL_SD = 0.005
 """SD (m) above which the fit is doubtful (the default device's notch pitch)."""
+ACTIONABLE_SHIFT = DOUBTFUL_SD / 10
+"""Least COR shift (m) worth a warning or a doubt: a tenth of the notch pitch, below which a
+shift changes the nearest notch of a recommendation in fewer than one case in ten; smaller
+effects stay in the covariance and in ``quality``, not in the verdict (issue 20)."""
 MIN_EFFECTIVE = 30.0
 """Fewer effective samples than this: residuals too correlated to trust the fit blindly."""
 NOISE_FACTOR = 3.0

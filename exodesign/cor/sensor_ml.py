@@ -23,8 +23,7 @@ from exodesign.cor.algebraic import SphereEstimate
 from exodesign.cor.covariance import (
     block_jackknife,
     correlation_time,
-    floor_factor,
-    hotelling_scale,
+    parameter_sd,
 )
 from exodesign.cor.discrepancy import (
     consider_shifts,
@@ -50,6 +49,7 @@ from exodesign.cor.migration import (
 )
 from exodesign.cor.observability import Observability
 from exodesign.cor.problem import FixedPoints, Layout, evaluate
+from exodesign.cor.quality import ACTIONABLE_SHIFT
 from exodesign.cor.result import CorFit
 from exodesign.cor.selfcal import Z_MIN, CalParam, candidates, decide, design
 from exodesign.cor.solver import Solution, solve
@@ -366,7 +366,14 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
     # confounded with the missing direction and their one-step shift means nothing.
     if not fixed_calibration and loss.name == "linear" and obs.full:
         probes = probe_terms(model.params)
-        disc = hausman_shift(sol, model.with_params(model.params + probes), probes)
+        jack = block_jackknife(sol.evaluation.jac(sol.layout), sol.evaluation.e, sol.weights,
+                               sol.layout.k)
+        k = sol.layout.k
+        white = float(np.trace(jack.fisher[:k, :k]))
+        inflation = float(np.trace(jack.parameters[:k, :k])) / white if white > 0 else 1.0
+        disc = hausman_shift(sol, model.with_params(model.params + probes), probes,
+                             inflation=inflation, n_blocks=jack.n_blocks,
+                             practical=ACTIONABLE_SHIFT)
         if disc is not None and disc.significant:
             notes.append(f"the COR moves by {np.linalg.norm(disc.shift) * 1e3:.2f} mm when "
                          f"{', '.join(disc.probes)} are modelled too: errors the model does "
@@ -614,49 +621,25 @@ def _significant(sol: Solution, params: tuple[CalParam, ...], fixed_radius: floa
     return keep, kappa[keep]
 
 
-REPORTED_Z = 1.96
-"""A kept term must also lie this many of its reported SDs from zero (their 95 % level)."""
-
-
 def _significance_variance(sol: Solution, params: tuple[CalParam, ...], z_min: float
                            ) -> FloatArray:
     """Variance factors ``s²_j`` (m,) the significance test of each calibration term uses.
 
-    A term is kept only if it stands out against its honest uncertainty, three ways:
-
-    - by ``z_min`` (3) SD against the block-jackknife SD of its estimate
-      (:func:`~exodesign.cor.covariance.block_jackknife`, valid for time-correlated
-      residuals), scaled by the Student factor of the ``K − 1`` block degrees of freedom at the
-      covariance's own 95 % level (the factor ``t²/z²``: 1.46 for 8 blocks);
-    - by :data:`REPORTED_Z` (1.96) SD against the white-noise SD inflated by the residuals'
-      correlation time ``τ`` (with the Student factor of the ``n / τ`` effective samples):
-      the floor of the SD the fit reports for the term (:func:`~exodesign.cor.engine.
-      assemble`), so that no kept term's own reported 95 % interval holds zero;
-    - by ``z_min · z_factor`` SD against its white-noise SD.
-
-    With ``SD_j = sqrt(s²_j / info_j)`` all three are ``|κ_j| ≥ z_min · z_factor_j · SD_j``.
-
-    Under correlated sensor noise a white-noise test, even one with the variance scaled by
-    ``√τ``, keeps spurious backlash and migration terms that follow slow sensor drift. The
-    jackknife alone, from 8 blocks, still let about one in 20 such trials keep a term that its
-    own reported SD put within 1–2.5 SD of zero (counted in passing), and the default's mean
-    error was worse than a plain geometric fit's (+0.018 ± 0.009 mm over 200 trials); the
-    second test takes those out (``benchmarks/results/cor_coverage.md``). Asking for 3
-    reported SDs instead took out real migrations and made the field study's COR error at
-    trial 1 clearly worse (measured in passing, not committed). The price of the jackknife
-    test is on the paper's circle under ``field`` errors, where a real migration fails it more
-    often (``docs/cor.md``).
+    A term is kept only if it stands out by ``z_min`` SDs against the SD the fit reports for
+    it (the block jackknife with its Student factor,
+    :func:`~exodesign.cor.covariance.parameter_sd`, valid for time-correlated residuals) and by
+    ``z_min · z_factor`` against its white-noise SD. With ``SD_j = sqrt(s²_j / info_j)`` both
+    are ``|κ_j| ≥ z_min · z_factor_j · SD_j``. Under correlated sensor noise a white-noise test keeps spurious backlash and
+    migration terms that follow slow sensor drift; the reported SD does not.
     """
     base = max(noise_variance(sol.evaluation, sol.layout.size, sol.weights), 1.0)
     m = len(params)
     honest = block_jackknife(sol.evaluation.jac(sol.layout), sol.evaluation.e, sol.weights,
                              sol.layout.k)
-    jack = np.diag(honest.parameters)[-m:]
+    first = honest.parameters.shape[0] - m
+    reported = np.array([parameter_sd(honest, first + j) ** 2 for j in range(m)])
     white = np.diag(honest.fisher)[-m:]
-    student = hotelling_scale(1, honest.n_blocks - 1)
-    floor = floor_factor(1, int(sol.evaluation.e.size), honest.correlation_time)
-    inflation = np.maximum(student * np.divide(jack, white, out=np.ones(m), where=white > 0),
-                           (REPORTED_Z / z_min) ** 2 * floor)
+    inflation = np.divide(reported, white, out=np.ones(m), where=white > 0)
     factor2 = np.array([p.z_factor for p in params]) ** 2
     return base * np.maximum(inflation, factor2) / factor2
 
