@@ -129,5 +129,6 @@ def make_trial(rng: np.random.Generator, cor_m: np.ndarray, *, kind: str = "liss
         for i in range(1, n):
             x[i] = rho * x[i - 1] + q * rng.standard_normal(3)
         r = r + x
-    trial = Trial(time=t, phi=r[:, 0], theta=r[:, 1], d_l=r[:, 2], side="right", l_init=L_INIT)
+    trial = Trial(time=t, phi=r[:, 0], theta=r[:, 1], d_l=r[:, 2], side="right", l_init=L_INIT,
+                  shoulder="rigid" if rhythm is None else "human")
     return trial, c.mean(axis=0)

@@ -2,10 +2,11 @@
 
 The points are made here, independently of ``exodesign.simulate``: a spiral over a spherical
 cap (the arm circling while it rises, as a trial does), with white noise or with
-time-correlated (AR(1)) errors added by this file's own code. The band [0.89, 0.985] for the
-coverage of the 95 % ellipsoid holds a right covariance with probability > 0.999 for 200
-trials (binomial SD 1.5 %), and rejects one 2× too small (≈ 73 % coverage) or 2× too large
-(≈ 99.9 %): the tests check that on the same trials too.
+time-correlated (AR(1)) errors added by this file's own code. Calibration is tested on the
+error/SD scale (:func:`reference_pit`: each ``eᵀ C⁻¹ e`` against the distribution a right
+covariance gives it), with a band a right covariance passes with probability 0.999 that
+rejects a wrong scale on the same trials, and the coverage of the 95 % ellipsoid within
+[0.89, 0.985] (binomial, 200 trials).
 """
 
 from __future__ import annotations
@@ -15,10 +16,12 @@ import math
 
 import numpy as np
 import pytest
+from calibration import assert_calibrated
 from time_series import ar1
 
 from exodesign.cor import fit_points, fit_trial
 from exodesign.cor.covariance import (
+    block_bias_factor,
     block_jackknife,
     choose_blocks,
     correlation_time,
@@ -44,9 +47,10 @@ def spiral_points(rng: np.random.Generator, n: int, centre: np.ndarray, radius: 
     return centre + radius * u, u
 
 
-def squared_distances(correlated: bool, seed: int) -> np.ndarray:
+def squared_distances(correlated: bool, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """``eᵀ C⁻¹ e`` of 200 fits and each fit's block count ``K``."""
     rng = np.random.default_rng(seed)
-    q = []
+    q, blocks = [], []
     for _ in range(N_TRIALS):
         centre = rng.uniform(-0.02, 0.02, 3)
         P, u = spiral_points(rng, 600, centre, 0.18, 50.0)
@@ -57,17 +61,18 @@ def squared_distances(correlated: bool, seed: int) -> np.ndarray:
         fit = fit_points(P)
         e = fit.centre - centre
         q.append(float(e @ np.linalg.solve(fit.covariance, e)))
-    return np.asarray(q)
+        blocks.append(fit.quality.n_blocks)
+    return np.asarray(q), np.asarray(blocks)
 
 
-@pytest.mark.parametrize("correlated", [False, True], ids=["white", "ar1"])
-def test_coverage_catches_half_and_double(correlated):
-    q = squared_distances(correlated, seed=7 + correlated)
-    coverage = float(np.mean(q <= CHI2))
-    assert BAND[0] <= coverage <= BAND[1], coverage
-    # The same band rejects the covariance halved or doubled on these trials.
-    assert not BAND[0] <= float(np.mean(q / 0.5 <= CHI2)) <= BAND[1]
-    assert not BAND[0] <= float(np.mean(q / 2.0 <= CHI2)) <= BAND[1]
+@pytest.mark.parametrize(("correlated", "low", "high"), [(False, 0.7, 1.4), (True, 0.5, 2.0)],
+                         ids=["white", "ar1"])
+def test_covariance_is_calibrated_and_catches_a_wrong_scale(correlated, low, high):
+    # Seeds 107/108 were not used to choose any constant of the estimator (issue 20).
+    q, blocks = squared_distances(correlated, seed=107 + correlated)
+    # The scale in its band, and the covariance scaled rejected (white noise: 0.7x and 1.4x;
+    # with 8 blocks the heavy Hotelling tails leave 200 trials the power for 0.5x and 2x only).
+    assert_calibrated(q, blocks, low, high)
 
 
 def test_white_noise_covariance_is_near_the_fisher_one():
@@ -105,10 +110,15 @@ def test_correlation_time_of_ar1_and_white():
     assert abs(tau - (1 + rho) / (1 - rho)) < 0.15 * (1 + rho) / (1 - rho)
 
 
-def test_block_choice_and_hotelling():
-    assert choose_blocks(2000, 1.0) == 24
+def test_block_choice_bias_correction_and_hotelling():
+    assert choose_blocks(2000, 1.0) == 100
+    assert choose_blocks(2000, 25.0) == 20     # blocks of 4 correlation times
     assert choose_blocks(2000, 150.0) == 8
     assert choose_blocks(10, 1.0) == 5
+    # The batch-means bias of blocks b long under exponential correlation is tau / (2 b).
+    assert block_bias_factor(2000, 20, 25.0) == pytest.approx(1 / (1 - 24.0 / 200.0))
+    assert block_bias_factor(2000, 100, 1.0) == 1.0
+    assert block_bias_factor(100, 50, 40.0) == 2.0   # capped
     # T²(3, 23) / chi²(3) at 95 %: 23·3/21·F(3, 21) = 3.2857 · 3.0725 = 10.095 -> 1.292
     assert hotelling_scale(3, 23) == pytest.approx(10.095 / 7.8147, rel=2e-3)
     assert hotelling_scale(3, 2) == math.inf

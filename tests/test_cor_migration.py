@@ -13,7 +13,10 @@ from exodesign.simulate import ERROR_PRESETS, ErrorModel, simulate_trial
 from exodesign.simulate.shoulder import Migration
 
 COR = np.array([-0.006, 0.010, 0.003])
-MIGRATION_ONLY = ErrorModel("migration", (Migration(),), "COR migration only")
+# The linear model the fit assumes, unclamped: a test that it is recovered when it is the truth
+# (the mock-up's realistic shoulder, ShoulderRhythm, is not linear: benchmarks/cor_coverage).
+LINEAR = Migration(elevation_max_deg=180.0)
+MIGRATION_ONLY = ErrorModel("migration", (LINEAR,), "COR migration only")
 RATE = Migration().superior_mm_per_deg  # mm/deg, superior (+Y in the KCF)
 
 
@@ -29,7 +32,7 @@ def test_elevation_is_the_angle_from_the_downward_vertical():
                                [0.0, 90.0, 180.0, 90.0], atol=1e-9)
     g = migration_regressor(pts)
     assert abs(g.mean()) < 1e-15
-    assert math.degrees(g.max() - g.min()) == pytest.approx(120.0)  # held above 120°
+    assert math.degrees(g.max() - g.min()) == pytest.approx(180.0)  # not clamped (issue 20)
 
 
 @pytest.mark.parametrize("side", ["right", "left"])
@@ -130,7 +133,7 @@ def test_migration_is_off_when_elevation_does_not_vary(device):
 
 
 def test_migration_rate_sd_grows_as_the_elevation_range_shrinks(device):
-    errors = ErrorModel("noisy-migration", (*ERROR_PRESETS["noise"].sources, Migration()), "")
+    errors = ErrorModel("noisy-migration", (*ERROR_PRESETS["noise"].sources, LINEAR), "")
     sds = []
     for half in (6.0, 25.0, 55.0):
         trial = simulate_trial(device, "left", COR, protocol="paper-circle", errors=errors,

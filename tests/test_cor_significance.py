@@ -18,25 +18,19 @@ import numpy as np
 import pytest
 from time_series import ar1
 
+from calibration import CHI2, COVERAGE_BAND, assert_calibrated
+
 from exodesign.cor import fit_trial
+from exodesign.cor.quality import ACTIONABLE_SHIFT
 from exodesign.cor.selfcal import play
 from exodesign.cor.sensor_ml import fit_ml
 from exodesign.trial import Trial
 
-CHI2 = 7.815  # chi-squared, 3 degrees of freedom, 95 %
-BAND = (0.89, 0.985)
+BAND = COVERAGE_BAND
 L_INIT = 0.18
 OLD_DEFAULTS = ("backlash_dl", "l_init_error", "theta_offset",
                 "migration_x", "migration_y", "migration_z")
 """What ``"auto"`` tried before issue 11's significance change (no angle play)."""
-
-
-def assert_calibrated(q: np.ndarray) -> None:
-    """Coverage of the squared distances ``q`` in the band; halved or doubled, outside it."""
-    coverage = float(np.mean(q <= CHI2))
-    assert BAND[0] <= coverage <= BAND[1], coverage
-    assert np.mean(q / 0.5 <= CHI2) < BAND[0]   # covariance halved: caught
-    assert np.mean(q / 2.0 <= CHI2) > BAND[1]   # covariance doubled: caught
 
 
 def spiral_angles(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -149,7 +143,8 @@ def test_slide_lag_on_a_one_way_spiral_is_not_told_from_the_cor(device):
     r, t, centre = delayed_slide_readings(rng, 2000, 0.06, back=False)
     fit = fit_ml(device, "right", r, l_init=L_INIT, time=t)
     assert "lag_dl" not in fit.calibration
-    assert fit.calibration_dropped["lag_dl"].startswith(("too uncertain", "not significant"))
+    assert fit.calibration_dropped["lag_dl"].startswith(("confounded", "too uncertain",
+                                                          "not significant"))
     e = fit.centre - centre
     assert e @ np.linalg.solve(fit.covariance, e) > 50.0  # far outside its ellipsoid
     # A declared timing tolerance puts the lag's effect in the covariance.
@@ -170,38 +165,47 @@ def test_a_lag_the_motion_cannot_show_is_named_with_its_effect(device):
         fit = fit_ml(device, "right", r, l_init=L_INIT, time=t, lag_sd=lag_sd)
         return [w for w in fit.warnings if w.startswith("a slide lag is hard to tell")]
 
-    one_way = lag_notes(back=False)
-    assert len(one_way) == 1 and "10 ms of lag would move the COR by" in one_way[0]
+    # The default spiral at this speed: 10 ms would move the COR by a few tenths of a mm,
+    # below the tenth of a notch that could change a recommendation: kept in quality, not
+    # warned of (issue 20: a warning every clean fit carries is never read).
+    r, t, _ = delayed_slide_readings(rng, 2000, 0.0, back=False)
+    quiet = fit_ml(device, "right", r, l_init=L_INIT, time=t)
+    assert 0 < quiet.quality.unseen_lag_shift < ACTIONABLE_SHIFT
+    assert not any(w.startswith("a slide lag is hard to tell") for w in quiet.warnings)
+    assert quiet.to_json()["quality"]["unseen_lag_shift_mm"] > 0
     assert lag_notes(back=True) == []
     assert lag_notes(back=False, lag_sd=0.01) == []
 
 
-def _squared_distances(device, errors: str, calibrate: str, seed: int) -> np.ndarray:
+def _squared_distances(device, errors: str, calibrate: str, seed: int
+                       ) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)
-    q = []
+    q, blocks = [], []
     for _ in range(200):
         r, centre = readings(rng, 600, errors)
         fit = fit_ml(device, "right", r, l_init=L_INIT, calibrate=calibrate)
         e = fit.centre - centre
         q.append(float(e @ np.linalg.solve(fit.covariance, e)))
-    return np.asarray(q)
+        blocks.append(fit.quality.n_blocks)
+    return np.asarray(q), np.asarray(blocks)
 
 
 @pytest.mark.parametrize("errors", ["white", "drift"])
-def test_trial_coverage_catches_half_and_double(device, errors):
-    assert_calibrated(_squared_distances(device, errors, "auto", 11))
+def test_trial_covariance_is_calibrated(device, errors):
+    # Seed 111: not one any constant of the estimator was chosen on (issue 20).
+    assert_calibrated(*_squared_distances(device, errors, "auto", 111))
 
 
 def test_play_left_out_of_the_model_widens_the_ellipsoid(device):
     # The dead band biases the centre alike in every time block; with the play terms kept out
     # of the model, only the discrepancy test can see it. One-sided: the widening is
     # conservative here (the ellipsoid halved still holds 95 % of these trials).
-    q = _squared_distances(device, "play", "none", 11)
+    q, _ = _squared_distances(device, "play", "none", 11)
     assert np.mean(q <= CHI2) >= BAND[0]
 
 
 def _trial(r: np.ndarray, t: np.ndarray) -> Trial:
-    return Trial("right", t, r[:, 0], r[:, 1], r[:, 2], l_init=L_INIT)
+    return Trial("right", t, r[:, 0], r[:, 1], r[:, 2], l_init=L_INIT, shoulder="rigid")
 
 
 def test_a_slipped_cuff_is_left_out_and_white_noise_is_not_cut(device):
@@ -244,7 +248,7 @@ def test_stated_zero_tolerance_covers_zero_offsets_and_catches_half_and_double(d
         r, centre = readings(rng, 600, "drift")
         r[:, :2] += np.radians(1.0) * rng.standard_normal(2)
         t = np.arange(600) * 0.01
-        trial = Trial("right", t, r[:, 0], r[:, 1], r[:, 2], l_init=L_INIT,
+        trial = Trial("right", t, r[:, 0], r[:, 1], r[:, 2], l_init=L_INIT, shoulder="rigid",
                       zero_sd=math.radians(1.0))
         for out, fit in ((q, fit_trial(trial, device)),
                          (q_trusted, fit_trial(trial, device, zero_sd_deg=0.0))):
@@ -277,7 +281,7 @@ def test_repeated_trials_share_their_zero_offsets_and_the_combined_ellipsoid_kno
             r[:, :2] += offsets
             t = np.arange(600) * 0.01
             fits.append(fit_trial(Trial("right", t, r[:, 0], r[:, 1], r[:, 2], l_init=L_INIT,
-                                        zero_sd=math.radians(1.0)), device))
+                                        shoulder="rigid", zero_sd=math.radians(1.0)), device))
         both = combine_fits(fits)
         averaged = combine_fits([dataclasses.replace(f, systematic={}) for f in fits])
         for out, fit in ((q, both), (q_averaged, averaged)):

@@ -174,7 +174,8 @@ def test_sources_apply_in_stage_order_whatever_the_listing(device):
 
 def test_presets_table(device):
     assert list(ERROR_PRESETS) == ["none", "noise", "paper-2d", "paper-3d", "field",
-                                   "correlated", "cuff-lag", "cuff-slip"]
+                                   "field-real", "migration-real", "migration-linear", "correlated",
+                                   "cuff-lag", "cuff-slip"]
     assert all(m.description for m in ERROR_PRESETS.values())
     assert ERROR_PRESETS["none"].sources == ()
     noise = ERROR_PRESETS["noise"]

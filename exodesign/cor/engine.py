@@ -225,6 +225,7 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
     for g in shifts.values():
         cov += np.outer(g, g)
     tr_consider = float(sum(g @ g for g in shifts.values()))
+    tr_stated = float(sum(g @ g for name, g in shifts.items() if not name.startswith("migration")))
     if discrepancy is not None and discrepancy.detected:
         cov += P @ np.outer(discrepancy.shift, discrepancy.shift) @ P
     centre_out = centre.copy()
@@ -268,7 +269,7 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
         # What the residuals make of the SDs: declared tolerances are not the residuals' doing.
         sd_inflation=math.sqrt(max(float(np.nansum(np.diag(cov))) - tr_consider, 0.0) / tr_f)
         if tr_f > 0 else math.nan,
-        tolerance_sd=math.sqrt(tr_consider),
+        tolerance_sd=math.sqrt(tr_stated),
         discrepancy_shift=float(np.linalg.norm(discrepancy.shift)) if discrepancy else 0.0,
         discrepancy_significant=bool(discrepancy is not None and discrepancy.significant),
         noise_scale=math.sqrt(s2), max_sd=max_sd, fully_observable=bool(obs.full),

@@ -7,10 +7,8 @@ elevation, about 0.28 mm superior per degree (Ludewig et al. 2004, J Orthop Spor
     c_i = c0 + m (e_i − ē),
 
 with ``e_i`` the arm elevation of sample ``i`` (the angle, rad, between the arm and the downward
-vertical ``−Y`` of the KCF) limited to ``[0, 120°]`` (:data:`ELEVATION_SPAN_DEG`: the range of
-humeral elevation over which Ludewig et al. measured the clavicle's elevation; beyond it the
-girdle is taken not to move further, as in the simulator's ``Migration``), ``ē`` its mean over
-the trial and ``m`` (3,) the migration rate,
+vertical ``−Y`` of the KCF; not clamped: shoulder kinematics show the rise going on above
+120°), ``ē`` its mean over the trial and ``m`` (3,) the migration rate,
 m/rad (reported in mm per degree). Because ``Σ (e_i − ē) = 0``, ``c0`` is the **time-averaged
 COR** over the trial, which is what an alignment recommendation targets. Moving the centre by
 ``m (e_i − ē)`` is the same as moving the point by the opposite amount, so each component
@@ -23,6 +21,17 @@ held fixed while the solver runs and re-derived from the new centre between roun
 (:func:`exodesign.cor.sensor_ml.fit_ml`). Each component is kept only where the motion makes it
 observable and the estimate significant (:func:`exodesign.cor.selfcal.decide`); a motion at
 constant elevation (planar in ``theta``) or over a tiny range switches it off.
+
+**The form is a model, not the truth.** A real shoulder's migration is not linear: it steepens
+with elevation and changes with the plane of elevation (issue 20; the mock-up's
+:class:`~exodesign.simulate.rhythm.ShoulderRhythm` is written apart from this module on
+purpose). What the linear model leaves out enters the covariance as "consider" terms
+(:func:`migration_considered`): a quadratic term in the elevation and an elevation × plane term
+per axis, with prior SDs proportional to the fitted rate (:data:`FORM_PRIOR`); and where the
+motion cannot determine the rate at all (confounded with the centre, too uncertain, too little
+elevation), the rate itself with the literature's spread (:data:`RATE_PRIOR_MM_PER_DEG`).
+With one contact point a migration that varies with the arm's direction is partly a centre
+shift, so no estimator recovers the time-averaged centre beyond what these priors allow.
 """
 
 from __future__ import annotations
@@ -51,8 +60,24 @@ cap) the component is confounded with the centre and switched off."""
 MIN_ELEVATION_RANGE_DEG = 10.0
 """Least range of arm elevation (deg, 5th to 95th percentile) for a migration to be tried."""
 AXIS_NAMES = ("x", "y", "z")
-ELEVATION_SPAN_DEG = 120.0
-"""Humeral elevation (deg) up to which the COR migrates; above it the elevation is held."""
+RATE_PRIOR_MM_PER_DEG = (0.2, 0.57, 0.23)
+"""Prior SD (RMS, mm/deg) of the migration rate along the KCF's x (anterior–posterior),
+y (superior) and z (medial–lateral) axes where a trial cannot determine it: the root mean
+square of uniform ranges 0.3–0.8 superior, 0–0.4 medial and ±0.3 anterior–posterior, the
+ranges issue 20 summarises from published thoracoscapular kinematics."""
+NOMINAL_RATE_MM_PER_DEG = 0.55
+"""The middle of the superior range (0.3–0.8 mm/deg) the form priors are shares of."""
+FORM_PRIOR = {"quadratic": (0.26, 0.26, 0.26), "plane": (0.5, 0.2, 0.2),
+              "plane2": (0.5, 0.2, 0.2)}
+"""Prior SDs of the form terms per axis (x, y, z), as shares of :data:`NOMINAL_RATE_MM_PER_DEG`
+over an angular span: ``quadratic`` — the slope changes by 0.53 of itself (RMS) per 100° of
+elevation (slopes that steepen from 0.3–0.5 at 40° to 0.7–0.9 mm/deg at 140°), so the
+coefficient of ``(e − ē)²`` has SD 0.26 of the rate per 100° (rad); ``plane`` and ``plane2``
+— the anterior–posterior slope differs by about half the rate between the frontal and the
+sagittal plane, 90° apart (the superior and medial ones by a fifth), both along the
+elevation (``(a − ā)(e − ē)``) and at the elevation's mean (``(a − ā)²``: scapular protraction
+as the arm swings from abduction towards flexion), SD 0.5 of the rate per 90° (rad). Shares of
+the literature's ranges (issue 20), not fitted to any trial."""
 
 
 def elevation(points: FloatArray, centre: FloatArray | None = None) -> FloatArray:
@@ -72,14 +97,50 @@ def elevation(points: FloatArray, centre: FloatArray | None = None) -> FloatArra
 
 
 def migration_regressor(points: FloatArray, centre: FloatArray | None = None) -> FloatArray:
-    """``e_i − ē`` (n,) rad: the centred, range-limited elevation the migration rate multiplies.
+    """``e_i − ē`` (n,) rad: the centred elevation the migration rate multiplies.
 
     Args:
         points: contact points (n, 3), m.
         centre: where the arm turns, (3,) or (n, 3), m (see :func:`elevation`).
     """
-    e = np.minimum(elevation(points, centre), math.radians(ELEVATION_SPAN_DEG))
+    e = elevation(points, centre)
     return e - e.mean() if e.size else e
+
+
+def azimuth(points: FloatArray, centre: FloatArray | None = None) -> FloatArray:
+    """The arm's azimuth about the vertical (n,) rad, from its mean horizontal direction.
+
+    Stands for the plane of elevation (0 frontal, 90° sagittal) up to a constant, for either
+    arm: only its variation over the trial enters :func:`form_regressor`.
+    """
+    d = np.asarray(points, dtype=float)
+    if centre is not None:
+        d = d - np.asarray(centre, dtype=float)
+    h = d[:, [0, 2]]
+    mean = h.mean(axis=0)
+    ref = math.atan2(float(mean[0]), float(mean[1]))
+    a = np.arctan2(h[:, 0], h[:, 1]) - ref
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def form_regressor(points: FloatArray, centre: FloatArray | None, form: str) -> FloatArray:
+    """The centred regressor (n,) of a migration form term (``quadratic`` or ``plane``).
+
+    ``quadratic``: ``g² − mean(g²)`` with ``g = e − ē`` (rad²); ``plane``:
+    ``(a − ā) g − mean``; ``plane2``: ``(a − ā)² − mean`` (rad²), ``a`` the :func:`azimuth`.
+    """
+    g = migration_regressor(points, centre)
+    if form == "quadratic":
+        h = g * g
+    elif form == "plane":
+        a = azimuth(points, centre)
+        h = (a - a.mean()) * g
+    elif form == "plane2":
+        a = azimuth(points, centre)
+        h = (a - a.mean()) ** 2
+    else:
+        raise ValueError(f"unknown migration form {form!r}")
+    return h - h.mean() if h.size else h
 
 
 def migration_point_derivative(g: FloatArray, axis: int) -> FloatArray:
@@ -107,3 +168,35 @@ def migration_unsupported(g: FloatArray, centre_observable: bool) -> str:
         return (f"arm elevation varies by only {span:.1f} deg (needs "
                 f"{MIN_ELEVATION_RANGE_DEG:g} deg)")
     return ""
+
+
+def migration_considered(kept_rate: FloatArray, dropped: dict[str, str],
+                         centre_observable: bool) -> list[tuple[str, float]]:
+    """The migration terms a fit of a human shoulder takes into its covariance, with SDs (SI).
+
+    - For each axis whose rate the fit did not keep because the motion could not determine it
+      (dropped as confounded with the centre, too uncertain, or for too little elevation; not
+      as insignificant, which is a measurement that it is small): the rate
+      ``migration_<axis>`` with :data:`RATE_PRIOR_MM_PER_DEG`. A medial migration linear in
+      the elevation, for one, is to first order a vertical shift of the centre on a motion
+      about the horizontal (one contact point cannot tell them apart).
+    - Always, the form terms the linear model leaves out, ``migration2_<axis>``,
+      ``migration_plane_<axis>`` and ``migration_plane2_<axis>``, with :data:`FORM_PRIOR`.
+
+    ``kept_rate`` (3,) m/rad is the fitted rate (zero on the axes not kept). Returns
+    ``(name, sd)`` pairs (names of :data:`~exodesign.cor.selfcal.CATALOGUE`).
+    """
+    if not centre_observable:
+        return []
+    out: list[tuple[str, float]] = []
+    for axis, (name, sd) in enumerate(zip(AXIS_NAMES, RATE_PRIOR_MM_PER_DEG, strict=True)):
+        why = dropped.get(f"migration_{name}", "")
+        if kept_rate[axis] == 0 and why and not why.startswith("not significant"):
+            out.append((f"migration_{name}", sd * 1e-3 * 180.0 / math.pi))
+    rate = NOMINAL_RATE_MM_PER_DEG * 1e-3 * 180.0 / math.pi
+    for form, tag, span in (("quadratic", "2", math.radians(100.0)),
+                            ("plane", "_plane", math.radians(90.0)),
+                            ("plane2", "_plane2", math.radians(90.0))):
+        for name, share in zip(AXIS_NAMES, FORM_PRIOR[form], strict=True):
+            out.append((f"migration{tag}_{name}", share * rate / span))
+    return out

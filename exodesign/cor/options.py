@@ -83,6 +83,11 @@ class TrialFitOptions(_Replace):
         reject_blocks: leave out one time block whose COR disagrees with the rest of the
             trial (:func:`~exodesign.cor.covariance.outlying_block`: a cuff that slipped for a
             while, a wearer who shifted) and fit again without it, saying so (default on).
+        shoulder: ``"human"`` or ``"rigid"`` (a mock-up): whether the COR migrates with the
+            arm, so that a migration the motion cannot determine, or the unknown form of one it
+            does, enters the covariance (:func:`~exodesign.cor.migration.
+            migration_considered`). ``None`` (the default) takes the trial's statement
+            (:attr:`~exodesign.trial.Trial.shoulder`) and a human one if it states none.
     """
 
     sigma_deg: float | None = None
@@ -99,6 +104,7 @@ class TrialFitOptions(_Replace):
     zero_sd_deg: float | None = None
     lag_sd_ms: float = 0.0
     reject_blocks: bool = True
+    shoulder: str | None = None
 
     def __post_init__(self) -> None:
         where = "fit_trial"
@@ -108,6 +114,9 @@ class TrialFitOptions(_Replace):
         if self.zero_sd_deg is not None:
             _non_negative(where, "zero_sd_deg", self.zero_sd_deg)
         _non_negative(where, "lag_sd_ms", self.lag_sd_ms)
+        if self.shoulder is not None and self.shoulder not in ("human", "rigid"):
+            raise FitError(f"{where}: shoulder must be 'human' or 'rigid', got "
+                           f"{self.shoulder!r}"[:200])
         if self.loss is not None and self.loss not in LOSSES:
             raise FitError(f"{where}: unknown loss {self.loss!r}; losses are "
                            f"{', '.join(LOSSES)}")

@@ -63,6 +63,11 @@ class FitQuality:
         zero_sd: the sensor zero tolerance that entered the covariance, rad (0: none).
         lag_sd: the slide timing tolerance that entered the covariance, s (0: none).
         tolerance_sd: ``sqrt(trace)`` of the covariance those tolerances added, m.
+        migration_sd: ``sqrt(trace)`` of the covariance the shoulder migration's unknown form
+            (or unknown rate) added, m (:func:`~exodesign.cor.migration.migration_considered`).
+        migration_fitted: whether the fit estimated a migration rate.
+        unseen_lag_shift: how far 10 ms of slide lag the motion cannot show would move the
+            COR, m (0: not assessed; ``exodesign.cor.sensor_ml._unseen_lag_warning``).
     """
 
     lag1: float
@@ -84,6 +89,15 @@ class FitQuality:
     zero_sd: float = 0.0
     lag_sd: float = 0.0
     tolerance_sd: float = 0.0
+    migration_sd: float = 0.0
+    migration_fitted: bool = False
+    unseen_lag_shift: float = 0.0
+
+    def _migration_reason(self) -> str:
+        what = ("the shoulder's migration is not linear in the elevation, and on this motion "
+                "its form" if self.migration_fitted else "the shoulder's migration")
+        return (f"{what} cannot be told from its centre: ± {self.migration_sd * 1e3:.1f} mm; "
+                f"use a motion that covers more elevation in more planes (a wider spiral)")
 
     def verdict(self) -> tuple[str, str]:
         """``(word, reason)``: ``good``, ``doubtful`` or ``unusable`` and why."""
@@ -91,6 +105,8 @@ class FitQuality:
             return "unusable", "part of the COR is not determined by this motion"
         if not self.converged:
             return "unusable", "the solver did not converge"
+        if self.migration_sd > UNUSABLE_SD:
+            return "unusable", self._migration_reason()
         if math.isfinite(self.max_sd) and self.max_sd > UNUSABLE_SD:
             return "unusable", (f"SD {self.max_sd * 1e3:.1f} mm exceeds "
                                 f"{UNUSABLE_SD * 1e3:.0f} mm: too uncertain to adjust on")
@@ -114,7 +130,9 @@ class FitQuality:
                        f"terms")
         if math.isfinite(self.noise_scale) and self.noise_scale > NOISE_FACTOR:
             why.append(f"residuals {self.noise_scale:.1f}x the assumed noise")
-        if math.isfinite(self.max_sd) and self.max_sd > DOUBTFUL_SD:
+        if self.migration_sd > DOUBTFUL_SD:
+            why.append(self._migration_reason())
+        elif math.isfinite(self.max_sd) and self.max_sd > DOUBTFUL_SD:
             why.append(f"SD up to {self.max_sd * 1e3:.1f} mm")
         if self.outlying_block >= 0:
             why.append(f"time block {self.outlying_block + 1} of {self.n_blocks} disagrees "
@@ -153,4 +171,6 @@ class FitQuality:
             "zero_sd_deg": num(math.degrees(self.zero_sd)),
             "lag_sd_ms": num(self.lag_sd * 1e3),
             "tolerance_sd_mm": num(self.tolerance_sd * 1e3),
+            "migration_sd_mm": num(self.migration_sd * 1e3),
+            "unseen_lag_shift_mm": num(self.unseen_lag_shift * 1e3),
         }

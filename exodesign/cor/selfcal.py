@@ -54,6 +54,11 @@ from exodesign.exceptions import FitError
 from exodesign.typing import FloatArray
 
 CHANNELS = ("phi", "theta", "dl")
+LAG_MIN_SEPARATION = 0.05
+"""Least share of the slide lag's information that must be its own: on a one-way spiral a lag
+is to first order a rotation of the COR and keeps about 1 % of its information (a fit that
+kept it there estimated 44 ± 4 ms for a 60 ms lag, its COR 54 χ² units off), out and back
+30–99 % (``tests/test_cor_significance.py``)."""
 CONFOUNDED = 1e-6
 """Profiled / raw information below this: the parameter is confounded with others."""
 
@@ -76,6 +81,9 @@ class CalParam:
         min_separation: least share of its information that must be its own (profiled /
             raw information) for the parameter to count as distinguishable from the COR,
             the radius and the others.
+        form: for a migration, the regressor it multiplies (``linear``: ``e − ē``; the
+            ``quadratic``, ``plane`` and ``plane2`` form terms are only ever considered, never fitted:
+            :func:`~exodesign.cor.migration.migration_considered`).
     """
 
     name: str
@@ -86,6 +94,7 @@ class CalParam:
     axis: int = -1
     z_factor: float = 1.0
     min_separation: float = CONFOUNDED
+    form: Literal["linear", "quadratic", "plane", "plane2"] = "linear"
 
     @property
     def display_scale(self) -> float:
@@ -104,13 +113,17 @@ CATALOGUE: dict[str, CalParam] = {p.name: p for p in (
     CalParam("phi_offset", 0, "offset", math.radians(1.0), "deg"),
     CalParam("theta_offset", 1, "offset", math.radians(1.0), "deg"),
     CalParam("l_init_error", 2, "l_init", 2.0e-3, "mm"),
-    CalParam("lag_dl", 2, "lag", 0.02, "ms"),
+    CalParam("lag_dl", 2, "lag", 0.02, "ms", min_separation=LAG_MIN_SEPARATION),
     CalParam("migration_x", -1, "migration", MIGRATION_MAX_SD, "mm_per_deg", 0,
              MIGRATION_Z_FACTOR, MIGRATION_MIN_SEPARATION),
     CalParam("migration_y", -1, "migration", MIGRATION_MAX_SD, "mm_per_deg", 1,
              MIGRATION_Z_FACTOR, MIGRATION_MIN_SEPARATION),
     CalParam("migration_z", -1, "migration", MIGRATION_MAX_SD, "mm_per_deg", 2,
              MIGRATION_Z_FACTOR, MIGRATION_MIN_SEPARATION),
+    *(CalParam(f"migration{tag}_{a}", -1, "migration", math.inf, "mm_per_deg", i,
+               form=form)  # type: ignore[arg-type]
+      for tag, form in (("2", "quadratic"), ("_plane", "plane"), ("_plane2", "plane2"))
+      for i, a in enumerate(("x", "y", "z"))),
 )}
 MIGRATION = ("migration_x", "migration_y", "migration_z")
 """The migration rate's components (KCF axes), in the catalogue's order."""

@@ -43,6 +43,8 @@ from exodesign.cor.engine import (
 )
 from exodesign.cor.losses import LINEAR, Loss, robust_noise
 from exodesign.cor.migration import (
+    form_regressor,
+    migration_considered,
     migration_point_derivative,
     migration_regressor,
     migration_unsupported,
@@ -51,7 +53,7 @@ from exodesign.cor.observability import Observability
 from exodesign.cor.problem import FixedPoints, Layout, evaluate
 from exodesign.cor.quality import ACTIONABLE_SHIFT
 from exodesign.cor.result import CorFit
-from exodesign.cor.selfcal import Z_MIN, CalParam, candidates, decide, design
+from exodesign.cor.selfcal import CATALOGUE, Z_MIN, CalParam, candidates, decide, design
 from exodesign.cor.solver import Solution, solve
 from exodesign.device import Device, Side
 from exodesign.exceptions import FitError
@@ -132,7 +134,7 @@ class ReadingModel:
         self._dPt = np.empty((len(params), 3, r.shape[0]))
         for j, p in enumerate(params):
             if p.kind == "migration":
-                self._dPt[j] = migration_point_derivative(self.migration_g, p.axis)
+                self._dPt[j] = migration_point_derivative(self._regressor(p.form), p.axis)
             else:
                 self._dPt[j] = self._Jt[:, p.channel] * self.D[:, p.channel, j]
         self.dP0 = self._dPt.transpose(2, 1, 0)
@@ -159,6 +161,12 @@ class ReadingModel:
                             migration_centre if new_mig else self.migration_centre,
                             self.time, _base=self._base, _cache=self._cache if same else None,
                             _migration=None if new_mig else self._migration)
+
+    def _regressor(self, form: str) -> FloatArray:
+        """The regressor (n,) a migration term of that form multiplies."""
+        if form == "linear":
+            return self.migration_g
+        return form_regressor(self.p0, self.migration_centre, form)
 
     @property
     def migration_g(self) -> FloatArray:
@@ -251,8 +259,8 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
            loss: Loss = LINEAR, max_sd: float = MAX_SD, z_min: float = Z_MIN,
            method: str = "ml", start: SphereEstimate | None = None,
            fixed_radius: float | None = None, fixed_calibration: dict[str, float] | None = None,
-           zero_sd: float = 0.0, time: FloatArray | None = None, lag_sd: float = 0.0
-           ) -> CorFit:
+           zero_sd: float = 0.0, time: FloatArray | None = None, lag_sd: float = 0.0,
+           human: bool = False) -> CorFit:
     """Maximum-likelihood COR from readings, with self-calibration where the data allow it.
 
     Args:
@@ -276,6 +284,11 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         lag_sd: SD (s) of the slide's lag behind the arm where the fit does not estimate it
             (a one-way motion cannot tell a lag from the COR): its first-order effect enters
             the covariance, as ``zero_sd`` does (needs ``time``).
+        human: whether a human shoulder turned the interface (its COR migrates): the
+            migration's undetermined rate or form then enters the covariance
+            (:func:`~exodesign.cor.migration.migration_considered`); ``False`` (the default of
+            this low-level function; :func:`~exodesign.cor.fit_trial` takes the trial's
+            statement, human when it states none) for a rigid mock-up.
 
     Returns:
         The fit (centre in the arm's KCF).
@@ -380,6 +393,13 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
                          f"not describe; the covariance includes that shift")
     consider = [(p, zero_sd) for p in candidates(("phi_offset", "theta_offset"))
                 if zero_sd > 0 and p not in model.params]
+    kept_rate = np.zeros(3)
+    for j, p in enumerate(model.params):
+        if p.kind == "migration":
+            kept_rate[p.axis] = sol.layout.kappa(sol.x)[j]
+    migration_terms = migration_considered(kept_rate, dropped, obs.full) \
+        if human and not fixed_calibration and calibrate != "none" else []
+    consider += [(CATALOGUE[name], sd) for name, sd in migration_terms]
     if lag_sd > 0:
         if t is None:
             raise FitError("a slide lag tolerance needs the trial's sample times")
@@ -398,9 +418,13 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
     if fit.quality is None or not systematic:
         return fit
     # The tolerances that did enter (not the zeros or the lag the fit estimated itself).
+    names = set(systematic)
+    migration = math.sqrt(sum(float(g @ g) for name, g in fit.systematic.items()
+                              if name.startswith("migration")))
     return dataclasses.replace(fit, quality=dataclasses.replace(
-        fit.quality, zero_sd=zero_sd if set(systematic) - {"lag_dl"} else 0.0,
-        lag_sd=lag_sd if "lag_dl" in systematic else 0.0))
+        fit.quality, zero_sd=zero_sd if names & {"phi_offset", "theta_offset"} else 0.0,
+        lag_sd=lag_sd if "lag_dl" in names else 0.0, migration_sd=migration,
+        migration_fitted=bool(np.any(kept_rate))))
 
 
 LAG_PROBE = 0.01
@@ -409,6 +433,12 @@ LAG_PROBE = 0.01
 
 def _unseen_lag_warning(fit: CorFit, sol: Solution, model: ReadingModel) -> CorFit:
     """``fit`` with a warning when a small slide lag would move its COR by more than its SD.
+
+    The shift is always kept in ``quality.unseen_lag_shift``; the warning is given only when
+    it exceeds both the reported SD along it and
+    :data:`~exodesign.cor.quality.ACTIONABLE_SHIFT` (a shift that could change a
+    recommendation): on the default spiral a 10 ms lag moves the COR by about 0.2 mm, which
+    no notch would show, and a warning every clean fit carries is never read.
 
     On a motion that circles one way a slide lag is, to first order, a rotation of the COR
     (:mod:`exodesign.cor.selfcal`): the fit finds no lag to keep, and a lag there would still
@@ -424,8 +454,11 @@ def _unseen_lag_warning(fit: CorFit, sol: Solution, model: ReadingModel) -> CorF
     if size == 0 or not np.all(ok):
         return fit
     sd = math.sqrt(max(float(g @ fit.covariance @ g) / size**2, 0.0))
-    if size <= sd:
-        return fit
+    if fit.quality is not None:
+        fit = dataclasses.replace(fit, quality=dataclasses.replace(fit.quality,
+                                                                   unseen_lag_shift=size))
+    if size <= sd or size < ACTIONABLE_SHIFT:
+        return fit  # in quality only: it could not change a recommendation
     note = (f"a slide lag is hard to tell from the COR on this motion: {LAG_PROBE * 1e3:g} ms "
             f"of lag would move the COR by {size * 1e3:.2f} mm unseen ({size / sd:.1f}x its SD "
             f"that way); if the cuff or the channel may lag, turn back at the end of the motion "

@@ -47,6 +47,7 @@ if TYPE_CHECKING:
         SpiralReturn,
         make_protocol,
     )
+    from exodesign.simulate.rhythm import ShoulderRhythm
     from exodesign.simulate.shoulder import CuffSlip, Migration, SoftTissue, StartPose
     from exodesign.simulate.simulator import (
         DEFAULT_N_SAMPLES,
@@ -67,6 +68,7 @@ __getattr__, __dir__ = lazy_exports(__name__, {
     "protocols": ("DEFAULT_PROTOCOL", "PAPER_MOCKUPS", "PROTOCOLS", "Cap", "Cone",
         "FigureEight", "PaperCircle", "Planar", "Protocol", "Segments", "Spiral",
         "SpiralReturn", "make_protocol"),
+    "rhythm": ("ShoulderRhythm",),
     "shoulder": ("CuffSlip", "Migration", "SoftTissue", "StartPose"),
     "simulator": ("DEFAULT_N_SAMPLES", "DEFAULT_RATE_HZ", "csv_truth", "simulate_trial"),
     "sources": ("ErrorModel", "ErrorSource", "HumanMotion", "Readings"),
@@ -103,6 +105,7 @@ __all__ = [
     "Quantisation",
     "Readings",
     "Segments",
+    "ShoulderRhythm",
     "SlideLag",
     "SlideNoise",
     "SoftTissue",

@@ -47,6 +47,7 @@ from exodesign.simulate.errors import (
     SlideNoise,
     ZeroOffset,
 )
+from exodesign.simulate.rhythm import ShoulderRhythm
 from exodesign.simulate.shoulder import CuffSlip, Migration, SoftTissue
 from exodesign.simulate.sources import ErrorModel, ErrorSource
 
@@ -85,9 +86,33 @@ ERROR_PRESETS: dict[str, ErrorModel] = {
             ZeroOffset(phi_deg=1.0, theta_deg=1.0, dl_mm=0.0, random=True),
             LInitError(sd_mm=3.0),
             SoftTissue(gamma_deg=2.0, lever_mm=20.0, tau_s=1.0, slip_mm=1.0),
-            Migration(),
+            Migration(elevation_max_deg=180.0),
         ), "a worn device: sensor and mechanism errors, zero offsets, l_init error, "
-           "soft tissue, COR migration"),
+           "soft tissue, COR migration (linear, 0.28 mm/deg superior)"),
+        ErrorModel("field-real", (
+            AngleNoise(phi_deg=0.2, theta_deg=0.2),
+            SlideNoise(sd_mm=0.2),
+            Quantisation(angle_step_deg=ADC_ANGLE_STEP_DEG, slide_step_mm=ADC_SLIDE_STEP_MM),
+            Backlash(width_mm=0.5),
+            JointPlay(phi_deg=0.3, theta_deg=0.3),
+            ZeroOffset(phi_deg=1.0, theta_deg=1.0, dl_mm=0.0, random=True),
+            LInitError(sd_mm=3.0),
+            SoftTissue(gamma_deg=2.0, lever_mm=20.0, tau_s=1.0, slip_mm=1.0),
+            ShoulderRhythm(random=True),
+        ), "field with a shoulder that moves as published kinematics say (scapulohumeral "
+           "rhythm: non-linear in elevation and plane, drawn per person)"),
+        ErrorModel("migration-real", (
+            AngleNoise(phi_deg=0.2, theta_deg=0.2),
+            SlideNoise(sd_mm=0.2),
+            ShoulderRhythm(random=True),
+        ), "white sensor noise and a shoulder that moves as published kinematics say: "
+           "non-linear in elevation and plane, 0.3-0.8 mm/deg superior, drawn per person"),
+        ErrorModel("migration-linear", (
+            AngleNoise(phi_deg=0.2, theta_deg=0.2),
+            SlideNoise(sd_mm=0.2),
+            Migration(),
+        ), "white sensor noise and the earlier mock-up's linear migration (0.28 mm/deg "
+           "superior, clamped at 120 deg)"),
         ErrorModel("correlated", (
             AngleNoise(phi_deg=0.1, theta_deg=0.1),
             SlideNoise(sd_mm=0.1),

@@ -209,7 +209,8 @@ def simulate_trial(
     stated = model.stated_zero_sd_deg()
     return Trial(side=side, time=time, phi=measured.phi, theta=measured.theta, d_l=measured.d_l,
                  l_init=device.l_init, setting=full_setting, truth=truth,
-                 zero_sd=None if stated is None else math.radians(stated))
+                 zero_sd=None if stated is None else math.radians(stated),
+                 shoulder="human" if model.moves_centre() else "rigid")
 
 
 def csv_truth(truth: Mapping[str, Any]) -> dict[str, Any]:

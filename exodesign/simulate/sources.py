@@ -180,6 +180,10 @@ class ErrorModel:
         stated = [v for v in (s.stated_zero_sd_deg() for s in self.sources) if v is not None]
         return float(np.hypot.reduce(stated)) if stated else None
 
+    def moves_centre(self) -> bool:
+        """Whether a source moves the COR (a migrating human shoulder, not a rigid mock-up)."""
+        return any(s.kind in ("migration", "shoulder-rhythm") for s in self.sources)
+
     def of_kind(self, kind: str) -> Iterable[ErrorSource]:
         """The sources of one kind."""
         return (s for s in self.sources if s.kind == kind)

@@ -18,6 +18,9 @@ MAX_ZERO_SD = math.radians(10.0)
 first order, which a larger angle would not justify."""
 
 
+SHOULDERS = ("human", "rigid")
+"""What a trial's ``shoulder`` may state."""
+
 @dataclass(frozen=True)
 class Trial:
     """One trial of one arm: samples of ``(time, phi, theta, d_l)``.
@@ -36,6 +39,11 @@ class Trial:
             (the zero calibration's tolerance, an SD), rad; ``None`` = not stated. No trial
             can measure a zero offset; a fit takes this into the COR covariance
             (:attr:`~exodesign.cor.options.TrialFitOptions.zero_sd_deg`).
+        shoulder: what turned the arm interface: ``"human"`` (a shoulder whose centre
+            migrates with the arm), ``"rigid"`` (a mock-up with a fixed centre of rotation) or
+            ``None`` (not stated: taken as human). A fit takes the migration's unknown rate
+            or form into the COR covariance only for a human shoulder
+            (:func:`~exodesign.cor.migration.migration_considered`).
     """
 
     side: Side
@@ -47,6 +55,7 @@ class Trial:
     setting: Mapping[str, float] | None = None
     truth: Mapping[str, Any] = field(default_factory=dict)
     zero_sd: float | None = None
+    shoulder: str | None = None
 
     def __post_init__(self) -> None:
         if self.side not in SIDES:
@@ -72,6 +81,9 @@ class Trial:
             top = math.degrees(MAX_ZERO_SD)
             raise TrialError(f"zero_sd must be an angle (rad) from 0 to that of {top:g}°, got "
                              f"{self.zero_sd!r}")
+        if self.shoulder is not None and self.shoulder not in SHOULDERS:
+            raise TrialError(f"shoulder must be one of {', '.join(SHOULDERS)}, got "
+                             f"{self.shoulder!r}"[:200])
 
     @property
     def n_samples(self) -> int:

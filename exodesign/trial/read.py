@@ -28,7 +28,7 @@ import numpy as np
 from exodesign.device import SIDES, Side
 from exodesign.exceptions import DeviceError, TrialError
 from exodesign.limits import MAX_LENGTH_MM, read_input_bytes
-from exodesign.trial.model import MAX_ZERO_SD, Trial
+from exodesign.trial.model import MAX_ZERO_SD, SHOULDERS, Trial
 from exodesign.typing import FloatArray
 
 if TYPE_CHECKING:
@@ -251,6 +251,16 @@ def _zero_sd(meta: Mapping[str, Any], source: str) -> float | None:
     return math.radians(float(value))
 
 
+def _shoulder(meta: Mapping[str, Any], source: str) -> str | None:
+    value = meta.get("shoulder")
+    if value is None:
+        return None
+    if value not in SHOULDERS:
+        raise TrialError(f"comment shoulder must be one of {', '.join(SHOULDERS)} (what turned "
+                         f"the interface), got {value!r}"[:200], path=source)
+    return str(value)
+
+
 def _setting(meta: Mapping[str, Any], device: Device, source: str) -> dict[str, float] | None:
     raw = meta.get("setting_si")
     if raw is None:
@@ -347,7 +357,7 @@ def parse_trial_csv(text: str, *, source: str = "<trial>", side: str | None = No
                  theta=np.radians(table.columns["theta_deg"]),
                  d_l=table.columns["dl_mm"] * 1e-3, l_init=_l_init(l_init, table.meta, source),
                  setting=_setting(table.meta, dev, source), truth=truth,
-                 zero_sd=_zero_sd(table.meta, source))
+                 zero_sd=_zero_sd(table.meta, source), shoulder=_shoulder(table.meta, source))
 
 
 def read_trial_csv(path: str | Path, *, side: str | None = None, device: Device | None = None,

@@ -39,6 +39,8 @@ def trial_csv_text(trial: Trial, comments: dict[str, Any] | None = None) -> str:
         meta["setting_si"] = dict(trial.setting)
     if trial.zero_sd is not None:
         meta["zero_sd_deg"] = round(math.degrees(trial.zero_sd), 9)
+    if trial.shoulder is not None:
+        meta["shoulder"] = trial.shoulder
     for key, value in {**meta, **(comments or {})}.items():
         buf.write(f"# {key}: {json.dumps(_json_value(value), sort_keys=True)}\n")
     for key, value in trial.truth.items():
