@@ -16,9 +16,8 @@ import math
 
 import numpy as np
 import pytest
-from time_series import ar1
-
 from calibration import CHI2, COVERAGE_BAND, assert_calibrated
+from time_series import ar1
 
 from exodesign.cor import fit_trial
 from exodesign.cor.quality import ACTIONABLE_SHIFT

@@ -82,8 +82,8 @@ class CalParam:
             raw information) for the parameter to count as distinguishable from the COR,
             the radius and the others.
         form: for a migration, the regressor it multiplies (``linear``: ``e − ē``; the
-            ``quadratic``, ``plane`` and ``plane2`` form terms are only ever considered, never fitted:
-            :func:`~exodesign.cor.migration.migration_considered`).
+            ``quadratic``, ``plane`` and ``plane2`` form terms are only ever considered,
+            never fitted: :func:`~exodesign.cor.migration.migration_considered`).
     """
 
     name: str

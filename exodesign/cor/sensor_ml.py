@@ -662,8 +662,9 @@ def _significance_variance(sol: Solution, params: tuple[CalParam, ...], z_min: f
     it (the block jackknife with its Student factor,
     :func:`~exodesign.cor.covariance.parameter_sd`, valid for time-correlated residuals) and by
     ``z_min · z_factor`` against its white-noise SD. With ``SD_j = sqrt(s²_j / info_j)`` both
-    are ``|κ_j| ≥ z_min · z_factor_j · SD_j``. Under correlated sensor noise a white-noise test keeps spurious backlash and
-    migration terms that follow slow sensor drift; the reported SD does not.
+    are ``|κ_j| ≥ z_min · z_factor_j · SD_j``. Under correlated sensor noise a white-noise
+    test keeps spurious backlash and migration terms that follow slow sensor drift; the
+    reported SD does not.
     """
     base = max(noise_variance(sol.evaluation, sol.layout.size, sol.weights), 1.0)
     m = len(params)
