@@ -1,147 +1,171 @@
-"""Coverage of the reported COR uncertainty (issue 11), side by side with the alternatives.
+"""Calibration of the reported COR uncertainty (issue 20), on seeds apart from the tuning ones.
 
-For each error model — ``noise`` (white), ``paper-3d`` (the rigid mock-up: play, backlash,
-ADC), ``field`` (worn device: soft tissue, migration, offsets, play), ``correlated``
-(Gauss–Markov sensor noise), ``cuff-lag`` (a compliant cuff: the slide 50 ms behind the arm)
-and ``cuff-slip`` (the cuff slips 3 mm for 2 s; the last three new in issue 11) — N seeded
-trials of the default protocol (spiral, 50° half-angle, 2000 samples at 100 Hz, right arm)
-with a misalignment drawn uniformly within ±25 mm per axis; ``cuff-lag`` also on
-``spiral-return`` (out and back along the spiral, where a lag is measurable). Each trial is
-fitted by
+Two seed sets (:data:`SEED_SETS`): ``tuning`` — the draws every constant of the estimator was
+chosen on while it was developed (the spiral field of ``rng_seed`` 11, as the earlier coverage
+benchmark, and the independent trials' seeds 1000–5999 used in passing); ``report`` — draws
+never looked at before they were written to ``benchmarks/results/cor_coverage.md``. The
+tuning set's table is ``cor_coverage_tuning.md``; only the report set's is quoted.
 
-- ``ml`` (the default) with the reported covariance ``cor_cov_mm2`` (block jackknife,
-  Hotelling-scaled, floored, model discrepancy) and with its white-noise covariance
-  ``cor_cov_fisher_mm2`` — what every release before issue 11 reported;
-- ``geometric`` (plain geometric least squares on the contact points) with its covariance;
-- ``kasa`` (the seed paper's fit) with its own block-jackknife covariance (bias included);
-- ``ml, all blocks``: the default without leaving out outlying time blocks
-  (``reject_blocks=False``);
-- ``ml, zeros trusted``: the default with ``zero_sd_deg=0`` — what a trial that states no
-  zero tolerance gets. ``field`` draws its sensors' zero offsets with a 1° SD and its trials
-  state that tolerance (``Trial.zero_sd``, a trial CSV's ``# zero_sd_deg: 1.0``), which the
-  default takes into the covariance; the other models' trials state none (the same fit as
-  ``ml``);
-- ``ml+declared``: the default with the tolerance the setup would declare on the command line
-  (:data:`DECLARED`: ``lag_sd_ms`` 50 for ``cuff-lag``; none for the others).
+Rows:
 
-Coverage is the share of trials whose 95 % ellipsoid ``eᵀ C⁻¹ e ≤ 7.815`` holds the truth (the
-simulated COR averaged over the trial), with its Monte-Carlo standard error; the target is
-90–98 %. Also the median and 90th percentile error and the median reported SD (``√trace C``).
+- the mock-up (``exodesign.simulate``): 50° spirals, 2000 samples at 100 Hz, right arm, a
+  misalignment uniform within ±25 mm per axis, for the error models ``noise``, ``paper-3d``,
+  ``correlated``, ``field`` (linear migration), ``field-real`` and ``migration-real`` (a
+  shoulder that moves as published kinematics say, :class:`~exodesign.simulate.rhythm.
+  ShoulderRhythm`), ``cuff-lag`` (one-way and out and back) and ``cuff-slip``;
+- trials made without the simulator (:mod:`independent_trials`): white noise and AR(1) noise
+  on Lissajous and sweep motions of ±40°, and an independent scapulohumeral-rhythm migration
+  on ±40° and ±25° motions.
 
-The accuracy of the default fit before issue 11 on the same trials was measured once from its
-commit (bd0acc1); :data:`BEFORE_ISSUE_11` quotes it, with that provenance.
+Per row, over the fits the tool does not refuse (verdict ``unusable``): coverage of the 95 %
+ellipsoid ± its Monte-Carlo SE (target 90–98 %), the error/SD scale ``√(mean eᵀC⁻¹e / 3)``
+(target 0.85–1.2; coverage alone rewards inflation), median error and SD (``√trace C``), the
+median and largest SD over the white-noise SD, and the share of fits judged ``doubtful`` and
+refused (``unusable``), with a warning, and in which the discrepancy test fired (its nominal
+size is 10 %). A plain geometric fit's coverage and median error are beside them.
 
-Run: ``python benchmarks/bench_cor_coverage.py [--mc N] [--out FILE]`` (N = 200 by default);
-results in ``benchmarks/results/cor_coverage.md``.
+Run: ``python benchmarks/bench_cor_coverage.py [--mc N] [--set report|tuning] [--out FILE]``.
 """
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
 
 import numpy as np
 from environment import environment_lines
-from monte_carlo_cli import main_mc
+from independent_trials import Noise, Rhythm, make_trial
 from spiral_trials import spiral_trials
 
 from exodesign import Device
 from exodesign.cor import fit_trial
 from exodesign.exceptions import FitError
+from exodesign.trial import Trial
+from exodesign.typing import FloatArray
 
-MODELS = (("noise", "spiral"), ("paper-3d", "spiral"), ("field", "spiral"),
-          ("correlated", "spiral"), ("cuff-lag", "spiral"), ("cuff-lag", "spiral-return"),
-          ("cuff-slip", "spiral"))
 CHI2_95_3 = 7.815
-ROWS = (("ml", "reported"), ("ml", "fisher"), ("ml, all blocks", "reported"),
-        ("ml, zeros trusted", "reported"), ("ml+declared", "reported"),
-        ("geometric", "reported"), ("kasa", "reported"))
-VARIANTS: dict[str, dict[str, bool | float]] = {"ml, all blocks": {"reject_blocks": False},
-                                                "ml, zeros trusted": {"zero_sd_deg": 0.0}}
-"""The default fit with one option changed, by row name."""
-BEFORE_ISSUE_11 = ("Accuracy before issue 11, same 200 `field` trials (the default fit of commit "
-                   "bd0acc1, run once from that checkout with the same seeds): median 3.397 mm, "
-                   "90th percentile 6.722 mm.")
-DECLARED: dict[str, dict[str, float]] = {"cuff-lag": {"lag_sd_ms": 50.0}}
-"""The tolerance a user of that setup would declare (``--lag-sd-ms``): the ``cuff-lag`` slide
-lags by 50 ms; the other models' timing is right."""
+RESULTS = Path(__file__).parent / "results"
+SEED_SETS = {"tuning": (11, 1000), "report": (2027, 100_000)}
+"""Set → (``rng_seed`` of the spiral field, first seed of the independent trials)."""
+MOCKUP = (("noise", "spiral"), ("paper-3d", "spiral"), ("correlated", "spiral"),
+          ("field", "spiral"), ("field-real", "spiral"), ("migration-real", "spiral"),
+          ("cuff-lag", "spiral"), ("cuff-lag", "spiral-return"), ("cuff-slip", "spiral"))
+INDEPENDENT: dict[str, dict[str, object]] = {
+    "white, Lissajous ±40°": {"noise": Noise()},
+    "white, sweep ±40°": {"noise": Noise(), "kind": "sweep"},
+    "AR(1) 0.3°/0.3 mm, τ 0.5 s, Lissajous": {"noise": Noise(0.1, 0.1, 0.3, 0.3, 0.5)},
+    "rhythm, Lissajous ±40°": {"noise": Noise(), "rhythm": True},
+    "rhythm, Lissajous ±25°": {"noise": Noise(), "rhythm": True, "span_deg": 25.0},
+}
 
 
-def run(mc: int) -> str:
+def independent(first_seed: int, spec: dict[str, object]) -> Iterator[tuple[Trial, FloatArray]]:
+    seed = first_seed
+    kw = dict(spec)
+    rhythm = bool(kw.pop("rhythm", False))
+    while True:
+        rng = np.random.default_rng(seed)
+        seed += 1
+        cor = rng.uniform(-0.02, 0.02, 3)
+        yield make_trial(rng, cor, rhythm=Rhythm.draw(rng) if rhythm else None,
+                         **kw)  # type: ignore[arg-type]
+
+
+def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device: Device
+        ) -> tuple[str, dict[str, float]]:
+    q, q_geo, err, err_geo, sd, ratio = [], [], [], [], [], []
+    verdicts: dict[str, int] = {"good": 0, "doubtful": 0, "unusable": 0}
+    warned = fired = failed = 0
+    n = 0
+    while n < mc:
+        trial, truth = next(trials)
+        try:
+            fit = fit_trial(trial, device)
+            geo = fit_trial(trial, device, method="geometric")
+        except FitError:
+            failed += 1
+            n += 1
+            continue
+        n += 1
+        assert fit.quality is not None
+        word, _ = fit.quality.verdict()
+        verdicts[word] += 1
+        warned += bool(fit.warnings)
+        fired += bool(fit.quality.discrepancy_detected)
+        e = fit.centre - truth
+        if word != "unusable" and np.all(np.isfinite(fit.covariance)):
+            q.append(float(e @ np.linalg.solve(fit.covariance, e)))
+            err.append(float(np.linalg.norm(e)) * 1e3)
+            sd.append(math.sqrt(float(np.trace(fit.covariance))) * 1e3)
+            ratio.append(math.sqrt(float(np.trace(fit.covariance))
+                                   / float(np.trace(fit.covariance_fisher))))
+        g = geo.centre - truth
+        if np.all(np.isfinite(geo.covariance)):
+            q_geo.append(float(g @ np.linalg.solve(geo.covariance, g)))
+        err_geo.append(float(np.linalg.norm(g)) * 1e3)
+    qa = np.asarray(q)
+    cover = float(np.mean(qa <= CHI2_95_3)) if qa.size else math.nan
+    se = math.sqrt(cover * (1 - cover) / qa.size) if qa.size else math.nan
+    scale = math.sqrt(float(np.mean(qa)) / 3) if qa.size else math.nan
+    pct = {k: 100 * v / mc for k, v in verdicts.items()}
+
+    def med(x: list[float]) -> float:
+        return float(np.median(x)) if x else math.nan
+
+    line = (f"| {label} | {100 * cover:.1f} % ± {100 * se:.1f} | {scale:.2f} | {med(err):.3f} | "
+            f"{med(sd):.3f} | {med(ratio):.2f} / {max(ratio, default=math.nan):.1f} | "
+            f"{pct['good']:.1f} / {pct['doubtful']:.1f} / {pct['unusable']:.1f} % | "
+            f"{100 * warned / mc:.1f} % | {100 * fired / mc:.1f} % | "
+            f"{100 * float(np.mean(np.asarray(q_geo) <= CHI2_95_3)):.1f} % | "
+            f"{med(err_geo):.3f} | {qa.size} of {mc}{f' ({failed} failed)' if failed else ''} |")
+    return line, {"cover": cover, "scale": scale}
+
+
+def run(mc: int, which: str) -> str:
     device = Device.default()
-    lines = [f"# COR uncertainty coverage ({mc} trials per error model)", "",
-             "Spiral 50°, 2000 samples, right arm, misalignment uniform within ±25 mm. "
-             "Coverage of the 95 % ellipsoid (target 90–98 %) ± its Monte-Carlo SE; errors "
-             "against the time-averaged true COR.", "",
-             "| errors | protocol | fit | covariance | coverage | median error mm | "
-             "p90 error mm | median SD mm | trials |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    t_start = time.perf_counter()
-    paired: list[str] = []
-    for model, protocol in MODELS:
-        hits: dict[tuple[str, str], list[bool]] = {r: [] for r in ROWS}
-        errs: dict[str, list[float]] = {"ml": [], "ml, all blocks": [], "ml, zeros trusted": [],
-                                        "ml+declared": [], "geometric": [], "kasa": []}
-        sds: dict[tuple[str, str], list[float]] = {r: [] for r in ROWS}
-        trials = spiral_trials(device, model, 11, protocol)
-        cut = kept_term = unseen_lag = 0
-        while len(errs["ml"]) < mc:
-            trial, truth = next(trials)
-            try:
-                fits = {m: fit_trial(trial, device, method=m) for m in errs
-                        if m not in VARIANTS and m != "ml+declared"}
-                fits.update({m: fit_trial(trial, device, **kw) for m, kw in VARIANTS.items()})
-                fits["ml+declared"] = fit_trial(trial, device, **DECLARED.get(model, {}))
-            except FitError:
-                continue
-            for m, fit in fits.items():
-                errs[m].append(float(np.linalg.norm(fit.centre - truth)) * 1e3)
-            cut += bool(fits["ml"].quality and fits["ml"].quality.rejected_spans)
-            kept_term += bool(fits["ml"].calibration)
-            unseen_lag += any(w.startswith("a slide lag is hard to tell")
-                              for w in fits["ml"].warnings)
-            for m, which in ROWS:
-                fit = fits[m]
-                C = fit.covariance if which == "reported" else fit.covariance_fisher
-                assert C is not None
-                e = fit.centre - truth
-                q = float(e @ np.linalg.solve(C, e)) if np.all(np.isfinite(C)) else math.inf
-                hits[(m, which)].append(q <= CHI2_95_3)
-                sds[(m, which)].append(math.sqrt(float(np.trace(C))) * 1e3)
-        for m, which in ROWS:
-            h = np.asarray(hits[(m, which)], dtype=float)
-            p = float(h.mean())
-            se = math.sqrt(p * (1 - p) / h.size)
-            e = np.asarray(errs[m])
-            label = {"reported": "reported (cor_cov_mm2)",
-                     "fisher": "white-noise (before issue 11)"}[which]
-            lines.append(f"| {model} | {protocol} | {m} | {label} | {100 * p:.1f} % ± "
-                         f"{100 * se:.1f} | {np.median(e):.3f} | {np.percentile(e, 90):.3f} | "
-                         f"{np.median(sds[(m, which)]):.3f} | {h.size} |")
-        d = np.asarray(errs["ml"]) - np.asarray(errs["geometric"])
-        se_d = d.std(ddof=1) / math.sqrt(d.size)
-        paired.append(f"| {model} | {protocol} | {d.mean():+.4f} ± {se_d:.4f} | "
-                      f"{np.median(d):+.4f} | {100 * np.mean(d < 0):.1f} % | "
-                      f"{100 * np.mean(d > 0):.1f} % | {cut} | {kept_term} | {unseen_lag} |")
-        print(f"{model} ({protocol}): done ({time.perf_counter() - t_start:.0f} s)",
-              file=sys.stderr)
-    lines += ["", "Default (`ml`) against a plain geometric fit, paired on the same trials "
-              "(error difference ml − geometric, mm; negative: the default is closer to the "
-              "truth):", "",
-              "| errors | protocol | mean difference ± SE | median difference | ml closer | "
-              "geometric closer | trials where ml left out blocks | trials where ml kept a "
-              "calibration term | trials warned of an unseen slide lag |",
-              "|---|---|---|---|---|---|---|---|---|", *paired]
-    lines += ["", f"Run time {time.perf_counter() - t_start:.0f} s."]
-    if mc == 200:
-        lines += ["", BEFORE_ISSUE_11]
-    lines += ["", *environment_lines()]
+    spiral_seed, first = SEED_SETS[which]
+    lines = [f"# COR uncertainty calibration: the {which} seeds ({mc} trials per row)", "",
+             f"Seed set `{which}` (`benchmarks/bench_cor_coverage.py`: "
+             f"{'never looked at before this file was written' if which == 'report' else 'the draws the constants were chosen on'}"
+             f"). Coverage of the 95 % ellipsoid (target 90–98 %) ± its Monte-Carlo SE and "
+             "the error/SD scale √(mean eᵀC⁻¹e / 3) (target 0.85–1.2) over the fits the tool "
+             "does not refuse; errors against the time-averaged true COR.", "",
+             "| trials | coverage | error/SD scale | median error mm | median SD mm | SD / "
+             "white-noise SD (median / max) | good / doubtful / unusable | warned | "
+             "discrepancy fired | geometric: coverage | geometric: median error mm | "
+             "fits judged |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    t0 = time.perf_counter()
+    sources: list[tuple[str, Callable[[], Iterator[tuple[Trial, FloatArray]]]]] = []
+    for model, protocol in MOCKUP:
+        sources.append((f"mock-up `{model}`, {protocol}",
+                        lambda m=model, p=protocol: spiral_trials(device, m, spiral_seed, p)))
+    for k, (name, spec) in enumerate(INDEPENDENT.items()):
+        sources.append((f"independent: {name}",
+                        lambda s=spec, k=k: independent(first + 10_000 * k, s)))
+    for label, make in sources:
+        text, _ = row(label, make(), mc, device)
+        lines.append(text)
+        print(f"{label}: done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+    lines += ["", f"Run time {time.perf_counter() - t0:.0f} s.", "", *environment_lines()]
     return "\n".join(lines) + "\n"
 
 
 def main() -> None:
-    main_mc(__doc__, run, 200, "cor_coverage.md")
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    parser.add_argument("--mc", type=int, default=200)
+    parser.add_argument("--set", choices=sorted(SEED_SETS), default="report")
+    parser.add_argument("--out", type=Path, default=None)
+    args = parser.parse_args()
+    text = run(args.mc, args.set)
+    out = args.out or RESULTS / ("cor_coverage.md" if args.set == "report"
+                                 else "cor_coverage_tuning.md")
+    out.write_text(text, encoding="utf-8")
+    print(text)
 
 
 if __name__ == "__main__":

@@ -31,15 +31,29 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Print the bound (text, or JSON with ``--json``)."""
     from exodesign.cor.bounds import protocol_bound
+    from exodesign.cor.planning import planned_uncertainty
 
     device = load_device(args)
     bound = protocol_bound(device, args.side, args.cor_mm, protocol=args.protocol,
                            errors=args.errors, n_samples=args.n_samples)
-    out = {"protocol": args.protocol, "errors": args.errors, **bound.to_json()}
+    out: dict[str, Any] = {"protocol": args.protocol, "errors": args.errors, **bound.to_json()}
+    plan = None
+    if args.errors != "none":
+        plan = planned_uncertainty(device, args.side, args.cor_mm, protocol=args.protocol,
+                                   errors=args.errors, n_samples=args.n_samples)
+        out["planned"] = plan.to_json()
     if args.json:
         emit_json(out)
         return 0
     sd = ", ".join("unobservable" if v is None else f"{v:.3f}" for v in out["cor_sd_mm"])
-    print(f"KCR bound: COR SD [{sd}] mm, RMS {out['rms_mm']:.3f} mm "
+    print(f"KCR bound (sensor white noise only): COR SD [{sd}] mm, RMS {out['rms_mm']:.3f} mm "
           f"({out['n_points']} samples, protocol {args.protocol}, errors {args.errors})")
+    if plan is not None:
+        p = out["planned"]
+        psd = ", ".join("undetermined" if v is None else f"{v:.3f}" for v in p["cor_sd_mm"])
+        v = p["verdicts"]
+        print(f"planned (what the fit reports, median of {p['n_trials']} simulated trials with "
+              f"errors {args.errors}): COR SD [{psd}] mm, RMS {p['rms_mm']:.3f} mm; their RMS "
+              f"error {p['error_rms_mm']:.3f} mm; verdicts {v['good']} good, "
+              f"{v['doubtful']} doubtful, {v['unusable']} unusable")
     return 0

@@ -272,6 +272,7 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
         tolerance_sd=math.sqrt(tr_stated),
         discrepancy_shift=float(np.linalg.norm(discrepancy.shift)) if discrepancy else 0.0,
         discrepancy_significant=bool(discrepancy is not None and discrepancy.significant),
+        discrepancy_detected=bool(discrepancy is not None and discrepancy.detected),
         noise_scale=math.sqrt(s2), max_sd=max_sd, fully_observable=bool(obs.full),
         converged=bool(sol.converged), residual_dof=residual_dof,
         outlying_block=-1 if outlier is None else outlier.block)

@@ -49,7 +49,10 @@ class FitQuality:
         block_scatter: RMS shift of the centre when one block is left out, m.
         sd_inflation: ``sqrt(trace C / trace C_fisher)``: reported over white-noise SD.
         discrepancy_shift: how far the COR moved with more error terms, m (0 if not tested).
-        discrepancy_significant: whether that shift was significant.
+        discrepancy_significant: whether that shift was significant and at least
+            :data:`ACTIONABLE_SHIFT` (what the verdict counts).
+        discrepancy_detected: whether it was statistically significant (the covariance then
+            includes it; listed last among the attributes).
         noise_scale: RMS normalised residual (1 when the assumed noise is right; for point
             fits, against the assumed isotropic point noise; NaN for combined fits).
         max_sd: largest reported SD of a determined component, m (NaN if none).
@@ -92,6 +95,7 @@ class FitQuality:
     migration_sd: float = 0.0
     migration_fitted: bool = False
     unseen_lag_shift: float = 0.0
+    discrepancy_detected: bool = False
 
     def _migration_reason(self) -> str:
         what = ("the shoulder's migration is not linear in the elevation, and on this motion "
@@ -162,6 +166,7 @@ class FitQuality:
             "sd_inflation": num(self.sd_inflation, 3),
             "discrepancy_shift_mm": num(self.discrepancy_shift * 1e3),
             "discrepancy_significant": bool(self.discrepancy_significant),
+            "discrepancy_detected": bool(self.discrepancy_detected),
             "noise_scale": num(self.noise_scale),
             "max_sd_mm": num(self.max_sd * 1e3),
             "residual_dof": int(self.residual_dof),

@@ -562,9 +562,9 @@ def _refine_regressors(model: ReadingModel, sol: Solution, obs: Observability, l
             true_dl = model.predicted_slide_calibrated(sphere.centre, sphere.radius, kappa)
             width = float(kappa[names.index("backlash_dl")])
         if mig:
-            rate = np.zeros(3)
-            rate[axes] = kappa[mig]
-            path = sphere.centre + np.outer(model.migration_g, rate)
+            path = np.tile(sphere.centre, (model.n_points, 1))
+            for j, axis in zip(mig, axes, strict=True):
+                path[:, axis] += kappa[j] * model._regressor(model.params[j].form)
         model = model.with_params(model.params, true_dl, width, path)
         sol = solve(model, sol.layout, sol.x, loss=loss, noise=noise, max_iter=_PATH_ITER)
         if float(np.linalg.norm(sol.layout.centre(sol.x) - sphere.centre)) < _PATH_TOL:
