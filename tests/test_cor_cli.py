@@ -165,3 +165,17 @@ def test_fit_leaves_out_a_slipped_block_unless_asked_to_keep_all(tmp_path: Path,
                    encoding="utf-8")
     code, _, err = _run(capsys, ["fit", str(pts), "--keep-all-blocks"])
     assert code == 2 and err.count("\n") == 1 and "--keep-all-blocks" in err
+
+
+def test_bounds_plans_with_the_error_model_not_only_white_noise(capsys):
+    from exodesign.cli import main
+
+    assert main(["bounds", "--cor-mm=12,-5,20", "--errors", "correlated", "--n-samples",
+                 "800", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    planned = out["planned"]
+    # Time-correlated errors: what the fit reports is far above the white-noise bound, and
+    # the planned figure is what the simulated fits report, within a factor of 2 of their error.
+    assert planned["rms_mm"] > 5 * out["rms_mm"]
+    assert 0.5 < planned["rms_mm"] / planned["error_rms_mm"] < 4.0
+    assert sum(planned["verdicts"].values()) == planned["n_trials"] == 8

@@ -198,3 +198,31 @@ def test_an_unobservable_l_init_error_does_not_push_out_the_migration(device):
     assert "migration_y" in fit.calibration
     assert fit.error(truth) < 10e-3
     assert fit.error(truth) < 0.5 * kasa.error(truth)
+
+
+def test_a_human_shoulders_unknown_migration_form_enters_the_covariance(device):
+    # The same readings, stated human (the default) and rigid: the human fit's covariance
+    # holds the migration's unknown form (docs/cor.md), the rigid one does not.
+    trial = simulate_trial(device, "right", COR, errors="migration-real", seed=5,
+                           n_samples=1500, half_angle_deg=50.0)
+    assert trial.shoulder == "human"
+    human = fit_trial(trial, device)
+    rigid = fit_trial(trial, device, shoulder="rigid")
+    assert human.quality.migration_sd > 1e-3 and rigid.quality.migration_sd == 0.0
+    assert np.trace(human.covariance) > np.trace(rigid.covariance) + human.quality.migration_sd ** 2 / 2
+    assert any(k.startswith("migration_plane2") for k in human.systematic)
+    assert human.to_json()["quality"]["migration_sd_mm"] > 1.0
+    word, why = human.quality.verdict()
+    assert word in ("doubtful", "unusable") and "migration" in why
+
+
+def test_a_migration_the_motion_cannot_show_is_considered_at_its_literature_spread():
+    from exodesign.cor.migration import RATE_PRIOR_MM_PER_DEG, migration_considered
+
+    dropped = {"migration_x": "not significant (|estimate| < 5 SD)",
+               "migration_z": "confounded with the COR or other parameters"}
+    terms = dict(migration_considered(np.array([0.0, 0.02, 0.0]), dropped, True))
+    assert "migration_x" not in terms   # measured to be small
+    assert terms["migration_z"] == pytest.approx(RATE_PRIOR_MM_PER_DEG[2] * 1e-3 * 180 / math.pi)
+    assert {f"migration2_{a}" for a in "xyz"} <= set(terms)
+    assert migration_considered(np.zeros(3), dropped, False) == []

@@ -289,3 +289,24 @@ def test_repeated_trials_share_their_zero_offsets_and_the_combined_ellipsoid_kno
     qa = np.asarray(q)
     assert_calibrated(qa)
     assert np.mean(np.asarray(q_averaged) <= CHI2) < np.mean(qa <= CHI2)
+
+
+def test_clean_fits_carry_no_alarm_and_the_discrepancy_test_has_its_size(device):
+    # The fit's own noise model (white, 0.2° / 0.2 mm) on this file's spirals, stated rigid:
+    # the verdict should be good, with no warning (issue 20: 11 of 30 such fits were doubtful
+    # and every one carried a warning), and the discrepancy test, at 90 %, fire at most at
+    # its nominal rate: 60 trials, 10 % nominal, at most 15 firings (binomial 0.999 point).
+    rng = np.random.default_rng(116)
+    words, warned, fired, ratio = [], 0, 0, []
+    for _ in range(60):
+        r, _ = readings(rng, 1500, "white")
+        t = np.arange(r.shape[0]) * 0.01
+        fit = fit_trial(_trial(r, t), device)
+        words.append(fit.quality.verdict()[0])
+        warned += bool(fit.warnings)
+        fired += fit.quality.discrepancy_detected
+        ratio.append(math.sqrt(np.trace(fit.covariance) / np.trace(fit.covariance_fisher)))
+    assert words.count("good") >= 57, words          # doubtful at most 5 %
+    assert warned <= 3
+    assert fired <= 15
+    assert np.median(ratio) <= 1.3 and max(ratio) <= 5.0   # SDs near the white-noise ones

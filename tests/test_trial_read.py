@@ -52,6 +52,16 @@ def test_zero_tolerance_round_trips_and_is_checked(tmp_path: Path):
             dataclasses.replace(_trial(), zero_sd=bad)
 
 
+def test_shoulder_statement_round_trips_and_is_checked():
+    for shoulder in ("human", "rigid"):
+        text = trial_csv_text(dataclasses.replace(_trial(), shoulder=shoulder))
+        assert f'# shoulder: "{shoulder}"\n' in text
+        assert parse_trial_csv(text, device=DEVICE).shoulder == shoulder
+    assert parse_trial_csv(trial_csv_text(_trial()), device=DEVICE).shoulder is None
+    with pytest.raises(TrialError, match="shoulder must be one of human, rigid"):
+        dataclasses.replace(_trial(), shoulder="robot")
+
+
 def test_columns_in_any_order_and_extra_columns_ignored():
     text = "dl_mm,extra,time_s,theta_deg,phi_deg\n" + "".join(
         f"{0.1 * i},x,{i},{2 * i},{3 * i}\n" for i in range(6))
@@ -78,6 +88,8 @@ def test_columns_in_any_order_and_extra_columns_ignored():
     ("# zero_sd_deg: 12\n" + GOOD, None, None, "from 0 to 10"),
     ("# zero_sd_deg: true\n" + GOOD, None, None, "zero_sd_deg"),
     ('# zero_sd_deg: "1"\n' + GOOD, None, None, "zero_sd_deg"),
+    ('# shoulder: "robot"\n' + GOOD, None, None, "shoulder must be one of human, rigid"),
+    ("# shoulder: 1\n" + GOOD, None, None, "shoulder"),
 ])
 def test_bad_trial_text_names_row_and_column(text, row, column, words):
     with pytest.raises(TrialError) as err:

@@ -210,7 +210,7 @@ def add_fit_file_flags(parser: argparse.ArgumentParser, *, side_help: str) -> No
 
 
 def add_trial_fit_flags(parser: argparse.ArgumentParser, prefix: str = "") -> None:
-    """``--zero-sd-deg``, ``--lag-sd-ms`` and ``--keep-all-blocks``, the trial fit's options.
+    """``--zero-sd-deg``, ``--lag-sd-ms``, ``--keep-all-blocks``, ``--shoulder``: fit options.
 
     Read back by :func:`trial_fit_options`; ``prefix`` starts each help text.
     """
@@ -226,6 +226,11 @@ def add_trial_fit_flags(parser: argparse.ArgumentParser, prefix: str = "") -> No
     parser.add_argument("--keep-all-blocks", action="store_true",
                         help=f"{prefix}keep a time block whose COR disagrees with the rest of "
                         "the trial (default: leave it out and say so; docs/cor.md)")
+    parser.add_argument("--shoulder", choices=("human", "rigid"), default=None,
+                        help=f"{prefix}what turned the interface: a human shoulder, whose "
+                        "centre migrates with the arm (its unknown form enters the COR "
+                        "covariance), or a rigid mock-up (default: the trial's '# shoulder:' "
+                        "comment, else human; docs/cor.md)")
 
 
 def trial_fit_options(args: argparse.Namespace) -> Any:
@@ -235,7 +240,8 @@ def trial_fit_options(args: argparse.Namespace) -> Any:
     zero = getattr(args, "zero_sd_deg", None)
     return TrialFitOptions(zero_sd_deg=None if zero is None else float(zero),
                            lag_sd_ms=float(getattr(args, "lag_sd_ms", 0.0)),
-                           reject_blocks=not bool(getattr(args, "keep_all_blocks", False)))
+                           reject_blocks=not bool(getattr(args, "keep_all_blocks", False)),
+                           shoulder=getattr(args, "shoulder", None))
 
 
 def fit_file_of(args: argparse.Namespace, device: Device | None) -> Any:

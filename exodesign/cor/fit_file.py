@@ -122,7 +122,8 @@ def fit_file(path: str | Path, *, device: Device | None = None, side: str | None
                                             bool(opt.zero_sd_deg)),
                                            ("the lag tolerance (--lag-sd-ms)",
                                             opt.lag_sd_ms > 0),
-                                           ("--keep-all-blocks", not opt.reject_blocks)) if on]
+                                           ("--keep-all-blocks", not opt.reject_blocks),
+                                           ("--shoulder", opt.shoulder is not None)) if on]
             if given:
                 raise TrialError(f"{' and '.join(given)} applies to trial files, this is a "
                                  f"points file", path=str(source))
