@@ -128,10 +128,11 @@ def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device:
 def run(mc: int, which: str) -> str:
     device = Device.default()
     spiral_seed, first = SEED_SETS[which]
+    about = ("never looked at before this file was written" if which == "report"
+             else "the draws the constants were chosen on")
     lines = [f"# COR uncertainty calibration: the {which} seeds ({mc} trials per row)", "",
-             f"Seed set `{which}` (`benchmarks/bench_cor_coverage.py`: "
-             f"{'never looked at before this file was written' if which == 'report' else 'the draws the constants were chosen on'}"
-             f"). Coverage of the 95 % ellipsoid (target 90–98 %) ± its Monte-Carlo SE and "
+             f"Seed set `{which}` (`benchmarks/bench_cor_coverage.py`: {about}). "
+             "Coverage of the 95 % ellipsoid (target 90–98 %) ± its Monte-Carlo SE and "
              "the error/SD scale √(mean eᵀC⁻¹e / 3) (target 0.85–1.2) over the fits the tool "
              "does not refuse; errors against the time-averaged true COR.", "",
              "| trials | coverage | error/SD scale | median error mm | median SD mm | SD / "

@@ -209,7 +209,8 @@ def test_a_human_shoulders_unknown_migration_form_enters_the_covariance(device):
     human = fit_trial(trial, device)
     rigid = fit_trial(trial, device, shoulder="rigid")
     assert human.quality.migration_sd > 1e-3 and rigid.quality.migration_sd == 0.0
-    assert np.trace(human.covariance) > np.trace(rigid.covariance) + human.quality.migration_sd ** 2 / 2
+    extra = human.quality.migration_sd ** 2 / 2
+    assert np.trace(human.covariance) > np.trace(rigid.covariance) + extra
     assert any(k.startswith("migration_plane2") for k in human.systematic)
     assert human.to_json()["quality"]["migration_sd_mm"] > 1.0
     word, why = human.quality.verdict()
