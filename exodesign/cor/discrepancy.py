@@ -104,7 +104,7 @@ def _screen_probes(J: FloatArray, n_fitted: int, probes: tuple[CalParam, ...], s
     kept terms ``κ`` profiled out) is judged by :func:`~exodesign.cor.selfcal.decide` without
     estimates: a probe confounded with the COR, the radius, the kept terms or another probe,
     or too uncertain on this motion, is dropped, one at a time, as the fit's own candidates
-    are (``exodesign.cor.sensor_ml._observable_params``). An unscreened confounded probe makes
+    are (:func:`exodesign.cor.selection.observable_params`). An unscreened confounded probe makes
     the one-step shift meaningless (4 mm on a white-noise trial whose ``l_init`` error the fit
     had dropped as confounded).
 
