@@ -22,7 +22,8 @@ from scipy import stats
 
 STUDIES = Path(__file__).resolve().parents[1] / "studies"
 COMMITTED = STUDIES / "results"
-NAMES = ("field_study", "range_redesign", "protocols", "mockup_2d", "mockup_3d")
+NAMES = ("field_study", "range_redesign", "protocols", "mockup_2d", "mockup_3d",
+         "migration_motions")
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
@@ -260,3 +261,16 @@ def test_mockup_3d_paper_pipeline_and_the_tools_motion(quick):
     assert math.isfinite(num(growth[paper][-2]))             # slope of error vs size
     check_pngs(out, ["mockup_3d_grid_paper.png", "mockup_3d_grid_spiral.png",
                      "mockup_3d_growth.png"])
+
+
+def test_migration_motions_table_is_the_fits_own(quick):
+    # Recompute one quick row from the library: the 50° spiral on the moving shoulder.
+    out = quick("migration_motions")
+    text = (out / "migration_motions.md").read_text()
+    study = load("migration_motions")
+    from exodesign import Device
+
+    row = study.run_motion(Device.default(), "spiral", {"half_angle_deg": 50.0},
+                           "migration-real", 4)
+    assert f"| spiral 50° | {row['error']:.2f} | {row['sd']:.2f} |" in text
+    assert (out / "migration_motions.png").read_bytes().startswith(PNG_SIGNATURE)
