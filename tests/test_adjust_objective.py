@@ -18,15 +18,22 @@ RIGHT = np.array([0.030, -0.025, 0.010])
 LEFT = np.array([-0.020, 0.028, 0.005])
 
 
-def test_mean_objective_full_plan_warns_about_the_worse_side(device: Device) -> None:
+def test_mean_objective_full_plan_that_harms_a_shoulder_is_declined(device: Device) -> None:
+    # issue 21: a plan that leaves a shoulder worse than not moving is never recommended.
     adj = recommend(device, {"right": RIGHT, "left": LEFT}, objective="mean", min_doff_gain=0.0)
-    assert adj.recommended == "full"
     assert adj.full.setting["height"] == pytest.approx(0.020)
     assert adj.residual_before["right"] == pytest.approx(0.0403113, abs=1e-6)
     assert adj.full.residual["right"] == pytest.approx(0.0460977, abs=1e-6)
-    text = "makes the right shoulder worse: 40.3 mm now, 46.1 mm after"
+    assert adj.recommended == "on_body"
+    for s in ("right", "left"):
+        assert adj.residual[s] <= adj.residual_before[s]
+    text = ("the full plan is expected to leave the right shoulder worse than not moving: "
+            "40.3 mm now, 46.1 mm after (at the estimated COR)")
     assert any(text in w for w in adj.warnings)
-    assert any(text in line for line in adj.instructions)
+    assert adj.declined == (text,)
+    assert any(text in line and "on-body plan is recommended instead" in line
+               for line in adj.instructions)
+    assert not any(line.startswith("(taking the device off") for line in adj.instructions)
     assert not any("left shoulder worse" in w for w in adj.warnings)
     # the JSON full plan carries the note even when it is not the recommended one
     low = recommend(device, {"right": RIGHT, "left": LEFT}, objective="mean")
@@ -77,4 +84,6 @@ def test_cli_objective_flag_and_json(capsys: pytest.CaptureFixture[str]) -> None
     assert main([*args, "--objective", "mean"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["objective"] == "mean"
-    assert any("right shoulder worse: 40.3 mm now, 46.1 mm after" in w for w in out["warnings"])
+    assert any("right shoulder worse than not moving: 40.3 mm now, 46.1 mm after" in w
+               for w in out["warnings"])
+    assert out["recommended"] == "on_body" and out["declined"]

@@ -7,6 +7,7 @@ orthonormal ``observable`` basis are known, and the others must not be guessed.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, TypeAlias
@@ -26,6 +27,8 @@ if TYPE_CHECKING:
 _ORTHO_TOL = 1e-6
 _PSD_TOL = 1e-15  # m², absolute slack on the covariance's smallest eigenvalue
 _AXES = "xyz"
+VERDICTS = ("good", "doubtful", "unusable")
+"""The fit quality verdicts (:mod:`exodesign.cor.quality`)."""
 
 
 def _direction(v: FloatArray) -> str:
@@ -50,6 +53,9 @@ class Cor:
         setting: the adjustment setting the COR was measured at (axis → SI; e.g. what a trial
             file records), or ``None`` when not recorded. CORs that record one must agree
             (:func:`measured_setting`).
+        verdict: the fit's quality verdict (``good``, ``doubtful``, ``unusable``;
+            ``exodesign.cor.quality``), or ``None`` when the COR comes without a fit.
+        verdict_reason: the verdict's reason, or ``None``.
     """
 
     position: FloatArray
@@ -57,8 +63,13 @@ class Cor:
     observable: FloatArray | None = None
     label: str = "COR"
     setting: Mapping[str, float] | None = None
+    verdict: str | None = None
+    verdict_reason: str | None = None
 
     def __post_init__(self) -> None:
+        if self.verdict not in (None, *VERDICTS):
+            raise AdjustmentError(f"{self.label}: verdict must be one of {', '.join(VERDICTS)}, "
+                                  f"got {self.verdict!r}")
         p = np.asarray(self.position, dtype=float)
         if p.shape != (3,):
             raise AdjustmentError(f"{self.label}: position must have 3 components (x, y, z), "
@@ -125,6 +136,8 @@ class Cor:
         """A COR from a COR fit result (``exodesign.cor``): its centre, covariance, observability.
 
         ``setting`` is the setting the fitted trial was recorded at (``Trial.setting``), if any.
+        The fit's quality verdict and its reason (``fit.quality.verdict()``) are carried when
+        the fit has them.
 
         The fit's ``centre`` (3,) m (NaN where undetermined) and ``covariance`` (3, 3) m² are
         read; its observable directions from ``observable_basis`` (3, r), or from the boolean
@@ -158,9 +171,24 @@ class Cor:
                     np.abs(np.asarray(basis, dtype=float).reshape(3, -1)) > _ORTHO_TOL, axis=1)
                 if not np.all(np.isfinite(cov[np.ix_(used, used)])):
                     cov = None  # no usable covariance in the fit: unknown, not guessed
+        verdict = reason = None
+        quality = getattr(fit, "quality", None)
+        if quality is not None and callable(getattr(quality, "verdict", None)):
+            verdict, reason = quality.verdict()
         return cls(position=centre, covariance=cov,
                    observable=None if basis is None else np.asarray(basis, float), label=label,
-                   setting=setting)
+                   setting=setting, verdict=verdict, verdict_reason=reason)
+
+    def axis_sd(self) -> list[float | None]:
+        """SD of each KCF component (x, y, z), m; ``None`` where unobservable or unknown."""
+        if self.covariance is None:
+            return [None, None, None]
+        sd = np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
+        if self.observable is None:
+            return [float(v) for v in sd]
+        inside = np.einsum("ij,ij->i", self.observable, self.observable)
+        return [float(v) if abs(w - 1.0) < _ORTHO_TOL else None
+                for v, w in zip(sd, inside, strict=True)]
 
 
 CorLike: TypeAlias = "Cor | CorFit | npt.ArrayLike"
@@ -170,7 +198,7 @@ CorsInput: TypeAlias = "Mapping[str, CorLike | Sequence[CorLike]]"
 def _one(value: Any, label: str) -> Cor:
     if isinstance(value, Cor):
         keep = value.label if value.label != "COR" else label
-        return Cor(value.position, value.covariance, value.observable, keep, value.setting)
+        return dataclasses.replace(value, label=keep)
     if hasattr(value, "centre"):
         return Cor.from_fit(value, label)
     return Cor(np.asarray(value, dtype=float), label=label)

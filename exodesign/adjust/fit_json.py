@@ -2,13 +2,15 @@
 
 ``fit --json`` writes the COR in the KCF (``cor_mm``, ``null`` where unobservable), its
 covariance (``cor_cov_mm2``), the observable directions and, for trials, the ``side`` and the
-``setting_mm`` the trial was recorded at. :func:`read_fit_json` turns such a file back into a
+``setting_mm`` the trial was recorded at, and its ``quality`` (``verdict``, ``reason``), which
+``adjust`` acts on. :func:`read_fit_json` turns such a file back into a
 :class:`~exodesign.adjust.cors.Cor` with its covariance, so ``--uncertainty expected|robust``
 works from a saved fit exactly as from the trial itself.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass
@@ -17,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from exodesign.adjust.cors import Cor
+from exodesign.adjust.cors import VERDICTS, Cor
 from exodesign.exceptions import AdjustmentError
 
 _AXES = ("x", "y", "z")
@@ -120,12 +122,32 @@ def parse_fit_json(text: str, *, source: str = "<fit.json>") -> FitFile:
             raise _fail(source, "setting_mm", "expected an object {axis: value}")
         setting = {str(k): _num(v, source, f"setting_mm.{k}", nullable=False)
                    for k, v in setting.items()}
+    verdict, reason = _verdict(data.get("quality"), source)
     label = f"{side + ' ' if side else ''}COR ({source})"
     try:
         cor = Cor.from_fit(_FitLike(centre, cov, basis, mask), label=label)
     except AdjustmentError as exc:
         raise AdjustmentError(f"{source}: {exc}") from None
+    cor = dataclasses.replace(cor, verdict=verdict, verdict_reason=reason)
     return FitFile(cor, side, setting, data)
+
+
+def _verdict(quality: Any, source: str) -> tuple[str | None, str | None]:
+    """``quality.verdict`` and ``quality.reason`` of a fit file (``None``: an older file)."""
+    if quality is None:
+        return None, None
+    if not isinstance(quality, dict):
+        raise _fail(source, "quality", "expected an object with 'verdict' and 'reason'")
+    verdict = quality.get("verdict")
+    if verdict is None:
+        return None, None
+    if verdict not in VERDICTS:
+        raise _fail(source, "quality.verdict", f"expected one of {', '.join(VERDICTS)}, got "
+                    f"{verdict!r}"[:120])
+    reason = quality.get("reason")
+    if reason is not None and not isinstance(reason, str):
+        raise _fail(source, "quality.reason", f"expected a string, got {reason!r}"[:120])
+    return str(verdict), reason
 
 
 def read_fit_json(path: str | Path) -> FitFile:

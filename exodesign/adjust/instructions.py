@@ -85,6 +85,19 @@ def worse_sides(before: Mapping[Side, float], after: Mapping[Side, float], plan:
     return out
 
 
+def expected_worse(before: Mapping[Side, float], after: Mapping[Side, float], plan: str,
+                   expected: bool) -> list[str]:
+    """One line per side the plan is expected to leave worse than not moving (m).
+
+    ``before`` and ``after`` are the values a decision compares: the expected true misalignment
+    under the fit's covariance when ``expected``, else the misalignment at the estimated COR.
+    """
+    how = "expected under the fit's covariance" if expected else "at the estimated COR"
+    return [f"the {plan} plan is expected to leave the {side} shoulder worse than not moving: "
+            f"{before[side] * 1e3:.1f} mm now, {a * 1e3:.1f} mm after ({how})"
+            for side, a in after.items() if a > before[side] + WORSE_TOL]
+
+
 def plan_instructions(axes: Sequence[AdjustmentAxis], current: Mapping[str, float],
                       on_body: Mapping[str, float], full: Mapping[str, float], *,
                       recommend_full: bool, gain_mm: float, min_gain_mm: float,

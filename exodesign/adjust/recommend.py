@@ -15,6 +15,7 @@ steps when an axis is rotary (:mod:`~exodesign.adjust.sequential`).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -25,12 +26,15 @@ from exodesign.adjust.bilateral import AxisSplit, split_axes
 from exodesign.adjust.continuous import solve_convex
 from exodesign.adjust.cors import CorsInput, as_cors, measured_setting
 from exodesign.adjust.discrete import solve_mixed, solve_stepped
-from exodesign.adjust.instructions import moves, plan_instructions, worse_sides
+from exodesign.adjust.instructions import WORSE_TOL, plan_instructions
+from exodesign.adjust.instructions import moves as _moves
 from exodesign.adjust.objective import Aggregate, Objective, Uncertainty, evaluate
+from exodesign.adjust.prediction import Prediction, predict
 from exodesign.adjust.result import Adjustment, Limit, Plan, PlanName
 from exodesign.adjust.sequential import solve_sequential
 from exodesign.adjust.targets import SideTargets, side_targets
 from exodesign.adjust.unconstrained import unconstrained_optimum
+from exodesign.adjust.verdict import verdict_warnings
 from exodesign.device import Device, Side
 from exodesign.device.kinematics import kinematics, linearise
 from exodesign.exceptions import AdjustmentError, DeviceError
@@ -187,16 +191,28 @@ def _plan(ctx: _Context, name: PlanName, movable: list[bool]) -> Plan:
     return Plan(
         name=name, setting=setting, change=change, residual=residual,
         residual_cor={s: tuple(float(x) for x in v) for s, v in per_cor.items()},
-        value=side_value, objective=value, limits=_limits(ctx, q, movable),
+        value=side_value, objective=value,
+        limits=_limits(ctx, q, movable) if name != "none" else (),
         movable=tuple(a.name for a, m in zip(dev.axes, movable, strict=True) if m),
-        method=method, iterations=iterations)
+        method=method, iterations=iterations,
+        prediction=predict(ctx.objective, kinematics(dev).origins(q), ctx.targets))
+
+
+def _stay(ctx: _Context) -> Plan:
+    """The "no change" plan: every axis at the current setting."""
+    return _plan(ctx, "none", [False] * len(ctx.device.axes))
+
+
+def _worse(before: Mapping[Side, Prediction], plan: Plan) -> bool:
+    """Whether the plan is expected to leave some shoulder worse than not moving."""
+    return any(p.decisive > before[s].decisive + WORSE_TOL for s, p in plan.prediction.items())
 
 
 def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | None = None, *,
               stepped: bool = True, objective: Aggregate = "rms",
               uncertainty: Uncertainty = "nominal", confidence: float = 0.95,
               lock: Iterable[str] = (), min_doff_gain: float = MIN_DOFF_GAIN,
-              unobservable: str = "error") -> Adjustment:
+              unobservable: str = "error", accept_unusable: bool = False) -> Adjustment:
     """The best reachable settings for the measured COR(s), on-body plan first.
 
     Args:
@@ -221,13 +237,20 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
             one (it needs the device taken off).
         unobservable: ``error`` (default) rejects a COR with unobservable directions; ``hold``
             keeps the KCF where it is along them and optimises the observable part only.
+        accept_unusable: give instructions even from a fit whose verdict is ``unusable``
+            (:mod:`~exodesign.adjust.verdict`; a warning says so); by default that is an error.
 
     Returns:
-        The :class:`~exodesign.adjust.result.Adjustment`.
+        The :class:`~exodesign.adjust.result.Adjustment`. A plan expected to leave a shoulder
+        worse than not moving (the expected true misalignment under the COR covariance, or the
+        nominal one without a covariance) is never recommended: the on-body plan replaces a
+        full plan that is, and ``none`` (no change) an on-body plan that is; ``declined`` says
+        why.
 
     Raises:
-        AdjustmentError: bad COR (NaN, wrong shape, unobservable), unknown or locked axis,
-            setting out of range or between notches, bad option.
+        AdjustmentError: bad COR (NaN, wrong shape, unobservable), a fit whose verdict is
+            ``unusable`` (unless accepted), unknown or locked axis, setting out of range or
+            between notches, bad option.
         SolverError: the convex solver fails.
     """
     if unobservable not in ("error", "hold"):
@@ -252,6 +275,9 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
             warnings.append(f"{c.label}: not observable along {c.describe_unobservable()} "
                             f"(KCF); the KCF is held there and residuals count the observable "
                             f"part only")
+    partial = bool(warnings)
+    warnings += verdict_warnings(cor_sets, accept_unusable=accept_unusable,
+                                 unobservable=unobservable)
     if all(c.observable is not None and c.observable.shape[1] == 0
            for cs in cor_sets.values() for c in cs):
         raise AdjustmentError("no COR has an observable direction: there is nothing to adjust "
@@ -266,7 +292,7 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
     obj.check(targets)
     q0 = np.array([current[a.name] for a in device.axes])
     held = None
-    if warnings:
+    if partial:
         o0 = kinematics(device).origins(q0)
         held = {s: o0[s] for s in targets}
     ctx = _Context(device, targets, obj, q0, stepped, held)
@@ -279,20 +305,30 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
     on_body = _plan(ctx, "on_body", body_movable) if off_needed else Plan(
         **{**full.__dict__, "name": "on_body"})
     gain = max(0.0, on_body.objective - full.objective)
-    off_moves = moves(device.axes, current, full.setting, stepped,
+    off_moves = _moves(device.axes, current, full.setting, stepped,
                       {a.name for a in device.axes if not a.on_body})
     recommend_full = bool(off_moves) and gain >= min_doff_gain
     _, before, _ = _evaluate(ctx, q0, Objective(obj.aggregate, "nominal"))
-    lines = plan_instructions(device.axes, current, on_body.setting, full.setting,
-                              recommend_full=recommend_full, gain_mm=gain * 1e3,
-                              min_gain_mm=min_doff_gain * 1e3, stepped=stepped,
-                              objective=obj.aggregate)
-    chosen = full if recommend_full else on_body
-    worse = worse_sides(before, chosen.residual, chosen.name.replace("_", "-"))
-    lines += [f"note: {w}" for w in worse]
-    warnings += worse
-    return Adjustment(
+    stay = _stay(ctx)
+    order = [full, on_body] if recommend_full else [on_body]
+    chosen = next((p for p in order if not _worse(stay.prediction, p)), stay)
+    result = Adjustment(
         axes=device.axes, current=current, sides=tuple(targets), objective=obj,
         stepped=stepped, residual_before=before, on_body=on_body, full=full,
-        recommended="full" if recommend_full else "on_body", min_doff_gain=float(min_doff_gain),
-        instructions=tuple(lines), warnings=tuple(warnings))
+        recommended=chosen.name, min_doff_gain=float(min_doff_gain), instructions=(),
+        cors=cor_sets, prediction_before=stay.prediction, stay=stay)
+    rejected = order if chosen is stay else order[:order.index(chosen)]
+    declined = [w for p in rejected for w in result.worse_notes(p, p.name.replace("_", "-"))]
+    if chosen is stay:
+        lines = [f"leave every scale where it is: {declined[0]}" if declined else
+                 "leave every scale where it is"]
+    else:
+        lines = plan_instructions(device.axes, current, on_body.setting, full.setting,
+                                  recommend_full=chosen is full, gain_mm=gain * 1e3,
+                                  min_gain_mm=min_doff_gain * 1e3, stepped=stepped,
+                                  objective=obj.aggregate)
+        if declined:  # the full plan was declined: it is not "not worth it", it is worse
+            lines = [x for x in lines if not x.startswith("(taking the device off")]
+            lines += [f"note: {w}; the on-body plan is recommended instead" for w in declined]
+    return dataclasses.replace(result, instructions=tuple(lines),
+                               warnings=tuple(warnings + declined), declined=tuple(declined))

@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from exodesign.adjust.instructions import moves, plan_instructions, worse_sides
+from exodesign.adjust.cors import Cor
+from exodesign.adjust.instructions import expected_worse, moves, plan_instructions
 from exodesign.adjust.objective import Objective
+from exodesign.adjust.prediction import Prediction
+from exodesign.adjust.verdict import quality_json
 from exodesign.device import AdjustmentAxis, Side
 
-PlanName = Literal["full", "on_body"]
+PlanName = Literal["full", "on_body", "none"]
 
 
 def _mm(v: float) -> float:
@@ -56,6 +60,8 @@ class Plan:
         movable: the axes this plan may move.
         method: ``enumeration``, ``enumeration + convex``, ``convex`` or ``sequential convex``.
         iterations: convex solves of the sequential method (0 otherwise).
+        prediction: side → the true misalignment after the plan under the COR covariance
+            (:mod:`~exodesign.adjust.prediction`).
     """
 
     name: PlanName
@@ -69,6 +75,7 @@ class Plan:
     movable: tuple[str, ...]
     method: str
     iterations: int = 0
+    prediction: Mapping[Side, Prediction] = field(default_factory=dict)
 
     @property
     def at_limit(self) -> tuple[str, ...]:
@@ -94,10 +101,18 @@ class Adjustment:
         on_body: the best plan using only axes adjustable while the device is worn.
         full: the best plan using every axis.
         recommended: the plan to follow: ``full`` when it gains at least ``min_doff_gain`` over
-            the on-body plan (taking the device off pays), else ``on_body``.
+            the on-body plan (taking the device off pays), else ``on_body``; ``none`` (leave
+            every scale where it is) when every plan is expected to leave a shoulder worse
+            than not moving.
         min_doff_gain: that threshold, m.
         instructions: the steps of the recommended plan, for a person at the scales.
         warnings: anything the user must know (held unobservable directions, ...).
+        cors: side → the CORs recommended for, with their fits' verdicts.
+        prediction_before: side → the true misalignment at the current setting under the COR
+            covariance.
+        stay: the "no change" plan (the current setting), recommended when ``recommended`` is
+            ``none``.
+        declined: why a plan was not recommended (a shoulder expected worse), one line each.
     """
 
     axes: tuple[AdjustmentAxis, ...]
@@ -112,10 +127,16 @@ class Adjustment:
     min_doff_gain: float
     instructions: tuple[str, ...]
     warnings: tuple[str, ...] = ()
+    cors: Mapping[Side, tuple[Cor, ...]] = field(default_factory=dict)
+    prediction_before: Mapping[Side, Prediction] = field(default_factory=dict)
+    stay: Plan | None = None
+    declined: tuple[str, ...] = ()
 
     @property
     def plan(self) -> Plan:
         """The recommended plan."""
+        if self.recommended == "none" and self.stay is not None:
+            return self.stay
         return self.full if self.recommended == "full" else self.on_body
 
     @property
@@ -165,25 +186,39 @@ class Adjustment:
             out[f"{self.objective.uncertainty}_mm"] = self._per_side(plan.value)
         if plan.iterations:
             out["iterations"] = plan.iterations
+        if plan.prediction:
+            out["prediction"] = self._predictions(plan.prediction)
         if instructions is not None:
             out["instructions"] = instructions
         return out
+
+    def _predictions(self, values: Mapping[Side, Prediction]) -> dict[str, Any]:
+        if len(self.sides) == 1:
+            return values[self.sides[0]].to_json()
+        return {s: p.to_json() for s, p in values.items()}
+
+    def worse_notes(self, plan: Plan, label: str) -> list[str]:
+        """Why ``plan`` is not to be followed: each shoulder it is expected to leave worse."""
+        if not plan.prediction or not self.prediction_before:
+            return []
+        before = {s: p.decisive for s, p in self.prediction_before.items()}
+        after = {s: p.decisive for s, p in plan.prediction.items()}
+        expected = any(p.expected is not None for p in plan.prediction.values())
+        return expected_worse(before, after, label, expected)
 
     def to_json(self) -> dict[str, Any]:
         """The ``exodesign adjust --json`` object (docs/cli.md; mm and degrees)."""
         plan = self.plan
         body_moves = moves(self.axes, self.current, self.on_body.setting, self.stepped)
         body_moves = body_moves or ["leave every scale where it is"]
-        body_moves += [f"note: {w}" for w in worse_sides(self.residual_before,
-                                                          self.on_body.residual, "on-body")]
+        body_moves += [f"note: {w}" for w in self.worse_notes(self.on_body, "on-body")]
         body = self.plan_dict(self.on_body, body_moves)
         full_moves = plan_instructions(
             self.axes, self.current, self.on_body.setting, self.full.setting,
             recommend_full=True, gain_mm=self.doffing_gain * 1e3,
             min_gain_mm=self.min_doff_gain * 1e3, stepped=self.stepped,
             objective=self.objective.aggregate)
-        full_moves += [f"note: {w}" for w in worse_sides(self.residual_before,
-                                                          self.full.residual, "full")]
+        full_moves += [f"note: {w}" for w in self.worse_notes(self.full, "full")]
         full = self.plan_dict(self.full, full_moves)
         out: dict[str, Any] = {
             "setting_mm": self._disp(plan.setting),
@@ -191,8 +226,8 @@ class Adjustment:
             "residual_mm": self._per_side(plan.residual),
             "at_limit": list(plan.at_limit),
             "instructions": list(self.instructions),
-            "needs_beyond_mm": body["needs_beyond_mm"] if self.recommended == "on_body"
-            else full["needs_beyond_mm"],
+            "needs_beyond_mm": {"on_body": body, "full": full}.get(
+                self.recommended, {"needs_beyond_mm": {}})["needs_beyond_mm"],
             "limits": [lim.text(self._axis(lim.axis)) for lim in plan.limits],
             "notch": plan.notches(self.axes) if self.stepped else {a.name: None
                                                                   for a in self.axes},
@@ -211,7 +246,13 @@ class Adjustment:
             "uncertainty": self.objective.uncertainty,
             "stepped": self.stepped,
             "warnings": list(self.warnings),
+            "declined": list(self.declined),
+            "cor_quality": {s: [quality_json(c) for c in cs] for s, cs in self.cors.items()},
         }
+        if plan.prediction:
+            out["prediction"] = self._predictions(plan.prediction)
+        if self.prediction_before:
+            out["prediction_before"] = self._predictions(self.prediction_before)
         if self.objective.uncertainty == "robust":
             out["confidence"] = self.objective.confidence
         return out

@@ -95,6 +95,9 @@ def register(sub: Any) -> None:
     p.add_argument("--hold-unobservable", action="store_true",
                    help="accept a trial whose COR is not observable along some direction: the "
                    "KCF is held there and only the observable part is optimised")
+    p.add_argument("--accept-unusable", action="store_true",
+                   help="give instructions even from a fit whose verdict is 'unusable' (by "
+                   "default that is refused, exit 2)")
     add_method_flag(p, flag="--fit-method", help="COR estimator for trials")
     add_trial_fit_flags(p, prefix="trials (the covariance --uncertainty uses): ")
     add_trial_source_flags(p)
@@ -221,7 +224,8 @@ def run(args: argparse.Namespace) -> int:
                     stepped=not args.continuous, objective=args.objective,
                     uncertainty=args.uncertainty, confidence=args.confidence,
                     lock=args.lock, min_doff_gain=args.min_doff_gain_mm * 1e-3,
-                    unobservable="hold" if args.hold_unobservable else "error")
+                    unobservable="hold" if args.hold_unobservable else "error",
+                    accept_unusable=args.accept_unusable)
     out = adj.to_json()
     out["warnings"] = notes + out["warnings"]
     out["cors_mm"] = {s: [[round(float(v) * 1e3, 6) + 0.0 for v in c.position] for c in cs]
@@ -237,14 +241,51 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _range(p: Mapping[str, Any]) -> str:
+    """``expected 6.1 mm, 95 % range 2.0–11.3 mm`` of a prediction (empty without one)."""
+    if p.get("expected_mm") is None:
+        return ""
+    return (f"expected {p['expected_mm']:.1f} mm, 95 % range {p['low_95_mm']:.1f}–"
+            f"{p['high_95_mm']:.1f} mm")
+
+
+def _fit_line(q: Mapping[str, Any]) -> str:
+    sd = q["sd_mm"]
+    sds = ", ".join(f"{a} {'n/a' if v is None else f'{v:.1f}'}" for a, v in zip("xyz", sd,
+                                                                                strict=True))
+    sd_text = f"SD {sds} mm" if any(v is not None for v in sd) else "no covariance"
+    if q["verdict"] is None:
+        return f"{q['label']}: no fit (a COR given directly), {sd_text}"
+    return f"{q['label']}: {q['verdict']}, {sd_text} ({q['reason']})"
+
+
 def _text(out: Mapping[str, Any]) -> str:
     res = out["residual_mm"]
     before = out["residual_before_mm"]
+    pred = out.get("prediction", {})
+    plan = {"none": "no change", "on_body": "on-body plan", "full": "full plan"}
+    lines = [f"fit {_fit_line(q)}" for qs in out["cor_quality"].values() for q in qs]
     if isinstance(res, dict):
-        mis = ", ".join(f"{s} {before[s]:.1f} → {res[s]:.1f} mm" for s in res)
+        mis = "; ".join(f"{s} {before[s]:.1f} → {res[s]:.1f} mm"
+                        + (f" ({r})" if (r := _range(pred.get(s, {}))) else "") for s in res)
+        lines.append(f"misalignment: {mis} ({plan[out['recommended']]})")
     else:
-        mis = f"{before:.1f} → {res:.1f} mm"
-    lines = [f"misalignment: {mis} ({out['recommended'].replace('_', '-')} plan)"]
+        lines.append(f"misalignment: {before:.1f} → {res:.1f} mm at the fitted COR "
+                     f"({plan[out['recommended']]})" if pred.get("expected_mm") is not None
+                     else f"misalignment: {before:.1f} → {res:.1f} mm "
+                     f"({plan[out['recommended']]})")
+        if _range(pred):
+            lines.append(f"  true misalignment after: {_range(pred)} (the fit's covariance)")
+    if out["uncertainty"] != "nominal":
+        key = f"{out['uncertainty']}_mm"
+        body = out[out["recommended"]] if out["recommended"] in ("on_body", "full") else None
+        if body is not None and key in body:
+            v = body[key]
+            what = ("expected misalignment" if out["uncertainty"] == "expected" else
+                    f"{100 * out['confidence']:g}th percentile of the misalignment")
+            vals = (", ".join(f"{s} {x:.1f} mm" for s, x in v.items()) if isinstance(v, dict)
+                    else f"{v:.1f} mm")
+            lines.append(f"  plan made for the {what}: {vals}")
     lines += [f"  {i + 1}. {step}" for i, step in enumerate(out["instructions"])]
     for text in out["limits"]:
         lines.append(f"at limit: {text}")

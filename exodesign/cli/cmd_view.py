@@ -83,6 +83,7 @@ def build_scene(args: argparse.Namespace, device: Any, setting: dict[str, float]
                 ) -> tuple[Any, dict[str, Any]]:
     """Read FILE, fit it, recommend (trials); the fit scene and the JSON summary."""
     from exodesign.adjust import Cor, recommend
+    from exodesign.exceptions import AdjustmentError
     from exodesign.viz.scenes.fit import fit_scene
 
     result = fit_file_of(args, device)
@@ -96,7 +97,10 @@ def build_scene(args: argparse.Namespace, device: Any, setting: dict[str, float]
     if result.trial is not None and side is not None and not args.no_recommend:
         if all(fit.observable):
             cor = Cor.from_fit(fit, label=f"{side} COR ({args.file})", setting=result.setting)
-            recommended = recommend(device, {side: cor}, setting).setting
+            try:
+                recommended = recommend(device, {side: cor}, setting).setting
+            except AdjustmentError as exc:
+                notes.append(f"no recommendation: {exc}")
         else:
             notes.append("no recommendation: the COR is not fully observable")
     name = Path(args.file).name

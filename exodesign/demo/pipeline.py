@@ -124,7 +124,10 @@ def run_wearers(device: Device, out: Path, seed: int, progress: Progress) -> lis
             if side in cors:
                 first[side] = _trial(device, side, cors[side], centred, seed + 10 * k + j,
                                      trials_dir / f"{subject}_{side}_1.csv", notes)
-        adjustment = recommend(device, {s: f[0] for s, f in first.items()}, centred)
+        # accept_unusable: the demo follows every plan to show its second trial; a fit the
+        # tool rejects is named in the adjustment's warnings (issue 21, item 4 reworks this).
+        adjustment = recommend(device, {s: f[0] for s, f in first.items()}, centred,
+                               accept_unusable=True)
         progress(f"wearer {subject}: second trial at the recommended setting")
         arms = {}
         for j, side in enumerate(SIDES):
