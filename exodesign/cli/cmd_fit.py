@@ -24,6 +24,9 @@ def register(sub: Any) -> None:
     p.add_argument("--repeat", type=Path, action="append", default=[], metavar="FILE",
                    help="another trial of the same arm at the same setting (may be given "
                    "more than once): the CORs are combined and checked for agreement")
+    p.add_argument("--on-disagreement", choices=("widen", "refuse"), default="widen",
+                   help="--repeat trials that disagree beyond their covariances: widen the "
+                   "covariance by the spread between them (default) or refuse (exit 2)")
     p.add_argument("--plot", type=Path, default=None, metavar="FILE.png",
                    help="write the fit-quality figure (residuals against time, covered part "
                    "of the sphere) of FILE's fit as a PNG")
@@ -84,7 +87,7 @@ def _combined(args: argparse.Namespace, first: Any, device: Any, out: dict[str, 
     import copy
 
     from exodesign.cli._common import fit_file_of
-    from exodesign.cor.combine import combine_fits
+    from exodesign.cor.combine import combine, combined_verdict
     from exodesign.exceptions import TrialError
 
     results = [first]
@@ -104,8 +107,13 @@ def _combined(args: argparse.Namespace, first: Any, device: Any, out: dict[str, 
             raise TrialError(f"--repeat: recorded at another setting than {first.path}; only "
                              f"trials at one setting can be combined", path=str(path))
         results.append(r)
-    both = combine_fits([r.fit for r in results])
+    both, test = combine([r.fit for r in results], on_disagreement=args.on_disagreement)
     combined: dict[str, Any] = both.to_json()
+    combined["consistency"] = test.to_json()
+    verdicts = [r.fit.quality.verdict()[0] if r.fit.quality is not None else "good"
+                for r in results]
+    word, reason = combined_verdict(both, test, verdicts)
+    combined["quality"] = {"verdict": word, "reason": reason}
     for key in ("side", "setting_mm"):
         if key in out:
             combined[key] = out[key]
@@ -129,7 +137,16 @@ def _text(out: dict[str, Any]) -> list[str]:
             lines.append(f"tolerances in the covariance: {', '.join(x for x in stated if x)} "
                          f"(alone √trace {q['tolerance_sd_mm']:.2f} mm)")
     if "trials" in out:
-        lines.append(f"combined from {len(out['trials'])} trials")
+        c = out["consistency"]
+        lines.append(f"combined from {len(out['trials'])} trials: "
+                     + ("they agree" if c["consistent"] else "they disagree")
+                     + f" (chi-squared {c['chi2']:.1f} on {c['dof']} degrees of freedom, "
+                     f"p = {c['p_value']:.2g})"
+                     + ("" if c["consistent"] else
+                        "; between-trial SD " + ", ".join(
+                            f"{a} {v:.2f}" for a, v in zip("xyz", c["between_trial_sd_mm"],
+                                                           strict=True))
+                        + " mm in the covariance"))
     if "setting_mm" in out:
         lines.append("setting during the trial: " + ", ".join(
             f"{k}={v:g}" for k, v in out["setting_mm"].items()))

@@ -1,20 +1,46 @@
-"""Repeated trials: one COR from several fits, with a check that they agree.
+r"""Repeated trials: one COR from several fits, with a test that they agree.
 
 A single trial's uncertainty rests on its own residuals; a second trial is the independent
-check. :func:`combine_fits` takes fits of the same arm at the same setting (same frame) and
-returns the inverse-covariance weighted mean
+check. :func:`combine` takes fits of the same arm at the same setting (same frame).
 
-    ĉ = (Σ C_i⁻¹)⁻¹ Σ C_i⁻¹ c_i,        C = (Σ C_i⁻¹)⁻¹,
+**Agreeing trials** (fixed effect): the inverse-covariance weighted mean
 
-with the consistency statistic ``Q = Σ (c_i − ĉ)ᵀ C_i⁻¹ (c_i − ĉ)`` (χ² with ``3 (m − 1)``
-degrees of freedom when the covariances are right). When ``Q`` exceeds its 95 % quantile the
-trials disagree by more than their covariances allow: ``C`` is scaled by the Birge ratio
-``Q / (3 (m − 1))`` and a warning says so.
+    ĉ = (Σ W_i)⁻¹ Σ W_i c_i,    W_i = C_i⁻¹,    C = (Σ W_i)⁻¹,
+
+with the consistency statistic ``Q = Σ (c_i − ĉ)ᵀ W_i (c_i − ĉ)`` (χ² with ``ν = 3 (m − 1)``
+degrees of freedom when the covariances are right). The trials agree when ``Q`` is below its
+95 % quantile.
+
+**Disagreeing trials** (``Q`` above it): something moved between them that no single trial's
+covariance holds (the cuff put on again, soft tissue, the arm held differently). Either the
+combination is refused (``on_disagreement="refuse"``: each trial's COR and ``Q`` named) or, by
+default, the between-trial spread enters the covariance as a random effect: each trial's COR is
+``μ + b_i + ε_i`` with ``b_i ~ N(0, T)``. ``T`` is estimated by the method of moments in two
+parts: an isotropic part ``τ̂² I`` (``ν`` degrees of freedom for one parameter; the
+DerSimonian–Laird estimate)
+
+    τ̂² = max(0, (Q − ν) / (tr S − tr(S⁻¹ Σ W_i²))),    S = Σ W_i,
+
+and whatever the sample covariance of the trials' CORs holds beyond it in some direction,
+``T = τ̂² I + [cov(c_i) − mean(C_i) − τ̂² I]₊`` (``[·]₊`` the positive semidefinite part): a
+spread along one direction is not averaged away over three. The trials are re-weighted with
+``W_i* = (C_i + T)⁻¹``. ``T`` rests on ``ν`` degrees of freedom only (3 for two trials), so the
+covariance is scaled like a Hotelling T²: by ``3 F₃,ν(0.95) / χ²₃(0.95)`` (3.56 for two trials,
+1.83 for three). Two trials 20 mm apart come back with SDs of several millimetres, each trial's
+COR inside the 95 % ellipsoid.
+
+Coverage of the true mean COR by the 95 % ellipsoid, measured by Monte Carlo
+(``tests/test_cor_combine.py``; trial SDs 0.5–1.5 mm): a between-trial SD of 10 mm, isotropic →
+about 97 % (two trials) and 96 % (three); all along one axis → 89 % and 94 %. A spread about
+twice the trials' own SDs is the hard case: the test often cannot see it with two trials and the
+trials are then taken as agreeing (77 % coverage; 91 % with three trials, 96 % with five). A
+third trial is the remedy.
 
 What a repeat cannot average down is left out of ``C_i`` above and added back whole: the
 systematic part of each fit (``CorFit.systematic``: a stated sensor zero or timing tolerance,
-the same device in every trial) shifts every trial's centre together. With ``A_i = C C_i⁻¹``
-the combined shift per stated SD is ``g = Σ A_i g_i`` and ``C + Σ g gᵀ`` is reported.
+the same device in every trial) shifts every trial's centre together. With ``A_i = C W_i`` (the
+weights used) the combined shift per stated SD is ``g = Σ A_i g_i`` and ``C + Σ g gᵀ`` is
+reported.
 """
 
 from __future__ import annotations
@@ -22,53 +48,169 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
 
 import numpy as np
-from scipy.special import chdtri
+from scipy import stats
 
+from exodesign.cor.quality import DOUBTFUL_SD, UNUSABLE_SD
 from exodesign.cor.result import CorFit
 from exodesign.exceptions import FitError
 from exodesign.typing import FloatArray
 
 LEVEL = 0.95
-"""Level of the consistency test."""
+"""Level of the consistency test and of the small-sample scale."""
+
+Disagreement = Literal["widen", "refuse"]
 
 
-def combine_fits(fits: Sequence[CorFit]) -> CorFit:
-    """One COR from fits of repeated trials (same arm, same setting, same frame).
+@dataclass(frozen=True)
+class Consistency:
+    """The test that repeated trials agree, and what was done when they did not (SI).
 
-    The fits cannot say which arm or setting they were measured at: the caller makes sure they
-    are the same (``exodesign fit --repeat`` checks both, and that no file is counted twice).
-
-    Returns:
-        A :class:`CorFit` with method ``combined`` (``n_points`` summed, radius the weighted
-        mean, residuals and points concatenated); its ``warnings`` carry each trial's and the
-        consistency test's.
-
-    Raises:
-        FitError: fewer than two fits, or a fit with an undetermined component.
+    Attributes:
+        chi2: ``Q``, the weighted scatter of the trials' CORs about the fixed-effect mean.
+        dof: its degrees of freedom ``3 (m − 1)``.
+        p_value: ``P(χ²_dof ≥ Q)``.
+        consistent: ``Q`` below its :data:`LEVEL` quantile.
+        between: ``T``, the between-trial covariance (3, 3), m² (0 when consistent).
+        scale: the small-sample factor on the random-effects covariance (1 when consistent).
+        trial_centres: (m, 3) each trial's COR, m.
     """
+
+    chi2: float
+    dof: int
+    p_value: float
+    consistent: bool
+    between: FloatArray
+    scale: float
+    trial_centres: FloatArray
+
+    def describe_trials(self) -> str:
+        """``trial 1 COR [10.0, 0.1, 5.0] mm, trial 2 COR [30.0, 0.0, 5.1] mm``."""
+        return ", ".join(f"trial {j + 1} COR [" + ", ".join(f"{v * 1e3:.1f}" for v in c)
+                         + "] mm" for j, c in enumerate(self.trial_centres))
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``consistency`` object of ``fit --repeat --json`` (mm)."""
+        return {
+            "chi2": round(self.chi2, 6), "dof": self.dof,
+            "p_value": float(f"{self.p_value:.6g}"), "level": LEVEL,
+            "consistent": self.consistent,
+            "model": "fixed effect" if self.consistent else "random effects",
+            "between_trial_sd_mm": [round(float(v) * 1e3, 6) for v in
+                                    np.sqrt(np.clip(np.diag(self.between), 0.0, None))],
+            "between_trial_cov_mm2": [[round(float(v) * 1e6, 6) for v in r]
+                                      for r in self.between],
+            "small_sample_scale": round(self.scale, 6),
+            "trial_cor_mm": [[round(float(v) * 1e3, 6) for v in c] for c in self.trial_centres],
+        }
+
+
+def _check(fits: Sequence[CorFit]) -> None:
     if len(fits) < 2:
         raise FitError(f"combining needs at least two fits, got {len(fits)}")
     for j, f in enumerate(fits):
         if not f.fully_observable or not np.all(np.isfinite(f.covariance)):
             raise FitError(f"fit {j + 1} does not determine all three COR components: it "
                            f"cannot be combined")
-    infos = [np.linalg.pinv(_random_part(f), hermitian=True) for f in fits]
-    info = sum(infos, np.zeros((3, 3)))
-    cov = np.linalg.pinv(info, hermitian=True)
-    pairs = list(zip(infos, fits, strict=True))
-    weights = [cov @ info_i for info_i in infos]   # A_i: they sum to the identity
-    centre = sum((a @ f.centre for a, f in zip(weights, fits, strict=True)), np.zeros(3))
-    q = float(sum((f.centre - centre) @ info_i @ (f.centre - centre) for info_i, f in pairs))
+
+
+def _pool(covs: Sequence[FloatArray], centres: FloatArray
+          ) -> tuple[FloatArray, FloatArray, list[FloatArray], list[FloatArray]]:
+    """Inverse-covariance pooling: ``(centre, covariance, weights W_i, A_i = C W_i)``."""
+    infos = [np.asarray(np.linalg.pinv(c, hermitian=True), dtype=float) for c in covs]
+    cov = np.asarray(np.linalg.pinv(sum(infos, np.zeros((3, 3))), hermitian=True), dtype=float)
+    weights = [np.asarray(cov @ w) for w in infos]
+    centre = np.asarray(sum((a @ c for a, c in zip(weights, centres, strict=True)),
+                            np.zeros(3)), dtype=float)
+    return centre, cov, infos, weights
+
+
+def between_trial_variance(covs: Sequence[FloatArray], centres: FloatArray) -> tuple[float, float]:
+    """``(Q, τ̂²)``: the consistency statistic and the isotropic DerSimonian–Laird spread, m².
+
+    Args:
+        covs: each trial's covariance (3, 3), m² (the part a repeat averages down).
+        centres: (m, 3) each trial's COR, m.
+    """
+    centre, _, infos, _ = _pool(covs, centres)
+    q = float(sum((c - centre) @ w @ (c - centre) for w, c in zip(infos, centres, strict=True)))
+    dof = 3 * (len(covs) - 1)
+    s = sum(infos, np.zeros((3, 3)))
+    denom = float(np.trace(s) - np.trace(np.linalg.pinv(s, hermitian=True)
+                                         @ sum((w @ w for w in infos), np.zeros((3, 3)))))
+    return q, max(0.0, (q - dof) / denom) if denom > 0 else 0.0
+
+
+def between_trial_covariance(covs: Sequence[FloatArray], centres: FloatArray) -> FloatArray:
+    """``T = τ̂² I + [cov(c_i) − mean(C_i) − τ̂² I]₊`` (3, 3), m² (module docstring)."""
+    _, tau2 = between_trial_variance(covs, centres)
+    excess = np.cov(np.asarray(centres).T, ddof=1) - np.mean(covs, axis=0) - tau2 * np.eye(3)
+    w, u = np.linalg.eigh(0.5 * (excess + excess.T))
+    return np.asarray(tau2 * np.eye(3) + (u * np.clip(w, 0.0, None)) @ u.T)
+
+
+def small_sample_scale(dof: int) -> float:
+    """``3 F₃,dof(LEVEL) / χ²₃(LEVEL)``: the covariance scale for a spread on ``dof`` dof."""
+    return float(3.0 * stats.f.ppf(LEVEL, 3, dof) / stats.chi2.ppf(LEVEL, 3))
+
+
+def combine(fits: Sequence[CorFit], *, on_disagreement: Disagreement = "widen"
+            ) -> tuple[CorFit, Consistency]:
+    """One COR from fits of repeated trials (same arm, same setting, same frame), and the test.
+
+    The fits cannot say which arm or setting they were measured at: the caller makes sure they
+    are the same (``exodesign fit --repeat`` checks both, and that no file is counted twice).
+
+    Args:
+        fits: two or more fits.
+        on_disagreement: ``widen`` (default): trials that disagree are combined with the
+            between-trial spread in the covariance (random effects); ``refuse``: an error.
+
+    Returns:
+        ``(fit, consistency)``: a :class:`CorFit` with method ``combined`` (``n_points`` summed,
+        radius the weighted mean, residuals and points concatenated; its ``warnings`` carry
+        each trial's and the test's), and the :class:`Consistency` test.
+
+    Raises:
+        FitError: fewer than two fits, a fit with an undetermined component, or (``refuse``)
+            trials that disagree: the message names each trial's COR and the χ².
+    """
+    if on_disagreement not in ("widen", "refuse"):
+        raise FitError(f"on_disagreement must be 'widen' or 'refuse', got {on_disagreement!r}")
+    _check(fits)
+    covs = [_random_part(f) for f in fits]
+    centres = np.stack([np.asarray(f.centre, dtype=float) for f in fits])
+    q, _ = between_trial_variance(covs, centres)
     dof = 3 * (len(fits) - 1)
+    p_value = float(stats.chi2.sf(q, dof))
+    consistent = q <= float(stats.chi2.ppf(LEVEL, dof))
     notes = [f"trial {j + 1}: {w}" for j, f in enumerate(fits) for w in f.warnings]
-    if q > float(chdtri(dof, 1.0 - LEVEL)):
-        ratio = q / dof
-        cov = cov * ratio
+    scale = 1.0
+    between = np.zeros((3, 3))
+    if consistent:
+        centre, cov, _, weights = _pool(covs, centres)
+    else:
+        between = between_trial_covariance(covs, centres)
+        test = Consistency(q, dof, p_value, False, between, 1.0, centres)
+        if on_disagreement == "refuse":
+            raise FitError(f"the {len(fits)} trials disagree by more than their uncertainty "
+                           f"allows (chi-squared {q:.1f} on {dof} degrees of freedom, p = "
+                           f"{p_value:.2g}): {test.describe_trials()}; check the setting and "
+                           f"the cuff between trials")
+        scale = small_sample_scale(dof)
+        centre, cov, _, weights = _pool([c + between for c in covs], centres)
+        cov = cov * scale
+        sd_text = ", ".join(f"{a} {v * 1e3:.2f}" for a, v in
+                            zip("xyz", np.sqrt(np.clip(np.diag(between), 0.0, None)),
+                                strict=True))
         notes.append(f"the {len(fits)} trials disagree by more than their uncertainty allows "
-                     f"(chi-squared {q:.1f} on {dof} degrees of freedom): the covariance is "
-                     f"scaled by {ratio:.2f}; check the setting and the cuff between trials")
+                     f"(chi-squared {q:.1f} on {dof} degrees of freedom): "
+                     f"{test.describe_trials()}; the covariance holds the spread between "
+                     f"them (between-trial SD {sd_text} mm, scaled by {scale:.2f} for {dof} "
+                     f"degrees of freedom); check the setting and the cuff between trials")
     names = sorted({name for f in fits for name in f.systematic})
     systematic = {name: sum((a @ f.systematic.get(name, np.zeros(3))
                              for a, f in zip(weights, fits, strict=True)), np.zeros(3))
@@ -83,7 +225,7 @@ def combine_fits(fits: Sequence[CorFit]) -> CorFit:
     else:  # a radius without an SD: no weights to speak of
         radius, radius_sd = float(np.mean(radii)), math.nan
     first = fits[0]
-    return dataclasses.replace(
+    fit = dataclasses.replace(
         first, centre=centre, radius=radius, covariance=0.5 * (cov + cov.T),
         residuals=np.concatenate([f.residuals for f in fits]),
         points=np.vstack([f.points for f in fits]),
@@ -97,9 +239,42 @@ def combine_fits(fits: Sequence[CorFit]) -> CorFit:
         observable_basis=np.eye(3), covariance_fisher=None, quality=None,
         gauge_centre=centre.copy(), is_trial=all(f.is_trial for f in fits),
         converged=all(f.converged for f in fits), systematic=systematic)
+    return fit, Consistency(q, dof, p_value, bool(consistent), between, scale, centres)
+
+
+def combine_fits(fits: Sequence[CorFit], *, on_disagreement: Disagreement = "widen"
+                 ) -> CorFit:
+    """The combined fit of :func:`combine` (without the test)."""
+    return combine(fits, on_disagreement=on_disagreement)[0]
+
+
+def combined_verdict(fit: CorFit, consistency: Consistency, trial_verdicts: Sequence[str]
+                     ) -> tuple[str, str]:
+    """``(verdict, reason)`` of a combined fit, by the thresholds of :mod:`~.quality`.
+
+    ``unusable`` when a combined SD exceeds :data:`~.quality.UNUSABLE_SD`; ``doubtful`` when
+    the trials disagree, a combined SD exceeds :data:`~.quality.DOUBTFUL_SD` or a trial was not
+    ``good``; ``good`` otherwise.
+    """
+    max_sd = float(np.sqrt(np.max(np.diag(fit.covariance))))
+    if max_sd > UNUSABLE_SD:
+        return "unusable", (f"SD {max_sd * 1e3:.1f} mm exceeds {UNUSABLE_SD * 1e3:.0f} mm: too "
+                            f"uncertain to adjust on")
+    why = []
+    if not consistency.consistent:
+        why.append(f"the trials disagree (chi-squared {consistency.chi2:.1f} on "
+                   f"{consistency.dof} degrees of freedom)")
+    if max_sd > DOUBTFUL_SD:
+        why.append(f"SD up to {max_sd * 1e3:.1f} mm")
+    bad = [f"trial {j + 1} {v}" for j, v in enumerate(trial_verdicts) if v != "good"]
+    if bad:
+        why.append(", ".join(bad))
+    if why:
+        return "doubtful", "; ".join(why)
+    return "good", "the trials agree and the combined COR is well determined"
 
 
 def _random_part(fit: CorFit) -> FloatArray:
     """The part (3, 3), m², of a fit's covariance that a repeated trial averages down."""
     shared = sum((np.outer(g, g) for g in fit.systematic.values()), np.zeros((3, 3)))
-    return fit.covariance - shared
+    return np.asarray(fit.covariance - shared)

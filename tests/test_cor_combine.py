@@ -1,0 +1,112 @@
+"""Combining repeated trials honestly (issue 21): the consistency test and random effects."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from exodesign.cli import main
+from exodesign.cor import fit_trial
+from exodesign.cor.combine import combine
+from exodesign.exceptions import FitError
+from exodesign.simulate import simulate_trial
+from exodesign.trial import write_trial_csv
+
+CHI2_3_95 = 7.814727903251178
+
+
+@pytest.fixture(scope="module")
+def template(device):
+    fit = fit_trial(simulate_trial(device, "right", np.array([0.01, 0.0, 0.005]), seed=1,
+                                   n_samples=300), device)
+    return dataclasses.replace(fit, systematic={}, warnings=())
+
+
+def _coverage(template, m: int, spread: np.ndarray, reps: int, seed: int) -> tuple[float, float]:
+    """Share of repetitions whose 95 % ellipsoid holds the true mean COR; and without the scale."""
+    rng = np.random.default_rng(seed)
+    hits, unscaled = 0, 0
+    for _ in range(reps):
+        mu = rng.normal(size=3) * 0.01
+        fits = []
+        for _ in range(m):
+            sd = rng.uniform(0.5, 1.5, 3) * 1e-3
+            centre = mu + rng.normal(size=3) * spread + rng.normal(size=3) * sd
+            fits.append(dataclasses.replace(template, centre=centre, covariance=np.diag(sd**2)))
+        fit, test = combine(fits)
+        e = fit.centre - mu
+        d2 = float(e @ np.linalg.solve(fit.covariance, e))
+        hits += d2 <= CHI2_3_95
+        unscaled += d2 * test.scale <= CHI2_3_95
+    return hits / reps, unscaled / reps
+
+
+@pytest.mark.parametrize(("m", "spread", "low"), [
+    (2, np.full(3, 0.010), 0.92),                   # isotropic spread 10 mm, two trials
+    (3, np.full(3, 0.010), 0.92),                   # three trials
+    (3, np.array([0.017, 0.003, 0.003]), 0.88),     # a spread mostly along x
+])
+def test_random_effects_coverage_is_sane(template, m, spread, low):
+    covered, unscaled = _coverage(template, m, spread, reps=400, seed=m)
+    assert low <= covered <= 0.995, covered
+    # the small-sample scale is what brings it there: plain random effects fall short
+    assert unscaled < covered - 0.05, (unscaled, covered)
+
+
+def test_agreeing_trials_are_a_fixed_effect_combination(template):
+    rng = np.random.default_rng(7)
+    fits = [dataclasses.replace(template, centre=np.array([0.01, 0.0, 0.005])
+                                + rng.normal(size=3) * 1e-4, covariance=np.eye(3) * 1e-8)
+            for _ in range(3)]
+    fit, test = combine(fits)
+    assert test.consistent and test.scale == 1.0 and not test.between.any()
+    np.testing.assert_allclose(fit.covariance, np.eye(3) * 1e-8 / 3, rtol=1e-9)
+
+
+@pytest.fixture(scope="module")
+def apart(tmp_path_factory, device):
+    """Two clean trials whose CORs are 20 mm apart (the issue's case)."""
+    folder = tmp_path_factory.mktemp("apart")
+    out = []
+    for name, cor, seed in (("a", (10, 0, 5), 1), ("b", (30, 0, 5), 2)):
+        path = folder / f"{name}.csv"
+        write_trial_csv(simulate_trial(device, "right", np.array(cor) * 1e-3, seed=seed,
+                                       n_samples=1000), path)
+        out.append(path)
+    return out
+
+
+def test_two_trials_20_mm_apart_never_come_back_as_one_cor_within_a_millimetre(apart, capsys):
+    assert main(["fit", str(apart[0]), "--repeat", str(apart[1]), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    c = out["consistency"]
+    assert not c["consistent"] and c["model"] == "random effects" and c["dof"] == 3
+    assert c["chi2"] > 100 and c["p_value"] < 1e-6
+    assert len(c["trial_cor_mm"]) == 2
+    cov = np.array(out["cor_cov_mm2"])
+    assert np.sqrt(cov[0, 0]) > 5.0  # along the 20 mm separation
+    for trial in c["trial_cor_mm"]:  # each trial's COR is inside the combined 95 % ellipsoid
+        e = np.array(trial) - np.array(out["cor_mm"])
+        assert e @ np.linalg.solve(cov, e) <= CHI2_3_95
+    assert out["quality"]["verdict"] in ("doubtful", "unusable")
+    assert "disagree" in out["quality"]["reason"]
+
+
+def test_disagreeing_trials_can_be_refused(apart, capsys):
+    code = main(["fit", str(apart[0]), "--repeat", str(apart[1]), "--on-disagreement",
+                 "refuse"])
+    captured = capsys.readouterr()
+    assert code == 2 and captured.out == ""
+    err = captured.err.strip()
+    assert "\n" not in err and "chi-squared" in err
+    assert "trial 1 COR [10.0" in err and "trial 2 COR [30.0" in err
+
+
+def test_refuse_raises_in_python(template):
+    far = [dataclasses.replace(template, centre=np.array([x, 0.0, 0.0]),
+                               covariance=np.eye(3) * 1e-8) for x in (0.0, 0.02)]
+    with pytest.raises(FitError, match="disagree"):
+        combine(far, on_disagreement="refuse")
