@@ -83,12 +83,13 @@ def test_covariance_changes_the_expected_residual(tmp_path, fits, capsys):
                          "expected"])
     wide = _run(capsys, ["adjust", "--fit", str(tmp_path / "big.json"), "--uncertainty",
                          "expected"])
-    # E|e|² = |e_nominal|² + tr(C): the 400x covariance must show in the expected misalignment.
+    # Jensen: |e| <= E|e - d| <= sqrt(|e|² + tr C); the 400x covariance must show.
     tr = np.trace(np.array(fit["cor_cov_mm2"]))
     for out, scale in ((base, 1.0), (wide, 400.0)):
         full = out["full"]
-        assert full["expected_mm"] ** 2 == pytest.approx(full["residual_mm"] ** 2 + scale * tr,
-                                                         rel=1e-3, abs=1e-4)
+        assert full["residual_mm"] - 1e-9 <= full["expected_mm"]
+        assert full["expected_mm"] ** 2 <= full["residual_mm"] ** 2 + scale * tr + 1e-6
+    assert wide["full"]["expected_mm"] > base["full"]["expected_mm"] + 0.1
 
 
 @pytest.mark.parametrize("text,match", [

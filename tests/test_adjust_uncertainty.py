@@ -1,4 +1,4 @@
-"""COR uncertainty: expected (RMS) misalignment and the worst case over the confidence ellipsoid."""
+"""COR uncertainty: the expected and robust (percentile) plans, the ellipsoid worst case."""
 
 from __future__ import annotations
 
@@ -9,8 +9,14 @@ import pytest
 from scipy.optimize import minimize
 
 from exodesign import Device
-from exodesign.adjust import Cor, Objective, confidence_scale, recommend, worst_case_distance
-from exodesign.adjust.uncertainty import Ellipsoid, expected_distance
+from exodesign.adjust import Cor, confidence_scale, recommend, worst_case_distance
+from exodesign.adjust.uncertainty import (
+    Ellipsoid,
+    covariance_factor,
+    expected_distance,
+    normal_sample,
+    sampled_distances,
+)
 from exodesign.exceptions import AdjustmentError
 
 
@@ -64,40 +70,47 @@ def _cors(rng: np.random.Generator, k: int) -> list[Cor]:
                 covariance=_random_cov(rng, 0.002)) for _ in range(k)]
 
 
-def test_robust_convex_optimum_equals_direct_minimisation(device: Device) -> None:
-    """The LMI program's optimum equals a derivative-free minimisation of the exact worst case."""
+def _sampled(c: Cor, e: np.ndarray) -> np.ndarray:
+    """Distances ``‖e - L z_j‖`` over the objective's fixed sample, (..., K)."""
+    return sampled_distances(e, covariance_factor(c.covariance), normal_sample())
+
+
+def _cvar(d: np.ndarray, level: float) -> np.ndarray:
+    """Conditional value at risk of sampled distances (..., K) at ``level`` (RU formula)."""
+    eta = np.quantile(d, level, axis=-1)
+    return eta + np.mean(np.maximum(d - eta[..., None], 0.0), axis=-1) / (1.0 - level)
+
+
+def test_robust_continuous_plan_minimises_the_tail(device: Device) -> None:
+    """The convex program minimises the CVaR; a derivative-free search finds nothing better."""
     rng = np.random.default_rng(2)
     cors = _cors(rng, 2)
-    obj = Objective("mean", "robust", 0.9)
     adj = recommend(device, {"right": cors}, stepped=False, objective="mean",
                     uncertainty="robust", confidence=0.9)
     A = device.kcf_jacobian()["right"]
     cols = [0, 1, 2]
-    ells = [Ellipsoid.from_covariance(c.covariance, obj.kappa) for c in cors]
     lo, hi = device.lower[cols], device.upper[cols]
 
-    def f(x: np.ndarray) -> float:
-        x = np.clip(x, lo, hi)
-        return float(np.mean([worst_case_distance(A[:, cols] @ x - c.position, el.axes, el.semi)
-                              for c, el in zip(cors, ells, strict=True)]))
+    def cvar(X: np.ndarray) -> np.ndarray:
+        X = np.clip(X, lo, hi)
+        return np.mean([_cvar(_sampled(c, X @ A[:, cols].T - c.position), 0.9) for c in cors],
+                       axis=0)
 
     got = np.array([adj.full.change[n] for n in ("height", "width_right", "depth_right")])
-    assert adj.full.objective == pytest.approx(f(got), abs=1e-10)
-    res = minimize(f, rng.uniform(lo, hi), method="Nelder-Mead",
+    res = minimize(lambda x: float(cvar(x[None])[0]), rng.uniform(lo, hi), method="Nelder-Mead",
                    options={"xatol": 1e-9, "fatol": 1e-12, "maxiter": 1500})
-    assert adj.full.objective <= res.fun + 1e-9
-    # no feasible point nearby is better (all at once: one vectorised evaluation)
-    X = np.clip(got + rng.normal(size=(4000, 3)) * rng.choice([1e-6, 1e-4], (4000, 1)), lo, hi)
-    near = np.mean([worst_case_distance(X @ A[:, cols].T - c.position, el.axes, el.semi)
-                    for c, el in zip(cors, ells, strict=True)], axis=0)
-    assert near.min() >= adj.full.objective - 1e-10
+    assert float(cvar(got[None])[0]) <= res.fun + 1e-8
+    X = got + rng.normal(size=(2000, 3)) * rng.choice([1e-6, 1e-4], (2000, 1))
+    assert cvar(X).min() >= float(cvar(got[None])[0]) - 1e-8
+    # what the plan reports is the percentile itself at that setting
+    q = np.mean([np.quantile(_sampled(c, A[:, cols] @ got - c.position), 0.9) for c in cors])
+    assert adj.full.objective == pytest.approx(q, abs=1e-9)
 
 
 @pytest.mark.parametrize("uncertainty", ["expected", "robust"])
 def test_stepped_uncertainty_equals_exhaustive(device: Device, uncertainty: str) -> None:
     rng = np.random.default_rng(7)
     cors = _cors(rng, 3)
-    obj = Objective("worst", uncertainty)  # type: ignore[arg-type]
     adj = recommend(device, {"right": cors}, objective="worst", uncertainty=uncertainty)  # type: ignore[arg-type]
     grids = [np.arange(-0.03, 0.0301, 0.01), np.arange(-0.02, 0.0201, 0.005),
              np.arange(-0.02, 0.0201, 0.005)]
@@ -105,18 +118,52 @@ def test_stepped_uncertainty_equals_exhaustive(device: Device, uncertainty: str)
     A = device.kcf_jacobian()["right"][:, :3]
     values = []
     for c in cors:
-        e = dq @ A.T - c.position
-        if uncertainty == "expected":
-            values.append(expected_distance(e, np.trace(c.covariance)))
-        else:
-            values.append(worst_case_distance(e, *_axes(c, obj.kappa)))
+        d = _sampled(c, dq @ A.T - c.position)
+        values.append(d.mean(axis=-1) if uncertainty == "expected"
+                      else np.quantile(d, 0.95, axis=-1))
     best = float(np.max(values, axis=0).min())
     assert adj.full.objective == pytest.approx(best, abs=1e-12)
 
 
-def _axes(c: Cor, kappa: float) -> tuple[np.ndarray, np.ndarray]:
-    ell = Ellipsoid.from_covariance(c.covariance, kappa)
-    return ell.axes, ell.semi
+def test_expected_plan_beats_nominal_on_fresh_draws(device: Device) -> None:
+    """Judged by independent draws of the COR error, the expected plan is never worse."""
+    rng = np.random.default_rng(11)
+    differ = 0
+    for _ in range(25):
+        cov = _random_cov(rng, 0.006) + np.diag([1e-6, 1e-6, 1e-6])
+        cor = Cor(rng.uniform(-0.03, 0.03, 3), covariance=cov)
+        plans = {u: recommend(device, {"right": cor}, uncertainty=u).full  # type: ignore[arg-type]
+                 for u in ("nominal", "expected")}
+        delta = rng.multivariate_normal(np.zeros(3), cov, size=40_000)
+        A = device.kcf_jacobian()["right"]
+        mean = {}
+        for u, p in plans.items():
+            dq = np.array([p.change[a.name] for a in device.axes])
+            mean[u] = float(np.linalg.norm(A @ dq - cor.position - delta, axis=1).mean())
+        differ += plans["nominal"].setting != plans["expected"].setting
+        assert mean["expected"] <= mean["nominal"] + 2e-5  # 20 µm: the sample's own error
+    assert differ >= 3
+
+
+def test_a_plan_expected_to_harm_is_not_recommended(device: Device) -> None:
+    rng = np.random.default_rng(5)
+    stays = 0
+    for _ in range(30):  # small misalignments, large and skewed covariances
+        M = rng.normal(size=(3, 3)) * rng.choice([0.002, 0.005, 0.01])
+        cov = M @ M.T + np.diag(rng.uniform(0, 1e-7, 3))
+        cor = Cor(rng.uniform(-0.004, 0.004, 3), covariance=cov)
+        adj = recommend(device, {"right": cor})
+        before = adj.prediction_before["right"].expected
+        after = adj.plan.prediction["right"].expected
+        assert after <= before + 1e-6
+        if adj.recommended == "none":
+            stays += 1
+            assert adj.on_body.prediction["right"].expected > before
+            assert adj.instructions[0].startswith("leave every scale where it is: the on-body "
+                                                  "plan is expected to leave the right shoulder "
+                                                  "worse")
+            assert adj.to_json()["change_mm"] == {a.name: 0.0 for a in device.axes}
+    assert stays >= 1
 
 
 def test_uncertainty_needs_a_covariance(device: Device) -> None:
@@ -126,11 +173,12 @@ def test_uncertainty_needs_a_covariance(device: Device) -> None:
 
 def test_robust_is_more_cautious_near_a_bound(device: Device) -> None:
     # COR 5 mm beyond the width range, elongated along z: nominal and robust values differ,
-    # and the robust worst case is at least the nominal misalignment plus the smallest semi-axis.
+    # and the robust value is the 95th percentile of the true misalignment there.
     cov = np.diag([1e-6, 1e-6, 16e-6])
     cor = Cor(np.array([0.0, 0.0, 0.025]), covariance=cov)
     nominal = recommend(device, {"right": [cor]}, stepped=False)
     robust = recommend(device, {"right": [cor]}, stepped=False, uncertainty="robust")
-    k = confidence_scale(0.95)
     assert nominal.full.objective == pytest.approx(0.005, abs=1e-9)
-    assert robust.full.objective == pytest.approx(0.005 + 4e-3 * k, abs=1e-8)
+    delta = np.random.default_rng(0).multivariate_normal(np.zeros(3), cov, size=200_000)
+    p95 = np.quantile(np.linalg.norm(np.array([0.0, 0.0, 0.005]) - delta, axis=1), 0.95)
+    assert robust.full.objective == pytest.approx(p95, rel=0.02)

@@ -18,6 +18,7 @@ import numpy.typing as npt
 from exodesign.adjust.objective import TIE_BAND, TIE_TOL, Objective
 from exodesign.adjust.program import Stage, build_adjustment_problem
 from exodesign.adjust.targets import SideTargets
+from exodesign.adjust.uncertainty import covariance_factor
 from exodesign.device import Side
 from exodesign.device.kinematics import Linearisation
 from exodesign.exceptions import SolverError
@@ -47,7 +48,8 @@ class ConvexResult(NamedTuple):
 
 def _problem(n: int, n_cors: Mapping[Side, int], objective: Objective, hold: bool,
              stage: Stage) -> cp.Problem:
-    key = (n, tuple(n_cors.items()), objective.aggregate, objective.uncertainty, hold, stage)
+    key = (n, tuple(n_cors.items()), objective.aggregate, objective.uncertainty,
+           objective.confidence if objective.uncertainty == "robust" else None, hold, stage)
     if key not in _PROBLEMS:
         _PROBLEMS[key] = build_adjustment_problem(n, n_cors, objective, hold=hold, stage=stage)
     return _PROBLEMS[key]
@@ -80,17 +82,17 @@ def _fill(problem: cp.Problem, lin: Linearisation, targets: Mapping[Side, SideTa
     for side, t in targets.items():
         J = lin.jacobian[side]
         o = lin.origin[side]
-        ells = objective.ellipsoids(t) if objective.uncertainty == "robust" else None
+        factors = None
+        if objective.uncertainty != "nominal":
+            assert t.cov is not None
+            factors = covariance_factor(t.proj @ t.cov @ t.proj.transpose(0, 2, 1))
         for k in range(t.n_cors):
             name = f"{side}_{k}"
             P = t.proj[k]
             p[f"A_{name}"].value = P @ J
             p[f"m_{name}"].value = MM * (P @ (t.h[0, k] - o))
-            if objective.uncertainty == "expected":
-                assert t.cov is not None
-                p[f"sd_{name}"].value = np.array([MM * np.sqrt(max(np.trace(t.cov[k]), 0.0))])
-            if ells is not None:
-                p[f"L_{name}"].value = MM * ells[k].factor
+            if factors is not None:
+                p[f"L_{name}"].value = MM * factors[k]
             if held_origin is not None:
                 H = t.hold[k]
                 p[f"H_{name}"].value = H @ J

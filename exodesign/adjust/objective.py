@@ -4,9 +4,13 @@ Per COR ``k`` of a side the value is the distance between the KCF origin ``o`` a
 ``h_k`` (observable part ``P_k`` only), in one of three senses:
 
 * ``nominal``: ``‖P_k (o - h_k)‖``;
-* ``expected``: the root-mean-square misalignment ``√(‖P_k (o - h_k)‖² + tr P_k Σ_k P_k)``;
-* ``robust``: the worst case over the COR's confidence ellipsoid
-  (:mod:`~exodesign.adjust.uncertainty`).
+* ``expected``: the expected true misalignment ``E‖P_k (o - h_k) - δ‖``, ``δ ~ N(0, P Σ_k P)``;
+* ``robust``: its ``confidence`` quantile (the 95th percentile by default): the tail of the
+  true misalignment.
+
+Both are means and quantiles over one fixed sample of ``δ``
+(:func:`~exodesign.adjust.uncertainty.normal_sample`), so every setting and every solver sees
+the same function.
 
 A side's value aggregates its CORs (segment CORs, a migrating COR) and the objective aggregates the
 sides, both by the same rule: ``rms`` (root-mean-square, the default), ``mean`` or ``worst``
@@ -30,8 +34,13 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.adjust.targets import SideTargets
-from exodesign.adjust.uncertainty import Ellipsoid, confidence_scale, expected_distance
-from exodesign.adjust.uncertainty import worst_case_distance as _worst_case
+from exodesign.adjust.uncertainty import (
+    Ellipsoid,
+    confidence_scale,
+    covariance_factor,
+    normal_sample,
+    sampled_distances,
+)
 from exodesign.device import Side
 from exodesign.exceptions import AdjustmentError
 from exodesign.typing import FloatArray
@@ -55,9 +64,9 @@ class Objective:
     Attributes:
         aggregate: ``rms`` (root-mean-square), ``mean`` or ``worst`` over a side's CORs and
             over the sides.
-        uncertainty: ``nominal``, ``expected`` (RMS over the COR's covariance) or ``robust``
-            (worst case over its confidence ellipsoid).
-        confidence: probability content of the confidence ellipsoid (``robust`` only).
+        uncertainty: ``nominal``, ``expected`` (the expected true misalignment under the COR's
+            covariance) or ``robust`` (its ``confidence`` quantile).
+        confidence: the quantile ``robust`` minimises (0.95: the 95th percentile).
     """
 
     aggregate: Aggregate = "rms"
@@ -113,13 +122,11 @@ class Objective:
         if self.uncertainty == "nominal":
             return np.sqrt(np.einsum("...i,...i->...", e, e))
         assert t.cov is not None
+        cov = np.einsum("kij,kjl,kml->kim", t.proj, t.cov, t.proj)
+        d = sampled_distances(e, covariance_factor(cov)[None, :, None], normal_sample())
         if self.uncertainty == "expected":
-            tr = np.einsum("kij,kji->k", t.proj, t.cov @ t.proj)
-            return expected_distance(e, tr[None, :, None])
-        ell = self.ellipsoids(t)
-        axes = np.stack([x.axes for x in ell])[None, :, None]
-        semi = np.stack([x.semi for x in ell])[None, :, None]
-        return _worst_case(e, axes, semi)
+            return np.asarray(d.mean(axis=-1))
+        return np.asarray(np.quantile(d, self.confidence, axis=-1))
 
     def reduce(self, values: FloatArray, axis: int) -> FloatArray:
         """Aggregate ``values`` along ``axis`` by this objective's rule (rms, mean, worst)."""

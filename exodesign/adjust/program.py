@@ -12,9 +12,11 @@ program is posed in millimetres so that solver tolerances mean micrometres)
     t_{s,k} \ge \| A_{s,k} z - m_{s,k} \|
 
 with ``A_{s,k} = P_k J_s`` and ``m_{s,k} = 1000 P_k (h_k - o_s)`` (``P_k`` the projector on the
-COR's observable directions). The ``expected`` variant appends ``√tr Σ_k`` to the vector under the
-norm; the ``robust`` one replaces the norm by the ellipsoid LMI of
-:mod:`~exodesign.adjust.uncertainty`.
+COR's observable directions). The ``expected`` variant replaces the norm by the mean of
+``‖A z - m - L z_j‖`` over the fixed normal sample ``z_j`` of
+:func:`~exodesign.adjust.uncertainty.normal_sample` (``L Lᵀ = P Σ_k P``, mm); the ``robust`` one
+by the conditional value at risk of those distances at the confidence level,
+``min_η η + Σ_j max(0, d_j − η) / ((1 − α) K)`` (a convex upper bound on their ``α`` quantile).
 Partly observable CORs held fixed add ``H_{s,k} z = g_{s,k}`` (no motion along unobservable
 directions).
 
@@ -23,9 +25,9 @@ squared side values plus a tiny weighted ``‖z + z₀‖²`` (``z₀`` the chan
 sequential method: the smallest total change wins; :mod:`~exodesign.adjust.objective`).
 
 Parameters (``problem.param_dict``; all in mm / mm per milli-unit): ``lower``, ``upper`` (n,);
-per side ``s`` and COR ``k``: ``A_s_k`` (3, n), ``m_s_k`` (3,); ``expected``: ``sd_s_k`` (1,);
-``robust``: ``L_s_k`` (3, 3); held CORs: ``H_s_k`` (3, n), ``g_s_k`` (3,); ``tiebreak``:
-``bound`` (), ``reg`` (n,) and ``reg_offset`` (n,) (``reg ⊙ z₀``). The decision variable is
+per side ``s`` and COR ``k``: ``A_s_k`` (3, n), ``m_s_k`` (3,); ``expected`` and ``robust``:
+``L_s_k`` (3, 3); held CORs: ``H_s_k`` (3, n), ``g_s_k`` (3,); ``tiebreak``: ``bound`` (),
+``reg`` (n,) and ``reg_offset`` (n,) (``reg ⊙ z₀``). The decision variable is
 ``problem.var_dict["z"]``.
 """
 
@@ -38,6 +40,7 @@ import cvxpy as cp
 import numpy as np
 
 from exodesign.adjust.objective import Objective
+from exodesign.adjust.uncertainty import normal_sample
 from exodesign.device import Side
 
 Stage = Literal["primary", "tiebreak"]
@@ -50,21 +53,17 @@ def _cor_term(name: str, z: cp.Variable, n: int, objective: Objective,
     e = A @ z - m
     if objective.uncertainty == "nominal":
         return cp.norm(e, 2)
-    if objective.uncertainty == "expected":
-        sd = cp.Parameter(1, name=f"sd_{name}", nonneg=True)
-        return cp.norm(cp.hstack([e, sd]), 2)
     L = cp.Parameter((3, 3), name=f"L_{name}")
-    tau = cp.Variable(name=f"tau_{name}")
-    lam = cp.Variable(name=f"lam_{name}", nonneg=True)
-    row = cp.reshape(e, (1, 3), order="C")
-    col = cp.reshape(e, (3, 1), order="C")
-    lmi = cp.bmat([
-        [cp.reshape(tau - lam, (1, 1), order="C"), np.zeros((1, 3)), row],
-        [np.zeros((3, 1)), lam * np.eye(3), -L.T],
-        [col, -L, tau * np.eye(3)],
-    ])
-    constraints.append(lmi >> 0)
-    return tau
+    sample = normal_sample()
+    k = sample.shape[0]
+    spread = cp.reshape(e, (3, 1), order="C") @ np.ones((1, k)) - L @ sample.T
+    d = cp.norm(spread, 2, axis=0)
+    if objective.uncertainty == "expected":
+        return cp.sum(d) / k
+    eta = cp.Variable(name=f"eta_{name}")
+    tail = cp.Variable(name=f"cvar_{name}", nonneg=True)  # epigraph: a known-sign value
+    constraints.append(tail >= eta + cp.sum(cp.pos(d - eta)) / ((1.0 - objective.confidence) * k))
+    return tail
 
 
 def build_adjustment_problem(n_axes: int, n_cors: Mapping[Side, int], objective: Objective,

@@ -1,12 +1,22 @@
-r"""The COR's uncertainty in the adjustment: expected and worst-case misalignment.
+r"""The COR's uncertainty in the adjustment: the true misalignment's distribution.
 
 A COR estimate ``c`` with covariance ``Σ`` (m²) leaves the true misalignment after an adjustment
-uncertain: with ``e`` the nominal misalignment vector (torso frame) the true one is ``e - δ``,
-``δ ~ N(0, Σ)``.
+uncertain: with ``e`` the nominal misalignment vector (torso frame) the true one is ``‖e - δ‖``,
+``δ ~ N(0, Σ)``. The plans of ``recommend`` use it through a fixed sample of ``δ``
+(:func:`normal_sample`: :data:`SAMPLE_SIZE` scrambled Sobol points mapped to a standard normal,
+seeded, the same for every call, so plans are reproducible and every solver sees one function):
 
-* **Expected** (root-mean-square) misalignment, exact for any distribution with that covariance:
+* **expected**: the mean of ``‖e - L z_j‖`` over the sample (``L Lᵀ = Σ``): the expected true
+  misalignment, which the ``expected`` plan minimises. (The root-mean-square
+  ``√(‖e‖² + tr Σ)`` of :func:`expected_distance` differs from ``‖e‖`` by a constant and
+  would choose the nominal plan.)
+* **robust**: the ``confidence`` quantile of ``‖e - L z_j‖`` over the sample: the tail of the
+  true misalignment (its 95th percentile by default), which the ``robust`` plan minimises on
+  the notches; on continuous axes the convex program minimises the conditional value at risk
+  at that level (the mean of the worst 5 %, a convex upper bound on the percentile; Rockafellar
+  & Uryasev 2000) and the percentile is reported.
 
-  .. math:: \sqrt{E\|e - δ\|^2} = \sqrt{\|e\|^2 + \operatorname{tr} Σ}.
+Also here, for reference and for callers who want a guarantee over a region:
 
 * **Worst case over the confidence ellipsoid** ``E = {δ : δᵀ Σ⁻¹ δ ≤ κ²}``, with
   ``κ² = χ²₃(level)`` (a 95 % region of a 3-D Gaussian has ``κ = 2.80``). In the principal axes of
@@ -36,6 +46,39 @@ from exodesign.exceptions import AdjustmentError
 from exodesign.typing import FloatArray
 
 _BISECTIONS = 110
+SAMPLE_SIZE = 512
+"""Draws of the COR error in the plans' objective (a power of two: a balanced Sobol set)."""
+SAMPLE_SEED = 20261220
+"""Seed of the scrambled Sobol sample."""
+_SAMPLES: dict[int, FloatArray] = {}
+
+
+def normal_sample(n: int = SAMPLE_SIZE) -> FloatArray:
+    """``n`` (a power of two) standard normal 3-vectors (n, 3): seeded scrambled Sobol points."""
+    if n not in _SAMPLES:
+        from scipy import stats
+        from scipy.stats import qmc
+
+        u = qmc.Sobol(d=3, scramble=True, seed=SAMPLE_SEED).random_base2(int(math.log2(n)))
+        _SAMPLES[n] = np.asarray(stats.norm.ppf(np.clip(u, 1e-12, 1 - 1e-12)), dtype=float)
+    return _SAMPLES[n]
+
+
+def covariance_factor(cov: npt.ArrayLike) -> FloatArray:
+    """``L`` with ``L Lᵀ = Σ`` for (..., 3, 3) covariances (eigen-decomposition: PSD-safe)."""
+    w, u = np.linalg.eigh(np.asarray(cov, dtype=float))
+    return np.asarray(u * np.sqrt(np.clip(w, 0.0, None))[..., None, :])
+
+
+def sampled_distances(e: npt.ArrayLike, factor: npt.ArrayLike, sample: FloatArray) -> FloatArray:
+    """``‖e - L z_j‖`` for misalignments ``e`` (..., 3) m, ``L`` (..., 3, 3), draws (K, 3).
+
+    Returns:
+        (..., K) distances, m.
+    """
+    ea = np.asarray(e, dtype=float)
+    delta = np.einsum("...ij,kj->...ki", np.asarray(factor, dtype=float), sample)
+    return np.asarray(np.linalg.norm(ea[..., None, :] - delta, axis=-1))
 
 
 def confidence_scale(level: float) -> float:

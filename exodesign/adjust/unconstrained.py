@@ -1,14 +1,14 @@
 r"""The unconstrained optimum (no range limits) in closed form, for the common case.
 
 "How much more travel would the best setting need?" is answered by the optimum without bounds.
-For a prismatic device, one fully observable COR per side (``nominal`` or ``expected``) and at
+For a prismatic device, one fully observable COR per side (``nominal`` objective) and at
 most one shared axis it needs no solver. For a fixed change ``x`` of the shared axis each side's
 own axes remove the part of the misalignment in their span (weighted least norm), leaving
 
-.. math:: r_s(x)^2 = \|u_s - v_s x\|^2 + σ_s^2, \qquad u_s = (I - Π_s) b_s,\ v_s = (I - Π_s) a_s,
+.. math:: r_s(x)^2 = \|u_s - v_s x\|^2, \qquad u_s = (I - Π_s) b_s,\ v_s = (I - Π_s) a_s,
 
 with ``Π_s`` the projector on the span of the side's own Jacobian columns, ``b_s`` the
-misalignment, ``a_s`` the shared column and ``σ_s² = tr Σ`` for ``expected`` (0 otherwise). The
+misalignment and ``a_s`` the shared column. The
 objective ``agg(r_R, r_L)`` is convex in ``x`` and its minimisers lie between the sides' own
 minimisers ``x_s = u_s·v_s / |v_s|²``; a golden-section search finds the minimum, bisection the
 ends of its tie interval, and the sum of squares ``Σ r_s²`` (a quadratic) picks the tie-break
@@ -72,11 +72,12 @@ def unconstrained_optimum(lin: Linearisation, targets: Mapping[Side, SideTargets
     Args:
         lin: origins and Jacobians at the current setting (a prismatic device: exact).
         targets: side → one shoulder's targets.
-        objective: the objective (``robust`` is out of scope).
+        objective: the objective (``nominal`` only: ``expected`` and ``robust`` are left to the
+            convex program).
         split: the movable axes, split by side.
         ranges: (n,) axis ranges, SI, weighting the least-norm choice among ties.
     """
-    if objective.uncertainty == "robust" or len(split.shared) > 1:
+    if objective.uncertainty != "nominal" or len(split.shared) > 1:
         return None
     if any(t.n_cors != 1 or t.partial for t in targets.values()):
         return None
@@ -88,9 +89,6 @@ def unconstrained_optimum(lin: Linearisation, targets: Mapping[Side, SideTargets
         J = lin.jacobian[s]
         b = t.h[0, 0] - lin.origin[s]
         sd2 = 0.0
-        if objective.uncertainty == "expected":
-            assert t.cov is not None
-            sd2 = float(np.trace(t.cov[0]))
         A = J[:, own] * w[own]
         pinv = np.linalg.pinv(A, rcond=1e-12)
         proj = A @ pinv

@@ -13,8 +13,8 @@ instructions, updated at every refit.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
-import warnings
 from pathlib import Path
 from typing import Any
 
@@ -57,8 +57,12 @@ def register(sub: Any) -> None:
     p.add_argument("--port", type=port, default=None,
                    help="port of the live view (default: 7000 or the next free)")
     p.add_argument("--html", type=Path, default=None, metavar="OUT",
-                   help="at the end, write the fit's scene as a self-contained HTML file "
+                   help="at the end, write the final scene of the live view (fit, 95%% "
+                   "ellipsoid, recommended KCF, instructions) as a self-contained HTML file "
                    "(checked before following; the output policy applies)")
+    p.add_argument("--accept-unusable", action="store_true",
+                   help="recommend a setting even when the final fit's verdict is 'unusable' "
+                   "(by default that is refused, exit 2, after the final fit is printed)")
     add_force_flag(p)
     add_device_flag(p)
     add_json_flag(p)
@@ -71,20 +75,30 @@ def _progress(update: Any) -> str:
                f"{update.error}"[:160]
     out = update.fit.to_json()
     cor = ", ".join("-" if v is None else f"{v:.1f}" for v in out["cor_mm"])
-    sd = max((v for v in out["cor_sd_mm"] if v is not None), default=float("nan"))
+    sds = [v for v in out["cor_sd_mm"] if v is not None and math.isfinite(v)]
+    sd = f"SD <= {max(sds):.2f} mm" if sds else "SD not determined"
     mis = out.get("misalignment_mm")
     shown = "not determined" if mis is None else f"{mis:.1f} mm"
+    verdict = out.get("quality", {}).get("verdict")
     return (f"{update.elapsed:6.1f} s  {update.n_samples:6d} samples  COR [{cor}] mm  "
-            f"SD <= {sd:.2f} mm  misalignment {shown}")
+            f"{sd}  misalignment {shown}" + (f"  {verdict}" if verdict else ""))
+
+
+def final_line(fit_json: dict[str, Any]) -> str:
+    """``final fit: COR [..] mm, SD [..] mm from N samples; verdict good (reason)``."""
+    cor = ", ".join("null" if v is None else f"{v:.2f}" for v in fit_json["cor_mm"])
+    sd = ", ".join("n/a" if v is None else f"{v:.2f}" for v in fit_json["cor_sd_mm"])
+    q = fit_json.get("quality")
+    verdict = f"; verdict {q['verdict']} ({q['reason']})" if q else "; no verdict"
+    return f"final fit: COR [{cor}] mm, SD [{sd}] mm from {fit_json['n_points']} samples{verdict}"
 
 
 def run(args: argparse.Namespace) -> int:
     """Follow the log, then print the final fit and recommendation."""
     from exodesign.adjust import recommend
     from exodesign.cor import fit_trial
-    from exodesign.exceptions import TrialError
+    from exodesign.exceptions import AdjustmentError, TrialError
     from exodesign.files import Outputs
-    from exodesign.trial import TrialWarning
     from exodesign.trial.follow import LogFollower, follow
 
     # The log may appear once recording starts, but its folder must be there.
@@ -105,12 +119,14 @@ def run(args: argparse.Namespace) -> int:
         from exodesign.exceptions import ExodesignError
         from exodesign.viz.scenes.live import LiveView, session_scene
 
+        why = None
         try:
-            plan = recommend(device, {args.side: fit}, setting)
-        except ExodesignError:
-            plan = None
+            plan = recommend(device, {args.side: fit}, setting,
+                             accept_unusable=args.accept_unusable)
+        except ExodesignError as exc:
+            plan, why = None, str(exc)
         scene = session_scene(device, args.side, fit, setting, plan,
-                              f"{title} ({fit.n_points} samples)")
+                              f"{title} ({fit.n_points} samples)", why)
         if live:
             live[0].update(scene)
         else:
@@ -134,27 +150,29 @@ def run(args: argparse.Namespace) -> int:
         sys.stderr.write("\n")
     info("exodesign session: " + ("interrupted; " if interrupted else "the log stopped "
                                   "growing; ") + "final fit")
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", TrialWarning)
-        trial = follower.read()
-        fit = fit_trial(trial, device)
+    trial = follower.read()
+    fit = fit_trial(trial, device)
+    fit_json = fit.to_json()
     try:
-        adj = recommend(device, {args.side: fit}, setting)
+        adj = recommend(device, {args.side: fit}, setting, accept_unusable=args.accept_unusable)
+    except AdjustmentError:
+        if not args.json:
+            print(final_line(fit_json))
+        raise
     finally:
         if live:
             live[0].stop()
     out = adj.to_json()
-    out["warnings"] = [str(w.message) for w in caught if issubclass(w.category, TrialWarning)] \
-        + list(fit.warnings) + out["warnings"]
-    out["fit"] = fit.to_json()
+    out["warnings"] = list(follower.warnings) + list(fit.warnings) \
+        + out["warnings"]
+    out["fit"] = fit_json
     out["interrupted"] = interrupted
     if staged is not None:
-        from exodesign.viz.scenes.fit import fit_scene
+        from exodesign.viz.scenes.live import session_scene
 
-        scene = fit_scene(device, args.side, fit.points, fit.centre, fit.radius, setting=setting,
-                          recommended_setting=adj.setting,
-                          title=f"{args.follow.name}: COR fit, {args.side} arm, "
-                                f"{fit.n_points} points (session)", notes=out["warnings"])
+        scene = session_scene(device, args.side, fit, setting, adj,
+                              f"{args.follow.name}: COR fit, {args.side} arm, {fit.n_points} "
+                              f"samples (session)", warnings=out["warnings"])
         with outputs:
             scene.write_html(staged)
             outputs.commit()
@@ -166,7 +184,6 @@ def run(args: argparse.Namespace) -> int:
 
     for w in out["warnings"]:
         info(f"warning: {w}")
-    cor = ", ".join("null" if v is None else f"{v:.2f}" for v in out["fit"]["cor_mm"])
-    print(f"COR [{cor}] mm from {fit.n_points} samples")
     print(_text(out))
+    print(final_line(fit_json))
     return 0

@@ -43,6 +43,8 @@ class LogFollower:
         self.device = device if device is not None else Device.default()
         self.drop_invalid = drop_invalid
         self.size = -1
+        self.warnings: list[str] = []
+        """The reader's warnings of the last :meth:`read` (dropped rows, ...)."""
 
     def grown(self) -> bool:
         """Whether the file is larger than when last read (records the new size)."""
@@ -61,6 +63,8 @@ class LogFollower:
     def read(self) -> Trial:
         """The trial from the log's complete lines so far.
 
+        The reader's warnings are kept in :attr:`warnings` (not shown while following).
+
         Raises:
             TrialError: as :func:`~exodesign.trial.logmap.read_log` (too few samples yet,
                 a bad row, ...).
@@ -77,10 +81,12 @@ class LogFollower:
             line = raw[: exc.start].count(b"\n") + 1
             raise TrialError(f"line {line}: not UTF-8 text (byte {raw[exc.start]:#04x})",
                              path=str(self.path)) from None
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            return parse_log(text, self.log_map, source=str(self.path), side=self.side,
-                             device=self.device, drop_invalid=self.drop_invalid)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            trial = parse_log(text, self.log_map, source=str(self.path), side=self.side,
+                              device=self.device, drop_invalid=self.drop_invalid)
+        self.warnings = [str(w.message) for w in caught]
+        return trial
 
 
 @dataclass

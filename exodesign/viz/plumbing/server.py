@@ -46,10 +46,32 @@ class _PageHandler(tornado.web.RequestHandler):
         self.write(self.page)
 
 
-def viewer_page(scene: Scene) -> str:
-    """The viewer page of meshcat (it connects back over a websocket), with the legend."""
+class QuietWebSocketHandler(WebSocketHandler):  # type: ignore[misc]
+    """meshcat's websocket handler without its ``opened:``/``closed:`` lines on stderr.
+
+    Those lines would land in the middle of a session's progress line; the handler does the
+    same as meshcat's otherwise (the bridge's pool, the scene sent on open).
+    """
+
+    def open(self) -> None:
+        self.bridge.websocket_pool.add(self)
+        self.bridge.send_scene(self)
+
+    def on_close(self) -> None:
+        self.bridge.websocket_pool.discard(self)
+
+
+def _quiet_log(handler: Any) -> None:
+    """Tornado's request log, off: a live view must not write to the terminal it shares."""
+
+
+def viewer_page(scene: Scene, *, legend: bool = True) -> str:
+    """The viewer page of meshcat (it connects back over a websocket), with the legend.
+
+    ``legend=False``: without it (a live view brings its own, which it refreshes).
+    """
     index = (Path(VIEWER_ROOT) / "index.html").read_text(encoding="utf-8")
-    return decorate(index, scene.title, scene.legend, scene.notes)
+    return decorate(index, scene.title, scene.legend, scene.notes, with_legend=legend)
 
 
 def _bind(port: int | None) -> list[socket.socket]:
@@ -92,8 +114,8 @@ class LiveServer:
             (r"/static/", _PageHandler, {"page": viewer_page(scene)}),
             (r"/static/index.html", _PageHandler, {"page": viewer_page(scene)}),
             (r"/static/(.*)", StaticFileHandlerNoCache, {"path": VIEWER_ROOT}),
-            (r"/", WebSocketHandler, {"bridge": window.bridge}),
-        ])
+            (r"/", QuietWebSocketHandler, {"bridge": window.bridge}),
+        ], log_function=_quiet_log)
         self._sockets = _bind(port)
         self.port: int = int(self._sockets[0].getsockname()[1])
         self._loop: asyncio.AbstractEventLoop | None = None

@@ -22,7 +22,7 @@ from exodesign.viz.palette import COR, LegendEntry, hex_int
 from exodesign.viz.plumbing._meshcat import mg, walk
 from exodesign.viz.plumbing.framing import ROOT, frame
 from exodesign.viz.plumbing.server import LiveServer, viewer_page
-from exodesign.viz.plumbing.static import decorate, legend_html
+from exodesign.viz.plumbing.static import legend_html
 from exodesign.viz.scenes.scene import Scene
 
 CHI2_3_95 = 7.815
@@ -94,7 +94,7 @@ class LiveView:
         self._bridge = scene.vis.window.bridge
         self._lock = threading.Lock()
         self.legend = legend_html(scene.title, scene.legend, scene.notes)
-        page = decorate(viewer_page(scene), scene.title, [], [], with_legend=False)
+        page = viewer_page(scene, legend=False)  # one legend: the live one below
         cut = page.rfind("</body>")
         self.page = page[:cut] + f'<div id="exodesign-live">{self.legend}</div>\n{_POLL}\n' \
             + page[cut:]
@@ -144,15 +144,18 @@ class LiveView:
 
 
 def session_scene(device: Any, side: Any, fit: Any, setting: Any, plan: Any | None,
-                  title: str) -> Scene:
+                  title: str, why_no_plan: str | None = None,
+                  warnings: tuple[str, ...] | list[str] = ()) -> Scene:
     """The scene of one refit: the fit and its 95 % ellipsoid, and a plan's "after" device.
 
-    The plan's instructions go into the legend.
+    The plan's instructions go into the legend (then ``warnings``); without a plan,
+    ``why_no_plan`` says why.
     """
     from exodesign.viz.scenes.fit import fit_scene
 
     notes = list(plan.instructions) if plan is not None else \
-        ["no recommendation yet (the COR is not fully observable)"]
+        [f"no recommendation: {why_no_plan or 'the COR is not fully observable'}"]
+    notes += [f"warning: {w}" for w in warnings]
     scene = fit_scene(device, side, fit.points, fit.centre, fit.radius, setting=setting,
                       recommended_setting=None if plan is None else plan.setting, title=title,
                       notes=notes)
