@@ -103,7 +103,8 @@ def run(mc: int) -> str:
     for p in PLANS:
         lines.append(_row(p, np.array(after[p]), b, extra[p]))
     diff = {p: (np.array(after[p]) - np.array(after["nominal"])) * 1e3 for p in PLANS[1:]}
-    lines += ["", "Paired against nominal (mm, plan minus nominal; negative is better): " + "; ".join(
+    lines += ["", "Paired against nominal (mm, plan minus nominal; negative is better): "
+              + "; ".join(
         f"{p} mean {d.mean():+.3f} ± {d.std(ddof=1) / np.sqrt(d.size):.3f}, better in "
         f"{100 * np.mean(d < -1e-6):.1f} %, worse in {100 * np.mean(d > 1e-6):.1f} %"
         for p, d in diff.items()) + "."]

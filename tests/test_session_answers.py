@@ -8,11 +8,11 @@ import types
 
 import numpy as np
 import tornado.websocket
+from test_session import MAP, Recorder
 
 from exodesign.cli import main
 from exodesign.cli.cmd_session import _progress
 from exodesign.trial import follow as follow_module
-from test_session import MAP, Recorder
 
 
 def _replay(tmp_path, monkeypatch, name="live.csv"):

@@ -54,10 +54,12 @@ class QuietWebSocketHandler(WebSocketHandler):  # type: ignore[misc]
     """
 
     def open(self) -> None:
+        """Join the bridge's pool and receive the scene."""
         self.bridge.websocket_pool.add(self)
         self.bridge.send_scene(self)
 
     def on_close(self) -> None:
+        """Leave the bridge's pool."""
         self.bridge.websocket_pool.discard(self)
 
 
