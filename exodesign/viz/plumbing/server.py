@@ -46,7 +46,7 @@ class _PageHandler(tornado.web.RequestHandler):
         self.write(self.page)
 
 
-class QuietWebSocketHandler(WebSocketHandler):  # type: ignore[misc]
+class QuietWebSocketHandler(WebSocketHandler):
     """meshcat's websocket handler without its ``opened:``/``closed:`` lines on stderr.
 
     Those lines would land in the middle of a session's progress line; the handler does the
