@@ -84,8 +84,8 @@ def test_text_report_figures_and_progress(capsys: pytest.CaptureFixture[str],
                          "--figures", str(tmp_path / "figs"),
                          "--save-population", str(tmp_path / "p.csv"))
     assert code == 0
-    assert "accommodated now:" in out and "redesign for 90 %" in out
-    assert "\r[" in err and "100.0%" in err and "done" not in out   # the bar: stderr only
+    assert "current ranges:" in out and "redesign for 90 %" in out
+    assert "\r" in err and "100%|" in err and "done" not in out   # the bar (tqdm): stderr only
     names = sorted(p.name for p in (tmp_path / "figs").iterdir())
     assert names == ["accommodation_curves.png", "cor_cloud.png", "pareto_front.png"]
     assert read_population_csv(tmp_path / "p.csv").n_subjects == 120

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -31,6 +29,7 @@ from exodesign.cli._common import (
     setting_display,
     setting_from_display,
 )
+from exodesign.cli.progress import ProgressBar
 from exodesign.files import Outputs
 from exodesign.population import (
     Population,
@@ -159,34 +158,6 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-class _Bar:
-    """A progress bar redrawn in place on stderr, when stderr is a terminal.
-
-    Off under ``--json`` and when stderr is not a terminal (logs, pipes), so that an error
-    stays the one line on stderr. On an error the bar is erased before the message.
-    """
-
-    def __init__(self, enabled: bool) -> None:
-        self.enabled = enabled and sys.stderr.isatty()
-        self.start = time.monotonic()
-        self.drawn = False
-
-    def __call__(self, frac: float, what: str) -> None:
-        if not self.enabled:
-            return
-        f = min(max(frac, 0.0), 1.0)
-        filled = round(30 * f)
-        sys.stderr.write(f"\r[{'#' * filled}{'.' * (30 - filled)}] {f * 100:5.1f}% "
-                         f"{what:<32.32} {time.monotonic() - self.start:6.1f} s")
-        sys.stderr.flush()
-        self.drawn = True
-
-    def close(self, ok: bool) -> None:
-        if self.drawn:
-            sys.stderr.write("\n" if ok else "\r\x1b[K")
-            sys.stderr.flush()
-
-
 def _population(args: argparse.Namespace) -> Population:
     if args.ansur and args.file is not None:
         raise CommandLineError("study: give either FILE or --ansur, not both")
@@ -274,7 +245,7 @@ def _run(args: argparse.Namespace, device: Any, outputs: Outputs,
             raise CommandLineError(f"study: --axis-weight: unknown axis {unknown[0]!r}; axes "
                                    f"are {', '.join(device.axis_names)}")
         weights = np.array([args.axis_weight.get(n, 1.0) for n in device.axis_names])
-    bar = _Bar(enabled=not args.json)
+    bar = ProgressBar(enabled=not args.json)
     ok = False
     try:
         study = run_study(device, pop, args.tolerance_mm * 1e-3, args.target,
@@ -316,22 +287,47 @@ def _run(args: argparse.Namespace, device: Any, outputs: Outputs,
     return 0
 
 
+def _shares(s: dict[str, Any], suffix: str) -> str:
+    """``95.1 % with the full plan (device off where needed), 23.8 % on-body; 71.3 % ...``."""
+    full = s[f"accommodated_fraction{suffix}"] * 100
+    body = s[f"accommodated_fraction_on_body{suffix}"] * 100
+    doff = s[f"needs_doffing_fraction{suffix}"] * 100
+    return (f"{full:.1f} % with the full plan (the device taken off where needed), "
+            f"{body:.1f} % with the on-body plan alone; {doff:.1f} % need the device taken off")
+
+
+def _after(a: dict[str, Any], b: dict[str, Any]) -> str:
+    return (f"on-body mean {a['mean']:.1f}, median {a['p50']:.1f}, p95 {a['p95']:.1f} mm; "
+            f"full mean {b['mean']:.1f}, median {b['p50']:.1f}, p95 {b['p95']:.1f} mm")
+
+
+def what_if_sentences(changes: dict[str, Any], units: dict[str, str]) -> list[str]:
+    """The what-ifs applied, one sentence each (``width_right in notches of 2.5 mm``)."""
+    out = [f"{name} in notches of {v:g} {units.get(name, 'mm')}"
+           for name, v in changes.get("step_mm", {}).items()]
+    out += [f"{name} adjustable while the device is worn" for name in changes.get("on_body", [])]
+    out += [f"{name} ranging from {lo:+g} to {hi:+g} {units.get(name, 'mm')}"
+            for name, (lo, hi) in changes.get("range_mm", {}).items()]
+    return out
+
+
 def _text(s: dict[str, Any]) -> str:
     p = s["population"]
     lines = [f"population: {p['n_subjects']} subjects, {p['n_shoulders']} shoulders "
              f"({p['source']})",
-             f"device {s['device']}, tolerance {s['tolerance_mm']:g} mm",
-             f"accommodated now: {s['accommodated_fraction'] * 100:.1f} % "
-             f"({s['n_accommodated']} subjects); on-body only "
-             f"{s['accommodated_fraction_on_body'] * 100:.1f} %, "
-             f"{s['needs_doffing_fraction'] * 100:.1f} % need the device taken off"]
-    after = s["misalignment_after_mm"]
-    lines.append(f"misalignment after adjustment (worse shoulder): on-body mean "
-                 f"{after['on_body']['mean']:.1f}, median {after['on_body']['p50']:.1f}, p95 "
-                 f"{after['on_body']['p95']:.1f} mm; full mean {after['full']['mean']:.1f}, "
-                 f"median {after['full']['p50']:.1f}, p95 {after['full']['p95']:.1f} mm")
+             f"device {s['device']}, tolerance {s['tolerance_mm']:g} mm"]
     if "what_if" in s:
-        lines.append(f"what-if: {s['what_if']}")
+        lines.append("what-if: " + "; ".join(what_if_sentences(s["what_if"],
+                                                                s.get("units", {}))))
+    lines.append(f"current ranges: {_shares(s, '')} ({s['n_accommodated']} subjects "
+                 f"accommodated)")
+    lines.append(f"redesigned ranges: {_shares(s, '_redesign')}")
+    after = s["misalignment_after_mm"]
+    lines.append("misalignment after adjustment (worse shoulder), today: "
+                 + _after(after["on_body"], after["full"]))
+    if "on_body_redesign" in after:
+        lines.append("misalignment after adjustment (worse shoulder), redesigned: "
+                     + _after(after["on_body_redesign"], after["full_redesign"]))
     for name, g in s.get("by_sex", {}).items():
         lines.append(f"  {name}: {g['accommodated_fraction'] * 100:.1f} % now, "
                      f"{g['accommodated_fraction_redesign'] * 100:.1f} % redesigned "
