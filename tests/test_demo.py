@@ -14,6 +14,7 @@ from exodesign.adjust import recommend
 from exodesign.cli import main
 from exodesign.cor import fit_trial
 from exodesign.demo import example_wearers
+from exodesign.exceptions import AdjustmentError
 from exodesign.population import ansur_population
 from exodesign.redesign.study import run_study
 from exodesign.trial import read_trial_csv
@@ -62,7 +63,12 @@ def test_demo_fits_and_recommendations_agree_with_the_api(demo_run):
             fits[side] = fit_trial(trial, device)
             np.testing.assert_allclose(fits[side].centre * 1e3, arm["first_trial"]["fit"]["cor_mm"],
                                        atol=1e-6)
-        adj = recommend(device, fits, device.centred_setting())
+        # the demo follows every plan (an unusable fit is accepted and named; issue 21)
+        adj = recommend(device, fits, device.centred_setting(), accept_unusable=True)
+        if any(f.quality is not None and f.quality.verdict()[0] == "unusable"
+               for f in fits.values()):
+            with pytest.raises(AdjustmentError, match="fit verdict 'unusable'"):
+                recommend(device, fits, device.centred_setting())
         got = w["adjustment"]["setting_mm"]
         for name, value in adj.setting.items():
             assert got[name] == pytest.approx(value * 1e3, abs=1e-6)

@@ -82,10 +82,11 @@ def register(sub: Any) -> None:
                    help="how the misalignments of the CORs and sides combine: root-mean-square "
                    "(default), mean or worst")
     p.add_argument("--uncertainty", choices=("nominal", "expected", "robust"),
-                   default="nominal", help="use the fitted COR covariance (trials only): "
-                   "expected (RMS) or robust (worst case over the confidence ellipsoid)")
+                   default="nominal", help="use the fitted COR covariance (trials and saved "
+                   "fits): expected (least expected true misalignment) or robust (least "
+                   "--confidence percentile of it)")
     p.add_argument("--confidence", type=probability, default=0.95,
-                   help="confidence of the ellipsoid for --uncertainty robust (default 0.95)")
+                   help="the percentile --uncertainty robust minimises (default 0.95)")
     p.add_argument("--lock", type=_names, default=[], metavar="NAME,...",
                    help="axes that must not move")
     p.add_argument("--min-doff-gain-mm", type=non_negative_mm,
