@@ -95,3 +95,10 @@ def test_prediction_is_the_chi_distribution_for_an_isotropic_cor(device):
     assert p.expected == pytest.approx(sigma * 2 * math.sqrt(2 / math.pi), rel=0.02)
     assert p.low == pytest.approx(sigma * math.sqrt(stats.chi2.ppf(0.025, 3)), rel=0.05)
     assert p.high == pytest.approx(sigma * math.sqrt(stats.chi2.ppf(0.975, 3)), rel=0.03)
+
+
+def test_view_draws_no_recommendation_from_an_unusable_fit(short_sweep, tmp_path, capsys):
+    out = _json(capsys, ["view", str(short_sweep), "--side", "right", "--html",
+                         str(tmp_path / "v.html")])
+    assert out["recommended_setting_mm"] is None
+    assert any(n.startswith("no recommendation: ") and "unusable" in n for n in out["notes"])

@@ -56,14 +56,3 @@ def quality_json(c: Cor) -> dict[str, Any]:
     """``{label, verdict, reason, sd_mm}`` of one COR (``null`` verdict: no fit behind it)."""
     return {"label": c.label, "verdict": c.verdict, "reason": c.verdict_reason,
             "sd_mm": [_mm(v) for v in c.axis_sd()]}
-
-
-def quality_text(c: Cor) -> str:
-    """``right COR (t.csv): doubtful, SD x 1.2, y 0.8, z 3.4 mm (reason)`` for the text output."""
-    sd = c.axis_sd()
-    sds = ", ".join(f"{a} {'n/a' if v is None else f'{v * 1e3:.1f}'}"
-                    for a, v in zip("xyz", sd, strict=True))
-    sd_text = f"SD {sds} mm" if any(v is not None for v in sd) else "no covariance"
-    if c.verdict is None:
-        return f"{c.label}: no fit verdict (a COR given directly), {sd_text}"
-    return f"{c.label}: {c.verdict}, {sd_text} ({c.verdict_reason or 'no reason given'})"

@@ -252,8 +252,8 @@ def _range(p: Mapping[str, Any]) -> str:
 
 def _fit_line(q: Mapping[str, Any]) -> str:
     sd = q["sd_mm"]
-    sds = ", ".join(f"{a} {'n/a' if v is None else f'{v:.1f}'}" for a, v in zip("xyz", sd,
-                                                                                strict=True))
+    sds = ", ".join(f"{a} {'n/a' if v is None else f'{v:.2f}' if v < 10 else f'{v:.1f}'}"
+                    for a, v in zip("xyz", sd, strict=True))
     sd_text = f"SD {sds} mm" if any(v is not None for v in sd) else "no covariance"
     if q["verdict"] is None:
         return f"{q['label']}: no fit (a COR given directly), {sd_text}"
