@@ -30,11 +30,12 @@ covariance is scaled like a Hotelling T²: by ``3 F₃,ν(0.95) / χ²₃(0.95)`
 COR inside the 95 % ellipsoid.
 
 Coverage of the true mean COR by the 95 % ellipsoid, measured by Monte Carlo
-(``tests/test_cor_combine.py``; trial SDs 0.5–1.5 mm): a between-trial SD of 10 mm, isotropic →
-about 97 % (two trials) and 96 % (three); all along one axis → 89 % and 94 %. A spread about
-twice the trials' own SDs is the hard case: the test often cannot see it with two trials and the
-trials are then taken as agreeing (77 % coverage; 91 % with three trials, 96 % with five). A
-third trial is the remedy.
+(``benchmarks/bench_combine_coverage.py``, 1000 repetitions per cell; trial SDs 0.5–1.5 mm): no
+spread 95.3–95.9 %; a between-trial SD of 10 mm, isotropic → 96.1 % (two trials), 97.3 %
+(three); mostly along one axis → 90.7 % and 93.4 %. A spread about twice the trials' own SDs is
+the hard case: the test often cannot see it with two trials and the trials are then taken as
+agreeing (76.5 % coverage; 90.2 % with three trials, 95.9 % with five). A third trial is the
+remedy.
 
 What a repeat cannot average down is left out of ``C_i`` above and added back whole: the
 systematic part of each fit (``CorFit.systematic``: a stated sensor zero or timing tolerance,
