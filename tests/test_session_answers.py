@@ -88,3 +88,31 @@ def test_live_view_has_one_legend_and_keeps_server_lines_off_stderr(device, capf
         view.stop()
     err = capfd.readouterr().err
     assert "opened:" not in err and "closed:" not in err
+
+
+def test_session_refuses_to_instruct_from_an_unusable_final_fit(tmp_path, device, capsys):
+    from exodesign.simulate import simulate_trial
+
+    trial = simulate_trial(device, "right", np.array([10e-3, -5e-3, 12e-3]), protocol="spiral",
+                           errors="correlated", seed=3, n_samples=1000, half_angle_deg=8.0)
+    log = tmp_path / "short.csv"
+    rows = ["t_s,phi_deg,theta_deg,dl_mm"] + [
+        f"{t:.4f},{np.degrees(p):.6f},{np.degrees(q):.6f},{d * 1e3:.6f}"
+        for t, p, q, d in zip(trial.time, trial.phi, trial.theta, trial.d_l, strict=True)]
+    log.write_text("\n".join(rows) + "\n", encoding="utf-8")
+    log_map = tmp_path / "map.toml"
+    log_map.write_text('[log]\ndelimiter = ","\ntime = { column = "t_s", unit = "s" }\n'
+                       '[log.right]\nphi = { column = "phi_deg", unit = "deg" }\n'
+                       'theta = { column = "theta_deg", unit = "deg" }\n'
+                       'dl = { column = "dl_mm", unit = "mm" }\n', encoding="utf-8")
+    argv = ["session", "--follow", str(log), "--map", str(log_map), "--side", "right",
+            "--idle", "0.2", "--interval", "0.1"]
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    err = captured.err.strip().splitlines()
+    assert err[-2].startswith("final fit: COR [") and "verdict unusable" in err[-2]
+    assert "fit verdict 'unusable'" in err[-1] and "--accept-unusable" in err[-1]
+    assert main([*argv, "--accept-unusable", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert any("accepted on request" in w for w in out["warnings"])

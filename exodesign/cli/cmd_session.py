@@ -156,8 +156,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         adj = recommend(device, {args.side: fit}, setting, accept_unusable=args.accept_unusable)
     except AdjustmentError:
-        if not args.json:
-            print(final_line(fit_json))
+        info(final_line(fit_json))  # stderr: stdout stays empty when no answer is given
         raise
     finally:
         if live:
