@@ -76,13 +76,23 @@ def _factors(cov: FloatArray) -> FloatArray:
     return np.asarray(u * np.sqrt(np.clip(w, 0.0, None))[:, None, :])
 
 
+_DRAWN: dict[int, FloatArray] = {}
+
+
+def _draws(k: int) -> FloatArray:
+    """The (DRAWS, k, 3) standard normal draws (the same on every call)."""
+    if k not in _DRAWN:
+        _DRAWN[k] = np.random.default_rng(SEED).standard_normal((DRAWS, k, 3))
+    return _DRAWN[k]
+
+
 def side_draws(objective: Objective, origin: npt.ArrayLike, t: SideTargets) -> FloatArray | None:
     """The side's true misalignment for each draw (:data:`DRAWS`,), m; ``None`` without Σ."""
     if t.cov is None:
         return None
     o = np.asarray(origin, dtype=float)
     e = np.einsum("kij,kj->ki", t.proj, o[None, :] - t.h[0])
-    z = np.random.default_rng(SEED).standard_normal((DRAWS, t.n_cors, 3))
+    z = _draws(t.n_cors)
     delta = np.einsum("kij,nkj->nki", _factors(t.cov), z)
     d = np.linalg.norm(e[None] - delta, axis=-1)
     return objective.reduce(d, axis=1)
