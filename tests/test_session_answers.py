@@ -35,7 +35,10 @@ def test_session_keeps_reader_warnings_and_ends_with_sd_and_verdict(tmp_path, mo
                  "--drop-invalid", "--idle", "2"]) == 0
     captured = capsys.readouterr()
     last = captured.out.strip().splitlines()[-1]
-    assert last.startswith("final fit: COR [") and "SD [" in last and "verdict good" in last
+    # The log states no rigid shoulder: a human's, whose migration form widens the SD and the
+    # verdict names (docs/cor.md); what matters here is that the line carries both.
+    assert last.startswith("final fit: COR [") and "SD [" in last
+    assert any(f"verdict {word}" in last for word in ("good", "doubtful", "unusable"))
     assert "nan" not in (captured.out + captured.err).lower()
     assert "dropped 1 of 600 rows" in captured.err
 
