@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import os
-import stat
 from pathlib import Path
 
 from exodesign.exceptions import ResourceError
@@ -73,34 +72,12 @@ def check_length_mm(value: float, what: str) -> None:
                          f"a unit mistake?")
 
 
-MAX_STREAM_BYTES = 256 * 1024 * 1024
-"""Most bytes read from an input that is not a regular file (a pipe, ``/dev/zero``...)."""
-
 BYTES_PER_INPUT_BYTE = 8
 """Peak memory of reading a text input, per byte of it (raw, decoded, parsed), bytes."""
 
 
 def read_input_bytes(path: str | Path) -> bytes:
-    """The bytes of an input file, refusing what cannot fit before reading it.
+    """The bytes of a regular input file (see :func:`exodesign.reading.read_input_bytes`)."""
+    from exodesign.reading import read_input_bytes as read
 
-    A regular file's size is checked against the memory available; a pipe or device (which
-    has no size: ``/dev/zero`` never ends) is read up to :data:`MAX_STREAM_BYTES`.
-
-    Raises:
-        OSError: the file cannot be opened or read (callers name it in their own error).
-        ResourceError: the input is too large.
-    """
-    p = Path(path)
-    with open(p, "rb") as f:
-        st = os.fstat(f.fileno())
-        if stat.S_ISDIR(st.st_mode):
-            raise IsADirectoryError(21, "is a folder", str(p))
-        if stat.S_ISREG(st.st_mode):
-            check_memory(float(st.st_size) * BYTES_PER_INPUT_BYTE,
-                         f"{p}: reading {human_bytes(st.st_size)}")
-            return f.read()
-        data = f.read(MAX_STREAM_BYTES + 1)
-    if len(data) > MAX_STREAM_BYTES:
-        raise ResourceError(f"{p}: not a regular file and longer than "
-                            f"{human_bytes(MAX_STREAM_BYTES)}; give a file")
-    return data
+    return read(path)

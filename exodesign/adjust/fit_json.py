@@ -19,6 +19,7 @@ import numpy as np
 
 from exodesign.adjust.cors import Cor
 from exodesign.exceptions import AdjustmentError
+from exodesign.reading import MAX_DOCUMENT_BYTES, loads_json, read_input_text
 
 _AXES = ("x", "y", "z")
 
@@ -71,13 +72,13 @@ def _vector(value: Any, path: str, field: str, nullable: bool = True) -> np.ndar
 def parse_fit_json(text: str, *, source: str = "<fit.json>") -> FitFile:
     """A :class:`FitFile` from the text of ``fit --json`` output (see :func:`read_fit_json`)."""
     try:
-        data = json.loads(text)
+        data = loads_json(text)
     except json.JSONDecodeError as exc:
         raise AdjustmentError(f"{source}: line {exc.lineno}: not valid JSON ({exc.msg}); "
                               f"expected the output of 'exodesign fit --json'") from None
-    except RecursionError:
-        raise AdjustmentError(f"{source}: nested too deeply to be a fit; expected the output "
-                              f"of 'exodesign fit --json'") from None
+    except ValueError as exc:      # nested too deeply, a number too long
+        raise AdjustmentError(f"{source}: {exc}: not a fit; expected the output of "
+                              f"'exodesign fit --json'") from None
     if not isinstance(data, dict):
         raise AdjustmentError(f"{source}: expected a JSON object (the output of 'exodesign fit "
                               f"--json'), got {type(data).__name__}")
@@ -137,7 +138,7 @@ def read_fit_json(path: str | Path) -> FitFile:
     """
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8-sig")
+        text = read_input_text(p, max_bytes=MAX_DOCUMENT_BYTES)
     except (OSError, UnicodeDecodeError) as exc:
         raise AdjustmentError(f"{p}: cannot read the fit file ({exc})") from None
     return parse_fit_json(text, source=str(p))

@@ -65,8 +65,11 @@ def read_device_markers(path: Path) -> dict[str, np.ndarray]:
     Raises:
         MocapError: unreadable file, a missing column, a bad number (names the line).
     """
+    from exodesign.limits import check_length_mm
+    from exodesign.reading import MAX_DOCUMENT_BYTES, read_input_text
+
     try:
-        lines = path.read_text(encoding="utf-8-sig").splitlines()
+        lines = read_input_text(path, max_bytes=MAX_DOCUMENT_BYTES).split("\n")
     except (OSError, UnicodeDecodeError) as exc:
         raise MocapError(f"{path}: cannot read the device markers ({exc})") from None
     rows = [(n, ln) for n, ln in enumerate(lines, start=1)
@@ -92,6 +95,11 @@ def read_device_markers(path: Path) -> dict[str, np.ndarray]:
         if not all(math.isfinite(v) for v in xyz) or not name or name in out:
             raise MocapError(f"{path}: row {n}: marker {name!r} is empty, repeated or not "
                              f"finite")
+        try:
+            for axis, v in zip(("x_mm", "y_mm", "z_mm"), xyz, strict=True):
+                check_length_mm(v, axis)
+        except ValueError as exc:
+            raise MocapError(f"{path}: row {n}: marker {name!r}: {exc}") from None
         out[name] = np.array(xyz) * 1e-3
     if len(out) < 3:
         raise MocapError(f"{path}: {len(out)} device markers; registration needs at least 3")
@@ -127,8 +135,11 @@ def run(args: argparse.Namespace) -> int:
         keep, _ = complete_frames(data, names)
         pts = data.points[keep]
         frame = segment_frame(*[pts[:, data.labels.index(m)] for m in args.frame])
-        reg = register_kcf(device, args.side, markers,
-                           pts[:, [data.labels.index(m) for m in markers]], frame, setting)
+        try:
+            reg = register_kcf(device, args.side, markers,
+                               pts[:, [data.labels.index(m) for m in markers]], frame, setting)
+        except MocapError as exc:
+            raise MocapError(f"{args.device_markers}: {exc}") from None
         kcf = reg.to_kcf(result.centre)
         cov = reg.rotation.T @ result.covariance @ reg.rotation
         out["side"] = args.side

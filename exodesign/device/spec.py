@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from exodesign.exceptions import DeviceError
-from exodesign.limits import read_input_bytes
+from exodesign.reading import MAX_DOCUMENT_BYTES, loads_toml, read_input_bytes
 
 Side = Literal["right", "left"]
 SIDES: tuple[Side, Side] = ("right", "left")
@@ -169,7 +169,7 @@ def read_spec(path: Path) -> DeviceSpec:
         DeviceError: unreadable file, not UTF-8 text, bad TOML, missing or mistyped keys.
     """
     try:
-        raw = read_input_bytes(path)
+        raw = read_input_bytes(path, max_bytes=MAX_DOCUMENT_BYTES)
     except OSError as exc:
         raise DeviceError(f"{path}: cannot read device spec ({exc.strerror})") from exc
     try:
@@ -182,9 +182,9 @@ def read_spec(path: Path) -> DeviceSpec:
     if "\x00" in text:
         raise DeviceError(f"{path}: holds NUL bytes; a device spec is a UTF-8 TOML text file")
     try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise DeviceError(f"{path}: not valid TOML ({exc})") from exc
+        doc = loads_toml(text)
+    except ValueError as exc:      # bad TOML, too deep a nesting, too long a number
+        raise DeviceError(f"{path}: not valid TOML ({exc})") from None
     where = f"{path}"
     device = _require(doc, "device", dict, where)
     name = _require(device, "name", str, f"{where} [device]")

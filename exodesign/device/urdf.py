@@ -15,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from exodesign.exceptions import DeviceError
+from exodesign.reading import MAX_DOCUMENT_BYTES, read_input_bytes
 from exodesign.typing import FloatArray
 
 
@@ -39,9 +40,9 @@ def urdf_joints(path: Path) -> dict[str, JointInfo]:
     lines): the ``<robot>`` root, unique link and joint names, finite ``lower <= upper`` limits.
     """
     try:
-        root = ET.parse(path).getroot()
+        root = ET.fromstring(read_input_bytes(path, max_bytes=MAX_DOCUMENT_BYTES))
     except (OSError, ET.ParseError) as exc:
-        raise DeviceError(f"{path}: cannot read URDF ({exc})") from exc
+        raise DeviceError(f"{path}: cannot read URDF ({exc})") from None
     if root.tag != "robot":
         raise DeviceError(f"{path}: not a URDF: the root element is <{root.tag}>, expected "
                           f"<robot>")

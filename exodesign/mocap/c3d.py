@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import struct
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from exodesign.exceptions import MocapError
-from exodesign.mocap.markers import MarkerData, length_scale
+from exodesign.limits import BYTES_PER_INPUT_BYTE, check_memory, human_bytes
+from exodesign.mocap.markers import MAX_COORDINATE_M, MarkerData, length_scale
+from exodesign.mocap.trc import MocapWarning
+from exodesign.reading import check_regular_file
 
 INSTALL_HINT = "reading C3D files needs ezc3d: pip install ezc3d (or exodesign[mocap])"
 
@@ -28,6 +33,25 @@ def _param(c3d: Any, group: str, name: str, src: str) -> Any:
         raise MocapError(f"{src}: the C3D file has no {group}:{name} parameter") from None
 
 
+def header_frames(path: Path) -> int | None:
+    """The number of 3D frames a C3D file's header announces (``None``: unknown or capped).
+
+    Words 4 and 5 of the 512-byte header are the first and last frame (1-based); their byte
+    order is the processor's (byte 4 of the parameter section: 84 Intel, 85 DEC, 86 MIPS).
+    """
+    with open(path, "rb") as f:
+        head = f.read(512)
+        if len(head) < 10:
+            return None
+        f.seek(512 * max(head[0] - 1, 0) + 3)
+        proc = f.read(1)
+    order = ">" if proc == b"\x56" else "<"
+    first, last = struct.unpack(f"{order}HH", head[6:10])
+    if last == 0xFFFF or last < first:
+        return None                 # more than 65535 frames: the header cannot say
+    return last - first + 1
+
+
 def read_c3d(path: str | Path) -> MarkerData:
     """Read the 3D points of a C3D file (metres, from ``POINT:UNITS``; missing points NaN).
 
@@ -38,8 +62,12 @@ def read_c3d(path: str | Path) -> MarkerData:
     ez = _ezc3d()
     p = Path(path)
     src = str(p)
-    if not p.is_file():
-        raise MocapError(f"{src}: no such file")
+    try:
+        size = check_regular_file(p).st_size
+        check_memory(float(size) * BYTES_PER_INPUT_BYTE, f"{src}: reading {human_bytes(size)}")
+        announced = header_frames(p)
+    except OSError as exc:
+        raise MocapError(f"{src}: cannot read the C3D file ({exc.strerror or exc})") from None
     try:
         c3d = ez.c3d(src)
     except Exception as exc:  # ezc3d raises RuntimeError/IOError with its own text
@@ -56,6 +84,17 @@ def read_c3d(path: str | Path) -> MarkerData:
         raise MocapError(f"{src}: {pts.shape[1] if pts.ndim == 3 else '?'} points for "
                          f"{len(labels)} labels")
     xyz = np.transpose(pts[:3], (2, 1, 0)) * scale
+    if xyz.shape[0] == 0:
+        raise MocapError(f"{src}: no frames of 3D points")
+    if announced is not None and xyz.shape[0] < announced:
+        warnings.warn(f"{src}: the header says {announced} frames, the file holds "
+                      f"{xyz.shape[0]} (cut short?); reading those", MocapWarning, stacklevel=2)
+    with np.errstate(invalid="ignore"):
+        far = np.isfinite(xyz) & (np.abs(xyz) > MAX_COORDINATE_M)
+    if np.any(far):
+        n, k, _ = np.argwhere(far)[0]
+        raise MocapError(f"{src}: frame {n + 1}: point {labels[k]!r} is beyond "
+                         f"±{MAX_COORDINATE_M:g} m of the lab origin; a unit mistake?")
     resid = c3d["data"]["meta_points"]["residuals"] if "meta_points" in c3d["data"] else None
     if resid is not None:
         r = np.asarray(resid, dtype=float).reshape(-1, *xyz.shape[1::-1])[0].T

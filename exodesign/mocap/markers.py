@@ -8,7 +8,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from exodesign.exceptions import MocapError
+from exodesign.limits import MAX_LENGTH_MM
 from exodesign.typing import FloatArray
+
+MAX_COORDINATE_M = MAX_LENGTH_MM * 1e-3
+"""Largest marker coordinate accepted, m (1 km from the lab or torso origin): more is a unit
+mistake or garbage, refused before any arithmetic (which would overflow)."""
 
 LENGTH_UNITS = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
 """Length units a TRC header or a C3D ``POINT:UNITS`` may name, to metres."""

@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from exodesign.exceptions import MocapError
-from exodesign.mocap.markers import MarkerData, length_scale
+from exodesign.mocap.markers import MAX_COORDINATE_M, MarkerData, length_scale
+from exodesign.reading import check_line_lengths, read_input_text
 
 _HEADER_KEYS = ("DataRate", "CameraRate", "NumFrames", "NumMarkers", "Units", "OrigDataRate",
                 "OrigDataStartFrame", "OrigNumFrames")
@@ -43,8 +44,9 @@ def read_trc(path: str | Path) -> MarkerData:
     p = Path(path)
     src = str(p)
     try:
-        lines = p.read_text(encoding="utf-8-sig").splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
+        lines = read_input_text(p).split("\n")
+        check_line_lengths(lines)
+    except (OSError, ValueError) as exc:     # not a regular file, not UTF-8, a huge line
         raise MocapError(f"{src}: cannot read the TRC file ({exc})") from None
     if len(lines) < 5 or not lines[0].startswith("PathFileType"):
         raise MocapError(f"{src}: line 1: not a TRC file (expected 'PathFileType' first)")
@@ -61,6 +63,9 @@ def read_trc(path: str | Path) -> MarkerData:
     except ValueError:
         raise MocapError(f"{src}: line 3: NumMarkers {head['NumMarkers']!r} / DataRate "
                          f"{head['DataRate']!r} are not numbers") from None
+    if not (math.isfinite(rate) and 0 < rate <= 1e6):
+        raise MocapError(f"{src}: line 3: DataRate {head['DataRate']!r} must be a rate in "
+                         f"(0, 1e6] Hz")
     names = lines[3].split("\t")
     labels = [n.strip() for n in names[2::3]][:n_markers]
     labels = [n for n in labels if n]
@@ -91,6 +96,10 @@ def read_trc(path: str | Path) -> MarkerData:
             except ValueError:
                 raise MocapError(f"{src}: line {row_no}: marker {labels[k // 3]!r} "
                                  f"{'XYZ'[k % 3]} {cell[:30]!r} is not a number") from None
+            if math.isfinite(v) and abs(v * scale) > MAX_COORDINATE_M:
+                raise MocapError(f"{src}: line {row_no}: marker {labels[k // 3]!r} "
+                                 f"{'XYZ'[k % 3]} {cell[:30]} {head['Units']} is beyond "
+                                 f"±{MAX_COORDINATE_M:g} m of the lab origin; a unit mistake?")
             vals_row.append(v if math.isfinite(v) else math.nan)
         times.append(t)
         rows.append(vals_row)

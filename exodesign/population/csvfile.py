@@ -18,8 +18,8 @@ import numpy as np
 from exodesign.device import SIDES
 from exodesign.exceptions import PopulationError
 from exodesign.files import write_text_atomic
-from exodesign.limits import read_input_bytes
 from exodesign.population.model import MAX_COR_MM, WEIGHT_COLUMN, Population
+from exodesign.reading import MAX_LINE_CHARS, read_input_bytes
 
 REQUIRED = ("subject", "side", "x_mm", "y_mm", "z_mm")
 _COORDS = ("x_mm", "y_mm", "z_mm")
@@ -46,6 +46,13 @@ def _read_text(path: Path) -> str:
         raise _error(str(path), f"not UTF-8 text (byte {exc.start})") from exc
 
 
+def _fields(name: str, line: str, row: int) -> list[str]:
+    try:
+        return next(csv.reader([line]))
+    except csv.Error as exc:       # the csv module's field limit, a stray quote
+        raise _error(name, f"not a CSV row ({exc})", row) from None
+
+
 def read_population_csv(path: str | Path) -> Population:
     """Read and validate a population CSV (COR in mm → :class:`Population` in m).
 
@@ -62,7 +69,11 @@ def read_population_csv(path: str | Path) -> Population:
     if not lines:
         raise _error(name, f"no header row; expected columns {', '.join(REQUIRED)}")
     header_row, header_line = lines[0]
-    header = [h.strip().lower() for h in next(csv.reader([header_line]))]
+    for row, line in lines:
+        if len(line) > MAX_LINE_CHARS:
+            raise _error(name, f"a line of {len(line)} characters; a row has at most "
+                         f"{MAX_LINE_CHARS}", row)
+    header = [h.strip().lower() for h in _fields(name, header_line, header_row)]
     seen: dict[str, int] = {}
     for h in header:
         if h in seen:
@@ -83,7 +94,7 @@ def read_population_csv(path: str | Path) -> Population:
     where_listed: dict[tuple[str, str], int] = {}
     subject_values: dict[str, tuple[int, dict[str, str]]] = {}
     for row, line in lines[1:]:
-        fields = next(csv.reader([line]))
+        fields = _fields(name, line, row)
         if len(fields) != len(header):
             raise _error(name, f"expected {len(header)} fields ({', '.join(header)}), got "
                          f"{len(fields)}", row)

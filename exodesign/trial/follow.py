@@ -18,6 +18,7 @@ from typing import Any
 from exodesign.device import Device
 from exodesign.exceptions import ExodesignError, TrialError
 from exodesign.trial.logmap import LogMap, load_log_map, parse_log
+from exodesign.reading import NotRegularFileError, check_regular_file, read_input_bytes
 from exodesign.trial.model import Trial
 
 
@@ -47,7 +48,9 @@ class LogFollower:
     def grown(self) -> bool:
         """Whether the file is larger than when last read (records the new size)."""
         try:
-            size = self.path.stat().st_size
+            size = check_regular_file(self.path).st_size
+        except NotRegularFileError as exc:
+            raise TrialError(f"cannot follow the log ({exc})", path=str(self.path)) from None
         except OSError:
             return False
         if size == self.size:
@@ -66,7 +69,7 @@ class LogFollower:
                 a bad row, ...).
         """
         try:
-            raw = self.path.read_bytes()
+            raw = read_input_bytes(self.path)
         except OSError as exc:
             raise TrialError(f"cannot read the log ({exc.strerror or exc})",
                              path=str(self.path)) from None

@@ -29,7 +29,6 @@ from __future__ import annotations
 import csv
 import math
 import re
-import tomllib
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +38,7 @@ import numpy as np
 
 from exodesign.device import SIDES, Device, Side
 from exodesign.exceptions import TrialError
+from exodesign.reading import MAX_DOCUMENT_BYTES, MAX_LINE_CHARS, loads_toml, read_input_text
 from exodesign.trial.model import Trial
 from exodesign.trial.read import (
     MIN_TRIAL_SAMPLES,
@@ -182,8 +182,8 @@ def _channel(raw: Any, path: str, text: str, field: str, units: dict[str, float]
 def parse_log_map(text: str, *, source: str = "<map>") -> LogMap:
     """A :class:`LogMap` from TOML text (see :func:`load_log_map`)."""
     try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+        doc = loads_toml(text)
+    except ValueError as exc:      # bad TOML, too deep a nesting, too long a number
         raise TrialError(f"not valid TOML ({exc})", path=source) from None
     unknown_top = sorted(set(doc) - {"log"})
     if unknown_top:
@@ -246,7 +246,7 @@ def load_log_map(path: str | Path) -> LogMap:
     """
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8-sig")
+        text = read_input_text(p, max_bytes=MAX_DOCUMENT_BYTES)
     except (OSError, UnicodeDecodeError) as exc:
         raise TrialError(f"cannot read the log map ({exc})", path=str(p)) from None
     return parse_log_map(text, source=str(p))
@@ -292,7 +292,16 @@ def parse_log(text: str, log_map: LogMap, *, source: str = "<log>", side: str,
     if delimiter == log_map.decimal:
         raise TrialError(f"the delimiter is sniffed as {delimiter!r}, the map's decimal mark; "
                          f"set delimiter in [log]", path=source, row=head_line)
-    parsed = list(csv.reader([line for _, line in rows], delimiter=delimiter))
+    for n, line in rows:
+        if len(line) > MAX_LINE_CHARS:
+            raise TrialError(f"a line of {len(line)} characters; a row of readings has at most "
+                             f"{MAX_LINE_CHARS}", path=source, row=n)
+    reader = csv.reader([line for _, line in rows], delimiter=delimiter)
+    try:
+        parsed = list(reader)
+    except csv.Error as exc:       # e.g. the csv module's own field limit
+        raise TrialError(f"not a delimited text row ({exc})", path=source,
+                         row=rows[min(reader.line_num, len(rows)) - 1][0]) from None
     header = [h.strip() for h in parsed[0]]
     index: dict[str, int] = {}
     wanted = {c.column for c in channels.values()}

@@ -27,7 +27,8 @@ import numpy as np
 
 from exodesign.device import SIDES, Side
 from exodesign.exceptions import DeviceError, TrialError
-from exodesign.limits import MAX_LENGTH_MM, read_input_bytes
+from exodesign.limits import MAX_LENGTH_MM
+from exodesign.reading import loads_json, read_input_bytes
 from exodesign.trial.model import MAX_ZERO_SD, Trial
 from exodesign.typing import FloatArray
 
@@ -80,10 +81,12 @@ def _parse_meta(line: str, meta: dict[str, Any], source: str, row: int) -> None:
     if not sep or not key or " " in key:
         return
     try:
-        meta[key] = json.loads(value)
-    except ValueError:
+        meta[key] = loads_json(value)
+    except json.JSONDecodeError:
         warnings.warn(f"{source}, row {row}: comment {key!r} is not JSON; ignored",
                       TrialWarning, stacklevel=4)
+    except ValueError as exc:        # nested too deeply, a number too long: not data
+        raise TrialError(f"comment {key!r}: {exc}", path=source, row=row) from None
 
 
 def _table(text: str, source: str, wanted: tuple[str, ...]) -> _Table:
@@ -116,7 +119,7 @@ def _table_fast(text: str, wanted: tuple[str, ...]) -> _Table | None:
             key = key.strip()
             if sep and key and " " not in key:
                 try:
-                    meta[key] = json.loads(value)
+                    meta[key] = loads_json(value)
                 except ValueError:
                     return None
             continue
