@@ -27,7 +27,7 @@ from contextlib import contextmanager
 from functools import partial
 from pathlib import Path
 
-from exodesign.exceptions import OutputError
+from exodesign.exceptions import ExodesignError, OutputError
 
 STAGING_PREFIX = ".exodesign-"
 """Hidden staging folders start with this (removed on failure)."""
@@ -222,7 +222,29 @@ class Outputs:
         self._entered = False
 
     def __exit__(self, kind: object, value: object, tb: object) -> None:
+        names = self._user_names()
         self.discard()
+        if isinstance(value, OSError) and not isinstance(value, BrokenPipeError):
+            where = self._as_given(str(value.filename), names) if value.filename else "outputs"
+            raise OutputError(f"{where}: cannot write ({value.strerror or value}); nothing "
+                              f"written") from None
+        if isinstance(value, ExodesignError):
+            text = self._as_given(str(value), names)
+            if text != str(value):          # a writer named its staging file, not the user's
+                raise OutputError(text) from None
+
+    def _user_names(self) -> list[tuple[str, str]]:
+        """(staged, as the user gave it) for every output, longest staged path first."""
+        pairs = [(str(staged), str(given)) for staged, _t, given in self._moves + self._folders]
+        pairs += [(str(folder / "files"), str(folder.parent)) for folder in self._staging]
+        pairs += [(str(folder), str(folder.parent)) for folder in self._staging]
+        return sorted(pairs, key=lambda p: -len(p[0]))
+
+    @staticmethod
+    def _as_given(text: str, names: list[tuple[str, str]]) -> str:
+        for staged, given in names:
+            text = text.replace(staged, given)
+        return text
 
     def __enter__(self) -> Outputs:
         """Make the staging folders (hidden, beside their targets)."""

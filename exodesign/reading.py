@@ -69,7 +69,7 @@ def _kind(mode: int) -> str:
 
 def _refuse(mode: int, path: Path) -> NotRegularFileError:
     code = errno.EISDIR if stat.S_ISDIR(mode) else errno.EINVAL
-    return NotRegularFileError(code, f"is {_kind(mode)}, expected a regular file", str(path))
+    return NotRegularFileError(code, f"is {_kind(mode)}, not a regular file", str(path))
 
 
 def check_regular_file(path: str | Path) -> os.stat_result:

@@ -26,7 +26,6 @@ from exodesign.cli._common import (
     add_trial_fit_flags,
     add_trial_source_flags,
     emit_json,
-    info,
     load_device,
     non_negative_mm,
     probability,
@@ -35,6 +34,7 @@ from exodesign.cli._common import (
     trial_fit_options,
     vector_mm,
 )
+from exodesign.cli._guards import warn
 from exodesign.device.spec import SIDES, Side
 
 if TYPE_CHECKING:
@@ -232,7 +232,7 @@ def run(args: argparse.Namespace) -> int:
         emit_json(out)
         return 0
     for w in out["warnings"]:
-        info(f"warning: {w}")
+        warn(w)
     print(_text(out))
     return 0
 

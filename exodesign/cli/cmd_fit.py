@@ -12,8 +12,8 @@ from exodesign.cli._common import (
     add_force_flag,
     add_json_flag,
     emit_json,
-    info,
 )
+from exodesign.cli._guards import warn
 
 
 def register(sub: Any) -> None:
@@ -74,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print("\n".join(_text(out)))
     for w in out["warnings"]:
-        info(f"warning: {w}")
+        warn(w)
     return 0
 
 

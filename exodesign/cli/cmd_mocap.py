@@ -22,11 +22,11 @@ from exodesign.cli._common import (
     add_device_flag,
     add_json_flag,
     emit_json,
-    info,
     load_device,
     setting_display,
     setting_from_display,
 )
+from exodesign.cli._guards import warn
 from exodesign.exceptions import MocapError
 
 
@@ -161,5 +161,5 @@ def run(args: argparse.Namespace) -> int:
                      f"{out['registration_rms_mm']:.2f} mm)")
     print("\n".join(lines))
     for w in out["warnings"]:
-        info(f"warning: {w}")
+        warn(w)
     return 0

@@ -30,6 +30,7 @@ from exodesign.cli._common import (
     setting_display,
     setting_from_display,
 )
+from exodesign.cli._guards import warn
 
 seconds = number(float, low=0, low_open=True, unit="s")
 
@@ -165,7 +166,7 @@ def run(args: argparse.Namespace) -> int:
     from exodesign.cli.cmd_adjust import _text
 
     for w in out["warnings"]:
-        info(f"warning: {w}")
+        warn(w)
     cor = ", ".join("null" if v is None else f"{v:.2f}" for v in out["fit"]["cor_mm"])
     print(f"COR [{cor}] mm from {fit.n_points} samples")
     print(_text(out))

@@ -29,6 +29,7 @@ from exodesign.cli._common import (
     setting_from_display,
     setting_to_display,
 )
+from exodesign.cli._guards import flush_warnings, warn
 from exodesign.files import Outputs
 
 
@@ -89,7 +90,7 @@ def build_scene(args: argparse.Namespace, device: Any, setting: dict[str, float]
     fit, side = result.fit, result.side
     notes = list(result.warnings)
     for line in notes:
-        info(f"exodesign view: warning: {line}")
+        warn(line)
     if setting is None and result.setting is not None:
         setting = dict(result.setting)
     recommended = None
@@ -129,6 +130,7 @@ def serve_until_interrupted(scene: Any, port: int | None,
     else:
         emit_json({**summary, "url": server.url})
         sys.stdout.flush()
+    flush_warnings()        # the server runs until Ctrl-C: show the fit's warnings now
     info("exodesign view: serving on 127.0.0.1 only; press Ctrl-C to stop")
     try:
         server.serve_forever()

@@ -23,6 +23,8 @@ import numpy as np
 
 from exodesign.device import Device, Side
 from exodesign.exceptions import TrialError
+from exodesign.limits import BYTES_PER_INPUT_BYTE, check_memory, human_bytes
+from exodesign.reading import check_regular_file
 from exodesign.trial.model import Trial
 from exodesign.trial.read import MIN_TRIAL_SAMPLES, TrialWarning, _check_limits, _suspicious, _Table
 
@@ -61,6 +63,27 @@ def _stamp_ns(msg: Any) -> int:
     return int(s.sec) * 1_000_000_000 + int(s.nanosec)
 
 
+def _check_bag_files(path: Path) -> None:
+    """Refuse a bag whose files are not regular files (a FIFO blocks the reader) or too large.
+
+    Raises:
+        TrialError: a FIFO, device or folder where a bag file should be, or more bytes than
+            the memory available can hold.
+    """
+    files = [path] if not path.is_dir() else sorted(path.iterdir())
+    total = 0
+    try:
+        for f in files:
+            if f.is_dir() and f != path:
+                continue            # sub-folders are not read by the bag reader
+            total += check_regular_file(f).st_size
+        check_memory(float(total) * BYTES_PER_INPUT_BYTE, f"{path}: reading "
+                     f"{human_bytes(total)} of bag")
+    except OSError as exc:
+        raise TrialError(f"cannot read the ROS 2 bag ({exc.filename}: {exc})",
+                         path=str(path)) from None
+
+
 def read_bag_joint_states(path: str | Path, topic: str = DEFAULT_TOPIC
                           ) -> tuple[np.ndarray, np.ndarray, list[dict[str, float]]]:
     """The JointState messages of one topic: stamps, record times (int ns), name → position.
@@ -71,6 +94,7 @@ def read_bag_joint_states(path: str | Path, topic: str = DEFAULT_TOPIC
     rb = _rosbags()
     p = Path(path)
     store = rb.typesys.get_typestore(rb.typesys.Stores.ROS2_HUMBLE)
+    _check_bag_files(p)
     stamps: list[int] = []
     recorded: list[int] = []
     positions: list[dict[str, float]] = []
