@@ -156,7 +156,11 @@ def check_output_folder(path: str | Path, *, force: bool = False,
     """
     given = Path(path)
     _no_control(given)
-    target = Path(os.path.realpath(given)) if given.is_symlink() else given
+    target = given
+    if given.is_symlink():
+        target = Path(os.path.realpath(given))
+        if not os.path.lexists(target):
+            raise OutputError(f"{given}: is a symbolic link to nothing ({target}); refused")
     if target.name in ("", ".", "..") or str(target) in ("", ".", "/"):
         target = Path(os.path.realpath(target))
     if target.parent == target:
@@ -169,6 +173,8 @@ def check_output_folder(path: str | Path, *, force: bool = False,
         st = target.stat()
     except FileNotFoundError:
         return target
+    except OSError as exc:          # a loop of links, ...
+        raise OutputError(f"{given}: cannot be checked ({exc.strerror})") from None
     if not stat.S_ISDIR(st.st_mode):
         kind = "a file" if stat.S_ISREG(st.st_mode) else _kind(st.st_mode)
         raise OutputError(f"{given}: is {kind}, expected a folder; not replaced")

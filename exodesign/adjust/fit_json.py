@@ -77,7 +77,7 @@ def parse_fit_json(text: str, *, source: str = "<fit.json>") -> FitFile:
         raise AdjustmentError(f"{source}: line {exc.lineno}: not valid JSON ({exc.msg}); "
                               f"expected the output of 'exodesign fit --json'") from None
     except ValueError as exc:      # nested too deeply, a number too long
-        raise AdjustmentError(f"{source}: {exc}: not a fit; expected the output of "
+        raise AdjustmentError(f"{source}: {exc}; not the output of "
                               f"'exodesign fit --json'") from None
     if not isinstance(data, dict):
         raise AdjustmentError(f"{source}: expected a JSON object (the output of 'exodesign fit "
