@@ -102,13 +102,39 @@ def _groups(acc: Accommodator, symmetric: bool) -> IntArray:
     return groups
 
 
-def _weights(acc: Accommodator, axis_weights: npt.ArrayLike | None) -> FloatArray:
-    n = acc.kcf.n_axes
+MAX_WEIGHT_RATIO = 1e9
+"""Largest ratio of two axis weights: beyond it the lighter axis's cost is below the
+solvers' tolerances, so the redesign would not be the one the weights ask for."""
+
+
+def relative_axis_weights(axis_weights: npt.ArrayLike | None, names: Sequence[str]
+                          ) -> FloatArray:
+    """Axis weights rescaled so the largest is 1: only their ratios matter.
+
+    Any uniform scaling (``1e-300`` ... ``1e300`` on every axis) gives the same weights and
+    so the same redesign; the rescaling works on logarithms, so nothing underflows.
+
+    Raises:
+        PopulationError: not one finite number > 0 per axis, or two weights further apart
+            than :data:`MAX_WEIGHT_RATIO`.
+    """
+    n = len(names)
     w = np.ones(n) if axis_weights is None else np.asarray(axis_weights, dtype=float)
     if w.shape != (n,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
         raise PopulationError(f"axis weights must be {n} finite numbers > 0 (one per axis: "
-                              f"{', '.join(acc.kcf.names)}), got {w.tolist()}")
-    return w
+                              f"{', '.join(names)}), got {w.tolist()}")
+    log_w = np.log10(w)
+    spread = float(log_w.max() - log_w.min())
+    if spread > math.log10(MAX_WEIGHT_RATIO):
+        lo, hi = int(np.argmin(log_w)), int(np.argmax(log_w))
+        raise PopulationError(f"axis weights {names[hi]} {w[hi]:g} and {names[lo]} {w[lo]:g} "
+                              f"differ by more than a factor {MAX_WEIGHT_RATIO:g}: the lighter "
+                              f"axis's cost would vanish in the solver; bring them closer")
+    return np.power(10.0, log_w - log_w.max())
+
+
+def _weights(acc: Accommodator, axis_weights: npt.ArrayLike | None) -> FloatArray:
+    return relative_axis_weights(axis_weights, acc.kcf.names)
 
 
 def _lattice(acc: Accommodator, resolution: float) -> FloatArray:
