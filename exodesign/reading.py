@@ -120,7 +120,7 @@ def read_input_bytes(path: str | Path, *, max_bytes: int | None = None) -> bytes
 
 
 def read_input_text(path: str | Path, *, max_bytes: int | None = None) -> str:
-    """A regular input file as text (UTF-8, a byte-order mark dropped, line ends made ``\\n``).
+    """A regular input file as text (UTF-8, a byte-order mark dropped, Unix line ends).
 
     Raises:
         NotRegularFileError, OSError, ResourceError: as :func:`read_input_bytes`.

@@ -60,7 +60,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     drop_warnings()
     saved = sys.stdout
     guarded = GuardedStdout(saved)
-    sys.stdout = guarded  # type: ignore[assignment]
+    sys.stdout = guarded
     try:
         with signals_raise(), warnings_held():
             code = _dispatch(args_list)

@@ -17,8 +17,8 @@ from typing import Any
 
 from exodesign.device import Device
 from exodesign.exceptions import ExodesignError, TrialError
-from exodesign.trial.logmap import LogMap, load_log_map, parse_log
 from exodesign.reading import NotRegularFileError, check_regular_file, read_input_bytes
+from exodesign.trial.logmap import LogMap, load_log_map, parse_log
 from exodesign.trial.model import Trial
 
 
