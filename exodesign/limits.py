@@ -81,3 +81,47 @@ def read_input_bytes(path: str | Path) -> bytes:
     from exodesign.reading import read_input_bytes as read
 
     return read(path)
+
+
+MAX_TRIAL_SAMPLES = 500_000
+"""Most samples of one trial that a fit takes: about 15 s and 1 GB (measured 25 µs and 1.7 kB
+per sample, 2 cores); more is refused with how far to decimate. 500 000 samples are 83 min at
+100 Hz."""
+
+BYTES_PER_FITTED_SAMPLE = 2048
+"""Peak memory of reading and fitting one trial sample (measured about 1.7 kB), bytes."""
+
+MAX_STUDY_SUBJECTS = 200_000
+"""Most subjects a study (accommodation, stops and redesign) takes: about 20 s and 0.5 GB
+(measured); more is refused with how to sample fewer."""
+
+MAX_LATTICE_NOTCHES = 20_000
+"""Most notch variables (notches a bound may gain, summed over the bounds) in the redesign's
+mixed-integer program: its size and build time grow with them (about 3.6 variables and 0.6 ms
+of building per notch, measured), so a grid finer than this is refused up front."""
+
+
+def check_trial_samples(n_samples: int, what: str) -> None:
+    """Refuse a trial of more than :data:`MAX_TRIAL_SAMPLES` samples, or one memory lacks.
+
+    Raises:
+        ResourceError: one line with the count, the limit and the decimation that fits.
+    """
+    if n_samples > MAX_TRIAL_SAMPLES:
+        keep = math.ceil(n_samples / MAX_TRIAL_SAMPLES)
+        raise ResourceError(f"{what}: {n_samples} samples; a fit takes at most "
+                            f"{MAX_TRIAL_SAMPLES} (about 15 s and 1 GB): decimate the trial "
+                            f"(keep every {keep}th sample) or cut it shorter")
+    check_memory(float(n_samples) * BYTES_PER_FITTED_SAMPLE, f"{what}: {n_samples} samples")
+
+
+def check_study_subjects(n_subjects: int, what: str) -> None:
+    """Refuse a study of more than :data:`MAX_STUDY_SUBJECTS` subjects.
+
+    Raises:
+        ResourceError: one line with the count, the limit and how to ask for fewer.
+    """
+    if n_subjects > MAX_STUDY_SUBJECTS:
+        raise ResourceError(f"{what}: {n_subjects} subjects; a study takes at most "
+                            f"{MAX_STUDY_SUBJECTS} (about 20 s): sample fewer (--n, or a "
+                            f"random subset of the file)")

@@ -201,6 +201,10 @@ def _population(args: argparse.Namespace) -> Population:
             raise CommandLineError(f"study: {', '.join(given)} only apply with --ansur")
         pop = read_population_csv(args.file)
         return pop.where("sex", args.sex) if args.sex else pop
+    if args.n is not None:
+        from exodesign.limits import check_study_subjects
+
+        check_study_subjects(args.n, "--n")
     return ansur_population(sex=args.sex, n=args.n, seed=args.seed,
                             female_share=args.female_share,
                             scatter_mm=args.scatter_mm or 0.0)

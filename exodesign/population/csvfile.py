@@ -18,6 +18,7 @@ import numpy as np
 from exodesign.device import SIDES
 from exodesign.exceptions import PopulationError
 from exodesign.files import write_text_atomic
+from exodesign.limits import MAX_STUDY_SUBJECTS, check_study_subjects
 from exodesign.population.model import MAX_COR_MM, WEIGHT_COLUMN, Population
 from exodesign.reading import MAX_LINE_CHARS, read_input_bytes
 
@@ -69,6 +70,8 @@ def read_population_csv(path: str | Path) -> Population:
     if not lines:
         raise _error(name, f"no header row; expected columns {', '.join(REQUIRED)}")
     header_row, header_line = lines[0]
+    if len(lines) - 1 > 2 * MAX_STUDY_SUBJECTS:      # two shoulders a subject at most
+        check_study_subjects((len(lines) - 1 + 1) // 2, name)
     for row, line in lines:
         if len(line) > MAX_LINE_CHARS:
             raise _error(name, f"a line of {len(line)} characters; a row has at most "

@@ -99,14 +99,22 @@ def _staircase(res: list[list[float]], budget: float) -> list[tuple[int, ...]]:
     if not res:
         return [()] if budget >= -TIE else []
     last = np.asarray(res[-1]) ** 2
-    out = []
+    first_fit: dict[tuple[int, ...], int] = {}
     for head in itertools.product(*(range(len(r)) for r in res[:-1])):
         left = budget - sum(res[j][k] ** 2 for j, k in enumerate(head))
         ok = np.flatnonzero(last <= left + TIE)
         if ok.size:
-            out.append((*head, int(ok[0])))
-    return [v for v in out
-            if not any(w != v and all(a <= b for a, b in zip(w, v, strict=True)) for w in out)]
+            first_fit[head] = int(ok[0])
+    # More notches on the head never need more on the last axis (residuals decrease), so
+    # a vector is dominated exactly when a head one notch smaller needs the same last
+    # count: checking those neighbours replaces a quadratic all-pairs comparison.
+    out = []
+    for head, k_last in first_fit.items():
+        smaller = ((*head[:q], head[q] - 1, *head[q + 1:]) for q in range(len(head))
+                   if head[q] > 0)
+        if not any(first_fit.get(h) == k_last for h in smaller):
+            out.append((*head, k_last))
+    return out
 
 
 def build_lattice_problem(acc: Accommodator, base: Ranges, need: float,

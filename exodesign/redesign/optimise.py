@@ -28,7 +28,8 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.device import AdjustmentAxis
-from exodesign.exceptions import DeviceError, PopulationError
+from exodesign.exceptions import DeviceError, PopulationError, ResourceError
+from exodesign.limits import MAX_LATTICE_NOTCHES
 from exodesign.redesign import cover as cover_mod
 from exodesign.redesign.accommodation import TIE, Accommodator, fraction
 from exodesign.redesign.milp import build_lattice_problem, solve_lattice_problem
@@ -164,7 +165,27 @@ def _max_notches(acc: Accommodator, base: Ranges, rows: IntArray, reach: float,
                 far_hi = max(far_hi, float(np.max(u - base.upper[j])) + slack)
         out[2 * j] = min(cap[j], max(0, math.ceil(far_lo / step[j]) + 1))
         out[2 * j + 1] = min(cap[j], max(0, math.ceil(far_hi / step[j]) + 1))
+    _check_lattice_size(acc, out, step)
     return out
+
+
+def _check_lattice_size(acc: Accommodator, caps: IntArray, step: FloatArray) -> None:
+    """Refuse, before it is built, a mixed-integer program with too fine a notch grid.
+
+    Raises:
+        ResourceError: more than :data:`~exodesign.limits.MAX_LATTICE_NOTCHES` notch
+            variables; names the axis with the most and how much coarser would fit.
+    """
+    total = int(caps.sum())
+    if total <= MAX_LATTICE_NOTCHES:
+        return
+    per_axis = caps.reshape(-1, 2).sum(axis=1)
+    j = int(np.argmax(per_axis))
+    raise ResourceError(
+        f"the redesign's notch grid is too fine: {total} notches to choose from (most on "
+        f"{acc.kcf.names[j]}, step {step[j] * 1e3:g} mm); at most {MAX_LATTICE_NOTCHES}: give "
+        f"notches about {total / MAX_LATTICE_NOTCHES:.2g}x coarser (--step-mm, or step_mm in "
+        f"the spec) or limit the growth (--max-extension-mm)")
 
 
 def _design(acc: Accommodator, base: Ranges, ranges: Ranges, target: float, w: FloatArray,

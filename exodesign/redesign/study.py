@@ -19,6 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.device import Device
+from exodesign.limits import check_study_subjects
 from exodesign.population import Population
 from exodesign.redesign.accommodation import Accommodation, Accommodator, fraction
 from exodesign.redesign.explore import GrowthCurves, ParetoFront, growth_curves, pareto_front
@@ -184,6 +185,7 @@ def run_study(device: Device, population: Population, tolerance: float = 0.010,
         progress: called with (fraction done, what).
     """
     note = progress or (lambda _f, _m: None)
+    check_study_subjects(population.n_subjects, population.source or "the population")
     acc = Accommodator(device, population, tolerance)
     note(0.02, "accommodation")
     current = acc.evaluate()
