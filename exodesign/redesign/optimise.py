@@ -51,7 +51,8 @@ class RangeDesign:
         target: the accommodation asked for (weighted fraction of subjects).
         fraction_base: accommodation by ``base``.
         fraction: accommodation by ``ranges`` (recomputed exactly).
-        axis_weights: cost per m of added travel, per axis.
+        axis_weights: cost per m of added travel, per axis, relative to the largest (1):
+            only the ratios of the weights asked for matter.
         method: ``none needed``, ``milp``, ``socp``, ``iterative convex`` or (a device with
             rotary axes) ``greedy notches``.
         optimal: whether the design is proven least-travel (for its lattice: whole notches
@@ -82,7 +83,7 @@ class RangeDesign:
 
     @property
     def cost(self) -> float:
-        """Weighted added travel, m (what was minimised)."""
+        """Weighted added travel with the relative weights, m (what was minimised)."""
         return self.ranges.added_travel(self.base, self.axis_weights)
 
     def added_mm(self, axes: Sequence[AdjustmentAxis] | None = None) -> dict[str, list[float]]:
