@@ -115,9 +115,7 @@ def test_axis_weights_change_the_optimum_and_stay_least_cost() -> None:
     target = min(best, acc.fraction() + 0.3)
     d = optimise_ranges(acc, target, symmetric=True, axis_weights=weights)
     cost, _ = exhaustive(acc, target, 3, groups, weights)
-    # the design reports its weights relative to the largest (only their ratios matter)
-    np.testing.assert_allclose(d.axis_weights, weights / weights.max())
-    assert d.cost * weights.max() == pytest.approx(cost) and d.fraction >= target - 1e-12
+    assert d.cost == pytest.approx(cost) and d.fraction >= target - 1e-12
 
 
 def test_cover_all_stepped_is_least_travel() -> None:

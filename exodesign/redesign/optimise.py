@@ -51,8 +51,8 @@ class RangeDesign:
         target: the accommodation asked for (weighted fraction of subjects).
         fraction_base: accommodation by ``base``.
         fraction: accommodation by ``ranges`` (recomputed exactly).
-        axis_weights: cost per m of added travel, per axis, relative to the largest (1):
-            only the ratios of the weights asked for matter.
+        axis_weights: cost per m of added travel, per axis, as asked for (the optimisation
+            uses them relative to the largest: only their ratios matter).
         method: ``none needed``, ``milp``, ``socp``, ``iterative convex`` or (a device with
             rotary axes) ``greedy notches``.
         optimal: whether the design is proven least-travel (for its lattice: whole notches
@@ -83,7 +83,7 @@ class RangeDesign:
 
     @property
     def cost(self) -> float:
-        """Weighted added travel with the relative weights, m (what was minimised)."""
+        """Weighted added travel, m (what was minimised, up to the weights' common scale)."""
         return self.ranges.added_travel(self.base, self.axis_weights)
 
     def added_mm(self, axes: Sequence[AdjustmentAxis] | None = None) -> dict[str, list[float]]:
@@ -135,8 +135,13 @@ def relative_axis_weights(axis_weights: npt.ArrayLike | None, names: Sequence[st
     return np.power(10.0, log_w - log_w.max())
 
 
-def _weights(acc: Accommodator, axis_weights: npt.ArrayLike | None) -> FloatArray:
-    return relative_axis_weights(axis_weights, acc.kcf.names)
+def _weights(acc: Accommodator, axis_weights: npt.ArrayLike | None
+             ) -> tuple[FloatArray, FloatArray]:
+    """The weights as asked for (checked) and relative to the largest (what is optimised)."""
+    relative = relative_axis_weights(axis_weights, acc.kcf.names)
+    asked = np.ones(relative.size) if axis_weights is None else \
+        np.asarray(axis_weights, dtype=float).copy()
+    return asked, relative
 
 
 def _lattice(acc: Accommodator, resolution: float) -> FloatArray:
@@ -189,11 +194,13 @@ def _check_lattice_size(acc: Accommodator, caps: IntArray, step: FloatArray) -> 
         f"the spec) or limit the growth (--max-extension-mm)")
 
 
-def _design(acc: Accommodator, base: Ranges, ranges: Ranges, target: float, w: FloatArray,
+def _design(acc: Accommodator, base: Ranges, ranges: Ranges, target: float, asked: FloatArray,
             method: str, optimal: bool, bound: float, frac0: float) -> RangeDesign:
+    """The design; ``bound`` is in the relative weights' units, reported in ``asked``'s."""
     return RangeDesign(base=base, ranges=ranges, tolerance=acc.tolerance, target=target,
-                       fraction_base=frac0, fraction=acc.fraction(ranges), axis_weights=w,
-                       method=method, optimal=optimal, lower_bound=max(0.0, bound))
+                       fraction_base=frac0, fraction=acc.fraction(ranges), axis_weights=asked,
+                       method=method, optimal=optimal,
+                       lower_bound=max(0.0, bound) * float(np.max(asked)))
 
 
 def _from_notches(base: Ranges, notches: IntArray, groups: IntArray, lattice: FloatArray
@@ -232,12 +239,12 @@ def optimise_ranges(acc: Accommodator, target: float = 0.95, *, base: Ranges | N
         raise PopulationError(f"target must be an accommodation fraction in (0, 1], "
                               f"got {target!r}")
     note = progress or (lambda _f, _m: None)
-    w = _weights(acc, axis_weights)
+    asked, w = _weights(acc, axis_weights)
     base = snap(acc.kcf, base or acc.ranges())
     base_acc = acc.evaluate(base)
     frac0 = base_acc.fraction
     if frac0 >= target - TIE:
-        return _design(acc, base, base, target, w, "none needed", True, 0.0, frac0)
+        return _design(acc, base, base, target, asked, "none needed", True, 0.0, frac0)
     reach = REACH if max_extension is None else float(max_extension)
     reachable = acc.evaluate(unbounded(acc, base, max_extension)).accommodated
     best_frac = fraction(reachable, acc.weight)
@@ -262,7 +269,7 @@ def optimise_ranges(acc: Accommodator, target: float = 0.95, *, base: Ranges | N
         ranges = _from_notches(base, sol.notches, groups, lattice)
         note(0.9, "checking")
         if stepped:
-            return _design(acc, base, ranges, target, w, "milp", sol.optimal,
+            return _design(acc, base, ranges, target, asked, "milp", sol.optimal,
                            sol.lower_bound, frac0)
         # The lattice program chose whom to fit; the cover SOCP fits exactly those people
         # with continuous bounds, then every bound shrinks as far as the target allows.
@@ -274,21 +281,21 @@ def optimise_ranges(acc: Accommodator, target: float = 0.95, *, base: Ranges | N
         found.append((_polish(acc, base, peeled, cand, target, w, groups, max_extension),
                       "iterative convex"))
         ranges, method = min(found, key=lambda f: f[0].added_travel(base, w))
-        return _design(acc, base, ranges, target, w, method, False, 0.0, frac0)
+        return _design(acc, base, ranges, target, asked, method, False, 0.0, frac0)
     if acc.has_rotary:
         # No affine model to propose ranges from: grow whole notches greedily from the base
         # (exact accommodation at every step), then prune.
         note(0.3, "greedy notches")
         ranges = _greedy_notches(acc, base, target, w, groups, reach_of(acc, max_extension))
         note(1.0, "done")
-        return _design(acc, base, ranges, target, w, "greedy notches", False, 0.0, frac0)
+        return _design(acc, base, ranges, target, asked, "greedy notches", False, 0.0, frac0)
     ranges = _peel(acc, base, cand, need, w, groups, max_extension, note)
     if np.any(acc.kcf.step > 0):
         ranges = _notch_repair(acc, base, ranges, target, w, groups)
     else:
         ranges = _shrink(acc, base, ranges, target, w, groups)
     note(1.0, "done")
-    return _design(acc, base, ranges, target, w, "iterative convex", False, 0.0, frac0)
+    return _design(acc, base, ranges, target, asked, "iterative convex", False, 0.0, frac0)
 
 
 def cover_all(acc: Accommodator, subjects: npt.ArrayLike, *, base: Ranges | None = None,
@@ -307,7 +314,7 @@ def cover_all(acc: Accommodator, subjects: npt.ArrayLike, *, base: Ranges | None
         raise DeviceError("cover_all needs prismatic adjustment axes (an affine device); use "
                           "optimise_ranges(target=...) for a device with rotary axes")
     mask = np.asarray(subjects, dtype=bool)
-    w = _weights(acc, axis_weights)
+    asked, w = _weights(acc, axis_weights)
     base = snap(acc.kcf, base or acc.ranges())
     base_acc = acc.evaluate(base)
     reach = REACH if max_extension is None else float(max_extension)
@@ -320,7 +327,7 @@ def cover_all(acc: Accommodator, subjects: npt.ArrayLike, *, base: Ranges | None
     target = fraction(mask | base_acc.accommodated, acc.weight)
     groups = _groups(acc, symmetric)
     if cand.size == 0:
-        return _design(acc, base, base, target, w, "none needed", True, 0.0,
+        return _design(acc, base, base, target, asked, "none needed", True, 0.0,
                        base_acc.fraction)
     if acc.kcf.separable is not None and np.all(acc.kcf.step > 0):
         need = float(acc.weight[cand].sum()) * (1 - 1e-12)
@@ -328,7 +335,7 @@ def cover_all(acc: Accommodator, subjects: npt.ArrayLike, *, base: Ranges | None
         problem = build_lattice_problem(acc, base, need, w, groups,
                                         _max_notches(acc, base, cand, reach, step), cand)
         sol = solve_lattice_problem(problem, time_limit=time_limit, tie_break=False)
-        return _design(acc, base, _from_notches(base, sol.notches, groups, step), target, w,
+        return _design(acc, base, _from_notches(base, sol.notches, groups, step), target, asked,
                        "milp", sol.optimal, sol.lower_bound, base_acc.fraction)
     prob = cover_mod.build_cover_problem(acc, cand, base, w, groups, max_extension)
     ranges = cover_mod.solve_cover_problem(prob, base)
@@ -336,7 +343,7 @@ def cover_all(acc: Accommodator, subjects: npt.ArrayLike, *, base: Ranges | None
     exact = not np.any(acc.kcf.step > 0)
     if not exact:
         ranges = _notch_repair(acc, base, ranges, target, w, groups, rows=cand)
-    return _design(acc, base, ranges, target, w, "socp", exact, cost if exact else 0.0,
+    return _design(acc, base, ranges, target, asked, "socp", exact, cost if exact else 0.0,
                    base_acc.fraction)
 
 
