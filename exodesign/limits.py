@@ -23,8 +23,7 @@ BYTES_PER_SUBJECT = 4096
 """Peak memory of one resampled ANSUR subject through a study (measured about 2.5 kB), bytes."""
 
 
-def available_memory() -> int:
-    """Memory available to this process now, bytes (``MemAvailable``; else physical memory)."""
+def _meminfo_available() -> int:
     try:
         with open("/proc/meminfo", encoding="ascii") as f:
             for line in f:
@@ -36,6 +35,45 @@ def available_memory() -> int:
         return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
     except (OSError, ValueError, AttributeError):
         return 1 << 40
+
+
+def _cgroup_available() -> int | None:
+    """What the cgroup (v2) memory limit leaves, bytes; ``None`` without a limit."""
+    try:
+        with open("/sys/fs/cgroup/memory.max", encoding="ascii") as f:
+            top = f.read().strip()
+        if top == "max":
+            return None
+        with open("/sys/fs/cgroup/memory.current", encoding="ascii") as f:
+            used = int(f.read().strip())
+        return max(int(top) - used, 0)
+    except (OSError, ValueError):
+        return None
+
+
+def _address_space_available() -> int | None:
+    """What ``ulimit -v`` (RLIMIT_AS) leaves of the address space, bytes; ``None``: no limit."""
+    try:
+        import resource
+
+        soft, _hard = resource.getrlimit(resource.RLIMIT_AS)
+        if soft == resource.RLIM_INFINITY:
+            return None
+        with open("/proc/self/status", encoding="ascii") as f:
+            size = next(int(ln.split()[1]) * 1024 for ln in f if ln.startswith("VmSize:"))
+        return max(int(soft) - size, 0)
+    except (OSError, ValueError, StopIteration, ImportError):
+        return None
+
+
+def available_memory() -> int:
+    """Memory available to this process now, bytes.
+
+    The least of ``MemAvailable`` (else physical memory), what a cgroup memory limit leaves
+    and what ``ulimit -v`` leaves of the address space.
+    """
+    found = [_meminfo_available(), _cgroup_available(), _address_space_available()]
+    return min(v for v in found if v is not None)
 
 
 def human_bytes(n: float) -> str:
@@ -125,3 +163,20 @@ def check_study_subjects(n_subjects: int, what: str) -> None:
         raise ResourceError(f"{what}: {n_subjects} subjects; a study takes at most "
                             f"{MAX_STUDY_SUBJECTS} (about 20 s): sample fewer (--n, or a "
                             f"random subset of the file)")
+
+
+def check_trial_rows(text: str, what: str) -> None:
+    """Refuse, before parsing, a trial text with more rows than a fit takes.
+
+    Counts the lines that are neither ``#`` comments nor blank, less the header (the exact
+    sample count is checked again once parsed, by :func:`check_trial_samples`).
+
+    Raises:
+        ResourceError: more than :data:`MAX_TRIAL_SAMPLES` rows.
+    """
+    lines = text.count("\n") + 1 - text.endswith("\n")
+    if lines <= MAX_TRIAL_SAMPLES:
+        return
+    rows = lines - text.count("\n#") - text.startswith("#") - text.count("\n\n") - 1
+    if rows > MAX_TRIAL_SAMPLES:
+        check_trial_samples(rows, what)

@@ -38,6 +38,7 @@ import numpy as np
 
 from exodesign.device import SIDES, Device, Side
 from exodesign.exceptions import TrialError
+from exodesign.limits import check_trial_rows
 from exodesign.reading import MAX_DOCUMENT_BYTES, MAX_LINE_CHARS, loads_toml, read_input_text
 from exodesign.trial.model import Trial
 from exodesign.trial.read import (
@@ -47,7 +48,6 @@ from exodesign.trial.read import (
     _read_text,
     _suspicious,
     _Table,
-    check_rows,
 )
 
 MAX_DROPPED_FRACTION = 0.10
@@ -284,7 +284,7 @@ def parse_log(text: str, log_map: LogMap, *, source: str = "<log>", side: str,
     channels = log_map.columns(arm)
     if "\x00" in text:
         raise TrialError("contains NUL bytes: not a text log", path=source)
-    check_rows(text, source)
+    check_trial_rows(text, source)
     rows = [(n, line.rstrip("\r")) for n, line in enumerate(text.split("\n"), start=1)]
     rows = [(n, line) for n, line in rows if line.strip() and not line.lstrip().startswith("#")]
     if not rows:

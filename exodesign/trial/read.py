@@ -27,7 +27,7 @@ import numpy as np
 
 from exodesign.device import SIDES, Side
 from exodesign.exceptions import DeviceError, TrialError
-from exodesign.limits import MAX_LENGTH_MM, MAX_TRIAL_SAMPLES, check_trial_samples
+from exodesign.limits import MAX_LENGTH_MM, check_trial_rows, check_trial_samples
 from exodesign.reading import loads_json, read_input_bytes
 from exodesign.trial.model import MAX_ZERO_SD, Trial
 from exodesign.typing import FloatArray
@@ -72,24 +72,6 @@ def _read_text(path: str | Path) -> str:
     except UnicodeDecodeError as exc:
         raise TrialError(f"not UTF-8 text (byte {exc.start})", path=str(p)) from exc
     return text.replace("\r\n", "\n").replace("\r", "\n")   # Windows, classic-Mac lines
-
-
-def check_rows(text: str, source: str) -> None:
-    """Refuse, before parsing, a trial text with more rows than a fit takes.
-
-    The count is of the lines that are neither comments nor blank, less the header; the
-    exact sample count is checked again once parsed.
-
-    Raises:
-        ResourceError: more than :data:`~exodesign.limits.MAX_TRIAL_SAMPLES` rows.
-    """
-    lines = text.count("\n") + 1
-    if lines <= MAX_TRIAL_SAMPLES:
-        return
-    lines -= text.endswith("\n")
-    rows = lines - text.count("\n#") - text.startswith("#") - text.count("\n\n") - 1
-    if rows > MAX_TRIAL_SAMPLES:
-        check_trial_samples(rows, source)
 
 
 def _parse_meta(line: str, meta: dict[str, Any], source: str, row: int) -> None:
@@ -350,7 +332,7 @@ def parse_trial_csv(text: str, *, source: str = "<trial>", side: str | None = No
 
         device = Device.default()
     dev = device
-    check_rows(text, source)
+    check_trial_rows(text, source)
     table = _table(text, source, TRIAL_COLUMNS)
     n = len(table.lines)
     if n < MIN_TRIAL_SAMPLES:

@@ -21,15 +21,10 @@ from typing import Any
 
 import numpy as np
 
+from exodesign import limits
 from exodesign.device import Device, Side
 from exodesign.exceptions import ResourceError, TrialError
-from exodesign.limits import (
-    BYTES_PER_INPUT_BYTE,
-    MAX_TRIAL_SAMPLES,
-    check_memory,
-    check_trial_samples,
-    human_bytes,
-)
+from exodesign.limits import BYTES_PER_INPUT_BYTE, check_memory, check_trial_samples, human_bytes
 from exodesign.reading import check_regular_file
 from exodesign.trial.model import Trial
 from exodesign.trial.read import MIN_TRIAL_SAMPLES, TrialWarning, _check_limits, _suspicious, _Table
@@ -123,7 +118,7 @@ def read_bag_joint_states(path: str | Path, topic: str = DEFAULT_TOPIC
                 if len(names) != pos.size:
                     raise TrialError(f"message {k + 1} on {topic}: {len(names)} joint names but "
                                      f"{pos.size} positions", path=str(p))
-                if k >= MAX_TRIAL_SAMPLES:
+                if k >= limits.MAX_TRIAL_SAMPLES:
                     check_trial_samples(k + 1, f"{p}: topic {topic}")
                 stamps.append(_stamp_ns(msg))
                 recorded.append(int(t_rec))
