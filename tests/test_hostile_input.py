@@ -14,13 +14,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hostile import refused
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from exodesign.cli import main
 from exodesign.device import Device
 from exodesign.exceptions import DeviceError, OutputError, PopulationError
-from exodesign.files import STAGING_PREFIX, Outputs
+from exodesign.files import Outputs
 from exodesign.population import Population, ansur_population, read_population_csv
 from exodesign.population.model import MAX_COR_MM
 from exodesign.redesign.accommodation import Accommodator
@@ -31,50 +32,6 @@ SPEC = (ROOT / "urdf" / "lucy_like.toml").read_text(encoding="utf-8")
 URDF = (ROOT / "urdf" / "lucy_like.urdf").read_text(encoding="utf-8")
 FAST = settings(max_examples=40, deadline=None, suppress_health_check=[
     HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-
-
-def _state(path: Path) -> object:
-    """What is at ``path``: kind, mode, bytes or link target (folders: recursively)."""
-    if not os.path.lexists(path):
-        return None
-    st_ = os.lstat(path)
-    if stat.S_ISLNK(st_.st_mode):
-        return ("link", os.readlink(path), _state(path.resolve()))
-    if stat.S_ISDIR(st_.st_mode):
-        return ("dir", stat.S_IMODE(st_.st_mode),
-                {p.name: _state(p) for p in sorted(path.iterdir())})
-    if stat.S_ISREG(st_.st_mode):
-        return ("file", stat.S_IMODE(st_.st_mode), path.read_bytes())
-    return ("special", stat.S_IFMT(st_.st_mode), stat.S_IMODE(st_.st_mode))
-
-
-def refused(capfd: pytest.CaptureFixture[str], argv: list[str], *watch: Path,
-            words: str = "") -> str:
-    """Run ``argv``; assert a clean refusal that left every ``watch`` path as it was."""
-    before = [_state(p) for p in watch]
-    folders = {p.parent for p in watch} | {Path.cwd()}
-    code = main(argv)
-    err = capfd.readouterr().err
-    assert code == 2, (argv, err)
-    lines = err.splitlines()
-    assert len(lines) == 1, (argv, err)
-    assert lines[0].startswith("exodesign: error: "), err
-    assert "internal error" not in err and "Traceback" not in err
-    assert words.lower() in err.lower(), err
-    assert [_state(p) for p in watch] == before, argv
-    for folder in folders:
-        if folder.is_dir():
-            assert not [p for p in folder.iterdir() if p.name.startswith(STAGING_PREFIX)]
-    return lines[0]
-
-
-@pytest.fixture
-def trial_csv(tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> Path:
-    path = tmp_path / "t.csv"
-    assert main(["simulate", "--cor-mm=10,5,0", "--side", "right", "--n-samples", "60",
-                 "--out", str(path)]) == 0
-    capfd.readouterr()
-    return path
 
 
 SIM = ["simulate", "--cor-mm=10,0,0", "--side", "right", "--n-samples", "40"]
@@ -177,7 +134,7 @@ def test_a_folder_output_is_replaced_whole_or_not_at_all(tmp_path):
     (["simulate", "--cor-mm=1,0,0", "--side", "right", "--out", "{d}/a.csv",
       "--n-samples", "100000000000000"], "memory"),
     (["bounds", "--cor-mm=10,0,0", "--n-samples", "1000000000000"], "memory"),
-    (["study", "--ansur", "--n", "1000000000"], "memory"),
+    (["study", "--ansur", "--n", "1000000000"], "a study takes at most"),
     (["simulate", "--cor-mm=1e308,0,0", "--side", "right", "--out", "{d}/b.csv"], "1 km"),
     (["simulate", "--cor-mm=1,0,0", "--side", "right", "--out", "{d}/c.csv",
       "--rate-hz", "1e-308"], "rate_hz"),

@@ -17,6 +17,7 @@ from exodesign.device.chain import ArmChain
 from exodesign.device.spec import SIDES, AdjustmentAxis, ArmSpec, DeviceSpec, Side, read_spec
 from exodesign.device.urdf import JointInfo, captured_stderr_fd, one_dof_axis, urdf_joints
 from exodesign.exceptions import DeviceError
+from exodesign.reading import check_regular_file
 from exodesign.typing import FloatArray
 
 Setting = Mapping[str, float]
@@ -70,6 +71,11 @@ class Device:
         p = Path(path)
         if p.suffix.lower() == ".urdf":
             p = p.with_suffix(".toml")
+        if p.exists() and not p.is_file():
+            try:
+                check_regular_file(p)
+            except OSError as exc:
+                raise DeviceError(f"{path}: cannot read device spec ({exc})") from None
         if not p.is_file():
             raise DeviceError(f"{path}: no device spec file (expected a .toml spec, or a .urdf "
                               f"with a .toml of the same name beside it)")

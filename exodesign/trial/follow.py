@@ -44,6 +44,9 @@ class LogFollower:
         self.device = device if device is not None else Device.default()
         self.drop_invalid = drop_invalid
         self.size = -1
+        if self.path.exists():
+            self.grown()        # a FIFO or a folder is refused now, before any following
+            self.size = -1
 
     def grown(self) -> bool:
         """Whether the file is larger than when last read (records the new size)."""
