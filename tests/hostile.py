@@ -18,7 +18,10 @@ def _state(path: Path) -> object:
         return None
     st_ = os.lstat(path)
     if stat.S_ISLNK(st_.st_mode):
-        return ("link", os.readlink(path), _state(path.resolve()))
+        try:
+            return ("link", os.readlink(path), _state(path.resolve()))
+        except (RuntimeError, OSError):     # a loop of links
+            return ("link", os.readlink(path), "loop")
     if stat.S_ISDIR(st_.st_mode):
         return ("dir", stat.S_IMODE(st_.st_mode),
                 {p.name: _state(p) for p in sorted(path.iterdir())})
