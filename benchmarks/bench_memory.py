@@ -2,8 +2,8 @@
 
 Run on demand:  python benchmarks/bench_memory.py [--quick] [--out FILE.md]
 
-Each command runs in a fresh process on files of 10k, 100k and 1M rows (``--quick``: 10k and
-100k); the wall time and the peak resident memory (``VmHWM`` of that one child, read at
+Each command runs in a fresh process on files of 10k, 100k and 1M rows (``study``: up to the
+400k rows of the most subjects it takes; ``--quick``: 10k and 100k); the wall time and the peak resident memory (``VmHWM`` of that one child, read at
 its exit) are measured. Baselines in the same run, like for like:
 
 * the fixed cost of the process: ``python -c "import exodesign.cli"`` (interpreter, numpy,
@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from exodesign.device import Device
+from exodesign.limits import MAX_STUDY_SUBJECTS
 from exodesign.population import ansur_population, write_population_csv
 from exodesign.simulate import csv_truth, simulate_trial
 from exodesign.trial import write_trial_csv
@@ -127,6 +128,8 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None, help="also write the report here")
     args = ap.parse_args()
     sizes = (10_000, 100_000) if args.quick else (10_000, 100_000, 1_000_000)
+    # a study takes at most MAX_STUDY_SUBJECTS people (two rows each): its largest file is that
+    study_sizes = (10_000, 100_000) if args.quick else (10_000, 100_000, 2 * MAX_STUDY_SUBJECTS)
     lines: list[str] = []
 
     def say(text: str = "") -> None:
@@ -154,7 +157,7 @@ def main() -> None:
                     "loadtxt s | loadtxt MB | peak / loadtxt |")
                 say("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
             per_row = []
-            for n in sizes:
+            for n in sizes if command == "fit" else study_sizes:
                 if command == "fit":
                     path = trial_file(folder, n)
                     argv = ["-m", "exodesign", "fit", str(path), "--json"]
@@ -194,7 +197,9 @@ def main() -> None:
         for argv in (["simulate", "--cor-mm=10,0,0", "--side", "right", "--out",
                       str(folder / "x.csv"), "--n-samples", "100000000000000"],
                      ["bounds", "--cor-mm=10,0,0", "--n-samples", "1000000000000"],
-                     ["study", "--ansur", "--n", "1000000000"]):
+                     ["study", "--ansur", "--n", "1000000000"],
+                     ["study", "--ansur", "--step-mm", "width_right=0.008,depth_right=0.008,"
+                      "width_left=0.008,depth_left=0.008"]):
             t = time.perf_counter()
             proc = subprocess.run([PY, "-m", "exodesign", *argv], capture_output=True,
                                   text=True, check=False)

@@ -121,10 +121,10 @@ def read_input_bytes(path: str | Path) -> bytes:
     return read(path)
 
 
-MAX_TRIAL_SAMPLES = 500_000
-"""Most samples of one trial that a fit takes: about 15 s and 1 GB (measured 25 µs and 1.7 kB
-per sample, 2 cores); more is refused with how far to decimate. 500 000 samples are 83 min at
-100 Hz."""
+MAX_TRIAL_SAMPLES = 1_000_000
+"""Most samples of one trial that a fit takes: about 30 s and 1.5 GB (measured 26 µs and
+1.3-1.7 kB per sample, 2 cores; 2 000 000 took 102 s and 3.6 GB); more is refused with how far
+to decimate. 1 000 000 samples are 2.8 h at 100 Hz."""
 
 BYTES_PER_FITTED_SAMPLE = 2048
 """Peak memory of reading and fitting one trial sample (measured about 1.7 kB), bytes."""
@@ -148,7 +148,7 @@ def check_trial_samples(n_samples: int, what: str) -> None:
     if n_samples > MAX_TRIAL_SAMPLES:
         keep = math.ceil(n_samples / MAX_TRIAL_SAMPLES)
         raise ResourceError(f"{what}: {n_samples} samples; a fit takes at most "
-                            f"{MAX_TRIAL_SAMPLES} (about 15 s and 1 GB): decimate the trial "
+                            f"{MAX_TRIAL_SAMPLES} (about 30 s and 1.5 GB): decimate the trial "
                             f"(keep every {keep}th sample) or cut it shorter")
     check_memory(float(n_samples) * BYTES_PER_FITTED_SAMPLE, f"{what}: {n_samples} samples")
 
