@@ -3,8 +3,9 @@
 Run on demand:  python benchmarks/bench_memory.py [--quick] [--out FILE.md]
 
 Each command runs in a fresh process on files of 10k, 100k and 1M rows (``study``: up to the
-400k rows of the most subjects it takes; ``--quick``: 10k and 100k); the wall time and the peak resident memory (``VmHWM`` of that one child, read at
-its exit) are measured. Baselines in the same run, like for like:
+400k rows of the most subjects it takes; ``--quick``: 10k and 100k); the wall time and the
+peak resident memory (``VmHWM`` of that one child, read at its exit) are measured. Baselines
+in the same run, like for like:
 
 * the fixed cost of the process: ``python -c "import exodesign.cli"`` (interpreter, numpy,
   pinocchio): what every command pays before it reads a byte;
