@@ -17,6 +17,7 @@ The one owner of how exodesign writes (see ``docs/output-policy.md``):
 
 from __future__ import annotations
 
+import errno
 import os
 import secrets
 import shutil
@@ -230,14 +231,25 @@ class Outputs:
     def __exit__(self, kind: object, value: object, tb: object) -> None:
         names = self._user_names()
         self.discard()
-        if isinstance(value, OSError) and not isinstance(value, BrokenPipeError):
-            where = self._as_given(str(value.filename), names) if value.filename else "outputs"
-            raise OutputError(f"{where}: cannot write ({value.strerror or value}); nothing "
-                              f"written") from None
+        if isinstance(value, OSError) and self._writing(value, names):
+            where = self._as_given(str(value.filename), names) if value.filename else None
+            reason = value.strerror or str(value)
+            raise OutputError(f"{where}: cannot write ({reason}); nothing written" if where
+                              else f"cannot write the outputs ({reason}); nothing written"
+                              ) from None
         if isinstance(value, ExodesignError):
             text = self._as_given(str(value), names)
             if text != str(value):          # a writer named its staging file, not the user's
                 raise OutputError(text) from None
+
+    @staticmethod
+    def _writing(exc: OSError, names: list[tuple[str, str]]) -> bool:
+        """Whether ``exc`` is a writer's failure in staging (a full disk, a quota...)."""
+        if isinstance(exc, BrokenPipeError):
+            return False
+        if exc.filename:
+            return any(str(exc.filename).startswith(staged) for staged, _ in names)
+        return exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO, errno.EROFS)
 
     def _user_names(self) -> list[tuple[str, str]]:
         """(staged, as the user gave it) for every output, longest staged path first."""
