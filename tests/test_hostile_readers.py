@@ -195,3 +195,14 @@ def test_a_truncated_c3d_is_read_with_both_frame_counts(tmp_path, capfd, capture
     assert len(said) == 1 and f"holds {out['n_frames']}" in said[0] and out["n_frames"] < 300
     assert main(["mocap", str(folder / "cap.c3d"), *MOCAP, "--json"]) == 0
     assert not any("header says" in w for w in json.loads(capfd.readouterr().out)["warnings"])
+
+
+def test_a_saved_fit_with_absurd_numbers_is_refused_by_field(tmp_path, capfd, trial_csv):
+    assert main(["fit", str(trial_csv), "--json"]) == 0
+    fit = json.loads(capfd.readouterr().out)
+    for key, value, words in (("cor_mm", [1e300, 0.0, 0.0], "'cor_mm[0]': 1e+300 mm"),
+                              ("cor_cov_mm2", [[1e300, 0, 0], [0, 1, 0], [0, 0, 1]],
+                               "'cor_cov_mm2[0][0]'")):
+        path = tmp_path / f"{key}.json"
+        path.write_text(json.dumps({**fit, key: value}))
+        refused(capfd, ["adjust", "--fit", str(path)], tmp_path, words=words)

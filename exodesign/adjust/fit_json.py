@@ -19,6 +19,7 @@ import numpy as np
 
 from exodesign.adjust.cors import Cor
 from exodesign.exceptions import AdjustmentError
+from exodesign.limits import MAX_LENGTH_MM
 from exodesign.reading import MAX_DOCUMENT_BYTES, loads_json, read_input_text
 
 _AXES = ("x", "y", "z")
@@ -53,19 +54,24 @@ def _fail(path: str, field: str, message: str) -> AdjustmentError:
     return AdjustmentError(f"{path}: field {field!r}: {message}")
 
 
-def _num(value: Any, path: str, field: str, *, nullable: bool = True) -> float:
+def _num(value: Any, path: str, field: str, *, nullable: bool = True,
+         limit: float = math.inf, unit: str = "") -> float:
     if value is None and nullable:
         return math.nan
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise _fail(path, field, f"expected a number{' or null' if nullable else ''}, got "
                     f"{value!r}"[:120])
+    if abs(value) > limit:
+        raise _fail(path, field, f"{value:g} {unit} is beyond ±{limit:g} {unit}; a unit "
+                    f"mistake?")
     return float(value)
 
 
-def _vector(value: Any, path: str, field: str, nullable: bool = True) -> np.ndarray:
+def _vector(value: Any, path: str, field: str, nullable: bool = True,
+            limit: float = math.inf, unit: str = "") -> np.ndarray:
     if not isinstance(value, list) or len(value) != 3:
         raise _fail(path, field, f"expected a list of 3 numbers, got {value!r}"[:120])
-    return np.array([_num(v, path, f"{field}[{i}]", nullable=nullable)
+    return np.array([_num(v, path, f"{field}[{i}]", nullable=nullable, limit=limit, unit=unit)
                      for i, v in enumerate(value)])
 
 
@@ -86,11 +92,12 @@ def parse_fit_json(text: str, *, source: str = "<fit.json>") -> FitFile:
         if key not in data:
             raise AdjustmentError(f"{source}: no {key!r}: not the output of 'exodesign fit "
                                   f"--json'")
-    centre = _vector(data["cor_mm"], source, "cor_mm") * 1e-3
+    centre = _vector(data["cor_mm"], source, "cor_mm", limit=MAX_LENGTH_MM, unit="mm") * 1e-3
     raw_cov = data["cor_cov_mm2"]
     if not isinstance(raw_cov, list) or len(raw_cov) != 3:
         raise _fail(source, "cor_cov_mm2", "expected a 3x3 list of lists")
-    cov = np.stack([_vector(r, source, f"cor_cov_mm2[{i}]") for i, r in enumerate(raw_cov)])
+    cov = np.stack([_vector(r, source, f"cor_cov_mm2[{i}]", limit=MAX_LENGTH_MM ** 2,
+                            unit="mm2") for i, r in enumerate(raw_cov)])
     cov *= 1e-6
     obs_names = data.get("observable", [a for a, c in zip(_AXES, centre, strict=True)
                                         if math.isfinite(c)])
