@@ -17,6 +17,7 @@ The one owner of how exodesign writes (see ``docs/output-policy.md``):
 
 from __future__ import annotations
 
+import errno
 import os
 import secrets
 import shutil
@@ -27,7 +28,7 @@ from contextlib import contextmanager
 from functools import partial
 from pathlib import Path
 
-from exodesign.exceptions import OutputError
+from exodesign.exceptions import ExodesignError, OutputError
 
 STAGING_PREFIX = ".exodesign-"
 """Hidden staging folders start with this (removed on failure)."""
@@ -156,7 +157,11 @@ def check_output_folder(path: str | Path, *, force: bool = False,
     """
     given = Path(path)
     _no_control(given)
-    target = Path(os.path.realpath(given)) if given.is_symlink() else given
+    target = given
+    if given.is_symlink():
+        target = Path(os.path.realpath(given))
+        if not os.path.lexists(target):
+            raise OutputError(f"{given}: is a symbolic link to nothing ({target}); refused")
     if target.name in ("", ".", "..") or str(target) in ("", ".", "/"):
         target = Path(os.path.realpath(target))
     if target.parent == target:
@@ -169,6 +174,8 @@ def check_output_folder(path: str | Path, *, force: bool = False,
         st = target.stat()
     except FileNotFoundError:
         return target
+    except OSError as exc:          # a loop of links, ...
+        raise OutputError(f"{given}: cannot be checked ({exc.strerror})") from None
     if not stat.S_ISDIR(st.st_mode):
         kind = "a file" if stat.S_ISREG(st.st_mode) else _kind(st.st_mode)
         raise OutputError(f"{given}: is {kind}, expected a folder; not replaced")
@@ -222,7 +229,40 @@ class Outputs:
         self._entered = False
 
     def __exit__(self, kind: object, value: object, tb: object) -> None:
+        names = self._user_names()
         self.discard()
+        if isinstance(value, OSError) and self._writing(value, names):
+            where = self._as_given(str(value.filename), names) if value.filename else None
+            reason = value.strerror or str(value)
+            raise OutputError(f"{where}: cannot write ({reason}); nothing written" if where
+                              else f"cannot write the outputs ({reason}); nothing written"
+                              ) from None
+        if isinstance(value, ExodesignError):
+            text = self._as_given(str(value), names)
+            if text != str(value):          # a writer named its staging file, not the user's
+                raise OutputError(text) from None
+
+    @staticmethod
+    def _writing(exc: OSError, names: list[tuple[str, str]]) -> bool:
+        """Whether ``exc`` is a writer's failure in staging (a full disk, a quota...)."""
+        if isinstance(exc, BrokenPipeError):
+            return False
+        if exc.filename:
+            return any(str(exc.filename).startswith(staged) for staged, _ in names)
+        return exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO, errno.EROFS)
+
+    def _user_names(self) -> list[tuple[str, str]]:
+        """(staged, as the user gave it) for every output, longest staged path first."""
+        pairs = [(str(staged), str(given)) for staged, _t, given in self._moves + self._folders]
+        pairs += [(str(folder / "files"), str(folder.parent)) for folder in self._staging]
+        pairs += [(str(folder), str(folder.parent)) for folder in self._staging]
+        return sorted(pairs, key=lambda p: -len(p[0]))
+
+    @staticmethod
+    def _as_given(text: str, names: list[tuple[str, str]]) -> str:
+        for staged, given in names:
+            text = text.replace(staged, given)
+        return text
 
     def __enter__(self) -> Outputs:
         """Make the staging folders (hidden, beside their targets)."""

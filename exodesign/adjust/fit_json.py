@@ -21,6 +21,8 @@ import numpy as np
 
 from exodesign.adjust.cors import VERDICTS, Cor
 from exodesign.exceptions import AdjustmentError
+from exodesign.limits import MAX_LENGTH_MM
+from exodesign.reading import MAX_DOCUMENT_BYTES, loads_json, read_input_text
 
 _AXES = ("x", "y", "z")
 
@@ -54,32 +56,37 @@ def _fail(path: str, field: str, message: str) -> AdjustmentError:
     return AdjustmentError(f"{path}: field {field!r}: {message}")
 
 
-def _num(value: Any, path: str, field: str, *, nullable: bool = True) -> float:
+def _num(value: Any, path: str, field: str, *, nullable: bool = True,
+         limit: float = math.inf, unit: str = "") -> float:
     if value is None and nullable:
         return math.nan
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise _fail(path, field, f"expected a number{' or null' if nullable else ''}, got "
                     f"{value!r}"[:120])
+    if abs(value) > limit:
+        raise _fail(path, field, f"{value:g} {unit} is beyond ±{limit:g} {unit}; a unit "
+                    f"mistake?")
     return float(value)
 
 
-def _vector(value: Any, path: str, field: str, nullable: bool = True) -> np.ndarray:
+def _vector(value: Any, path: str, field: str, nullable: bool = True,
+            limit: float = math.inf, unit: str = "") -> np.ndarray:
     if not isinstance(value, list) or len(value) != 3:
         raise _fail(path, field, f"expected a list of 3 numbers, got {value!r}"[:120])
-    return np.array([_num(v, path, f"{field}[{i}]", nullable=nullable)
+    return np.array([_num(v, path, f"{field}[{i}]", nullable=nullable, limit=limit, unit=unit)
                      for i, v in enumerate(value)])
 
 
 def parse_fit_json(text: str, *, source: str = "<fit.json>") -> FitFile:
     """A :class:`FitFile` from the text of ``fit --json`` output (see :func:`read_fit_json`)."""
     try:
-        data = json.loads(text)
+        data = loads_json(text)
     except json.JSONDecodeError as exc:
         raise AdjustmentError(f"{source}: line {exc.lineno}: not valid JSON ({exc.msg}); "
                               f"expected the output of 'exodesign fit --json'") from None
-    except RecursionError:
-        raise AdjustmentError(f"{source}: nested too deeply to be a fit; expected the output "
-                              f"of 'exodesign fit --json'") from None
+    except ValueError as exc:      # nested too deeply, a number too long
+        raise AdjustmentError(f"{source}: {exc}; not the output of "
+                              f"'exodesign fit --json'") from None
     if not isinstance(data, dict):
         raise AdjustmentError(f"{source}: expected a JSON object (the output of 'exodesign fit "
                               f"--json'), got {type(data).__name__}")
@@ -87,11 +94,12 @@ def parse_fit_json(text: str, *, source: str = "<fit.json>") -> FitFile:
         if key not in data:
             raise AdjustmentError(f"{source}: no {key!r}: not the output of 'exodesign fit "
                                   f"--json'")
-    centre = _vector(data["cor_mm"], source, "cor_mm") * 1e-3
+    centre = _vector(data["cor_mm"], source, "cor_mm", limit=MAX_LENGTH_MM, unit="mm") * 1e-3
     raw_cov = data["cor_cov_mm2"]
     if not isinstance(raw_cov, list) or len(raw_cov) != 3:
         raise _fail(source, "cor_cov_mm2", "expected a 3x3 list of lists")
-    cov = np.stack([_vector(r, source, f"cor_cov_mm2[{i}]") for i, r in enumerate(raw_cov)])
+    cov = np.stack([_vector(r, source, f"cor_cov_mm2[{i}]", limit=MAX_LENGTH_MM ** 2,
+                            unit="mm2") for i, r in enumerate(raw_cov)])
     cov *= 1e-6
     obs_names = data.get("observable", [a for a, c in zip(_AXES, centre, strict=True)
                                         if math.isfinite(c)])
@@ -159,7 +167,7 @@ def read_fit_json(path: str | Path) -> FitFile:
     """
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8-sig")
+        text = read_input_text(p, max_bytes=MAX_DOCUMENT_BYTES)
     except (OSError, UnicodeDecodeError) as exc:
         raise AdjustmentError(f"{p}: cannot read the fit file ({exc})") from None
     return parse_fit_json(text, source=str(p))

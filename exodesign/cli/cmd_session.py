@@ -30,6 +30,7 @@ from exodesign.cli._common import (
     setting_display,
     setting_from_display,
 )
+from exodesign.cli._guards import warn
 
 seconds = number(float, low=0, low_open=True, unit="s")
 
@@ -182,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
     from exodesign.cli.cmd_adjust import _text
 
     for w in out["warnings"]:
-        info(f"warning: {w}")
+        warn(w)
     print(_text(out))
     print(final_line(fit_json))
     return 0

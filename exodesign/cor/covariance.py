@@ -19,14 +19,14 @@ jackknife with a data-driven block length, scaled for its degrees of freedom:
    migration). Using ``H − H_k`` rather than ``H`` accounts for the leverage of each block.
    Blocks of finite length miss the correlation across their ends: to first order the
    estimate is low by ``τ / (2 b)`` for exponentially decaying correlations (the batch-means
-   bias, ``2 Σ_k k ρ_k / (b Σ_k ρ_k)``), so ``V_J`` is divided by ``1 − τ / (2 b)``
-   (:func:`block_bias_factor`).
+   bias, ``2 Σ_k k ρ_k / (b Σ_k ρ_k)``), so ``V_J`` is divided by ``1 − (τ − 1) / (2 b)``
+   (:func:`block_bias_factor`; ``τ − 1``: white noise has no bias term).
 3. **Few blocks, wider ellipsoid.** ``V_J`` rests on ``K − 1`` degrees of freedom, so
    ``eᵀ V_J⁻¹ e`` follows Hotelling's ``T²(k, K − 1)``, not ``χ²(k)``: the reported centre
    covariance is ``C = T²₀.₉₅ / χ²₀.₉₅ · V_J``, so that the χ² ellipsoid ``eᵀ C⁻¹ e ≤ 7.815``
    (``k = 3``) holds 95 %.
 
-Under white noise the block length is one or two samples, ``K`` is :data:`MAX_BLOCKS` and
+Under white noise the blocks could be a few samples long, ``K`` is :data:`MAX_BLOCKS` and
 ``C`` is the Fisher covariance to within the jackknife's own scatter and a factor 1.04.
 Nothing else is stacked on it: an earlier floor at ``τ`` times the Fisher covariance
 (Loewner maximum) double-counted the few blocks' uncertainty and made clean fits' SDs
@@ -144,7 +144,7 @@ MAX_BIAS_CORRECTION = 2.0
 
 
 def block_bias_factor(n: int, n_blocks: int, tau: float) -> float:
-    """``1 / (1 − τ / (2 b))``, ``b = n / K``: the first-order bias correction of the blocks.
+    """``1 / (1 − (τ − 1) / (2 b))``, ``b = n / K``: the blocks' first-order bias correction.
 
     At most :data:`MAX_BIAS_CORRECTION`; 1 for uncorrelated residuals (``τ = 1``: the bias
     term of white noise is zero, and ``τ`` estimated a little above 1 is noise).
