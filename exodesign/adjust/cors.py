@@ -56,6 +56,14 @@ class Cor:
         verdict: the fit's quality verdict (``good``, ``doubtful``, ``unusable``;
             ``exodesign.cor.quality``), or ``None`` when the COR comes without a fit.
         verdict_reason: the verdict's reason, or ``None``.
+        elevation_mean: the trial's mean arm elevation (rad, the angle between the arm and
+            the downward vertical of the KCF; :func:`exodesign.cor.migration.elevation`), or
+            ``None`` when the COR comes without a trial. ``position`` is the centre at this
+            elevation (a fit's time-averaged COR).
+        migration: the fit's migration rate (3,) m/rad in the KCF, zero on the axes it did not
+            keep, or ``None`` when it kept none (:mod:`exodesign.cor.migration`).
+        migration_sd: the rate's SDs (3,) m/rad (zero on the axes not kept), or ``None``.
+        shoulder: what the trial says turned the arm (``human``, ``rigid``) or ``None``.
     """
 
     position: FloatArray
@@ -65,6 +73,10 @@ class Cor:
     setting: Mapping[str, float] | None = None
     verdict: str | None = None
     verdict_reason: str | None = None
+    elevation_mean: float | None = None
+    migration: FloatArray | None = None
+    migration_sd: FloatArray | None = None
+    shoulder: str | None = None
 
     def __post_init__(self) -> None:
         if self.verdict not in (None, *VERDICTS):
@@ -132,12 +144,15 @@ class Cor:
 
     @classmethod
     def from_fit(cls, fit: Any, label: str = "COR",
-                 setting: Mapping[str, float] | None = None) -> Cor:
+                 setting: Mapping[str, float] | None = None,
+                 shoulder: str | None = None) -> Cor:
         """A COR from a COR fit result (``exodesign.cor``): its centre, covariance, observability.
 
-        ``setting`` is the setting the fitted trial was recorded at (``Trial.setting``), if any.
-        The fit's quality verdict and its reason (``fit.quality.verdict()``) are carried when
-        the fit has them.
+        ``setting`` is the setting the fitted trial was recorded at (``Trial.setting``), if any;
+        ``shoulder`` the trial's ``shoulder``. The fit's quality verdict and its reason
+        (``fit.quality.verdict()``) are carried when the fit has them; for a trial fit also
+        the trial's mean arm elevation and the fitted migration rate (for
+        :mod:`exodesign.adjust.working_range`).
 
         The fit's ``centre`` (3,) m (NaN where undetermined) and ``covariance`` (3, 3) m² are
         read; its observable directions from ``observable_basis`` (3, r), or from the boolean
@@ -175,9 +190,12 @@ class Cor:
         quality = getattr(fit, "quality", None)
         if quality is not None and callable(getattr(quality, "verdict", None)):
             verdict, reason = quality.verdict()
+        elevation_mean, rate, rate_sd = _trial_migration(fit, centre)
         return cls(position=centre, covariance=cov,
                    observable=None if basis is None else np.asarray(basis, float), label=label,
-                   setting=setting, verdict=verdict, verdict_reason=reason)
+                   setting=setting, verdict=verdict, verdict_reason=reason,
+                   elevation_mean=elevation_mean, migration=rate, migration_sd=rate_sd,
+                   shoulder=shoulder)
 
     def axis_sd(self) -> list[float | None]:
         """SD of each KCF component (x, y, z), m; ``None`` where unobservable or unknown."""
@@ -189,6 +207,28 @@ class Cor:
         inside = np.einsum("ij,ij->i", self.observable, self.observable)
         return [float(v) if abs(w - 1.0) < _ORTHO_TOL else None
                 for v, w in zip(sd, inside, strict=True)]
+
+
+def _trial_migration(fit: Any, centre: FloatArray
+                     ) -> tuple[float | None, FloatArray | None, FloatArray | None]:
+    """A trial fit's mean arm elevation (rad) and migration rate and SDs (m/rad), if any."""
+    points = getattr(fit, "points", None)
+    if not getattr(fit, "is_trial", False) or points is None or not np.all(np.isfinite(centre)):
+        return None, None, None
+    from exodesign.cor.migration import AXIS_NAMES, elevation
+
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[0] == 0:
+        return None, None, None
+    mean = float(np.mean(elevation(pts, centre)))
+    cal = getattr(fit, "calibration", {}) or {}
+    cal_sd = getattr(fit, "calibration_sd", {}) or {}
+    names = [f"migration_{a}" for a in AXIS_NAMES]
+    if not any(n in cal for n in names):
+        return mean, None, None
+    rate = np.array([float(cal.get(n, 0.0)) for n in names])
+    sd = np.array([float(cal_sd.get(n, 0.0)) if n in cal else 0.0 for n in names])
+    return mean, rate, sd
 
 
 CorLike: TypeAlias = "Cor | CorFit | npt.ArrayLike"

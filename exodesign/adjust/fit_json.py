@@ -128,8 +128,41 @@ def parse_fit_json(text: str, *, source: str = "<fit.json>") -> FitFile:
         cor = Cor.from_fit(_FitLike(centre, cov, basis, mask), label=label)
     except AdjustmentError as exc:
         raise AdjustmentError(f"{source}: {exc}") from None
-    cor = dataclasses.replace(cor, verdict=verdict, verdict_reason=reason)
+    cor = dataclasses.replace(cor, verdict=verdict, verdict_reason=reason,
+                              **_migration_fields(data, source))
     return FitFile(cor, side, setting, data)
+
+
+def _migration_fields(data: dict[str, Any], source: str) -> dict[str, Any]:
+    """``elevation_mean``, ``migration``, ``migration_sd`` and ``shoulder`` of a fit file.
+
+    ``trial_elevation_mean_deg`` and ``shoulder`` are written by ``fit --json`` for trials
+    (absent in a points fit or an older file: ``None``); the rate is
+    ``calibration.migration_mm_per_deg`` (``null`` on the axes the fit did not keep).
+    """
+    out: dict[str, Any] = {}
+    elevation = data.get("trial_elevation_mean_deg")
+    if elevation is not None:
+        value = _num(elevation, source, "trial_elevation_mean_deg", nullable=False)
+        if not 0.0 <= value <= 180.0:
+            raise _fail(source, "trial_elevation_mean_deg", f"expected 0-180 degrees, got "
+                        f"{value:g}")
+        out["elevation_mean"] = math.radians(value)
+    shoulder = data.get("shoulder")
+    if shoulder is not None:
+        if shoulder not in ("human", "rigid"):
+            raise _fail(source, "shoulder", f"expected 'human' or 'rigid', got {shoulder!r}"[:120])
+        out["shoulder"] = str(shoulder)
+    cal = data.get("calibration")
+    if isinstance(cal, dict) and cal.get("migration_mm_per_deg") is not None:
+        per_deg = 180.0 / math.pi * 1e-3
+        rate = _vector(cal["migration_mm_per_deg"], source, "calibration.migration_mm_per_deg")
+        sd = _vector(cal.get("migration_sd_mm_per_deg", [None] * 3), source,
+                     "calibration.migration_sd_mm_per_deg")
+        if np.any(np.isfinite(rate)):
+            out["migration"] = np.where(np.isfinite(rate), rate, 0.0) * per_deg
+            out["migration_sd"] = np.where(np.isfinite(sd) & np.isfinite(rate), sd, 0.0) * per_deg
+    return out
 
 
 def _verdict(quality: Any, source: str) -> tuple[str | None, str | None]:

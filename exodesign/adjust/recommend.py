@@ -35,6 +35,7 @@ from exodesign.adjust.sequential import solve_sequential
 from exodesign.adjust.targets import SideTargets, side_targets
 from exodesign.adjust.unconstrained import unconstrained_optimum
 from exodesign.adjust.verdict import verdict_warnings
+from exodesign.adjust.working_range import WorkingRange, retarget_all
 from exodesign.device import Device, Side
 from exodesign.device.kinematics import kinematics, linearise
 from exodesign.exceptions import AdjustmentError, DeviceError
@@ -212,7 +213,8 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
               stepped: bool = True, objective: Aggregate = "rms",
               uncertainty: Uncertainty = "nominal", confidence: float = 0.95,
               lock: Iterable[str] = (), min_doff_gain: float = MIN_DOFF_GAIN,
-              unobservable: str = "error", accept_unusable: bool = False) -> Adjustment:
+              unobservable: str = "error", accept_unusable: bool = False,
+              working_range: WorkingRange | None = None) -> Adjustment:
     """The best reachable settings for the measured COR(s), on-body plan first.
 
     Args:
@@ -239,6 +241,10 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
             keeps the KCF where it is along them and optimises the observable part only.
         accept_unusable: give instructions even from a fit whose verdict is ``unusable``
             (:mod:`~exodesign.adjust.verdict`; a warning says so); by default that is an error.
+        working_range: align for this range of arm elevation instead of the trial's: each
+            COR moves to its centre averaged over the range, and ``working_range`` of the
+            result reports the floor no static setting removes
+            (:mod:`~exodesign.adjust.working_range`).
 
     Returns:
         The :class:`~exodesign.adjust.result.Adjustment`. A plan expected to leave a shoulder
@@ -250,7 +256,7 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
     Raises:
         AdjustmentError: bad COR (NaN, wrong shape, unobservable), a fit whose verdict is
             ``unusable`` (unless accepted), unknown or locked axis, setting out of range or
-            between notches, bad option.
+            between notches, bad option, a working range for a COR without a trial.
         SolverError: the convex solver fails.
     """
     if unobservable not in ("error", "hold"):
@@ -262,6 +268,10 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
     cor_sets = as_cors(cors)
     current = current_setting(device, measured_setting(device, cor_sets, setting), stepped)
     warnings = []
+    aligned = None
+    if working_range is not None:
+        cor_sets, aligned, notes = retarget_all(cor_sets, working_range)
+        warnings += notes
     for cs in cor_sets.values():
         for c in cs:
             if c.fully_observable:
@@ -316,7 +326,7 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
         axes=device.axes, current=current, sides=tuple(targets), objective=obj,
         stepped=stepped, residual_before=before, on_body=on_body, full=full,
         recommended=chosen.name, min_doff_gain=float(min_doff_gain), instructions=(),
-        cors=cor_sets, prediction_before=stay.prediction, stay=stay)
+        cors=cor_sets, prediction_before=stay.prediction, stay=stay, working_range=aligned)
     rejected = order if chosen is stay else order[:order.index(chosen)]
     declined = [w for p in rejected for w in result.worse_notes(p, p.name.replace("_", "-"))]
     if chosen is stay:

@@ -11,6 +11,7 @@ from exodesign.adjust.instructions import expected_worse, moves, plan_instructio
 from exodesign.adjust.objective import Objective
 from exodesign.adjust.prediction import Prediction
 from exodesign.adjust.verdict import quality_json
+from exodesign.adjust.working_range import WorkingRangeResult
 from exodesign.device import AdjustmentAxis, Side
 
 PlanName = Literal["full", "on_body", "none"]
@@ -113,6 +114,8 @@ class Adjustment:
         stay: the "no change" plan (the current setting), recommended when ``recommended`` is
             ``none``.
         declined: why a plan was not recommended (a shoulder expected worse), one line each.
+        working_range: what aligning for a working range did (the targets' shifts, the floor),
+            or ``None`` when aligned for the trial.
     """
 
     axes: tuple[AdjustmentAxis, ...]
@@ -131,6 +134,7 @@ class Adjustment:
     prediction_before: Mapping[Side, Prediction] = field(default_factory=dict)
     stay: Plan | None = None
     declined: tuple[str, ...] = ()
+    working_range: WorkingRangeResult | None = None
 
     @property
     def plan(self) -> Plan:
@@ -255,4 +259,6 @@ class Adjustment:
             out["prediction_before"] = self._predictions(self.prediction_before)
         if self.objective.uncertainty == "robust":
             out["confidence"] = self.objective.confidence
+        if self.working_range is not None:
+            out.update(self.working_range.to_json(self.sides))
         return out

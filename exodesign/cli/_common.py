@@ -128,6 +128,19 @@ def vector_mm(text: str) -> np.ndarray:
     return np.array(values) * 1e-3
 
 
+def elevation_range_deg(text: str) -> tuple[float, float]:
+    """Parse ``LO:HI`` degrees of arm elevation, ``0 <= LO < HI <= 180`` (argparse ``type``)."""
+    lo_text, sep, hi_text = text.partition(":")
+    try:
+        lo, hi = float(lo_text), float(hi_text)
+    except ValueError:
+        lo = hi = math.nan
+    if not sep or not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi <= 180.0):
+        raise argparse.ArgumentTypeError(
+            f"expected LO:HI degrees of arm elevation with 0 <= LO < HI <= 180, got {text!r}")
+    return lo, hi
+
+
 def setting_display(text: str) -> dict[str, float]:
     """Parse ``NAME=V,NAME=V`` (mm for sliders, degrees for rotary axes) into a raw mapping."""
     out: dict[str, float] = {}

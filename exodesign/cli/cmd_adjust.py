@@ -25,6 +25,7 @@ from exodesign.cli._common import (
     add_side_flag,
     add_trial_fit_flags,
     add_trial_source_flags,
+    elevation_range_deg,
     emit_json,
     info,
     load_device,
@@ -99,6 +100,12 @@ def register(sub: Any) -> None:
     p.add_argument("--accept-unusable", action="store_true",
                    help="give instructions even from a fit whose verdict is 'unusable' (by "
                    "default that is refused, exit 2)")
+    p.add_argument("--working-range-deg", type=elevation_range_deg, metavar="LO:HI",
+                   help="align for work with the arm between LO and HI degrees of elevation "
+                   "(0 = arm down, 90 = horizontal): the target is the centre averaged over the "
+                   "range (the fit's migration rate, else the literature's), and the "
+                   "misalignment no static setting removes there (the floor) is reported; "
+                   "needs --trial or a saved fit")
     add_method_flag(p, flag="--fit-method", help="COR estimator for trials")
     add_trial_fit_flags(p, prefix="trials (the covariance --uncertainty uses): ")
     add_trial_source_flags(p)
@@ -121,7 +128,8 @@ def _fit(device: Device, path: Path, side: Side | None, method: str | None,
         raise TrialError("--trial needs a trial (CSV, device log or ROS 2 bag), this is a "
                          "points file", path=str(path))
     cor = Cor.from_fit(result.fit, label=f"{result.side} COR ({path})",
-                       setting=result.setting)
+                       setting=result.setting,
+                       shoulder=args.shoulder or result.trial.shoulder or "human")
     return result.side, cor, result.to_json(), [f"{path}: {w}" for w in result.warnings]
 
 
@@ -221,12 +229,17 @@ def run(args: argparse.Namespace) -> int:
         fits.setdefault(fitted_side, []).append(fit_json)
         notes += fit_notes
     current = None if args.setting_mm is None else setting_from_display(device, args.setting_mm)
+    working = None
+    if args.working_range_deg is not None:
+        from exodesign.adjust.working_range import WorkingRange
+
+        working = WorkingRange.from_deg(*args.working_range_deg)
     adj = recommend(device, {str(s): v for s, v in cors.items()}, current,
                     stepped=not args.continuous, objective=args.objective,
                     uncertainty=args.uncertainty, confidence=args.confidence,
                     lock=args.lock, min_doff_gain=args.min_doff_gain_mm * 1e-3,
                     unobservable="hold" if args.hold_unobservable else "error",
-                    accept_unusable=args.accept_unusable)
+                    accept_unusable=args.accept_unusable, working_range=working)
     out = adj.to_json()
     out["warnings"] = notes + out["warnings"]
     out["cors_mm"] = {s: [[round(float(v) * 1e3, 6) + 0.0 for v in c.position] for c in cs]
@@ -260,6 +273,24 @@ def _fit_line(q: Mapping[str, Any]) -> str:
     return f"{q['label']}: {q['verdict']}, {sd_text} ({q['reason']})"
 
 
+def _floor_line(out: Mapping[str, Any]) -> str:
+    """The working range, the target's shift and the floor, as one line."""
+    lo, hi = out["working_range_deg"]
+    rms, worst = out["misalignment_floor_mm"], out["misalignment_floor_max_mm"]
+    if isinstance(rms, dict):
+        floor = "; ".join(f"{s} {rms[s]:.1f} mm RMS (max {worst[s]:.1f} mm)" for s in rms)
+    else:
+        floor = f"{rms:.1f} mm RMS (max {worst:.1f} mm)"
+    shifts = ", ".join(f"{t['label']} moved {_norm(t['target_shift_mm']):.1f} mm"
+                       for ts in out["working_range"].values() for t in ts)
+    return (f"  aligned for {lo:g}–{hi:g}° of elevation ({shifts}); no static setting does "
+            f"better than {floor} over that range (the centre migrates)")
+
+
+def _norm(v: list[float]) -> float:
+    return float(sum(x * x for x in v)) ** 0.5
+
+
 def _text(out: Mapping[str, Any]) -> str:
     res = out["residual_mm"]
     before = out["residual_before_mm"]
@@ -287,6 +318,8 @@ def _text(out: Mapping[str, Any]) -> str:
             vals = (", ".join(f"{s} {x:.1f} mm" for s, x in v.items()) if isinstance(v, dict)
                     else f"{v:.1f} mm")
             lines.append(f"  plan made for the {what}: {vals}")
+    if "working_range_deg" in out:
+        lines.append(_floor_line(out))
     lines += [f"  {i + 1}. {step}" for i, step in enumerate(out["instructions"])]
     for text in out["limits"]:
         lines.append(f"at limit: {text}")

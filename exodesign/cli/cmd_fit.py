@@ -36,7 +36,7 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-def _file_json(result: Any, device: Any) -> dict[str, Any]:
+def _file_json(result: Any, device: Any, shoulder: str | None = None) -> dict[str, Any]:
     from exodesign.cli._common import setting_to_display
 
     out: dict[str, Any] = result.to_json()
@@ -44,7 +44,21 @@ def _file_json(result: Any, device: Any) -> dict[str, Any]:
         out["side"] = result.side
     if result.setting is not None and device is not None:
         out["setting_mm"] = setting_to_display(device, result.setting)
+    if result.trial is not None:
+        _elevation_keys(result, out, shoulder)
     return out
+
+
+def _elevation_keys(result: Any, out: dict[str, Any], shoulder: str | None) -> None:
+    """``shoulder`` and ``trial_elevation_mean_deg``: what ``adjust --working-range-deg`` needs."""
+    import math
+
+    from exodesign.adjust import Cor
+
+    out["shoulder"] = shoulder or result.trial.shoulder or "human"
+    elevation = Cor.from_fit(result.fit).elevation_mean
+    out["trial_elevation_mean_deg"] = (None if elevation is None
+                                       else round(math.degrees(elevation), 6) + 0.0)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -61,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
         from exodesign.device import Device
 
         device = Device.default()
-    out = _file_json(result, device)
+    out = _file_json(result, device, args.shoulder)
     if args.repeat:
         out = _combined(args, result, device, out)
     if staged is not None:
@@ -117,7 +131,8 @@ def _combined(args: argparse.Namespace, first: Any, device: Any, out: dict[str, 
     for key in ("side", "setting_mm"):
         if key in out:
             combined[key] = out[key]
-    combined["trials"] = [{"file": str(r.path), **_file_json(r, device)} for r in results]
+    combined["trials"] = [{"file": str(r.path), **_file_json(r, device, args.shoulder)}
+                          for r in results]
     return combined
 
 
