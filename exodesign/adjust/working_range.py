@@ -80,15 +80,15 @@ class WorkingRange:
         return [round(math.degrees(self.low), 9) + 0.0, round(math.degrees(self.high), 9) + 0.0]
 
 
-def floor(rate: FloatArray, working: WorkingRange) -> tuple[float, float]:
+def floor(rate: FloatArray, working: WorkingRange) -> tuple[Any, Any]:
     """``(rms, max)`` misalignment (m) over the range that no static setting removes.
 
     Args:
-        rate: the migration rate (3,) m/rad, or several (n, 3) (then each row's floor, (n,)).
+        rate: the migration rate (3,) m/rad (floats back), or several (..., 3) (arrays back).
         working: the working range.
     """
     speed = np.linalg.norm(np.asarray(rate, dtype=float), axis=-1)
-    return speed * working.span / SQRT12, speed * working.span / 2.0  # type: ignore[return-value]
+    return speed * working.span / SQRT12, speed * working.span / 2.0
 
 
 @dataclass(frozen=True)
@@ -130,10 +130,10 @@ def retarget(cor: Cor, working: WorkingRange) -> tuple[Cor, CorTarget, list[str]
     elif cor.migration is None:
         rate, sd = prior_rate()
         source = "prior"
+        sds = ", ".join(f"{a} {v / _PER_DEG:.2f}" for a, v in zip("xyz", sd, strict=True))
         notes.append(f"{cor.label}: the fit kept no migration rate; the working range uses the "
-                     f"literature's {rate[1] / _PER_DEG:.2f} mm/deg superior (SD "
-                     f"{', '.join(f'{a} {v / _PER_DEG:.2f}' for a, v in zip('xyz', sd, strict=True))}"
-                     f" mm/deg, in the target's covariance)")
+                     f"literature's {rate[1] / _PER_DEG:.2f} mm/deg superior (SD {sds} mm/deg, "
+                     f"in the target's covariance)")
     else:
         rate = np.asarray(cor.migration, dtype=float)
         sd = np.zeros(3) if cor.migration_sd is None else np.asarray(cor.migration_sd, float)

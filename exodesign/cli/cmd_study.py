@@ -21,6 +21,7 @@ from exodesign.cli._common import (
     add_device_flag,
     add_force_flag,
     add_json_flag,
+    elevation_range_deg,
     emit_json,
     load_device,
     number,
@@ -118,7 +119,8 @@ def register(sub: Any) -> None:
                    help="ANSUR: resample N people (real rows, with replacement)")
     p.add_argument("--scatter-mm", type=_scatter, default=None, metavar="SD[,SDy,SDz]",
                    help="ANSUR: per-shoulder normal scatter of the COR model, mm")
-    p.add_argument("--seed", type=seed, default=0, help="ANSUR: seed of resampling and scatter")
+    p.add_argument("--seed", type=seed, default=0, help="ANSUR: seed of resampling and scatter "
+                   "(also of the migration rates --working-range-deg draws)")
     p.add_argument("--tolerance-mm", type=positive_mm, default=10.0,
                    help="allowed misalignment, mm (default 10)")
     p.add_argument("--target", default=0.95,
@@ -144,6 +146,11 @@ def register(sub: Any) -> None:
     p.add_argument("--setting-mm", type=setting_display, default=None, metavar="NAME=V,...",
                    help="current setting (mm; degrees for rotary axes) at which the axes that "
                    "need the device taken off stay for the on-body answers; default centred")
+    p.add_argument("--working-range-deg", type=elevation_range_deg, default=None,
+                   metavar="LO:HI", help="also report the misalignment floor over this range of "
+                   "arm elevation (0 = arm down): what no static setting removes as the centre "
+                   "migrates (rates drawn per shoulder from the literature's ranges), and the "
+                   "share of people whose floor exceeds the tolerance")
     p.add_argument("--figures", type=Path, default=None, metavar="DIR",
                    help="write accommodation curves, Pareto front and COR cloud (PNG) here")
     p.add_argument("--export", type=Path, default=None, metavar="DIR",
@@ -257,6 +264,14 @@ def _run(args: argparse.Namespace, device: Any, outputs: Outputs,
                           else setting_from_display(device, args.setting_mm),
                           progress=bar)
         summary = study.to_json()
+        if args.working_range_deg is not None:
+            from exodesign.adjust.working_range import WorkingRange
+            from exodesign.redesign.working_floor import population_floor
+
+            working = WorkingRange.from_deg(*args.working_range_deg)
+            summary["working_range"] = population_floor(
+                pop, working, args.tolerance_mm * 1e-3, args.seed).to_json()
+            summary["working_range_deg"] = summary["working_range"]["working_range_deg"]
         if changes:
             summary["what_if"] = changes
         if args.figures is not None:
@@ -311,6 +326,25 @@ def what_if_sentences(changes: dict[str, Any], units: dict[str, str]) -> list[st
     return out
 
 
+def _floor_lines(w: dict[str, Any], tolerance_mm: float) -> list[str]:
+    """The working range's floor over the population, as sentences."""
+    lo, hi = w["working_range_deg"]
+    f, m = w["misalignment_floor_mm"], w["misalignment_floor_max_mm"]
+    share, share_max = (100 * w["floor_exceeds_tolerance_fraction"],
+                        100 * w["floor_max_exceeds_tolerance_fraction"])
+    lines = [f"working range {lo:g}–{hi:g}° of elevation: the centre migrates, and no static "
+             f"setting does better than a floor of median {f['p50']:.1f} mm RMS (p95 "
+             f"{f['p95']:.1f} mm; at the literature's nominal rate {w['nominal_floor_mm']:.1f} "
+             f"mm), up to median {m['p50']:.1f} mm at the range's ends",
+             f"  {share:.1f} % of people have an RMS floor above the {tolerance_mm:g} mm "
+             f"tolerance ({share_max:.1f} % at the range's ends): no range redesign "
+             f"accommodates them over this range"]
+    if share > 0:
+        lines.append("  a passive degree of freedom that follows the centre would (ranges "
+                     "cannot)")
+    return lines
+
+
 def _text(s: dict[str, Any]) -> str:
     p = s["population"]
     lines = [f"population: {p['n_subjects']} subjects, {p['n_shoulders']} shoulders "
@@ -349,6 +383,8 @@ def _text(s: dict[str, Any]) -> str:
         unit = s.get("units", {}).get(axis, "mm")
         lines.append(f"  {axis:<14} [{old[0]:+g}, {old[1]:+g}] -> [{lo:+g}, {hi:+g}] {unit}"
                      f"{f'  (+{add[0]:g} below, +{add[1]:g} above)' if any(add) else ''}")
+    if "working_range" in s:
+        lines += _floor_lines(s["working_range"], s["tolerance_mm"])
     for w in s["warnings"]:
         lines.append(f"warning: {w}")
     for key in ("figures",):
