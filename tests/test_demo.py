@@ -14,10 +14,14 @@ from exodesign.adjust import recommend
 from exodesign.cli import main
 from exodesign.cor import fit_trial
 from exodesign.demo import example_wearers
-from exodesign.exceptions import AdjustmentError
 from exodesign.population import ansur_population
 from exodesign.redesign.study import run_study
 from exodesign.trial import read_trial_csv
+
+
+def _si(device, setting_mm):
+    return device.check_setting({n: device.axis(n).from_display(v)
+                                 for n, v in setting_mm.items()})
 
 
 @pytest.fixture(scope="module")
@@ -35,18 +39,83 @@ def demo_run(tmp_path_factory) -> tuple[Path, dict, str]:
 
 def test_demo_writes_every_output(demo_run):
     out, results, err = demo_run
-    for name in ("report.md", "results.json", "scene.html"):
+    for name in ("report.md", "results.json"):
         assert (out / name).stat().st_size > 1000
     figures = results["files"]["figures"]
     assert len(figures) == 6 and all((out / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
                                      for f in figures)
-    assert len(list((out / "trials").glob("*.csv"))) == 12  # 3 wearers x 2 arms x 2 trials
-    assert "<html" in (out / "scene.html").read_text()[:2000].lower()
+    n_trials = sum(len(a["trials"]) for w in results["wearers"] for a in w["arms"].values())
+    assert n_trials >= 12  # 3 wearers x 2 arms x 2 trials (+ repeats of unusable fits)
+    assert len(list((out / "trials").glob("*.csv"))) == n_trials
+    # one scene per wearer, each with that wearer's name
+    scenes = results["files"]["scenes"]
+    assert [f"scenes/{w['subject']}.html" for w in results["wearers"]] == scenes
+    for w, f in zip(results["wearers"], scenes, strict=True):
+        html = (out / f).read_text()
+        assert "<html" in html[:2000].lower() and w["subject"] in html
     assert "done:" in err  # progress went to stderr
     report = (out / "report.md").read_text()
     for w in results["wearers"]:
         assert f"### {w['subject']}" in report
     assert f"{100 * results['population']['accommodated_fraction']:.1f} %" in report
+
+
+def test_demo_uses_the_recommended_spiral_and_no_fit_is_unusable(demo_run):
+    _, results, _ = demo_run
+    assert results["protocol"] == "spiral" and results["protocol_half_angles_deg"][0] == 50.0
+    for w in results["wearers"]:
+        for arm in w["arms"].values():
+            for t in arm["trials"]:
+                assert t["protocol"] == "spiral" and t["half_angle_deg"] == 50.0, t["file"]
+                assert t["verdict"] == t["fit"]["quality"]["verdict"]
+            # what the plans rest on is never unusable (a repeat would have been combined in)
+            plan_fit = arm["trials"][0] if len(arm["trials"]) == 2 else None
+            if plan_fit is not None:
+                assert plan_fit["verdict"] != "unusable", plan_fit["file"]
+            assert arm["combined"]["verdict"] != "unusable"
+        for adj in (w["adjustment"], w["final_adjustment"]):
+            assert all(q["verdict"] != "unusable" for qs in adj["cor_quality"].values()
+                       for q in qs)
+            assert not any("accepted on request" in x for x in adj["warnings"])
+
+
+def test_no_shoulder_ends_truly_worse_and_the_report_says_so(demo_run, device):
+    out, results, _ = demo_run
+    report = (out / "report.md").read_text()
+    for w in results["wearers"]:
+        for side, arm in w["arms"].items():
+            true = arm["true_misalignment_mm"]
+            # recomputed from the truth the demo wrote: the first trial's true centre and the
+            # KCF origins at the settings the report lists
+            pose = device.kcf_pose(_si(device,
+                arm["first_trial"]["setting_mm"]))[side]
+            centre = pose.translation + pose.rotation @ (
+                np.array(arm["first_trial"]["true_mean_cor_kcf_mm"]) * 1e-3)
+            for stage, setting in (("measured", w["measured_setting_mm"]),
+                                   ("recommended", w["adjustment"]["setting_mm"]),
+                                   ("final", w["final_adjustment"]["setting_mm"])):
+                o = device.kcf_origin(_si(device, setting))[side]
+                assert np.linalg.norm(centre - o) * 1e3 == pytest.approx(true[stage], abs=0.01)
+            assert true["final"] <= true["measured"] + 0.1, (w["subject"], side)
+            assert not arm["truly_worse_after_final"]
+            assert (f"| {side} | {true['centred']:.1f} | {true['measured']:.1f} | "
+                    f"{true['recommended']:.1f} | {true['final']:.1f} |") in report
+    assert "no shoulder ends the session worse than it was measured" in report
+
+
+def test_report_has_a_verdict_column_and_sds_per_axis(demo_run):
+    out, results, _ = demo_run
+    report = (out / "report.md").read_text()
+    assert "| arm | trial | spiral cap | verdict | fitted COR in KCF (x, y, z mm) | " \
+           "SD x / y / z (mm) |" in report
+    for w in results["wearers"]:
+        for side, arm in w["arms"].items():
+            t = arm["first_trial"]
+            sd = " / ".join(f"{v:.1f}" for v in t["fit"]["cor_sd_mm"])
+            assert (f"| {side} | 1 | {t['half_angle_deg']:g}° | **{t['verdict']}** | ") in report
+            assert f"| {sd} |" in report
+    # the figures' segment mean and the tables' fitted COR: the difference is explained
+    assert "their mean (triangle) and the trial's fitted COR (star)" in report
 
 
 def test_demo_fits_and_recommendations_agree_with_the_api(demo_run):
@@ -63,12 +132,10 @@ def test_demo_fits_and_recommendations_agree_with_the_api(demo_run):
             fits[side] = fit_trial(trial, device)
             np.testing.assert_allclose(fits[side].centre * 1e3, arm["first_trial"]["fit"]["cor_mm"],
                                        atol=1e-6)
-        # the demo follows every plan (an unusable fit is accepted and named; issue 21)
-        adj = recommend(device, fits, device.centred_setting(), accept_unusable=True)
-        if any(f.quality is not None and f.quality.verdict()[0] == "unusable"
-               for f in fits.values()):
-            with pytest.raises(AdjustmentError, match="fit verdict 'unusable'"):
-                recommend(device, fits, device.centred_setting())
+        if any(len(a["trials"]) > 2 for a in w["arms"].values()):
+            continue  # an unusable first fit: the plan used it combined with its repeat
+        setting = _si(device, w["measured_setting_mm"])
+        adj = recommend(device, fits, setting)
         got = w["adjustment"]["setting_mm"]
         for name, value in adj.setting.items():
             assert got[name] == pytest.approx(value * 1e3, abs=1e-6)

@@ -106,8 +106,30 @@ def test_adjustment_space_shows_the_range_box_the_cors_and_the_kcf(device, two_t
     apart = np.linalg.norm((second + shift).mean(axis=0) - first.mean(axis=0)) * 1e3
     assert f"mean CORs {apart:.1f} mm apart" in fig.get_suptitle()
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
-    assert labels[:4] == ["adjustment range", "segment CORs", "mean COR",
+    assert labels[:4] == ["adjustment range", "segment CORs", "mean of the segment CORs",
                           "KCF origin at the trial setting"]
+
+
+def test_adjustment_space_marks_the_fitted_cor_beside_the_segment_mean(device, two_trials):
+    first, second, adjusted, _ = two_trials
+    fitted = first.mean(axis=0) + np.array([0.004, -0.003, 0.0])
+    fig = adjustment_space_figure(
+        device, "right", [TrialCors("(a) centred", first, fitted_kcf=fitted),
+                          TrialCors("(b) adjusted", second, adjusted)],
+        recommended_setting=adjusted)
+    a, b = fig.axes
+    assert np.allclose(_offsets(a, 2), [fitted[[2, 0]] * 1e3])  # the star, after the mean
+    assert len(a.collections) == 4 and len(b.collections) == 4
+    apart = np.linalg.norm(fitted - first.mean(axis=0)) * 1e3
+    assert f"{apart:.1f} mm from the mean" in a.get_title()
+    assert "from the mean" not in b.get_title()  # no fitted COR given for (b)
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "fitted COR (whole trial, as in the report)" not in labels  # legend of the last
+    fig = adjustment_space_figure(device, "right", [TrialCors("(a)", first, fitted_kcf=fitted)],
+                                  recommended_setting=adjusted)
+    ro = (device.kcf_origin(adjusted)["right"] - device.kcf_origin()["right"]) * 1e3
+    assert f"{np.linalg.norm(fitted * 1e3 - ro):.1f} mm to the fitted COR" in \
+        fig.axes[0].get_title()
 
 
 def test_adjustment_space_draws_a_redesigned_range(device, two_trials):

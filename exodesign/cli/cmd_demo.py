@@ -47,9 +47,13 @@ def run(args: argparse.Namespace) -> int:
         emit_json(results)
         return 0
     pop = results["population"]
-    print(f"exodesign demo: {len(results['wearers'])} wearers fitted and adjusted; "
+    print(f"exodesign demo: {len(results['wearers'])} wearers fitted, adjusted and checked; "
           f"ANSUR II accommodation {100 * pop['accommodated_fraction']:.1f} % → "
           f"{100 * pop['accommodated_fraction_redesign']:.1f} % with "
           f"{pop['added_travel_mm']:.0f} mm more travel.")
-    print(f"report: {args.out / 'report.md'}   scene: {args.out / 'scene.html'}")
+    worse = [f"{w['subject']} {s}" for w in results["wearers"]
+             for s, a in w["arms"].items() if a["truly_worse_after_final"]]
+    print("by the simulation's truth: " + (f"worse after the final plan: {', '.join(worse)}"
+                                           if worse else "no shoulder ends worse than measured"))
+    print(f"report: {args.out / 'report.md'}   scenes: {args.out / 'scenes'}")
     return 0

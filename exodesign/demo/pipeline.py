@@ -1,11 +1,11 @@
 """The whole exodesign pipeline on packaged example data (``exodesign demo``).
 
-For each example wearer and arm: a simulated first trial at the centred setting (the paper's
-circular motion, ``field`` sensor errors) written as a trial CSV and read back as a user's file
-would be; a COR fit with its uncertainty; a bilateral recommendation (on-body and full plans);
-a second, simulated trial at the recommended setting to check it (the paper's two-trial
-procedure). Then the ANSUR II accommodation study and the least-travel redesign, figures,
-a meshcat scene, ``report.md`` and ``results.json``.
+Each example wearer goes through a fitting session (:mod:`~exodesign.demo.session`: trials
+with the recommended 50° spiral under ``field`` sensor errors, written as trial CSVs and read
+back as a user's files would be; fits with their verdicts; the first plan; a check trial at the
+recommended setting; the final plan from every trial combined), with the truth the simulation
+knows beside it. Then the ANSUR II accommodation study and the least-travel redesign, figures,
+a meshcat scene per wearer, ``report.md`` and ``results.json``.
 """
 
 from __future__ import annotations
@@ -13,61 +13,40 @@ from __future__ import annotations
 import dataclasses
 import json
 from collections.abc import Callable
-from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from exodesign.adjust import Adjustment, recommend
-from exodesign.cor import CorFit, fit_file
-from exodesign.cor.segments import fit_segments
-from exodesign.demo.examples import example_wearers, example_wearers_path
-from exodesign.device import SIDES, Device, Side
-from exodesign.exceptions import SimulationError
+from exodesign.demo.examples import example_wearers_path
+from exodesign.demo.session import (
+    ERRORS,
+    HALF_ANGLES_DEG,
+    PROTOCOL,
+    STAGES,
+    ArmResult,
+    Recorded,
+    WearerResult,
+    run_wearers,
+)
+from exodesign.device import Device
 from exodesign.files import Outputs, write_text_atomic
 from exodesign.population import ansur_population
 from exodesign.redesign.explore import growth_curves, pareto_front
 from exodesign.redesign.study import Study, run_study
-from exodesign.simulate import csv_truth, simulate_trial
-from exodesign.trial import write_trial_csv
+
+__all__ = ["ArmResult", "WearerResult", "is_demo_folder", "run_demo", "run_population",
+           "run_wearers"]
 
 Progress = Callable[[str], None]
 
-PROTOCOL = "paper-circle"
-# The paper's 100 deg sector (half-angle 50 deg) where the +-40 mm interface slide can follow it;
-# at larger misalignments the wearer is asked for a smaller circle, as a fitter would.
-HALF_ANGLES_DEG = (50.0, 40.0, 30.0, 25.0, 20.0)
-ERRORS = "field"
 TOLERANCE = 0.010  # m: accommodated within 10 mm
 TARGET = 0.95  # accommodation the redesign must reach
-PARETO_TARGETS = (0.85, 0.90, 0.95, 0.98, 0.99)
-
-
-@dataclass(frozen=True)
-class ArmResult:
-    """One arm of one wearer: truth, the two trials' fits and the files written."""
-
-    side: Side
-    cor_torso: np.ndarray
-    first: CorFit
-    second: CorFit
-    first_truth_kcf: np.ndarray
-    second_truth_kcf: np.ndarray
-    segments_first: np.ndarray
-    segments_second: np.ndarray
-    trial_files: tuple[Path, Path]
-
-
-@dataclass(frozen=True)
-class WearerResult:
-    """One wearer: both arms, the bilateral recommendation, the trial reader's warnings."""
-
-    subject: str
-    sex: str
-    arms: dict[Side, ArmResult]
-    adjustment: Adjustment
-    notes: tuple[str, ...] = ()
+PARETO_TARGETS = (0.85, 0.98, 0.99)
+"""Pareto-front targets solved here; the study's own redesign (for :data:`TARGET`) joins them."""
+WORSE_TOL = 1e-4
+"""A true misalignment more than this (m, 0.1 mm: the report's rounding) above the one before
+counts as worse."""
 
 
 def _mm(v: float) -> float:
@@ -78,74 +57,6 @@ def _vec_mm(v: np.ndarray) -> list[float | None]:
     return [None if not np.isfinite(x) else _mm(x) for x in v]
 
 
-def _trial(device: Device, side: Side, cor_torso: np.ndarray, setting: dict[str, float],
-           seed: int, path: Path, notes: list[str]) -> tuple[CorFit, np.ndarray, np.ndarray]:
-    """Simulate, write, read back and fit one trial.
-
-    Returns the fit, the true COR (its mean over the trial, KCF, m) and the segment CORs.
-    """
-    for half_angle in HALF_ANGLES_DEG:
-        try:
-            simulated = simulate_trial(device, side, cor_torso=cor_torso, protocol=PROTOCOL,
-                                       errors=ERRORS, seed=seed, setting=setting,
-                                       half_angle_deg=half_angle)
-            break
-        except SimulationError:
-            if half_angle == HALF_ANGLES_DEG[-1]:
-                raise
-    if half_angle != HALF_ANGLES_DEG[0]:
-        notes.append(f"{path.name}: the slide cannot follow a {HALF_ANGLES_DEG[0]:g}° circle; "
-                     f"measured with {half_angle:g}°")
-    write_trial_csv(replace(simulated, truth=csv_truth(simulated.truth)), path)
-    result = fit_file(path, device=device)  # what `exodesign fit` does with the file
-    notes.extend(f"{path.name}: {w}" for w in result.reader_warnings)
-    fit, trial = result.fit, result.trial
-    assert trial is not None  # the demo wrote a trial CSV
-    segments = fit_segments(trial, device)
-    # With COR migration the COR moves during the trial: the alignment target is its mean.
-    truth = np.asarray(simulated.truth["cor_path_m"], dtype=float).mean(axis=0)
-    return fit, truth, np.asarray(segments.centres, dtype=float)
-
-
-def run_wearers(device: Device, out: Path, seed: int, progress: Progress) -> list[WearerResult]:
-    """Both trials, fits and recommendations for every example wearer."""
-    wearers = example_wearers()
-    trials_dir = out / "trials"
-    trials_dir.mkdir(parents=True, exist_ok=True)
-    subj = wearers.subjects
-    centred = device.centred_setting()
-    results = []
-    for k, subject in enumerate(subj.ids.tolist()):
-        progress(f"wearer {subject}: first trial at the centred setting, fits")
-        cors = {s: subj.cor[k, j] for j, s in enumerate(SIDES) if subj.present[k, j]}
-        notes: list[str] = []
-        first: dict[Side, tuple[CorFit, np.ndarray, np.ndarray]] = {}
-        for j, side in enumerate(SIDES):
-            if side in cors:
-                first[side] = _trial(device, side, cors[side], centred, seed + 10 * k + j,
-                                     trials_dir / f"{subject}_{side}_1.csv", notes)
-        # accept_unusable: the demo follows every plan to show its second trial; a fit the
-        # tool rejects is named in the adjustment's warnings (issue 21, item 4 reworks this).
-        adjustment = recommend(device, {s: f[0] for s, f in first.items()}, centred,
-                               accept_unusable=True)
-        progress(f"wearer {subject}: second trial at the recommended setting")
-        arms = {}
-        for j, side in enumerate(SIDES):
-            if side not in cors:
-                continue
-            second = _trial(device, side, cors[side], adjustment.setting,
-                            seed + 10 * k + j + 5, trials_dir / f"{subject}_{side}_2.csv", notes)
-            arms[side] = ArmResult(
-                side=side, cor_torso=cors[side], first=first[side][0], second=second[0],
-                first_truth_kcf=first[side][1], second_truth_kcf=second[1],
-                segments_first=first[side][2], segments_second=second[2],
-                trial_files=(trials_dir / f"{subject}_{side}_1.csv",
-                             trials_dir / f"{subject}_{side}_2.csv"))
-        results.append(WearerResult(subject=subject, sex=str(subj.attrs["sex"][k]),
-                                    arms=arms, adjustment=adjustment, notes=tuple(notes)))
-    return results
-
-
 def run_population(device: Device, progress: Progress) -> Study:
     """The ANSUR II accommodation study with the least-travel redesign and its exploration."""
     progress("ANSUR II population: accommodation and least-travel redesign")
@@ -153,29 +64,55 @@ def run_population(device: Device, progress: Progress) -> Study:
     progress("ANSUR II population: growth curves and Pareto front")
     curves = growth_curves(study.accommodator)
     front = pareto_front(study.accommodator, targets=PARETO_TARGETS)
+    designs = sorted([*front.designs, study.design], key=lambda d: (d.cost, d.fraction))
+    front = dataclasses.replace(front, designs=tuple(designs))
     return dataclasses.replace(study, curves=curves, front=front)
+
+
+def _setting_mm(device: Device, setting: dict[str, float]) -> dict[str, float]:
+    return {a.name: round(a.to_display(setting[a.name]), 6) + 0.0 for a in device.axes}
+
+
+def _trial_json(device: Device, t: Recorded, role: str, out: Path) -> dict[str, Any]:
+    word, reason = t.fit.quality.verdict() if t.fit.quality is not None else ("good", "")
+    return {"role": role, "file": str(t.file.relative_to(out)),
+            "setting_mm": _setting_mm(device, t.setting), "protocol": PROTOCOL,
+            "half_angle_deg": t.half_angle_deg,
+            "true_mean_cor_kcf_mm": _vec_mm(t.truth_kcf), "verdict": word, "reason": reason,
+            "fit": t.fit.to_json(), "error_mm": _mm(t.fit.error(t.truth_kcf))}
 
 
 def wearer_json(device: Device, w: WearerResult, out: Path) -> dict[str, Any]:
     """One wearer's part of ``results.json`` (mm)."""
     arms = {}
     for side, a in w.arms.items():
+        trials = [_trial_json(device, a.first, "first", out)]
+        if a.repeat is not None:
+            trials.append(_trial_json(device, a.repeat, "repeat", out))
+        trials.append(_trial_json(device, a.second, "check", out))
+        c = a.combined
+        true = {stage: _mm(a.true_misalignment[stage]) for stage in STAGES}
         arms[side] = {
             "cor_torso_mm": _vec_mm(a.cor_torso),
-            "first_trial": {"file": str(a.trial_files[0].relative_to(out)),
-                            "true_mean_cor_kcf_mm": _vec_mm(a.first_truth_kcf),
-                            "fit": a.first.to_json(),
-                            "error_mm": _mm(a.first.error(a.first_truth_kcf))},
-            "second_trial": {"file": str(a.trial_files[1].relative_to(out)),
-                             "true_mean_cor_kcf_mm": _vec_mm(a.second_truth_kcf),
-                             "fit": a.second.to_json(),
-                             "error_mm": _mm(a.second.error(a.second_truth_kcf))},
+            "first_trial": trials[0], "second_trial": trials[-1], "trials": trials,
+            "combined": {"cor_mm": _vec_mm(c.fit.centre),
+                         "cor_sd_mm": _vec_mm(np.sqrt(np.diag(c.fit.covariance))),
+                         "verdict": c.verdict[0], "reason": c.verdict[1],
+                         "consistency": c.consistency.to_json(),
+                         "in_kcf_at": "recommended setting"},
+            "true_misalignment_mm": true,
+            "truly_worse_after_final": bool(a.true_misalignment["final"]
+                                            > a.true_misalignment["measured"] + WORSE_TOL),
+            "truly_worse_after_first_plan": bool(a.true_misalignment["recommended"]
+                                                 > a.true_misalignment["measured"] + WORSE_TOL),
         }
-    return {"subject": w.subject, "sex": w.sex, "arms": arms,
-            "adjustment": w.adjustment.to_json(), "reader_warnings": list(w.notes)}
+    return {"subject": w.subject, "sex": w.sex, "sized_from_body_measurements": w.sized,
+            "measured_setting_mm": _setting_mm(device, w.measured_setting), "arms": arms,
+            "adjustment": w.adjustment.to_json(), "final_adjustment": w.final.to_json(),
+            "reader_warnings": list(w.notes)}
 
 
-DEMO_ENTRIES = frozenset({"trials", "figures", "scene.html", "report.md", "results.json"})
+DEMO_ENTRIES = frozenset({"trials", "figures", "scenes", "report.md", "results.json"})
 """What a demo folder holds: ``--force`` replaces a folder that holds nothing else."""
 
 
@@ -189,7 +126,7 @@ def run_demo(out_dir: str | Path = "exodesign-demo", *, device: Device | None = 
              force: bool = False) -> dict[str, Any]:
     """Run the whole pipeline into ``out_dir``; returns the ``results.json`` object.
 
-    Writes ``trials/*.csv``, ``figures/*.png``, ``scene.html``, ``report.md`` and
+    Writes ``trials/*.csv``, ``figures/*.png``, ``scenes/<wearer>.html``, ``report.md`` and
     ``results.json``. The folder is built beside ``out_dir`` and renamed into place whole
     at the end (an interrupted run leaves ``out_dir`` as it was). An existing non-empty
     ``out_dir`` is refused unless ``force`` and it holds only what a demo writes.
@@ -209,14 +146,14 @@ def run_demo(out_dir: str | Path = "exodesign-demo", *, device: Device | None = 
 
 
 def _run_into(dev: Device, out: Path, seed: int, say: Progress) -> dict[str, Any]:
-    from exodesign.demo.outputs import write_figures, write_scene
+    from exodesign.demo.outputs import write_figures, write_scenes
     from exodesign.demo.report import report_markdown
 
     wearers = run_wearers(dev, out, seed, say)
     study = run_population(dev, say)
     say("figures and the 3D scene")
     figures = write_figures(dev, wearers, study, out / "figures")
-    scene = write_scene(dev, wearers[0], out / "scene.html")
+    scenes = write_scenes(dev, wearers, out / "scenes")
     results: dict[str, Any] = {
         "device": dev.to_json(),
         "example_wearers": str(example_wearers_path().name),
@@ -226,7 +163,7 @@ def _run_into(dev: Device, out: Path, seed: int, say: Progress) -> dict[str, Any
         "seed": seed,
         "wearers": [wearer_json(dev, w, out) for w in wearers],
         "population": study.to_json(),
-        "files": {"scene": str(scene.relative_to(out)),
+        "files": {"scenes": [str(p.relative_to(out)) for p in scenes],
                   "figures": [str(p.relative_to(out)) for p in figures],
                   "report": "report.md"},
     }

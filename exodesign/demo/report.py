@@ -5,6 +5,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
+_STAGE_WORDS = {"measured": "where measured", "recommended": "after the first plan",
+                "final": "after the final plan"}
+
 
 def _norm(v: list[float | None]) -> float:
     return math.sqrt(sum((x or 0.0) ** 2 for x in v))
@@ -14,33 +17,89 @@ def _fmt(v: list[float | None]) -> str:
     return "(" + ", ".join("–" if x is None else f"{x:+.1f}" for x in v) + ")"
 
 
-def _wearer_section(w: dict[str, Any]) -> list[str]:
-    adj = w["adjustment"]
-    lines = [f"### {w['subject']} ({w['sex']})", "",
-             "| arm | true misalignment (mm) | fitted COR in KCF (mm) | ± SD (mm) | fit error "
-             "(mm) | after adjustment: predicted / re-measured / true (mm) |",
-             "|---|---|---|---|---|---|"]
-    residual = adj["residual_mm"]
-    for side, arm in w["arms"].items():
-        first, second = arm["first_trial"], arm["second_trial"]
-        sd = ", ".join("–" if s is None else f"{s:.2f}" for s in first["fit"]["cor_sd_mm"])
-        predicted = residual[side] if isinstance(residual, dict) else residual
-        true1, true2 = first["true_mean_cor_kcf_mm"], second["true_mean_cor_kcf_mm"]
-        lines.append(
-            f"| {side} | {_norm(true1):.1f} | {_fmt(first['fit']['cor_mm'])} "
-            f"| {sd} | {first['error_mm']:.2f} | {predicted:.1f} / "
-            f"{second['fit']['misalignment_mm']:.1f} / {_norm(true2):.1f} |")
-    on_body, full = adj["on_body"], adj["full"]
-    lines += ["", f"Recommended plan: **{adj['recommended']}** (taking the device off gains "
-              f"{adj['doffing_gain_mm']:.1f} mm; on-body objective {on_body['objective_mm']:.1f} "
-              f"mm, full {full['objective_mm']:.1f} mm).", "", "Instructions:", ""]
+def _sds(v: list[float | None]) -> str:
+    return " / ".join("–" if s is None else f"{s:.1f}" for s in v)
+
+
+def _trial_rows(side: str, arm: dict[str, Any]) -> list[str]:
+    rows = []
+    for t in arm["trials"]:
+        role = {"first": "1", "repeat": "1 (repeat)", "check": "2 (check)"}[t["role"]]
+        rows.append(f"| {side} | {role} | {t['half_angle_deg']:g}° | **{t['verdict']}** | "
+                    f"{_fmt(t['fit']['cor_mm'])} | {_sds(t['fit']['cor_sd_mm'])} | "
+                    f"{_norm(t['true_mean_cor_kcf_mm']):.1f} | {t['error_mm']:.1f} |")
+    c = arm["combined"]
+    rows.append(f"| {side} | all combined | – | **{c['verdict']}** | {_fmt(c['cor_mm'])} | "
+                f"{_sds(c['cor_sd_mm'])} | – | – |")
+    return rows
+
+
+def _per_side(adj: dict[str, Any], key: str) -> dict[str, float]:
+    v = adj[key]
+    return v if isinstance(v, dict) else {adj["sides"][0]: v}
+
+
+def _plan_line(name: str, adj: dict[str, Any]) -> list[str]:
+    before, after = _per_side(adj, "residual_before_mm"), _per_side(adj, "residual_mm")
+    plan = {"none": "no change", "on_body": "on-body", "full": "full"}[adj["recommended"]]
+    lines = [f"{name}: **{plan}** plan (misalignment at the fitted COR: " + "; ".join(
+        f"{s} {before[s]:.1f} → {after[s]:.1f} mm" for s in after) + ")", ""]
     lines += [f"1. {step}" for step in adj["instructions"]]
     if adj["limits"]:
         lines += ["", "Range limits that stop the plan: " + "; ".join(adj["limits"]) + "."]
-    for side, arm in w["arms"].items():
-        for warning in arm["first_trial"]["fit"]["warnings"]:
-            lines.append(f"\n*{side} arm, first trial:* {warning}")
     return [*lines, ""]
+
+
+def _wearer_section(w: dict[str, Any]) -> list[str]:
+    where = ("at the setting sized from the body measurements" if
+             w["sized_from_body_measurements"] else "at the centred setting")
+    lines = [f"### {w['subject']} ({w['sex']})", "",
+             f"First trials {where} "
+             f"({', '.join(f'{k} {v:+g}' for k, v in w['measured_setting_mm'].items())}).", "",
+             "| arm | trial | spiral cap | verdict | fitted COR in KCF (x, y, z mm) | "
+             "SD x / y / z (mm) | true misalignment (mm) | fit error (mm) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for side, arm in w["arms"].items():
+        lines += _trial_rows(side, arm)
+    lines += ["", "The combined row is every trial of the arm in the KCF at the recommended "
+              "setting (what the final plan starts from).", ""]
+    lines += _plan_line("First plan (from the first trials)", w["adjustment"])
+    lines += _plan_line("Final plan (from every trial, starting at the recommended setting)",
+                        w["final_adjustment"])
+    lines += ["What the simulation knows (true misalignment, mm, to the first trial's true "
+              "time-averaged centre):", "",
+              "| arm | centred | " + " | ".join(_STAGE_WORDS.values())
+              + " | verdict of the truth |",
+              "|---|---|---|---|---|---|"]
+    for side, arm in w["arms"].items():
+        t = arm["true_misalignment_mm"]
+        word = ("**worse** after the final plan" if arm["truly_worse_after_final"] else
+                "not worse after the final plan")
+        if arm["truly_worse_after_first_plan"]:
+            word += "; the first plan alone left it worse, the check trial caught it"
+        lines.append(f"| {side} | {t['centred']:.1f} | {t['measured']:.1f} | "
+                     f"{t['recommended']:.1f} | {t['final']:.1f} | {word} |")
+    notes = [n for n in w["reader_warnings"] if "spiral" in n or "sized" in n or
+             "repeated" in n]
+    if notes:
+        lines += ["", *[f"- {n}" for n in notes]]
+    return [*lines, ""]
+
+
+def truth_summary(results: dict[str, Any]) -> str:
+    """One sentence: did any plan leave a shoulder truly worse?"""
+    arms = [(w["subject"], s, a) for w in results["wearers"] for s, a in w["arms"].items()]
+    final = [f"{w} {s}" for w, s, a in arms if a["truly_worse_after_final"]]
+    first = [f"{w} {s}" for w, s, a in arms if a["truly_worse_after_first_plan"]]
+    verdicts = [t["verdict"] for _, _, a in arms for t in a["trials"]]
+    counts = ", ".join(f"{verdicts.count(v)} {v}" for v in ("good", "doubtful", "unusable")
+                       if verdicts.count(v))
+    head = ("By the truth the simulation knows, " + (
+        f"no shoulder ends the session worse than it was measured ({len(arms)} shoulders)"
+        if not final else f"the final plan left {', '.join(final)} worse"))
+    head += (f"; the first plan alone left {', '.join(first)} worse (by the truth), which the "
+             f"check trial and the final plan undid." if first and not final else ".")
+    return (f"{head} Fit verdicts over all {len(verdicts)} trials: {counts}.")
 
 
 def report_markdown(results: dict[str, Any]) -> str:
@@ -50,14 +109,25 @@ def report_markdown(results: dict[str, Any]) -> str:
     lines = [
         "# exodesign demo", "",
         f"Device **{dev['name']}**; example wearers from `{results['example_wearers']}` "
-        f"(ANSUR II people, see the file's header). Each arm: a simulated trial with the "
-        f"`{results['protocol']}` motion and `{results['errors']}` sensor errors at the centred "
-        f"setting, written as a trial CSV and read back, fitted (maximum likelihood in sensor "
-        f"space, with self-calibration); a bilateral recommendation within the device's ranges; "
-        f"a second trial at the recommended setting (seed {results['seed']}).", "",
+        f"(ANSUR II people, see the file's header). Each arm: simulated trials with the "
+        f"`{results['protocol']}` motion out to a "
+        f"{results['protocol_half_angles_deg'][0]:g}° cap (a smaller one only where the "
+        f"slide cannot follow it) and `{results['errors']}` sensor errors, written as trial "
+        f"CSVs and read back, fitted (maximum likelihood in sensor space, with "
+        f"self-calibration); a bilateral recommendation within the device's ranges (refused "
+        f"from an `unusable` fit); a check trial at the recommended setting; the final plan "
+        f"from every trial of the arm combined (seed {results['seed']}).", "",
+        truth_summary(results), "",
         "## Fits and recommendations", "",
         "True values are the simulated COR averaged over the trial (the COR migrates with arm "
-        "elevation in the `field` model); the fit's error is measured against it.", "",
+        "elevation in the `field` model); a fit's error is measured against it. SDs are the "
+        "fit's per-axis standard deviations in the KCF (whose axes are the torso's: x "
+        "anterior, y superior, z to the right). A fit of a worn device (`field`) is usually "
+        "`doubtful`: soft tissue makes the residuals time-correlated, and the form of the "
+        "shoulder's migration (not linear, varying with the plane) cannot be told from its "
+        "centre on one motion, which the fit takes into its SDs (each verdict's reason is in "
+        "`results.json`). The tool's advice for a doubtful fit, a second trial, is what the "
+        "check trial gives.", "",
     ]
     for w in results["wearers"]:
         lines += _wearer_section(w)
@@ -78,7 +148,13 @@ def report_markdown(results: dict[str, Any]) -> str:
                      f"{100 * g['accommodated_fraction_redesign']:.1f} % redesigned")
     files = results["files"]
     lines += ["", "## Files", "",
-              f"- `{files['scene']}`: the 3D scene (open it in a browser)",
+              *[f"- `{f}`: the 3D scene of one wearer (open it in a browser)"
+                for f in files["scenes"]],
               *[f"- `{f}`" for f in files["figures"]],
+              "", "The adjustment-space figures show each trial's segment CORs (a plain sphere "
+              "fit per segment of the motion), their mean (triangle) and the trial's fitted "
+              "COR (star), which is the one in the tables: the whole-trial fit with "
+              "self-calibration and the migration model. The two differ by a few mm; each "
+              "panel's title says by how much.", "",
               "- `trials/`: the trial CSVs", "- `results.json`: every number above", ""]
     return "\n".join(lines)

@@ -137,11 +137,16 @@ class TrialCors:
         label: the panel title (``"(a) first trial: centred setting"``).
         cors_kcf: segment CORs (n, 3) in the arm's KCF at ``setting``, m.
         setting: the adjustment setting of the trial (SI; ``None``: centred).
+        fitted_kcf: the trial's fitted COR (3,) in the same KCF, m (the whole-trial fit a
+            report tabulates), or ``None``. When given it is drawn beside the segments' mean
+            (they differ: the mean of plain per-segment sphere fits is not the
+            self-calibrated fit) and distances are measured to it.
     """
 
     label: str
     cors_kcf: FloatArray
     setting: Mapping[str, float] | None = None
+    fitted_kcf: FloatArray | None = None
 
 
 def box_outline(box: AdjustmentBox, origin: FloatArray, plane: tuple[int, int]) -> FloatArray:
@@ -197,7 +202,13 @@ def adjustment_space_figure(device: Device, side: Side, trials: Sequence[TrialCo
             raise VisualisationError(f"trial {trial.label!r} has no finite segment COR")
         pose = device.kcf_pose(trial.setting)[side]
         cors = (C @ pose.rotation.T + pose.translation - centred) * 1e3    # mm
-        data.append((trial.label, cors, (pose.translation - centred) * 1e3, cors.mean(axis=0)))
+        fitted = None
+        if trial.fitted_kcf is not None:
+            f = _array3(np.reshape(trial.fitted_kcf, (1, 3)), f"fitted COR of {trial.label!r}")
+            if np.all(np.isfinite(f)):
+                fitted = (f[0] @ pose.rotation.T + pose.translation - centred) * 1e3
+        data.append((trial.label, cors, (pose.translation - centred) * 1e3, cors.mean(axis=0),
+                     fitted))
     ro = None if rec_o is None else (rec_o.translation - centred) * 1e3
 
     fig = Figure(figsize=(4.4 * len(trials) + 0.6, 4.0 * len(planes) + 1.1),
@@ -207,13 +218,14 @@ def adjustment_space_figure(device: Device, side: Side, trials: Sequence[TrialCo
         outline = box_outline(box, centred, (pi, pj))
         new_outline = None if new_box is None else box_outline(new_box, centred, (pi, pj))
         every = [outline] + ([] if new_outline is None else [new_outline])
-        every += [np.vstack([d[1], d[2], d[3]])[:, [pi, pj]] for d in data]
+        every += [np.vstack([d[1], d[2], d[3]] + ([] if d[4] is None else [d[4]]))[:, [pi, pj]]
+                  for d in data]
         if ro is not None:
             every.append(ro[None, [pi, pj]])
         allp = np.vstack(every)
         lo, hi = allp.min(axis=0), allp.max(axis=0)
         pad = 0.08 * float(np.max(hi - lo)) + 2.0
-        for c, (label, cors, kcf, mean) in enumerate(data):
+        for c, (label, cors, kcf, mean, fitted) in enumerate(data):
             ax = grid[r, c]
             ax.add_patch(Polygon(outline, closed=True, facecolor=(*unit(BOX), 0.12),
                                  edgecolor=unit(BOX), linewidth=1.6, label="adjustment range"))
@@ -224,7 +236,13 @@ def adjustment_space_figure(device: Device, side: Side, trials: Sequence[TrialCo
             ax.scatter(cors[:, pi], cors[:, pj], s=16, color=unit(POINTS), alpha=0.75,
                        linewidths=0, label="segment CORs", zorder=3)
             ax.scatter([mean[pi]], [mean[pj]], marker="^", s=110, color=unit(COR),
-                       edgecolors="black", linewidths=0.6, zorder=5, label="mean COR")
+                       edgecolors="black", linewidths=0.6, zorder=5,
+                       label="mean of the segment CORs")
+            if fitted is not None:
+                ax.scatter([fitted[pi]], [fitted[pj]], marker="*", s=190, color="white",
+                           edgecolors="black", linewidths=0.9, zorder=6,
+                           label="fitted COR (whole trial, as in the report)")
+            target, what = (mean, "mean COR") if fitted is None else (fitted, "fitted COR")
             ax.scatter([kcf[pi]], [kcf[pj]], marker="P", s=110, color=unit(KCF),
                        edgecolors="black", linewidths=0.6, zorder=5,
                        label="KCF origin at the trial setting")
@@ -236,8 +254,8 @@ def adjustment_space_figure(device: Device, side: Side, trials: Sequence[TrialCo
                 ax.scatter([ro[pi]], [ro[pj]], marker="D", s=60, color=unit(AFTER),
                            edgecolors="black", linewidths=0.6, zorder=5,
                            label="KCF origin at the recommended setting")
-                extra = (f"\nrecommended setting: {np.linalg.norm(mean - ro):.1f} mm to the "
-                         f"mean COR")
+                extra = (f"\nrecommended setting: {np.linalg.norm(target - ro):.1f} mm to the "
+                         f"{what}")
             ax.set_xlim(lo[0] - pad, hi[0] + pad)
             ax.set_ylim(lo[1] - pad, hi[1] + pad)
             ax.set_aspect("equal", adjustable="box")
@@ -248,9 +266,12 @@ def adjustment_space_figure(device: Device, side: Side, trials: Sequence[TrialCo
             ax.axhline(0.0, color="0.75", lw=0.6, zorder=0)
             ax.axvline(0.0, color="0.75", lw=0.6, zorder=0)
             if r == 0:
+                apart = ("" if fitted is None else
+                         f"\nfitted COR {np.linalg.norm(fitted - kcf):.1f} mm from it, "
+                         f"{np.linalg.norm(fitted - mean):.1f} mm from the mean")
                 ax.set_title(f"{label}\n{len(cors)} segment CORs; mean COR "
-                             f"{np.linalg.norm(mean - kcf):.1f} mm from the KCF origin{extra}",
-                             fontsize=9)
+                             f"{np.linalg.norm(mean - kcf):.1f} mm from the KCF origin"
+                             f"{apart}{extra}", fontsize=9)
     handles, labels = grid[0, -1].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 3),
                fontsize=8.5, frameon=False)

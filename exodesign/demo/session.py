@@ -1,0 +1,228 @@
+"""One demo wearer's fitting session: measure, adjust, check, adjust again; the truth beside it.
+
+Per wearer (both arms at once, as the shared height axis asks):
+
+1. **First trials** with the recommended motion, a spiral out to a 50° cap (``field`` sensor
+   errors), at the centred setting. Where the ±40 mm slide cannot follow that spiral (a
+   shoulder far from the centred KCF origin), the device is first sized from the wearer's body
+   measurements (:mod:`~exodesign.demo.sizing`) and the trials are recorded there; a smaller
+   cap only if even that fails. Each trial is written as a trial CSV and read back and
+   fitted as ``exodesign fit`` would. A fit the tool calls ``unusable`` is repeated and the
+   two combined (:mod:`~exodesign.demo.refit`), as its verdict advises.
+2. **The first plan** (:func:`~exodesign.adjust.recommend`, bilateral; refused from an
+   ``unusable`` fit).
+3. **The check**: a second trial of each arm at the recommended setting.
+4. **The final plan** from every trial of the arm combined, starting at the recommended
+   setting.
+
+The simulation knows each shoulder's true centre (its mean over the first trial, the target
+the plans aim at), so the true misalignment at every setting is kept beside what the tool saw.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from exodesign.adjust import Adjustment, recommend
+from exodesign.cor import CorFit, fit_file
+from exodesign.demo.examples import example_wearers
+from exodesign.demo.refit import Combined, combine_trials
+from exodesign.demo.sizing import sizing_setting
+from exodesign.device import SIDES, Device, Side
+from exodesign.exceptions import SimulationError
+from exodesign.simulate import csv_truth, simulate_trial
+from exodesign.trial import Trial, write_trial_csv
+
+PROTOCOL = "spiral"
+HALF_ANGLES_DEG = (50.0, 45.0, 40.0, 35.0, 30.0)
+"""The spiral's cap: 50° (recommended, docs/cor.md); smaller only where the slide cannot follow."""
+ERRORS = "field"
+STAGES = ("centred", "measured", "recommended", "final")
+"""The settings of a session: centred, where the first trials were recorded (centred, or sized
+from body measurements), after the first plan, after the final plan."""
+
+
+@dataclass(frozen=True)
+class Recorded:
+    """One recorded and fitted trial of one arm.
+
+    Attributes:
+        fit: the COR fit of the file as read back.
+        trial: the trial as read back from its file.
+        truth_kcf: the true COR averaged over the trial, in the KCF at its setting, m.
+        half_angle_deg: the spiral's cap.
+        setting: the setting it was recorded at, SI.
+        file: the trial CSV.
+    """
+
+    fit: CorFit
+    trial: Trial
+    truth_kcf: np.ndarray
+    half_angle_deg: float
+    setting: dict[str, float]
+    file: Path
+
+
+@dataclass(frozen=True)
+class ArmResult:
+    """One arm: its trials, their combination, and the truth at every stage.
+
+    Attributes:
+        side: the arm.
+        cor_torso: the example wearer's COR in the torso frame, m (as listed).
+        first: the first trial; ``repeat`` its repeat when its fit was ``unusable``.
+        second: the check trial at the recommended setting.
+        planned_from: what the first plan used when a repeat was combined in, else ``None``.
+        combined: every trial combined in the KCF at the recommended setting.
+        true_misalignment: stage (:data:`STAGES`) → distance from the KCF origin to the first
+            trial's true centre, m.
+    """
+
+    side: Side
+    cor_torso: np.ndarray
+    first: Recorded
+    second: Recorded
+    combined: Combined
+    true_misalignment: dict[str, float]
+    repeat: Recorded | None = None
+    planned_from: Combined | None = None
+
+    @property
+    def trials(self) -> list[Recorded]:
+        """Every trial of the arm in order."""
+        return [self.first, *([self.repeat] if self.repeat else []), self.second]
+
+
+@dataclass(frozen=True)
+class WearerResult:
+    """One wearer: both arms, the plans, the notes (reader warnings, sizing, smaller caps)."""
+
+    subject: str
+    sex: str
+    arms: dict[Side, ArmResult]
+    measured_setting: dict[str, float]
+    sized: bool
+    adjustment: Adjustment
+    final: Adjustment
+    notes: tuple[str, ...] = ()
+
+
+def record(device: Device, side: Side, cor_torso: np.ndarray, setting: dict[str, float],
+           seed: int, path: Path, notes: list[str],
+           half_angles: tuple[float, ...] = HALF_ANGLES_DEG) -> Recorded:
+    """Simulate a trial, write it, read it back and fit it (as ``exodesign fit`` does).
+
+    The spiral's cap is the largest of ``half_angles`` the slide can follow.
+
+    Raises:
+        SimulationError: the slide cannot follow even the smallest cap.
+    """
+    for half_angle in half_angles:
+        try:
+            simulated = simulate_trial(device, side, cor_torso=cor_torso, protocol=PROTOCOL,
+                                       errors=ERRORS, seed=seed, setting=setting,
+                                       half_angle_deg=half_angle)
+            break
+        except SimulationError:
+            if half_angle == half_angles[-1]:
+                raise
+    if half_angle != HALF_ANGLES_DEG[0]:
+        notes.append(f"{path.name}: the slide cannot follow a {HALF_ANGLES_DEG[0]:g}° spiral "
+                     f"here; measured with {half_angle:g}°")
+    write_trial_csv(replace(simulated, truth=csv_truth(simulated.truth)), path)
+    result = fit_file(path, device=device)
+    notes.extend(f"{path.name}: {w}" for w in result.reader_warnings)
+    assert result.trial is not None  # the demo wrote a trial CSV
+    # With COR migration the COR moves during the trial: the alignment target is its mean.
+    truth = np.asarray(simulated.truth["cor_path_m"], dtype=float).mean(axis=0)
+    return Recorded(result.fit, result.trial, truth, half_angle, dict(setting), path)
+
+
+def _verdict(fit: CorFit) -> str:
+    return fit.quality.verdict()[0] if fit.quality is not None else "good"
+
+
+def _true_misalignment(device: Device, side: Side, trial: Recorded,
+                       settings: dict[str, dict[str, float]]) -> dict[str, float]:
+    pose = device.kcf_pose(trial.setting)[side]
+    target = np.asarray(pose.translation) + np.asarray(pose.rotation) @ trial.truth_kcf
+    return {stage: float(np.linalg.norm(target - device.kcf_origin(q)[side]))
+            for stage, q in settings.items()}
+
+
+def _first_trials(device: Device, subject: str, ansur_subject: str,
+                  cors: dict[Side, np.ndarray], seeds: dict[Side, int], folder: Path,
+                  notes: list[str]) -> tuple[dict[str, float], bool, dict[Side, Recorded]]:
+    """The first trials: at the centred setting on the 50° spiral, else sized first."""
+    centred = device.centred_setting()
+    said: list[str] = []
+    try:
+        trials = {s: record(device, s, c, centred, seeds[s], folder / f"{subject}_{s}_1.csv",
+                            said, half_angles=HALF_ANGLES_DEG[:1]) for s, c in cors.items()}
+        notes.extend(said)
+        return centred, False, trials
+    except SimulationError:
+        start = sizing_setting(device, ansur_subject)
+    moved = ", ".join(f"{a.name} {a.to_display(start[a.name]):+g} {a.unit}"
+                      for a in device.axes if start[a.name] != centred[a.name])
+    notes.append(f"{subject}: the slide cannot follow a {HALF_ANGLES_DEG[0]:g}° spiral at the "
+                 f"centred setting; the device was first sized from the body measurements "
+                 f"({moved or 'no change'})")
+    return start, True, {s: record(device, s, c, start, seeds[s],
+                                   folder / f"{subject}_{s}_1.csv", notes)
+                         for s, c in cors.items()}
+
+
+def run_session(device: Device, k: int, subj: Any, folder: Path, seed: int,
+                progress: Any) -> WearerResult:
+    """The fitting session of example wearer ``k`` (see the module)."""
+    subject = str(subj.ids[k])
+    cors = {s: subj.cor[k, j] for j, s in enumerate(SIDES) if subj.present[k, j]}
+    seeds = {s: seed + 10 * k + j for j, s in enumerate(SIDES)}
+    notes: list[str] = []
+    progress(f"wearer {subject}: first trials, fits")
+    start, sized, first = _first_trials(device, subject, str(subj.attrs["ansur_subject"][k]),
+                                        cors, seeds, folder, notes)
+    repeats: dict[Side, Recorded] = {}
+    planned: dict[Side, Combined] = {}
+    for side, t in first.items():
+        if _verdict(t.fit) == "unusable":  # no instructions from it: repeat and combine
+            repeats[side] = record(device, side, cors[side], start, seeds[side] + 3,
+                                   folder / f"{subject}_{side}_1b.csv", notes)
+            planned[side] = combine_trials(device, side, [(t.fit, start),
+                                                          (repeats[side].fit, start)],
+                                           start, "trial 1 and its repeat")
+            notes.append(f"{t.file.name}: fit verdict 'unusable'; repeated "
+                         f"({repeats[side].file.name}) and the two combined")
+    adjustment = recommend(device, {s: planned[s].cor if s in planned else t.fit
+                                    for s, t in first.items()}, start)
+    progress(f"wearer {subject}: check trials at the recommended setting, final plan")
+    second = {s: record(device, s, c, adjustment.setting, seeds[s] + 5,
+                        folder / f"{subject}_{s}_2.csv", notes) for s, c in cors.items()}
+    combined = {}
+    for side in cors:
+        done = [first[side], *([repeats[side]] if side in repeats else []), second[side]]
+        combined[side] = combine_trials(device, side, [(t.fit, t.setting) for t in done],
+                                        adjustment.setting, "every trial")
+    final = recommend(device, {s: c.cor for s, c in combined.items()}, adjustment.setting)
+    settings = {"centred": device.centred_setting(), "measured": start,
+                "recommended": adjustment.setting, "final": final.setting}
+    arms = {s: ArmResult(side=s, cor_torso=cors[s], first=first[s], second=second[s],
+                         combined=combined[s],
+                         true_misalignment=_true_misalignment(device, s, first[s], settings),
+                         repeat=repeats.get(s), planned_from=planned.get(s)) for s in cors}
+    return WearerResult(subject=subject, sex=str(subj.attrs["sex"][k]), arms=arms,
+                        measured_setting=start, sized=sized, adjustment=adjustment,
+                        final=final, notes=tuple(notes))
+
+
+def run_wearers(device: Device, out: Path, seed: int, progress: Any) -> list[WearerResult]:
+    """The fitting session of every example wearer; trial CSVs into ``out/trials``."""
+    subj = example_wearers().subjects
+    folder = out / "trials"
+    folder.mkdir(parents=True, exist_ok=True)
+    return [run_session(device, k, subj, folder, seed, progress) for k in range(subj.n)]
