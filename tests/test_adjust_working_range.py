@@ -212,3 +212,22 @@ def test_study_cli_reports_the_floor(capsys):
     assert 0.0 <= w["floor_exceeds_tolerance_fraction"] <= 1.0
     # worse shoulder of two draws, 60 deg span: at least the least rate's floor
     assert f["p5"] >= 0.3 * 60.0 / math.sqrt(12.0)
+
+
+def test_saved_fit_fields_are_checked(trials, capsys):
+    from exodesign.adjust.fit_json import parse_fit_json
+
+    fit = _json(capsys, ["fit", str(trials["right"][1])])
+    saved = parse_fit_json(json.dumps(fit), source="f.json").cor
+    assert saved.elevation_mean == pytest.approx(math.radians(fit["trial_elevation_mean_deg"]))
+    assert saved.shoulder == "human" and saved.migration is not None
+    for key, value, words in (("trial_elevation_mean_deg", 200, "0-180 degrees"),
+                              ("trial_elevation_mean_deg", "high", "expected a number"),
+                              ("shoulder", "robot", "'human' or 'rigid'")):
+        bad = {**fit, key: value}
+        with pytest.raises(AdjustmentError, match=f"f.json: field '{key}'.*{words}"):
+            parse_fit_json(json.dumps(bad), source="f.json")
+    older = {k: v for k, v in fit.items() if k != "trial_elevation_mean_deg"}
+    cor = parse_fit_json(json.dumps(older), source="old.json").cor
+    with pytest.raises(AdjustmentError, match="trial_elevation_mean_deg"):
+        retarget(cor, WorkingRange.from_deg(90, 150))
