@@ -159,3 +159,23 @@ def test_demo_refuses_a_bad_seed(capsys, tmp_path):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--seed: expected an integer >= 0" in err
     assert not (tmp_path / "x").exists()
+
+
+def test_the_demo_never_plans_from_an_unusable_cor(device):
+    from exodesign.adjust import Cor
+    from exodesign.demo.session import _plan
+
+    good = Cor(np.array([0.012, -0.011, 0.008]), covariance=np.eye(3) * 1e-6,
+               label="right COR", verdict="doubtful", verdict_reason="test")
+    bad = Cor(np.array([0.0, 0.03, 0.0]), covariance=np.eye(3) * 9e-4, label="left COR",
+              verdict="unusable", verdict_reason="SD 30 mm")
+    notes: list[str] = []
+    centred = device.centred_setting()
+    adj = _plan(device, {"right": good, "left": bad}, centred, notes, "final plan")
+    assert adj.sides == ("right",) and "left COR is still 'unusable'" in notes[0]
+    for a in device.axes:  # the shared height and the left arm's axes are held
+        if a.scope != "right":
+            assert adj.setting[a.name] == centred[a.name]
+    assert adj.setting["width_right"] != centred["width_right"]  # the usable arm is planned
+    stay = _plan(device, {"left": bad}, centred, [], "first plan")
+    assert stay.setting == centred and stay.recommended in ("none", "on_body")

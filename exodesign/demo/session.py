@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from exodesign.adjust import Adjustment, recommend
+from exodesign.adjust import Adjustment, Cor, recommend
 from exodesign.cor import CorFit, fit_file
 from exodesign.demo.examples import example_wearers
 from exodesign.demo.refit import Combined, combine_trials
@@ -146,6 +146,33 @@ def _verdict(fit: CorFit) -> str:
     return fit.quality.verdict()[0] if fit.quality is not None else "good"
 
 
+def _cor_verdict(c: CorFit | Cor) -> str | None:
+    if isinstance(c, Cor):
+        return c.verdict
+    return _verdict(c)
+
+
+def _plan(device: Device, cors: dict[str, CorFit | Cor], setting: dict[str, float],
+          notes: list[str], what: str) -> Adjustment:
+    """The recommendation, never from an ``unusable`` COR.
+
+    An arm whose COR stays ``unusable`` (its trial and repeat combined, or every trial) gets
+    no instructions: its own axes and the shared ones are held and the other arm is planned
+    alone; with no usable arm every axis is held (no change).
+    """
+    bad = [s for s, c in cors.items() if _cor_verdict(c) == "unusable"]
+    if not bad:
+        return recommend(device, cors, setting)
+    notes.append(f"{what}: the {' and '.join(bad)} COR is still 'unusable': no instructions "
+                 f"from it; its axes and the shared ones stay where they are")
+    usable = {s: c for s, c in cors.items() if s not in bad}
+    held = [a.name for a in device.axes if a.scope == "shared" or a.scope in bad]
+    if usable:
+        return recommend(device, usable, setting, lock=held)
+    return recommend(device, cors, setting, lock=[a.name for a in device.axes],
+                     accept_unusable=True)
+
+
 def _true_misalignment(device: Device, side: Side, trial: Recorded,
                        settings: dict[str, dict[str, float]]) -> dict[str, float]:
     pose = device.kcf_pose(trial.setting)[side]
@@ -198,8 +225,8 @@ def run_session(device: Device, k: int, subj: Any, folder: Path, seed: int,
                                            start, "trial 1 and its repeat")
             notes.append(f"{t.file.name}: fit verdict 'unusable'; repeated "
                          f"({repeats[side].file.name}) and the two combined")
-    adjustment = recommend(device, {s: planned[s].cor if s in planned else t.fit
-                                    for s, t in first.items()}, start)
+    adjustment = _plan(device, {s: planned[s].cor if s in planned else t.fit
+                                for s, t in first.items()}, start, notes, "first plan")
     progress(f"wearer {subject}: check trials at the recommended setting, final plan")
     second = {s: record(device, s, c, adjustment.setting, seeds[s] + 5,
                         folder / f"{subject}_{s}_2.csv", notes) for s, c in cors.items()}
@@ -208,7 +235,8 @@ def run_session(device: Device, k: int, subj: Any, folder: Path, seed: int,
         done = [first[side], *([repeats[side]] if side in repeats else []), second[side]]
         combined[side] = combine_trials(device, side, [(t.fit, t.setting) for t in done],
                                         adjustment.setting, "every trial")
-    final = recommend(device, {s: c.cor for s, c in combined.items()}, adjustment.setting)
+    final = _plan(device, {s: c.cor for s, c in combined.items()}, adjustment.setting, notes,
+                  "final plan")
     settings = {"centred": device.centred_setting(), "measured": start,
                 "recommended": adjustment.setting, "final": final.setting}
     arms = {s: ArmResult(side=s, cor_torso=cors[s], first=first[s], second=second[s],
