@@ -329,9 +329,9 @@ def slide_velocity(path: FloatArray, time: FloatArray) -> FloatArray:
     k = _half_window(path.size)
     if path.size < 2 * k + 1:
         return np.gradient(smooth(path), time)
-    from scipy.signal import savgol_filter
+    from exodesign.cor.savgol import savgol_smooth  # scipy.signal's, without its import cost
 
-    return np.gradient(savgol_filter(path, 2 * k + 1, 3), time)
+    return np.gradient(savgol_smooth(path, 2 * k + 1, 3), time)
 
 
 def design(params: tuple[CalParam, ...], readings: FloatArray, sigma: FloatArray,
