@@ -40,8 +40,11 @@ def test_help_of_every_command_builds_without_heavy_modules() -> None:
 
 
 def test_a_command_loads_its_own_modules() -> None:
-    # The probe is meaningful: using the device does load Pinocchio (and only then).
-    assert _loaded_after("import exodesign\nexodesign.Device") == ["pinocchio"]
+    # The probe is meaningful: using the device's Pinocchio model does load Pinocchio (and only
+    # then; the packaged device's chains come from its cache, exodesign/device/cache.py).
+    assert _loaded_after("import exodesign\nexodesign.Device.default()") == []
+    assert _loaded_after("import exodesign\nexodesign.Device.default().kcf_origin()") \
+        == ["pinocchio"]
 
 
 @pytest.mark.parametrize("package", ["exodesign", "exodesign.device", "exodesign.simulate",

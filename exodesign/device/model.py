@@ -6,18 +6,21 @@ import copy
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
-import pinocchio as pin
 
 from exodesign._resources import urdf_dir
+from exodesign.device.cache import DerivedGeometry, read_cache
 from exodesign.device.chain import ArmChain
 from exodesign.device.spec import SIDES, AdjustmentAxis, ArmSpec, DeviceSpec, Side, read_spec
 from exodesign.device.urdf import JointInfo, captured_stderr_fd, one_dof_axis, urdf_joints
 from exodesign.exceptions import DeviceError
 from exodesign.typing import FloatArray
+
+if TYPE_CHECKING:
+    import pinocchio as pin
 
 Setting = Mapping[str, float]
 
@@ -31,37 +34,77 @@ class Device:
 
     Settings are mappings axis name → value in SI (m for sliders, rad for rotary adjustments);
     axes left out of a setting take their centred value.
+
+    A spec with a current ``NAME.kinematics.json`` beside it (the packaged device's) takes the
+    axes and chains Pinocchio derived from it from there (:mod:`exodesign.device.cache`), and
+    builds the Pinocchio model (``model``, ``data``) only when something asks for it.
     """
 
-    def __init__(self, spec: DeviceSpec) -> None:
+    def __init__(self, spec: DeviceSpec, *, use_cache: bool = True) -> None:
         self.spec = spec
         self.name = spec.name
         self.path = spec.path
         self.urdf_path = spec.urdf
         self.l_init = spec.l_init
+        self._model: pin.Model | None = None
+        self._data: pin.Data | None = None
         if not spec.urdf.is_file():
             raise DeviceError(f"{spec.path}: URDF file {spec.urdf} does not exist")
+        self.arms: dict[Side, ArmSpec] = dict(spec.arms)
+        cached = read_cache(spec) if use_cache else None
+        if cached is not None:
+            self._restore(cached)
+            return
+        import pinocchio as pin
+
         joints_doc = urdf_joints(spec.urdf)
-        try:
-            with captured_stderr_fd() as parser_says:
-                self.model: pin.Model = pin.buildModelFromUrdf(str(spec.urdf))
-        except (RuntimeError, ValueError) as exc:
-            why = next((ln for ln in parser_says if ln.startswith("Error:")), str(exc))
-            raise DeviceError(f"{spec.urdf}: Pinocchio cannot build a model "
-                              f"({' '.join(why.split())})") from exc
-        self.data: pin.Data = self.model.createData()
+        self._model = self._build_model()
         pin.forwardKinematics(self.model, self.data, pin.neutral(self.model))
         self.axes: tuple[AdjustmentAxis, ...] = self._build_axes(joints_doc)
         self._axis_index = {a.name: i for i, a in enumerate(self.axes)}
         self._axis_q = [self.model.joints[self.model.getJointId(a.joint)].idx_q for a in self.axes]
         self._axis_v = [self.model.joints[self.model.getJointId(a.joint)].idx_v for a in self.axes]
-        self.arms: dict[Side, ArmSpec] = dict(spec.arms)
         self._chains: dict[Side, ArmChain] = {}
         self._reading_limits: dict[Side, dict[str, tuple[float, float]]] = {}
         self._kcf_frame_id: dict[Side, int] = {}
         for side in SIDES:
             self._check_arm(side, joints_doc)
         self._check_scopes()
+
+    def _restore(self, cached: DerivedGeometry) -> None:
+        """Take what a Pinocchio build derived from the cache (the model is built on demand)."""
+        self.axes = cached.axes
+        self._axis_index = {a.name: i for i, a in enumerate(self.axes)}
+        self._axis_q = list(cached.axis_q)
+        self._axis_v = list(cached.axis_v)
+        self._chains = dict(cached.chains)
+        self._reading_limits = {s: dict(v) for s, v in cached.reading_limits.items()}
+        self._kcf_frame_id = dict(cached.kcf_frame_id)
+
+    def _build_model(self) -> pin.Model:
+        import pinocchio as pin
+
+        try:
+            with captured_stderr_fd() as parser_says:
+                return pin.buildModelFromUrdf(str(self.urdf_path))
+        except (RuntimeError, ValueError) as exc:
+            why = next((ln for ln in parser_says if ln.startswith("Error:")), str(exc))
+            raise DeviceError(f"{self.urdf_path}: Pinocchio cannot build a model "
+                              f"({' '.join(why.split())})") from exc
+
+    @property
+    def model(self) -> pin.Model:
+        """The Pinocchio model (built from the URDF when first asked for)."""
+        if self._model is None:
+            self._model = self._build_model()
+        return self._model
+
+    @property
+    def data(self) -> pin.Data:
+        """The Pinocchio data this device computes in (created with the model)."""
+        if self._data is None:
+            self._data = self.model.createData()
+        return self._data
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -97,7 +140,7 @@ class Device:
                               f"scope) in the same order")
         dev = copy.copy(self)
         dev.axes = new
-        dev.data = self.model.createData()
+        dev._data = None  # its own data, created with the (shared) model when first used
         return dev
 
     # ------------------------------------------------------------------ validation
@@ -302,6 +345,8 @@ class Device:
         return self._configuration_at(self.setting_vector(setting))
 
     def _configuration_at(self, q_axes: npt.ArrayLike) -> FloatArray:
+        import pinocchio as pin
+
         q = pin.neutral(self.model).copy()
         q[self._axis_q] = np.asarray(q_axes, dtype=float).reshape(-1)
         return q
@@ -309,6 +354,8 @@ class Device:
     # ------------------------------------------------------------------ KCF placement
     def kcf_pose(self, setting: Setting | None = None) -> dict[Side, pin.SE3]:
         """Pose of each arm's KCF in the torso frame at a setting."""
+        import pinocchio as pin
+
         q = self.configuration(setting)
         pin.framesForwardKinematics(self.model, self.data, q)
         return {s: pin.SE3(self.data.oMf[self._kcf_frame_id[s]]) for s in SIDES}
@@ -323,6 +370,8 @@ class Device:
 
     def kcf_origin_at(self, q_axes: npt.ArrayLike) -> dict[Side, FloatArray]:
         """KCF origins (3,) m at a setting *vector* (axis order, SI), unchecked (see below)."""
+        import pinocchio as pin
+
         pin.framesForwardKinematics(self.model, self.data, self._configuration_at(q_axes))
         return {s: np.array(self.data.oMf[self._kcf_frame_id[s]].translation) for s in SIDES}
 
@@ -333,6 +382,8 @@ class Device:
         ``q_axes`` is in axis order (SI) and may lie outside the ranges: an optimiser asking
         how far beyond a bound its optimum lies needs the kinematics there.
         """
+        import pinocchio as pin
+
         q = self._configuration_at(q_axes)
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
