@@ -137,3 +137,29 @@ def test_unobservable_component_is_carried_as_unknown(tmp_path, device, capsys):
     direct = _run(capsys, ["adjust", "--trial", str(tmp_path / "p.csv"), "--hold-unobservable"])
     assert held["setting_mm"] == direct["setting_mm"]
     assert held["residual_mm"] == direct["residual_mm"]
+
+
+@pytest.mark.parametrize(("setting", "why"), [({"heigth": 0.0}, "unknown adjustment axis"),
+                                              ({"height": 500.0}, "outside its range")])
+def test_a_bad_saved_setting_is_bad_input(tmp_path, fits, capsys, setting, why):
+    fit = _save_fit(capsys, fits["right"], tmp_path / "f.json")
+    fit["setting_mm"] = setting
+    (tmp_path / "f.json").write_text(json.dumps(fit))
+    assert main(["adjust", "--fit", str(tmp_path / "f.json"), "--json"]) == 2
+    err = capsys.readouterr().err
+    assert "field 'setting_mm'" in err and why in err and err.count("\n") == 1
+
+
+def test_an_internal_error_while_reading_a_saved_setting_is_not_bad_input(
+        tmp_path, fits, capsys, monkeypatch):
+    from exodesign.device import Device
+
+    _save_fit(capsys, fits["right"], tmp_path / "f.json")
+
+    def broken(self, setting=None):
+        raise ZeroDivisionError("a bug, not the file's fault")
+
+    monkeypatch.setattr(Device, "check_setting", broken)
+    assert main(["adjust", "--fit", str(tmp_path / "f.json"), "--json"]) == 1  # not 2
+    err = capsys.readouterr().err
+    assert "internal error: ZeroDivisionError" in err and "setting_mm" not in err

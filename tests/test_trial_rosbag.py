@@ -124,3 +124,10 @@ def test_cli_adjust_bag_uses_the_recorded_setting(tmp_path, device, trials, caps
     same = json.loads(capsys.readouterr().out)
     assert same["setting_mm"] == out["setting_mm"]
     assert same["residual_mm"] == out["residual_mm"]
+
+
+def test_adjustment_joints_outside_their_range_are_bad_input(tmp_path, device, trials):
+    path = write_joint_states_bag(tmp_path / "b", trials, device=device,
+                                  setting={"width_right": 0.5})  # 500 mm: beyond the slider
+    with pytest.raises(TrialError, match=r"setting from the adjustment joints: .*outside its"):
+        read_trial(path, side="right", device=device)

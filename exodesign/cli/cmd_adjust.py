@@ -131,7 +131,7 @@ def _saved_fit(device: Device, path: Path, side: Side | None
     import dataclasses
 
     from exodesign.adjust.fit_json import read_fit_json
-    from exodesign.exceptions import AdjustmentError
+    from exodesign.exceptions import AdjustmentError, DeviceError
 
     saved = read_fit_json(path)
     if side is None and saved.side is None:
@@ -144,7 +144,7 @@ def _saved_fit(device: Device, path: Path, side: Side | None
     if saved.setting_mm is not None:
         try:
             setting = setting_from_display(device, saved.setting_mm)
-        except Exception as exc:
+        except DeviceError as exc:  # an unknown axis or a value outside its range
             raise AdjustmentError(f"{path}: field 'setting_mm': {exc}") from None
         cor = dataclasses.replace(cor, setting=setting)
     notes = [f"{path}: {w}" for w in saved.data.get("warnings", []) if isinstance(w, str)]

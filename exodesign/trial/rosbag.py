@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from exodesign.device import Device, Side
-from exodesign.exceptions import TrialError
+from exodesign.exceptions import DeviceError, TrialError
 from exodesign.trial.model import Trial
 from exodesign.trial.read import MIN_TRIAL_SAMPLES, TrialWarning, _check_limits, _suspicious, _Table
 
@@ -197,7 +197,7 @@ def _setting(device: Device, msgs: Sequence[Mapping[str, float]], source: str
         return None
     try:
         return device.check_setting(found)
-    except Exception as exc:
+    except DeviceError as exc:  # a joint position outside its axis's range
         raise TrialError(f"setting from the adjustment joints: {exc}", path=source) from None
 
 
