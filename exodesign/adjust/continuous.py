@@ -7,7 +7,6 @@ compilation is done once, a warm re-solve costs about a millisecond.
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Mapping
 from typing import NamedTuple
 
@@ -19,6 +18,7 @@ from exodesign.adjust.objective import TIE_BAND, TIE_TOL, Objective
 from exodesign.adjust.program import Stage, build_adjustment_problem
 from exodesign.adjust.targets import SideTargets
 from exodesign.adjust.uncertainty import covariance_factor
+from exodesign.convex import solve_clarabel
 from exodesign.device import Side
 from exodesign.device.kinematics import Linearisation
 from exodesign.exceptions import SolverError
@@ -35,6 +35,9 @@ _SOLVER_OPTIONS: tuple[dict[str, float], ...] = tuple(
      "reduced_tol_gap_abs": reduced, "reduced_tol_gap_rel": reduced, "reduced_tol_feas": reduced}
     for tol, reduced in ((1e-12, 1e-9), (1e-10, 1e-8), (1e-8, 5e-5))
 )
+
+_REQUIRED_TOL = 1e-8
+"""The loosest gap and feasibility a step is accepted at (the last attempt's own tolerance)."""
 
 _PROBLEMS: dict[tuple[object, ...], cp.Problem] = {}
 
@@ -56,21 +59,13 @@ def _problem(n: int, n_cors: Mapping[Side, int], objective: Objective, hold: boo
 
 
 def _solve(problem: cp.Problem, what: str) -> None:
-    """Solve with tight tolerances; when Clarabel stalls there, again with looser ones."""
-    failure = ""
-    for options in _SOLVER_OPTIONS:
-        try:
-            with warnings.catch_warnings():
-                warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-                problem.solve(solver=cp.CLARABEL, **options)
-        except (cp.error.SolverError, ValueError, ArithmeticError) as exc:
-            failure = str(exc)
-            last: Exception | None = exc
-            continue
-        if problem.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-            return
-        failure, last = f"status {problem.status!r}", None
-    raise SolverError(f"{what}: Clarabel failed ({failure})") from last
+    """Solve with tight tolerances; when Clarabel stalls there, again with looser ones.
+
+    An inexact answer counts when it met 1e-8 (the loosest attempt's own tolerance); one that
+    met only the last attempt's reduced tolerances is a failure, not an optimum
+    (:func:`exodesign.convex.solve_clarabel`).
+    """
+    solve_clarabel(problem, what, _SOLVER_OPTIONS, required=_REQUIRED_TOL)
 
 
 def _fill(problem: cp.Problem, lin: Linearisation, targets: Mapping[Side, SideTargets],

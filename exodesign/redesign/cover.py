@@ -21,6 +21,7 @@ import cvxpy as cp
 import numpy as np
 import numpy.typing as npt
 
+from exodesign.convex import RESOLVE_ATTEMPTS, solve_clarabel
 from exodesign.exceptions import SolverError
 from exodesign.redesign.accommodation import Accommodator
 from exodesign.redesign.ranges import Ranges
@@ -99,13 +100,12 @@ def solve_cover_problem(cover: CoverProblem, base: Ranges) -> Ranges:
             accommodate, or one beyond ``max_extension``).
     """
     try:
-        cover.problem.solve(solver=cp.CLARABEL)
-    except cp.error.SolverError as exc:
-        raise SolverError(f"cover SOCP failed ({exc})") from exc
-    if cover.problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or \
-            cover.lower.value is None or cover.upper.value is None:
-        raise SolverError(f"cover SOCP ended {cover.problem.status}: some subject cannot be "
-                          f"accommodated by any allowed ranges")
+        solve_clarabel(cover.problem, "cover SOCP", RESOLVE_ATTEMPTS)
+    except SolverError as exc:
+        raise SolverError(f"{exc}: some subject cannot be accommodated by any allowed ranges, "
+                          f"or the solver stalled") from exc.__cause__
+    if cover.lower.value is None or cover.upper.value is None:
+        raise SolverError("cover SOCP returned no ranges")
     lo = np.asarray(cover.lower.value, dtype=float) / MM
     hi = np.asarray(cover.upper.value, dtype=float) / MM
     return Ranges(base.names, np.minimum(lo, base.lower), np.maximum(hi, base.upper))

@@ -22,6 +22,7 @@ import cvxpy as cp
 import numpy as np
 import numpy.typing as npt
 
+from exodesign.convex import RESOLVE_ATTEMPTS, solve_clarabel
 from exodesign.device.affine import AffineKcf
 from exodesign.exceptions import DeviceError, SolverError
 from exodesign.typing import BoolArray, FloatArray
@@ -120,12 +121,9 @@ class GeneralSolver:
         for s in range(2):
             if pattern[s]:
                 par[f"d{s}"].value = self.target[i, s]
-        try:
-            prob.solve(solver=cp.CLARABEL)
-        except cp.error.SolverError as exc:
-            raise SolverError(f"subject #{i + 1}: accommodation SOCP failed ({exc})") from exc
-        if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or q.value is None:
-            raise SolverError(f"subject #{i + 1}: accommodation SOCP ended {prob.status}")
+        solve_clarabel(prob, f"subject #{i + 1}: accommodation SOCP", RESOLVE_ATTEMPTS)
+        if q.value is None:
+            raise SolverError(f"subject #{i + 1}: accommodation SOCP returned no setting")
         qv = np.clip(np.asarray(q.value, dtype=float), lo, hi)
         d = self.kcf.jacobian @ qv - self.target[i]
         mis = max(float(np.linalg.norm(d[s])) for s in range(2) if pattern[s])
