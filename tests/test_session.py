@@ -130,3 +130,26 @@ def test_cli_session_live_view(tmp_path, monkeypatch, capsys):
     assert "live view on http://127.0.0.1:" in captured.err
     assert len(seen) >= 4 and "(599 samples)" in seen[-1][0]
     assert any(out["instructions"][0] in note for note in seen[-1][1])
+
+
+def test_the_follower_keeps_the_readers_warnings_and_passes_others_on(tmp_path, device,
+                                                                     monkeypatch):
+    import warnings
+
+    from exodesign.trial import TrialWarning
+
+    path = tmp_path / "live.csv"
+    path.write_text(LOG.read_text(encoding="utf-8"), encoding="utf-8")
+    real = follow_module.parse_log
+
+    def noisy(*args, **kwargs):
+        warnings.warn("2 rows dropped", TrialWarning, stacklevel=2)
+        warnings.warn("overflow in a reader's helper", RuntimeWarning, stacklevel=2)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(follow_module, "parse_log", noisy)
+    follower = LogFollower(path, MAP, side="right", device=device, drop_invalid=True)
+    with pytest.warns(RuntimeWarning, match="overflow in a reader's helper"):
+        follower.read()
+    assert "2 rows dropped" in follower.warnings
+    assert not any("overflow" in w for w in follower.warnings)

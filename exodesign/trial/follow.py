@@ -19,6 +19,7 @@ from exodesign.device import Device
 from exodesign.exceptions import ExodesignError, TrialError
 from exodesign.trial.logmap import LogMap, load_log_map, parse_log
 from exodesign.trial.model import Trial
+from exodesign.trial.read import TrialWarning
 
 
 class LogFollower:
@@ -82,10 +83,13 @@ class LogFollower:
             raise TrialError(f"line {line}: not UTF-8 text (byte {raw[exc.start]:#04x})",
                              path=str(self.path)) from None
         with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
+            warnings.simplefilter("always", TrialWarning)
             trial = parse_log(text, self.log_map, source=str(self.path), side=self.side,
                               device=self.device, drop_invalid=self.drop_invalid)
-        self.warnings = [str(w.message) for w in caught]
+        self.warnings = [str(w.message) for w in caught if issubclass(w.category, TrialWarning)]
+        for w in caught:  # any other warning is not the reader's note: passed on as it came
+            if not issubclass(w.category, TrialWarning):
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         return trial
 
 
