@@ -34,7 +34,7 @@ def test_a_real_program_is_solved_to_its_optimum() -> None:
 def test_an_infeasible_program_is_an_error_naming_its_status() -> None:
     x = cp.Variable()
     problem = cp.Problem(cp.Minimize(x), [x >= 1, x <= 0])
-    with pytest.raises(SolverError, match="test LP: Clarabel failed .*infeasible"):
+    with pytest.raises(SolverError, match=r"test LP: Clarabel failed .*infeasible"):
         solve_clarabel(problem, "test LP", RESOLVE_ATTEMPTS)
 
 

@@ -79,3 +79,13 @@ def test_readme_api_names_import() -> None:
         # a name, or a submodule (``exodesign.adjust.fit_json``), whatever ran before
         assert hasattr(module, name) or importlib.util.find_spec(f"{package}.{name}"), \
             f"{package}.{name}"
+
+
+def test_property_tests_are_derandomised() -> None:
+    """The hypothesis profile tests/conftest.py loads: the same examples on every run."""
+    import os
+
+    from hypothesis import settings
+
+    if os.environ.get("HYPOTHESIS_PROFILE", "ci") == "ci":
+        assert settings().derandomize and settings().database is None
