@@ -9,11 +9,16 @@ times as a fresh process (wall clock, ``perf_counter``), the median reported:
 * ``python -m exodesign --help`` (target: at most 1.3× the baseline);
 * ``python -m exodesign fit POINTS.csv --json`` on 200 points (round trip: start, read, fit,
   print; target: at most 1.5× the baseline);
+* ``python -m exodesign fit TRIAL.csv --json`` on a simulated 1000-sample trial of the
+  default device (read, the self-calibrating fit, its covariance; target: at most 1.5× the
+  baseline; the device's chains come from its Pinocchio-built cache, so Pinocchio is not
+  imported);
 * ``python -c "import exodesign.cli"``, for reference.
 
-It also lists which heavy modules (cvxpy, scipy.stats, yourdfpy, Pinocchio, matplotlib,
-meshcat) each command loads. The checkout this file is in is measured (``PYTHONPATH``), or
-the one ``--root`` names (e.g. an older commit, for a before/after comparison).
+It also lists which heavy modules (cvxpy, scipy.stats, scipy.signal, yourdfpy, Pinocchio,
+matplotlib, meshcat) each command loads. The checkout this file is in is measured
+(``PYTHONPATH``), or the one ``--root`` names (e.g. an older commit, for a before/after
+comparison).
 
 Run: ``python benchmarks/bench_startup.py [--repeat K] [--root DIR] [--out FILE]``.
 """
@@ -34,8 +39,9 @@ import numpy as np
 from environment import environment_lines
 
 ROOT = Path(__file__).resolve().parents[1]  # the checkout measured (--root)
-HEAVY = ("cvxpy", "scipy.stats", "yourdfpy", "pinocchio", "matplotlib", "meshcat")
-TARGETS = {"help": 1.3, "fit": 1.5}
+HEAVY = ("cvxpy", "scipy.stats", "scipy.signal", "yourdfpy", "pinocchio", "matplotlib",
+         "meshcat")
+TARGETS = {"help": 1.3, "fit": 1.5, "trial": 1.5}
 
 
 def _points_csv(folder: Path) -> Path:
@@ -46,6 +52,15 @@ def _points_csv(folder: Path) -> Path:
     path = folder / "points.csv"
     path.write_text("x_mm,y_mm,z_mm\n" + "\n".join(",".join(f"{v:.4f}" for v in p)
                                                    for p in pts) + "\n")
+    return path
+
+
+def _trial_csv(folder: Path) -> Path:
+    """A simulated trial of the default device, written by the checkout measured."""
+    path = folder / "trial.csv"
+    subprocess.run([sys.executable, "-m", "exodesign", "simulate", "--cor-mm", "12,-18,6",
+                    "--side", "right", "--seed", "1", "--out", str(path)],
+                   capture_output=True, env=_env(), cwd=ROOT, check=True)
     return path
 
 
@@ -83,6 +98,7 @@ def main() -> None:
     ROOT = args.root.resolve()
     with tempfile.TemporaryDirectory() as tmp:
         points = _points_csv(Path(tmp))
+        trial = _trial_csv(Path(tmp))
         py = sys.executable
         cases = {
             "baseline": ("`python -c \"import numpy, scipy.optimize\"` (baseline)",
@@ -91,6 +107,9 @@ def main() -> None:
             "fit": ("`exodesign fit POINTS.csv --json` (200 points)",
                     [py, "-m", "exodesign", "fit", str(points), "--json"],
                     ["fit", str(points), "--json"]),
+            "trial": ("`exodesign fit TRIAL.csv --json` (1000-sample trial, default device)",
+                      [py, "-m", "exodesign", "fit", str(trial), "--json"],
+                      ["fit", str(trial), "--json"]),
             "import": ("`python -c \"import exodesign.cli\"`",
                        [py, "-c", "import exodesign.cli"], None),
         }
