@@ -37,9 +37,10 @@ from environment import environment_lines
 from scipy import stats
 
 from exodesign import Device
-from exodesign.cor import fit_trial, kasa
+from exodesign.cor import fit_trial
 from exodesign.cor.algebraic import circle_in_plane
 from exodesign.cor.bounds import protocol_bound
+from exodesign.cor.paper_pipeline import paper_pipeline
 from exodesign.exceptions import FitError
 from exodesign.simulate import grid_runs, paper_grid_2d, paper_grid_3d, simulate_trial
 from exodesign.simulate.protocols import PAPER_MOCKUPS
@@ -137,15 +138,8 @@ def skspatial_centre(P: np.ndarray, planar: bool) -> np.ndarray | None:
 
 
 def baseline_error(dim: str, device: Device, trial: Any, cor: np.ndarray) -> float:
-    """The paper's pipeline: Kasa on the raw points; in 2D a circle, error in its plane."""
-    P = device.contact_points(trial.side, trial.phi, trial.theta, trial.d_l, trial.l_init)
-    if dim == "paper-2d":
-        est, plane = circle_in_plane(P, "kasa")
-        e = est.centre - cor
-        e = e - (e @ plane.normal) * plane.normal
-    else:
-        e = kasa(P).centre - cor
-    return float(np.linalg.norm(e))
+    """The paper's pipeline: Kasa on the raw points; in 2D a circle, error in its plane (m)."""
+    return paper_pipeline(device, trial, cor, planar=dim == "paper-2d").error
 
 
 def grid(device: Device, dim: str, runs: list[Any], paper: str) -> list[str]:

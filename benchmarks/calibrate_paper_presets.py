@@ -30,8 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from exodesign import Device
-from exodesign.cor import kasa
-from exodesign.cor.algebraic import circle_in_plane
+from exodesign.cor.paper_pipeline import paper_pipeline
 from exodesign.simulate import (
     ERROR_PRESETS,
     ErrorModel,
@@ -73,14 +72,7 @@ NOTES = [
 
 def kasa_error_mm(dim: str, trial, cor: np.ndarray) -> float:
     """The paper's pipeline: Kasa on the raw contact points; 2D error in the plane of motion."""
-    P = DEVICE.contact_points(trial.side, trial.phi, trial.theta, trial.d_l, trial.l_init)
-    if dim == "paper-2d":
-        est, plane = circle_in_plane(P, "kasa")
-        e = est.centre - cor
-        e = e - (e @ plane.normal) * plane.normal
-    else:
-        e = kasa(P).centre - cor
-    return float(np.linalg.norm(e) * 1e3)
+    return paper_pipeline(DEVICE, trial, cor, planar=dim == "paper-2d").error * 1e3
 
 
 def run_grid(dim: str, model: ErrorModel, proto: Protocol) -> dict[str, np.ndarray]:

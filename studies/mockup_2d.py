@@ -30,11 +30,11 @@ matplotlib.use("Agg")
 
 import numpy as np
 from matplotlib.figure import Figure
-from scipy.stats import spearmanr
+from mockup_tables import growth_table
 
 from exodesign import Device
 from exodesign.cor import fit_trial
-from exodesign.cor.algebraic import circle_in_plane
+from exodesign.cor.paper_pipeline import paper_pipeline
 from exodesign.exceptions import FitError
 from exodesign.files import write_text_atomic
 from exodesign.simulate import ERROR_PRESETS, grid_runs, paper_grid_2d, simulate_trial
@@ -55,19 +55,6 @@ SIZE_BINS_MM = (0.0, 1e-6, 5.0, 10.0, 20.0, 30.0)     # |preset| bins: 0, (0, 5]
 
 def log(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
-
-
-def paper_estimate(device, trial, cor):
-    """The paper's pipeline: a Kasa circle in the best plane of the raw contact points.
-
-    Returns the estimate with its out-of-plane error removed (the planar motion cannot see it)
-    and the in-plane error, m (as ``benchmarks/calibrate_paper_presets.py`` measures it).
-    """
-    P = device.contact_points(trial.side, trial.phi, trial.theta, trial.d_l, trial.l_init)
-    est, plane = circle_in_plane(P, "kasa")
-    e = est.centre - cor
-    e = e - (e @ plane.normal) * plane.normal
-    return cor + e, float(np.linalg.norm(e))
 
 
 def tool_estimate(fit, cor):
@@ -91,7 +78,7 @@ def run_grid(device, presets, repetitions, seed, n_samples):
     for k, run in enumerate(runs):
         trial = simulate_trial(device, "right", run.cor_kcf, protocol=protocol, errors=ERRORS,
                                seed=run.seed, n_samples=n_samples)
-        est["paper"][k], err["paper"][k] = paper_estimate(device, trial, run.cor_kcf)
+        est["paper"][k], err["paper"][k] = paper_pipeline(device, trial, run.cor_kcf, planar=True)
         for m, _ in ESTIMATORS[1:]:
             try:
                 fit = fit_trial(trial, device, method=m)
@@ -109,32 +96,6 @@ def stats_row(label: str, e_mm: np.ndarray) -> str:
     n = f"{ok.size}" if ok.size == e_mm.size else f"{ok.size} of {e_mm.size}"
     return (f"| {label} | {ok.mean():.3f} ± {ok.std(ddof=1):.3f} | {np.median(ok):.3f} | "
             f"{np.percentile(ok, 90):.3f} | {ok.max():.3f} | {n} |")
-
-
-def growth_table(truth, err) -> list[str]:
-    size = np.linalg.norm(truth, axis=1) * 1e3
-    edges = SIZE_BINS_MM
-    labels = ["0"] + [f"({edges[i]:g}, {edges[i + 1]:g}]" for i in range(1, len(edges) - 1)]
-    labels[1] = f"(0, {edges[2]:g}]"
-    lines = ["| estimator | " + " | ".join(f"{lab} mm" for lab in labels)
-             + " | slope (mm per 10 mm) | Spearman ρ |",
-             "|---|" + "---|" * (len(labels) + 2)]
-    bins = np.digitize(size, edges[1:], right=True)
-    for m, name in ESTIMATORS:
-        e = err[m] * 1e3
-        ok = np.isfinite(e)
-        cells = []
-        for b in range(len(labels)):
-            sel = ok & (bins == b)
-            cells.append(f"{e[sel].mean():.3f} ± {e[sel].std(ddof=1):.3f}" if sel.sum() > 1
-                         else (f"{e[sel].mean():.3f}" if sel.any() else "–"))
-        if ok.sum() < 3:
-            lines.append(f"| {name} | " + " | ".join(cells) + " | – | – |")
-            continue
-        slope = np.polyfit(size[ok], e[ok], 1)[0] * 10
-        rho = spearmanr(size[ok], e[ok]).statistic
-        lines.append(f"| {name} | " + " | ".join(cells) + f" | {slope:+.3f} | {rho:+.2f} |")
-    return lines
 
 
 def preset_table(truth, err_mm) -> list[str]:
@@ -234,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
                      f"{int(np.isfinite(e).sum())} |")
     lines += [f"| paper | {PAPER['zero_mean']:.2f} ± {PAPER['zero_sd']:.2f} | 3 |", "",
               "## 3. Error against the preset's size |COR| (mean ± SD, mm)", ""]
-    lines += growth_table(truth, err)
+    lines += growth_table(truth, err, ESTIMATORS, SIZE_BINS_MM)
     lines += ["", "## 4. Error per preset of the paper's pipeline (mean of the repetitions, mm), "
               "as the paper's figure 5", ""]
     lines += preset_table(truth, err["paper"] * 1e3)

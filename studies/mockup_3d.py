@@ -31,12 +31,13 @@ matplotlib.use("Agg")
 
 import numpy as np
 from matplotlib.figure import Figure
-from scipy.stats import spearmanr
+from mockup_tables import growth_table
 
 from exodesign import Device
-from exodesign.cor import fit_trial, kasa
+from exodesign.cor import fit_trial
 from exodesign.cor.bounds import error_model_sigma, kcr_bound
 from exodesign.cor.engine import MAX_SD
+from exodesign.cor.paper_pipeline import paper_pipeline
 from exodesign.exceptions import FitError
 from exodesign.files import write_text_atomic
 from exodesign.simulate import ERROR_PRESETS, grid_runs, paper_grid_3d, simulate_trial
@@ -59,13 +60,6 @@ SIZE_BINS_MM = (0.0, 1e-6, 10.0, 20.0, 30.0, 40.0)    # |preset| bins: 0, (0, 10
 
 def log(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
-
-
-def paper_estimate(device, trial, cor):
-    """The paper's pipeline: a Kasa sphere through the raw contact points; estimate, error (m)."""
-    P = device.contact_points(trial.side, trial.phi, trial.theta, trial.d_l, trial.l_init)
-    c = kasa(P).centre
-    return c, float(np.linalg.norm(c - cor))
 
 
 def tool_estimate(fit, cor):
@@ -95,7 +89,7 @@ def run_grid(device, presets, repetitions, seed, n_samples, protocol, estimators
     for k, run in enumerate(runs):
         trial = simulate_trial(device, "right", run.cor_kcf, protocol=protocol, errors=ERRORS,
                                seed=run.seed, n_samples=n_samples)
-        est["paper"][k], err["paper"][k] = paper_estimate(device, trial, run.cor_kcf)
+        est["paper"][k], err["paper"][k] = paper_pipeline(device, trial, run.cor_kcf, planar=False)
         full["paper"][k] = True
         w0 = trial.truth["contact_true_m"][0] - run.cor_kcf      # start arm direction
         along[k] = float((est["paper"][k] - run.cor_kcf) @ w0 / np.linalg.norm(w0))
@@ -140,32 +134,6 @@ def stats_row(label: str, e_mm: np.ndarray, full: np.ndarray) -> str:
         return f"| {label} | {det} | – | – | – | – |"
     return (f"| {label} | {det} | {ok.mean():.3f} ± {ok.std(ddof=1):.3f} | "
             f"{np.median(ok):.3f} | {np.percentile(ok, 90):.3f} | {ok.max():.3f} |")
-
-
-def growth_table(truth, err) -> list[str]:
-    size = np.linalg.norm(truth, axis=1) * 1e3
-    edges = SIZE_BINS_MM
-    labels = ["0"] + [f"({edges[i]:g}, {edges[i + 1]:g}]" for i in range(1, len(edges) - 1)]
-    labels[1] = f"(0, {edges[2]:g}]"
-    lines = ["| estimator | " + " | ".join(f"{lab} mm" for lab in labels)
-             + " | slope (mm per 10 mm) | Spearman ρ |",
-             "|---|" + "---|" * (len(labels) + 2)]
-    bins = np.digitize(size, edges[1:], right=True)
-    for m, name in ESTIMATORS:
-        e = err[m] * 1e3
-        ok = np.isfinite(e)
-        cells = []
-        for b in range(len(labels)):
-            sel = ok & (bins == b)
-            cells.append(f"{e[sel].mean():.3f} ± {e[sel].std(ddof=1):.3f}" if sel.sum() > 1
-                         else (f"{e[sel].mean():.3f}" if sel.any() else "–"))
-        if ok.sum() < 3:
-            lines.append(f"| {name} | " + " | ".join(cells) + " | – | – |")
-            continue
-        slope = np.polyfit(size[ok], e[ok], 1)[0] * 10
-        rho = spearmanr(size[ok], e[ok]).statistic
-        lines.append(f"| {name} | " + " | ".join(cells) + f" | {slope:+.3f} | {rho:+.2f} |")
-    return lines
 
 
 def preset_table(truth, err_mm) -> list[str]:
@@ -304,7 +272,7 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(f"| {name} | {ok.mean():.3f} ± {ok.std(ddof=1):.3f} | {ok.size} |"
                      if ok.size > 1 else f"| {name} | – | {ok.size} |")
     lines += ["", "## 4. Error against the preset's size |COR| (mean ± SD, mm)", ""]
-    lines += growth_table(truth, err)
+    lines += growth_table(truth, err, ESTIMATORS, SIZE_BINS_MM)
     lines += ["", "## 5. Error per preset of the paper's pipeline (mean of the repetitions, mm), "
               "as the paper's figure 6", ""]
     lines += preset_table(truth, err["paper"] * 1e3)

@@ -28,6 +28,8 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 def load(name: str):
+    if str(STUDIES) not in sys.path:  # the studies import their sibling modules, as when run
+        sys.path.insert(0, str(STUDIES))
     spec = importlib.util.spec_from_file_location(f"study_{name}", STUDIES / f"{name}.py")
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
