@@ -62,17 +62,6 @@ def check_memory(n_bytes: float, what: str) -> None:
                             f"{human_bytes(avail)} is available")
 
 
-def check_length_mm(value: float, what: str) -> None:
-    """Refuse a length (mm) that is not finite or beyond :data:`MAX_LENGTH_MM`.
-
-    Raises:
-        ValueError: with a one-line message (callers wrap it in their own error class).
-    """
-    if not (math.isfinite(value) and abs(value) <= MAX_LENGTH_MM):
-        raise ValueError(f"{what}: {value:g} mm is beyond ±{MAX_LENGTH_MM:g} mm (1 km); "
-                         f"a unit mistake?")
-
-
 MAX_STREAM_BYTES = 256 * 1024 * 1024
 """Most bytes read from an input that is not a regular file (a pipe, ``/dev/zero``...)."""
 

@@ -24,7 +24,6 @@ import numpy.typing as npt
 
 from exodesign.exceptions import PopulationError
 from exodesign.redesign.accommodation import TIE, Accommodator
-from exodesign.redesign.onbody import weighted_quantile
 from exodesign.redesign.ranges import Ranges, snap
 from exodesign.typing import FloatArray
 
@@ -56,12 +55,6 @@ class MeasuredAccommodation:
         """Expected weighted fraction of wearers accommodated."""
         return float(np.sum(self.weight * self.probability) / np.sum(self.weight))
 
-    def stats_mm(self) -> dict[str, float]:
-        """``{mean, p50, p95}`` of the misalignment over (wearer, draw) pairs, mm (weighted)."""
-        mm = self.misalignment.reshape(-1) * 1e3
-        w = np.broadcast_to(self.weight, self.misalignment.shape).reshape(-1)
-        return {"mean": float(np.sum(w * mm) / np.sum(w)),
-                "p50": weighted_quantile(mm, w, 0.5), "p95": weighted_quantile(mm, w, 0.95)}
 
 
 def covariance_per_side(cov: npt.ArrayLike) -> FloatArray:

@@ -116,15 +116,6 @@ class View:
         return cls(centre, d, distance, fov_deg)
 
 
-def to_meshcat(points: npt.ArrayLike, view: View) -> FloatArray:
-    """Torso-frame points (n, 3) → meshcat world coordinates (n, 3).
-
-    For a scene framed on ``view``, whose target is meshcat's world origin.
-    """
-    P = np.asarray(points, dtype=float).reshape(-1, 3)
-    return (P - view.target) @ TORSO_TO_MESHCAT.T
-
-
 def frame(vis: meshcat.Visualizer, view: View) -> meshcat.Visualizer:
     """Set up a scene: light background, meshcat's own grid and axes off, camera on ``view``.
 
