@@ -14,6 +14,7 @@ import numpy.typing as npt
 from exodesign._resources import urdf_dir
 from exodesign.device.cache import DerivedGeometry, read_cache
 from exodesign.device.chain import ArmChain
+from exodesign.device.inverse import chain_readings
 from exodesign.device.spec import SIDES, AdjustmentAxis, ArmSpec, DeviceSpec, Side, read_spec
 from exodesign.device.urdf import JointInfo, captured_stderr_fd, one_dof_axis, urdf_joints
 from exodesign.exceptions import DeviceError
@@ -25,7 +26,6 @@ if TYPE_CHECKING:
 Setting = Mapping[str, float]
 
 DEFAULT_DEVICE = "lucy_like.toml"
-_NEWTON_TOL_M = 1e-13
 _BOUND_TOL = 1e-9
 
 
@@ -448,7 +448,7 @@ class Device:
 
         Closed form for the geometry of docs/frames.md (axes intersecting at the KCF origin,
         interface on the link axis); Newton steps on the chain's Jacobian refine it for other
-        geometry.
+        geometry (:func:`exodesign.device.inverse.chain_readings`).
         Of the two readings that reach a point, the one with ``|phi| <= 90 deg`` is returned
         unless only the other one lies within the joint limits (the arm raised over the top).
 
@@ -456,57 +456,9 @@ class Device:
             DeviceError: a point the chain cannot reach.
         """
         side = self._side(side)
-        P = np.asarray(points, dtype=float).reshape(-1, 3)
-        if not np.all(np.isfinite(P)):
-            raise DeviceError(f"{side} arm: contact points must be finite numbers")
-        sign = 1.0 if side == "right" else -1.0
         shift = 0.0 if l_init is None else float(l_init) - self.l_init
-        x = np.stack([
-            np.arctan2(P[:, 1], np.hypot(P[:, 0], P[:, 2])),
-            np.arctan2(P[:, 0], sign * P[:, 2]),
-            np.linalg.norm(P, axis=1) - self.l_init - shift,
-        ], axis=1)
-        x, ok = self._newton(side, P, x, shift)
-        lim = self._reading_limits[side]
-        outside = ((x[:, 0] < lim["phi"][0]) | (x[:, 0] > lim["phi"][1])
-                   | (x[:, 1] < lim["theta"][0]) | (x[:, 1] > lim["theta"][1]))
-        if outside.any():
-            # Over the top the same direction is also reached at (pi - phi, theta + pi).
-            alt = x[outside].copy()
-            alt[:, 0] = np.where(alt[:, 0] >= 0, np.pi, -np.pi) - alt[:, 0]
-            alt[:, 1] = np.angle(np.exp(1j * (alt[:, 1] + np.pi)))
-            alt, alt_ok = self._newton(side, P[outside], alt, shift)
-            better = alt_ok & ((alt[:, 0] >= lim["phi"][0]) & (alt[:, 0] <= lim["phi"][1])
-                               & (alt[:, 1] >= lim["theta"][0]) & (alt[:, 1] <= lim["theta"][1]))
-            idx = np.flatnonzero(outside)[better]
-            x[idx], ok[idx] = alt[better], True
-        if not ok.all():
-            worst = int(np.flatnonzero(~ok)[0])
-            raise DeviceError(f"{side} arm: point #{worst} {np.round(P[worst] * 1e3, 3)} mm "
-                              f"cannot be reached by the measurement chain")
-        return x[:, 0].copy(), x[:, 1].copy(), x[:, 2].copy()
-
-    def _newton(self, side: Side, P: FloatArray, x: FloatArray, shift: float
-                ) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
-        """Newton steps from readings ``x`` (n, 3) towards points ``P``; returns x, converged."""
-        chain = self.chain(side)
-        x = x.copy()
-        r = P - chain.points(x[:, 0], x[:, 1], x[:, 2] + shift)
-        for _ in range(50):
-            bad = np.linalg.norm(r, axis=1) > _NEWTON_TOL_M
-            if not bad.any():
-                break
-            xb = x[bad]
-            p, J = chain.points_and_jacobian(xb[:, 0], xb[:, 1], xb[:, 2] + shift)
-            det = np.abs(np.linalg.det(J))
-            solvable = det > 1e-12
-            upd = np.zeros_like(xb)
-            if solvable.any():
-                upd[solvable] = np.linalg.solve(
-                    J[solvable], (P[bad][solvable] - p[solvable])[:, :, None])[:, :, 0]
-            x[bad] += upd
-            r = P - chain.points(x[:, 0], x[:, 1], x[:, 2] + shift)
-        return x, np.linalg.norm(r, axis=1) <= _NEWTON_TOL_M
+        return chain_readings(self.chain(side), self._reading_limits[side], side, points,
+                              self.l_init, shift)
 
     def to_json(self) -> dict[str, Any]:
         """The device as the ``exodesign device --json`` object (mm, degrees)."""
