@@ -59,7 +59,7 @@ COVERAGE = 0.95
 _RHO_STOP = 0.05
 
 
-class HonestCovariance(NamedTuple):
+class JackknifeCovariance(NamedTuple):
     """The reported covariance of a fit and what it rests on.
 
     Attributes:
@@ -190,7 +190,7 @@ def loewner_max(A: FloatArray, B: FloatArray) -> FloatArray:
 
 
 def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
-                    n_centre: int, n_blocks: int | None = None) -> HonestCovariance:
+                    n_centre: int, n_blocks: int | None = None) -> JackknifeCovariance:
     """The reported covariance of a least-squares fit (module docstring), centre first.
 
     Args:
@@ -232,11 +232,11 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
     fisher = float(np.sum(w * e * e)) / dof * np.linalg.pinv(H, rcond=1e-14, hermitian=True)
     scale = hotelling_scale(n_centre, K - 1)
     Cc = scale * V[:k, :k] if k else np.zeros((0, 0))
-    return HonestCovariance(Cc, V, fisher, scale, K, tau, lag1, D[:, :k].copy(), n,
+    return JackknifeCovariance(Cc, V, fisher, scale, K, tau, lag1, D[:, :k].copy(), n,
                             scores if k else None)
 
 
-def parameter_sd(cov: HonestCovariance, row: int) -> float:
+def parameter_sd(cov: JackknifeCovariance, row: int) -> float:
     """The reported SD of one solver parameter (row of ``[z, R, κ]``), SI.
 
     The block-jackknife SD scaled by the Student factor of its ``K − 1`` degrees of freedom
@@ -270,7 +270,7 @@ def outlying_block(scores: FloatArray, k: int, level: float = OUTLIER_LEVEL
     """The one time block whose COR stands apart from the rest of the trial's, if any.
 
     ``scores`` (K,) are the blocks' standardised squared centre shifts
-    (:attr:`HonestCovariance.block_scores`, ``k`` centre coordinates): under the fitted model
+    (:attr:`JackknifeCovariance.block_scores`, ``k`` centre coordinates): under the fitted model
     each is ``c χ²(k)`` with a common factor ``c`` (1 for white noise, larger for correlated
     errors). For each block, ``F = score / mean(scores of the blocks not next to it)`` follows
     ``F(k, m k)`` approximately, ``m`` the number of those blocks (the neighbours are left out
@@ -297,8 +297,8 @@ def outlying_block(scores: FloatArray, k: int, level: float = OUTLIER_LEVEL
     return BlockOutlier(j, float(f[j]), threshold)
 
 
-def honest_covariance(ev: Evaluation, weights: FloatArray | None, basis: FloatArray,
-                      fixed_radius: bool) -> HonestCovariance:
+def jackknife_covariance(ev: Evaluation, weights: FloatArray | None, basis: FloatArray,
+                         fixed_radius: bool) -> JackknifeCovariance:
     """:func:`block_jackknife` of a fit, the centre restricted to ``basis`` (3, k).
 
     Args:

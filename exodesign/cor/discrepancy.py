@@ -31,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.special import chdtri
 
-from exodesign.cor.covariance import correlation_time, honest_covariance, hotelling_scale
+from exodesign.cor.covariance import correlation_time, hotelling_scale, jackknife_covariance
 from exodesign.cor.problem import Evaluation, Layout, evaluate
 from exodesign.cor.selfcal import CalParam, candidates, decide
 from exodesign.cor.solver import Solution
@@ -53,7 +53,7 @@ class Discrepancy(NamedTuple):
         probes: the error terms added.
         covariance: the reported covariance (3, 3), m², of the centre with the probes free
             (block jackknife of the extended model, :func:`~exodesign.cor.covariance.
-            honest_covariance`); ``None`` when the shift is not significant.
+            jackknife_covariance`); ``None`` when the shift is not significant.
     """
 
     shift: FloatArray
@@ -203,7 +203,7 @@ def hausman_shift(sol: Solution, extended_model: object, probes: tuple[CalParam,
         ext_model = extended_model.with_params(  # type: ignore[attr-defined]
             (*extended_model.params[: lay.n_cal], *probes))  # type: ignore[attr-defined]
         ev2, _ = extended_evaluation(sol, ext_model, len(probes))
-        cov = honest_covariance(ev2, sol.weights, lay.B, lay.fixed_radius is not None).centre
+        cov = jackknife_covariance(ev2, sol.weights, lay.B, lay.fixed_radius is not None).centre
     return Discrepancy(shift, stat, threshold, tuple(p.name for p in probes), cov, practical)
 
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from exodesign.cor.algebraic import SphereEstimate, best_plane, circle_in_plane, hyper
 from exodesign.cor.covariance import (
-    honest_covariance,
+    jackknife_covariance,
     loewner_max,
     outlying_block,
     parameter_sd,
@@ -208,14 +208,14 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
     if fixed_radius:
         F = known_radius(F)
     fisher = restricted_covariance(F, obs.basis, s2)
-    honest = honest_covariance(ev, w, obs.basis, fixed_radius)
+    jackknife = jackknife_covariance(ev, w, obs.basis, fixed_radius)
     residual_dof = int(ev.e.size) - layout.size
-    cov = honest.centre.copy() if centre_covariance is None else centre_covariance.copy()
+    cov = jackknife.centre.copy() if centre_covariance is None else centre_covariance.copy()
     if centre_covariance is None and discrepancy is not None and discrepancy.detected and \
             discrepancy.covariance is not None:
         # A significant discrepancy: the centre as uncertain as with the probes free (and at
         # least as uncertain as without them).
-        cov = loewner_max(discrepancy.covariance, honest.centre)
+        cov = loewner_max(discrepancy.covariance, jackknife.centre)
     if residual_dof <= 0:
         # Exactly determined (four points for a sphere): the data say nothing about their
         # noise, so the covariance is the assumed noise's, unscaled.
@@ -258,14 +258,14 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
                      f"motion")
     tr_f = float(np.nansum(np.diag(fisher)))
     outlier = None
-    if is_trial and honest.block_scores is not None:
-        outlier = outlying_block(honest.block_scores, obs.basis.shape[1])
+    if is_trial and jackknife.block_scores is not None:
+        outlier = outlying_block(jackknife.block_scores, obs.basis.shape[1])
     quality = FitQuality(
-        lag1=honest.lag1, correlation_time=honest.correlation_time,
-        effective_samples=honest.effective_samples, n_blocks=honest.n_blocks,
-        hotelling_scale=honest.scale,
-        block_scatter=float(np.sqrt(np.mean(np.sum(honest.block_centres**2, axis=1))))
-        if honest.block_centres.size else 0.0,
+        lag1=jackknife.lag1, correlation_time=jackknife.correlation_time,
+        effective_samples=jackknife.effective_samples, n_blocks=jackknife.n_blocks,
+        hotelling_scale=jackknife.scale,
+        block_scatter=float(np.sqrt(np.mean(np.sum(jackknife.block_centres**2, axis=1))))
+        if jackknife.block_centres.size else 0.0,
         # What the residuals make of the SDs: declared tolerances are not the residuals' doing.
         sd_inflation=math.sqrt(max(float(np.nansum(np.diag(cov))) - tr_consider, 0.0) / tr_f)
         if tr_f > 0 else math.nan,
@@ -281,10 +281,10 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
     k = obs.basis.shape[1]
     radius_sd = math.nan
     if obs.full and not fixed_radius:
-        radius_sd = parameter_sd(honest, k)
+        radius_sd = parameter_sd(jackknife, k)
     cal_sd: dict[str, float] = {}
     for j, name in enumerate(cal_names):
-        cal_sd[name] = parameter_sd(honest, k + (not fixed_radius) + j)
+        cal_sd[name] = parameter_sd(jackknife, k + (not fixed_radius) + j)
     names = ("cx", "cy", "cz", "radius", *cal_names)
     return CorFit(
         centre=centre_out, radius=radius, covariance=cov, residuals=ev.d.copy(),

@@ -192,11 +192,11 @@ def significance_variance(sol: Solution, params: tuple[CalParam, ...], z_min: fl
     """
     base = max(noise_variance(sol.evaluation, sol.layout.size, sol.weights), 1.0)
     m = len(params)
-    honest = block_jackknife(sol.evaluation.jac(sol.layout), sol.evaluation.e, sol.weights,
+    jackknife = block_jackknife(sol.evaluation.jac(sol.layout), sol.evaluation.e, sol.weights,
                              sol.layout.k)
-    first = honest.parameters.shape[0] - m
-    reported = np.array([parameter_sd(honest, first + j) ** 2 for j in range(m)])
-    white = np.diag(honest.fisher)[-m:]
+    first = jackknife.parameters.shape[0] - m
+    reported = np.array([parameter_sd(jackknife, first + j) ** 2 for j in range(m)])
+    white = np.diag(jackknife.fisher)[-m:]
     inflation = np.divide(reported, white, out=np.ones(m), where=white > 0)
     factor2 = np.array([p.z_factor for p in params]) ** 2
     return base * np.maximum(inflation, factor2) / factor2
