@@ -189,6 +189,18 @@ def loewner_max(A: FloatArray, B: FloatArray) -> FloatArray:
     return 0.5 * (C + C.T)
 
 
+def residual_variance(e: FloatArray, n_params: int, weights: FloatArray | None = None) -> float:
+    """``s² = Σ w e² / (Σ w − p)``: the variance factor of normalised residuals ``e`` (n,).
+
+    The one owner of ``s²`` (:func:`exodesign.cor.engine.noise_variance` evaluates it at a
+    fit's evaluation). ``weights`` are robust weights (``None``: least squares); the degrees
+    of freedom are at least 1.
+    """
+    w = np.ones_like(e) if weights is None else weights
+    dof = max(float(np.sum(w)) - n_params, 1.0)
+    return float(np.sum(w * e**2) / dof)
+
+
 def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
                     n_centre: int, n_blocks: int | None = None) -> JackknifeCovariance:
     """The reported covariance of a least-squares fit (module docstring), centre first.
@@ -228,8 +240,7 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
             scores[b] = float(D[b, :k] @ Winv @ D[b, :k])
     D -= D.mean(axis=0)
     V = (K - 1) / K * (D.T @ D) * block_bias_factor(n, K, tau)
-    dof = max(float(np.sum(w)) - p, 1.0)  # as exodesign.cor.engine.noise_variance
-    fisher = float(np.sum(w * e * e)) / dof * np.linalg.pinv(H, rcond=1e-14, hermitian=True)
+    fisher = residual_variance(e, p, weights) * np.linalg.pinv(H, rcond=1e-14, hermitian=True)
     scale = hotelling_scale(n_centre, K - 1)
     Cc = scale * V[:k, :k] if k else np.zeros((0, 0))
     return JackknifeCovariance(Cc, V, fisher, scale, K, tau, lag1, D[:, :k].copy(), n,

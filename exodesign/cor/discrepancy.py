@@ -31,7 +31,12 @@ from typing import NamedTuple
 import numpy as np
 from scipy.special import chdtri
 
-from exodesign.cor.covariance import correlation_time, hotelling_scale, jackknife_covariance
+from exodesign.cor.covariance import (
+    correlation_time,
+    hotelling_scale,
+    jackknife_covariance,
+    residual_variance,
+)
 from exodesign.cor.problem import Evaluation, Layout, evaluate
 from exodesign.cor.selfcal import CalParam, candidates, decide
 from exodesign.cor.solver import Solution
@@ -170,7 +175,7 @@ def hausman_shift(sol: Solution, extended_model: object, probes: tuple[CalParam,
     if not (np.all(np.isfinite(J)) and np.all(np.isfinite(ev.e))):
         return None
     e0 = sol.evaluation.e
-    s2 = float(e0 @ e0) / max(e0.size - lay.size, 1)
+    s2 = residual_variance(e0, lay.size)  # unweighted, as the unweighted steps below
     tau, _ = correlation_time(e0)
     p = lay.size
     keep = _screen_probes(J, p, probes, max(s2, 1.0) * math.sqrt(tau),

@@ -25,6 +25,7 @@ from exodesign.cor.covariance import (
     loewner_max,
     outlying_block,
     parameter_sd,
+    residual_variance,
 )
 from exodesign.cor.discrepancy import Discrepancy
 from exodesign.cor.losses import LINEAR, Loss
@@ -63,10 +64,8 @@ def known_radius(F: FloatArray) -> FloatArray:
 
 
 def noise_variance(ev: Evaluation, n_params: int, weights: FloatArray | None = None) -> float:
-    """``s² = Σ w e² / (Σ w − p)``: the variance factor of the normalised residuals."""
-    w = np.ones_like(ev.e) if weights is None else weights
-    dof = max(float(np.sum(w)) - n_params, 1.0)
-    return float(np.sum(w * ev.e**2) / dof)
+    """``s² = Σ w e² / (Σ w − p)`` of ``ev``'s residuals (``covariance.residual_variance``)."""
+    return residual_variance(ev.e, n_params, weights)
 
 
 def judge(model: PointModel, centre: FloatArray, radius: float, kappa: FloatArray,
