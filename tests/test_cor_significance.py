@@ -1,8 +1,10 @@
 """Self-calibration and the trial covariance on readings no simulator shaped.
 
-The readings are made here, independently of ``exodesign.simulate``: a spiral in sensor space
-(the arm circling while it rises), the exact slide for a sphere, then this file's own errors —
-white noise, AR(1) noise on every channel (sensor drift), or a dead band on both angle joints.
+The readings are made here, independently of ``exodesign.simulate`` and of the fit's own
+error models: a spiral in sensor space (the arm circling while it rises), the exact slide for a
+sphere, then this file's own errors — white noise, AR(1) noise on every channel (sensor drift,
+``tests/time_series.py``), or a dead band on both angle joints (``time_series.dead_band``, not
+the fit's ``selfcal.play``).
 Calibration terms must stand out against their block-jackknife SD: slow sensor drift must not
 switch them on, real joint play must. The coverage band [0.89, 0.985] over 200 trials holds a
 right covariance with probability > 0.999 and rejects one 2× too small or too large (checked
@@ -17,11 +19,10 @@ import math
 import numpy as np
 import pytest
 from calibration import CHI2, COVERAGE_BAND, assert_calibrated
-from time_series import ar1
+from time_series import ar1, dead_band
 
 from exodesign.cor import fit_trial
 from exodesign.cor.quality import ACTIONABLE_SHIFT
-from exodesign.cor.selfcal import play
 from exodesign.cor.sensor_ml import fit_ml
 from exodesign.trial import Trial
 
@@ -56,7 +57,7 @@ def readings(rng: np.random.Generator, n: int, errors: str, rho: float = 0.9
     white = np.array([math.radians(0.1), math.radians(0.1), 1e-4])
     if errors == "play":  # dead bands of 0.6° on both angle joints, the sensors behind them
         half = math.radians(0.6)
-        phi, theta = play(phi, half), play(theta, half)
+        phi, theta = dead_band(phi, half), dead_band(theta, half)
     r = np.stack([phi, theta, dl], axis=1) + white * rng.standard_normal((n, 3))
     if errors == "drift":  # AR(1) on every channel: 0.3° / 0.3 mm
         r += np.stack([ar1(rng, n, rho, sd) for sd in

@@ -219,6 +219,10 @@ def backlash_regressor(s: npt.NDArray[np.int8]) -> FloatArray:
 def play(x: FloatArray, width: float) -> FloatArray:
     """The play (backlash) operator: what a sensor behind a dead band of ``width`` reads.
 
+    The fit's own: the simulator's (:func:`exodesign.simulate.errors.play_operator`) and the
+    tests' (``tests/time_series.py``) are written apart from it on purpose, so that the data a
+    check of the fit uses are not shaped by the code it checks.
+
     ``y[0] = x[0]``, then ``y[k] = clip(y[k-1], x[k] - width/2, x[k] + width/2)``: the output
     follows ``x`` at ``width / 2`` behind while it moves and stays put while the input crosses
     the dead band after a reversal. Vectorised per monotone run of ``x``: on a rising run the

@@ -19,6 +19,13 @@ Sensor stage (applied in this order):
     :class:`ZeroOffset` (fixed or drawn per trial), :class:`AngleNoise` and
     :class:`SlideNoise` (white, Gaussian: potentiometer and slide noise), then
     :class:`Quantisation` (the ADC: readings rounded to multiples of a step).
+
+:func:`play_operator` is the simulator's own dead band. The fit models play with
+:func:`exodesign.cor.selfcal.play` (the same operator, vectorised per monotone run); the two are
+written apart on purpose, so that trials the simulator makes are not shaped by the estimator's
+code and a mistake in one shows as a disagreement with the other (``tests/test_cor_selfcal.py``
+checks the fit's against a reference recursion, ``tests/test_simulate_errors.py`` the
+simulator's against its definition).
 """
 
 from __future__ import annotations
