@@ -7,8 +7,14 @@ sections the cell names (``§1``, ``§2a``; the whole file without one): each mu
 there, or be a value there rounded to the figure's decimals (``1.142`` quotes as ``1.14``). A
 figure left behind when its results file is regenerated fails here.
 
+A paragraph of running text that cites exactly one results file (``benchmarks/results/adjust.md``)
+has each of its decimal figures with a unit (``4.69 mm``, ``2.32 ms``, ``92.5 %``, ``1.3×``)
+checked against that file the same way; and every results file any of these documents cites
+exists.
+
 What this does not check: that a number stands in the right row or column of the results file
-(``0.75`` passes if any value in the section rounds to it), nor figures quoted in running text.
+(``0.75`` passes if any value in the section rounds to it), whole numbers in running text, nor
+a paragraph that cites several files or none.
 """
 
 from __future__ import annotations
@@ -103,9 +109,56 @@ def disagreements(markdown: str) -> list[str]:
     return out
 
 
+CITED_PATH = re.compile(r"((?:benchmarks|studies)/results/[\w.-]+\.md)")
+PROSE_FIGURE = re.compile(r"(?<![\w.§-])(\d+\.\d+)(?=\s*(?:mm|ms|s|%|×|x)\b)")
+
+
+def _without_citing_parenthesis(text: str, name: str) -> str:
+    """``text`` less the parenthesis around the citation of ``name`` (how it was measured)."""
+    at = text.index(name)
+    depth, start = 0, -1
+    for i in range(at, -1, -1):
+        depth += {")": 1, "(": -1}.get(text[i], 0)
+        if depth < 0:
+            start = i
+            break
+    if start < 0:
+        return text
+    depth = 0
+    for j in range(start, len(text)):
+        depth += {"(": 1, ")": -1}.get(text[j], 0)
+        if depth == 0:
+            return text[:start] + text[j + 1:]
+    return text
+
+
+def prose_disagreements(markdown: str) -> list[str]:
+    """Each decimal figure with a unit of a one-citation paragraph its results file lacks.
+
+    Paragraphs are split at blank lines and list items; the figures inside the parenthesis
+    that holds the citation say how the results were measured and are left out.
+    """
+    out = []
+    for paragraph in re.split(r"\n\s*\n|\n(?=\s*(?:\d+\.|-) )", markdown):
+        cited = set(CITED_PATH.findall(paragraph))
+        if paragraph.lstrip().startswith("|") or len(cited) != 1:
+            continue
+        name = cited.pop()
+        values = set(NUMBER.findall(_normal((ROOT / name).read_text(encoding="utf-8"))))
+        text = _without_citing_parenthesis(paragraph, name)
+        out += [f"{paragraph.strip()[:60]!r}: {figure} is not in {name}"
+                for figure in PROSE_FIGURE.findall(_normal(text))
+                if not _quotes(figure, values)]
+    return out
+
+
 @pytest.mark.parametrize("document", QUOTING, ids=lambda p: str(p.relative_to(ROOT)))
 def test_quoted_figures_agree_with_their_results_file(document: Path) -> None:
-    assert disagreements(document.read_text(encoding="utf-8")) == []
+    text = document.read_text(encoding="utf-8")
+    missing = sorted(name for name in set(CITED_PATH.findall(text)) if not (ROOT / name).is_file())
+    assert missing == [], f"{document.name} cites results files that are not committed"
+    assert disagreements(text) == []
+    assert prose_disagreements(text) == []
 
 
 def test_the_headline_tables_are_checked() -> None:
@@ -114,6 +167,13 @@ def test_the_headline_tables_are_checked() -> None:
     assert len(readme) >= 15 and len(studies) >= 15
     headline = [h for h, _ in readme if "geometric least squares (`--method geometric`)" in h]
     assert headline, "the accuracy headline compares the default with the geometric fit too"
+
+
+def test_a_drifted_figure_in_running_text_fails() -> None:
+    text = ("The nominal plan leaves {} mm (mean; `benchmarks/results/adjust_robust.md`), "
+            "in 200 trials.")
+    assert prose_disagreements(text.format("4.69")) == []
+    assert len(prose_disagreements(text.format("4.96"))) == 1
 
 
 def test_a_drifted_figure_fails() -> None:
