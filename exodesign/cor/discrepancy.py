@@ -19,8 +19,7 @@ fires in about one trial in ten and the coverage is 96.5 %
 (``benchmarks/results/cor_coverage.md``).
 
 Errors no trial can determine (a theta zero offset rotates every point and the COR with them)
-are handled as "consider" parameters: with a stated SD (the sensors' zero tolerance) their
-first-order effect on the centre is added to the covariance (:func:`consider_shifts`).
+are handled as "consider" parameters in :mod:`exodesign.cor.extended`.
 """
 
 from __future__ import annotations
@@ -37,7 +36,7 @@ from exodesign.cor.covariance import (
     jackknife_covariance,
     residual_variance,
 )
-from exodesign.cor.problem import Evaluation, Layout, evaluate
+from exodesign.cor.extended import extended_evaluation
 from exodesign.cor.selfcal import CalParam, candidates, decide
 from exodesign.cor.solver import Solution
 from exodesign.typing import FloatArray
@@ -81,18 +80,6 @@ class Discrepancy(NamedTuple):
         change a recommendation is left to the covariance, not to the verdict.
         """
         return self.detected and float(np.linalg.norm(self.shift)) >= self.practical
-
-
-def extended_evaluation(sol: Solution, extended_model: object, n_extra: int
-                        ) -> tuple[Evaluation, Layout]:
-    """``extended_model`` evaluated at the solution ``sol``, and the layout it was evaluated in.
-
-    ``extended_model`` is the fitted model with ``n_extra`` terms appended; they are at zero.
-    """
-    lay = sol.layout
-    ext = Layout(lay.c_ref, lay.B, lay.n_cal + n_extra, lay.fixed_radius)
-    x0 = np.concatenate([sol.x, np.zeros(n_extra)])
-    return evaluate(extended_model, ext, x0), ext  # type: ignore[arg-type]
 
 
 def probe_terms(kept: tuple[CalParam, ...]) -> tuple[CalParam, ...]:
@@ -210,24 +197,3 @@ def hausman_shift(sol: Solution, extended_model: object, probes: tuple[CalParam,
         ev2, _ = extended_evaluation(sol, ext_model, len(probes))
         cov = jackknife_covariance(ev2, sol.weights, lay.B, lay.fixed_radius is not None).centre
     return Discrepancy(shift, stat, threshold, tuple(p.name for p in probes), cov, practical)
-
-
-def consider_shifts(sol: Solution, extended_model: object, terms: tuple[CalParam, ...],
-                    sds: FloatArray) -> dict[str, FloatArray]:
-    """The centre's shift (3,), m, per one stated SD of each error the fit does not estimate.
-
-    A term ``κ_j`` with prior SD ``σ_j`` that the fit does not estimate ("consider") biases the
-    solution by ``b = −H⁻¹ Jᵀ J_κ κ`` (first order); the centre rows ``S`` of ``−H⁻¹ Jᵀ J_κ``
-    times ``σ_j`` are the shifts ``g_j``, and the centre's covariance grows by
-    ``Σ_j g_j g_jᵀ = S diag(σ²) Sᵀ``. Term name → ``g_j`` in the frame.
-    """
-    lay = sol.layout
-    k = lay.k
-    ev, ext = extended_evaluation(sol, extended_model, len(terms))
-    Jall = ev.jac(ext)
-    p = lay.size
-    J, Jk = Jall[:, :p], Jall[:, p:]
-    H = J.T @ J
-    S = -np.linalg.lstsq(0.5 * (H + H.T), J.T @ Jk, rcond=1e-12)[0][:k]
-    G = lay.B @ (S * np.asarray(sds, dtype=float))
-    return {t.name: G[:, j].copy() for j, t in enumerate(terms)}

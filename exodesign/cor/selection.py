@@ -17,8 +17,8 @@ import numpy as np
 
 from exodesign.cor.algebraic import SphereEstimate
 from exodesign.cor.covariance import block_jackknife, correlation_time, parameter_sd
-from exodesign.cor.discrepancy import extended_evaluation
 from exodesign.cor.engine import fit_model, information, known_radius, noise_variance
+from exodesign.cor.extended import extended_evaluation
 from exodesign.cor.losses import Loss
 from exodesign.cor.observability import Observability
 from exodesign.cor.problem import Layout, evaluate

@@ -21,8 +21,9 @@ import numpy as np
 
 from exodesign.cor.algebraic import SphereEstimate
 from exodesign.cor.covariance import block_jackknife
-from exodesign.cor.discrepancy import consider_shifts, hausman_shift, probe_terms
+from exodesign.cor.discrepancy import hausman_shift, probe_terms
 from exodesign.cor.engine import MAX_SD, assemble, fit_model, initial_estimate, judge
+from exodesign.cor.extended import consider_shifts
 from exodesign.cor.losses import LINEAR, Loss, robust_noise
 from exodesign.cor.migration import migration_considered, migration_unsupported
 from exodesign.cor.observability import Observability
@@ -81,7 +82,7 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         fixed_radius: hold the radius at this value, m.
         fixed_calibration: apply these calibration values (name → SI) and do not estimate any.
         zero_sd: SD (rad) of the angle sensors' zeros; the bias of the offsets not estimated
-            enters the covariance (:func:`~exodesign.cor.discrepancy.consider_shifts`).
+            enters the covariance (:func:`~exodesign.cor.extended.consider_shifts`).
         time: sample times (n,) s, increasing (the slide lag needs them; ``None``: not tried).
         lag_sd: SD (s) of the slide's lag behind the arm where the fit does not estimate it
             (a one-way motion cannot tell a lag from the COR): its first-order effect enters
@@ -245,7 +246,7 @@ def _unseen_lag_warning(fit: CorFit, sol: Solution, model: ReadingModel) -> CorF
     On a motion that circles one way a slide lag is, to first order, a rotation of the COR
     (:mod:`exodesign.cor.selfcal`): the fit finds no lag to keep, and a lag there would still
     be there, unseen. The first-order shift of the centre for :data:`LAG_PROBE` of lag
-    (:func:`~exodesign.cor.discrepancy.consider_shifts`) is compared with the reported SD
+    (:func:`~exodesign.cor.extended.consider_shifts`) is compared with the reported SD
     along it; on a motion that turns back, the out and back legs cancel it.
     """
     lag = candidates(("lag_dl",))
