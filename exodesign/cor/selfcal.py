@@ -219,6 +219,10 @@ def backlash_regressor(s: npt.NDArray[np.int8]) -> FloatArray:
 def play(x: FloatArray, width: float) -> FloatArray:
     """The play (backlash) operator: what a sensor behind a dead band of ``width`` reads.
 
+    The fit's own: the simulator's (:func:`exodesign.simulate.errors.play_operator`) and the
+    tests' (``tests/time_series.py``) are written apart from it on purpose, so that the data a
+    check of the fit uses are not shaped by the code it checks.
+
     ``y[0] = x[0]``, then ``y[k] = clip(y[k-1], x[k] - width/2, x[k] + width/2)``: the output
     follows ``x`` at ``width / 2`` behind while it moves and stays put while the input crosses
     the dead band after a reversal. Vectorised per monotone run of ``x``: on a rising run the
@@ -329,9 +333,9 @@ def slide_velocity(path: FloatArray, time: FloatArray) -> FloatArray:
     k = _half_window(path.size)
     if path.size < 2 * k + 1:
         return np.gradient(smooth(path), time)
-    from scipy.signal import savgol_filter
+    from exodesign.cor.savgol import savgol_smooth  # scipy.signal's, without its import cost
 
-    return np.gradient(savgol_filter(path, 2 * k + 1, 3), time)
+    return np.gradient(savgol_smooth(path, 2 * k + 1, 3), time)
 
 
 def design(params: tuple[CalParam, ...], readings: FloatArray, sigma: FloatArray,

@@ -6,24 +6,27 @@ import copy
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
-import pinocchio as pin
 
 from exodesign._resources import urdf_dir
+from exodesign.device.cache import DerivedGeometry, read_cache
 from exodesign.device.chain import ArmChain
+from exodesign.device.inverse import chain_readings
 from exodesign.device.spec import SIDES, AdjustmentAxis, ArmSpec, DeviceSpec, Side, read_spec
 from exodesign.device.urdf import JointInfo, captured_stderr_fd, one_dof_axis, urdf_joints
 from exodesign.exceptions import DeviceError
 from exodesign.reading import check_regular_file
 from exodesign.typing import FloatArray
 
+if TYPE_CHECKING:
+    import pinocchio as pin
+
 Setting = Mapping[str, float]
 
 DEFAULT_DEVICE = "lucy_like.toml"
-_NEWTON_TOL_M = 1e-13
 _BOUND_TOL = 1e-9
 
 
@@ -32,37 +35,77 @@ class Device:
 
     Settings are mappings axis name → value in SI (m for sliders, rad for rotary adjustments);
     axes left out of a setting take their centred value.
+
+    A spec with a current ``NAME.kinematics.json`` beside it (the packaged device's) takes the
+    axes and chains Pinocchio derived from it from there (:mod:`exodesign.device.cache`), and
+    builds the Pinocchio model (``model``, ``data``) only when something asks for it.
     """
 
-    def __init__(self, spec: DeviceSpec) -> None:
+    def __init__(self, spec: DeviceSpec, *, use_cache: bool = True) -> None:
         self.spec = spec
         self.name = spec.name
         self.path = spec.path
         self.urdf_path = spec.urdf
         self.l_init = spec.l_init
+        self._model: pin.Model | None = None
+        self._data: pin.Data | None = None
         if not spec.urdf.is_file():
             raise DeviceError(f"{spec.path}: URDF file {spec.urdf} does not exist")
+        self.arms: dict[Side, ArmSpec] = dict(spec.arms)
+        cached = read_cache(spec) if use_cache else None
+        if cached is not None:
+            self._restore(cached)
+            return
+        import pinocchio as pin
+
         joints_doc = urdf_joints(spec.urdf)
-        try:
-            with captured_stderr_fd() as parser_says:
-                self.model: pin.Model = pin.buildModelFromUrdf(str(spec.urdf))
-        except (RuntimeError, ValueError) as exc:
-            why = next((ln for ln in parser_says if ln.startswith("Error:")), str(exc))
-            raise DeviceError(f"{spec.urdf}: Pinocchio cannot build a model "
-                              f"({' '.join(why.split())})") from exc
-        self.data: pin.Data = self.model.createData()
+        self._model = self._build_model()
         pin.forwardKinematics(self.model, self.data, pin.neutral(self.model))
         self.axes: tuple[AdjustmentAxis, ...] = self._build_axes(joints_doc)
         self._axis_index = {a.name: i for i, a in enumerate(self.axes)}
         self._axis_q = [self.model.joints[self.model.getJointId(a.joint)].idx_q for a in self.axes]
         self._axis_v = [self.model.joints[self.model.getJointId(a.joint)].idx_v for a in self.axes]
-        self.arms: dict[Side, ArmSpec] = dict(spec.arms)
         self._chains: dict[Side, ArmChain] = {}
         self._reading_limits: dict[Side, dict[str, tuple[float, float]]] = {}
         self._kcf_frame_id: dict[Side, int] = {}
         for side in SIDES:
             self._check_arm(side, joints_doc)
         self._check_scopes()
+
+    def _restore(self, cached: DerivedGeometry) -> None:
+        """Take what a Pinocchio build derived from the cache (the model is built on demand)."""
+        self.axes = cached.axes
+        self._axis_index = {a.name: i for i, a in enumerate(self.axes)}
+        self._axis_q = list(cached.axis_q)
+        self._axis_v = list(cached.axis_v)
+        self._chains = dict(cached.chains)
+        self._reading_limits = {s: dict(v) for s, v in cached.reading_limits.items()}
+        self._kcf_frame_id = dict(cached.kcf_frame_id)
+
+    def _build_model(self) -> pin.Model:
+        import pinocchio as pin
+
+        try:
+            with captured_stderr_fd() as parser_says:
+                return pin.buildModelFromUrdf(str(self.urdf_path))
+        except (RuntimeError, ValueError) as exc:
+            why = next((ln for ln in parser_says if ln.startswith("Error:")), str(exc))
+            raise DeviceError(f"{self.urdf_path}: Pinocchio cannot build a model "
+                              f"({' '.join(why.split())})") from exc
+
+    @property
+    def model(self) -> pin.Model:
+        """The Pinocchio model (built from the URDF when first asked for)."""
+        if self._model is None:
+            self._model = self._build_model()
+        return self._model
+
+    @property
+    def data(self) -> pin.Data:
+        """The Pinocchio data this device computes in (created with the model)."""
+        if self._data is None:
+            self._data = self.model.createData()
+        return self._data
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -103,7 +146,7 @@ class Device:
                               f"scope) in the same order")
         dev = copy.copy(self)
         dev.axes = new
-        dev.data = self.model.createData()
+        dev._data = None  # its own data, created with the (shared) model when first used
         return dev
 
     # ------------------------------------------------------------------ validation
@@ -308,6 +351,8 @@ class Device:
         return self._configuration_at(self.setting_vector(setting))
 
     def _configuration_at(self, q_axes: npt.ArrayLike) -> FloatArray:
+        import pinocchio as pin
+
         q = pin.neutral(self.model).copy()
         q[self._axis_q] = np.asarray(q_axes, dtype=float).reshape(-1)
         return q
@@ -315,6 +360,8 @@ class Device:
     # ------------------------------------------------------------------ KCF placement
     def kcf_pose(self, setting: Setting | None = None) -> dict[Side, pin.SE3]:
         """Pose of each arm's KCF in the torso frame at a setting."""
+        import pinocchio as pin
+
         q = self.configuration(setting)
         pin.framesForwardKinematics(self.model, self.data, q)
         return {s: pin.SE3(self.data.oMf[self._kcf_frame_id[s]]) for s in SIDES}
@@ -329,6 +376,8 @@ class Device:
 
     def kcf_origin_at(self, q_axes: npt.ArrayLike) -> dict[Side, FloatArray]:
         """KCF origins (3,) m at a setting *vector* (axis order, SI), unchecked (see below)."""
+        import pinocchio as pin
+
         pin.framesForwardKinematics(self.model, self.data, self._configuration_at(q_axes))
         return {s: np.array(self.data.oMf[self._kcf_frame_id[s]].translation) for s in SIDES}
 
@@ -339,6 +388,8 @@ class Device:
         ``q_axes`` is in axis order (SI) and may lie outside the ranges: an optimiser asking
         how far beyond a bound its optimum lies needs the kinematics there.
         """
+        import pinocchio as pin
+
         q = self._configuration_at(q_axes)
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
@@ -403,7 +454,7 @@ class Device:
 
         Closed form for the geometry of docs/frames.md (axes intersecting at the KCF origin,
         interface on the link axis); Newton steps on the chain's Jacobian refine it for other
-        geometry.
+        geometry (:func:`exodesign.device.inverse.chain_readings`).
         Of the two readings that reach a point, the one with ``|phi| <= 90 deg`` is returned
         unless only the other one lies within the joint limits (the arm raised over the top).
 
@@ -411,57 +462,9 @@ class Device:
             DeviceError: a point the chain cannot reach.
         """
         side = self._side(side)
-        P = np.asarray(points, dtype=float).reshape(-1, 3)
-        if not np.all(np.isfinite(P)):
-            raise DeviceError(f"{side} arm: contact points must be finite numbers")
-        sign = 1.0 if side == "right" else -1.0
         shift = 0.0 if l_init is None else float(l_init) - self.l_init
-        x = np.stack([
-            np.arctan2(P[:, 1], np.hypot(P[:, 0], P[:, 2])),
-            np.arctan2(P[:, 0], sign * P[:, 2]),
-            np.linalg.norm(P, axis=1) - self.l_init - shift,
-        ], axis=1)
-        x, ok = self._newton(side, P, x, shift)
-        lim = self._reading_limits[side]
-        outside = ((x[:, 0] < lim["phi"][0]) | (x[:, 0] > lim["phi"][1])
-                   | (x[:, 1] < lim["theta"][0]) | (x[:, 1] > lim["theta"][1]))
-        if outside.any():
-            # Over the top the same direction is also reached at (pi - phi, theta + pi).
-            alt = x[outside].copy()
-            alt[:, 0] = np.where(alt[:, 0] >= 0, np.pi, -np.pi) - alt[:, 0]
-            alt[:, 1] = np.angle(np.exp(1j * (alt[:, 1] + np.pi)))
-            alt, alt_ok = self._newton(side, P[outside], alt, shift)
-            better = alt_ok & ((alt[:, 0] >= lim["phi"][0]) & (alt[:, 0] <= lim["phi"][1])
-                               & (alt[:, 1] >= lim["theta"][0]) & (alt[:, 1] <= lim["theta"][1]))
-            idx = np.flatnonzero(outside)[better]
-            x[idx], ok[idx] = alt[better], True
-        if not ok.all():
-            worst = int(np.flatnonzero(~ok)[0])
-            raise DeviceError(f"{side} arm: point #{worst} {np.round(P[worst] * 1e3, 3)} mm "
-                              f"cannot be reached by the measurement chain")
-        return x[:, 0].copy(), x[:, 1].copy(), x[:, 2].copy()
-
-    def _newton(self, side: Side, P: FloatArray, x: FloatArray, shift: float
-                ) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
-        """Newton steps from readings ``x`` (n, 3) towards points ``P``; returns x, converged."""
-        chain = self.chain(side)
-        x = x.copy()
-        r = P - chain.points(x[:, 0], x[:, 1], x[:, 2] + shift)
-        for _ in range(50):
-            bad = np.linalg.norm(r, axis=1) > _NEWTON_TOL_M
-            if not bad.any():
-                break
-            xb = x[bad]
-            p, J = chain.points_and_jacobian(xb[:, 0], xb[:, 1], xb[:, 2] + shift)
-            det = np.abs(np.linalg.det(J))
-            solvable = det > 1e-12
-            upd = np.zeros_like(xb)
-            if solvable.any():
-                upd[solvable] = np.linalg.solve(
-                    J[solvable], (P[bad][solvable] - p[solvable])[:, :, None])[:, :, 0]
-            x[bad] += upd
-            r = P - chain.points(x[:, 0], x[:, 1], x[:, 2] + shift)
-        return x, np.linalg.norm(r, axis=1) <= _NEWTON_TOL_M
+        return chain_readings(self.chain(side), self._reading_limits[side], side, points,
+                              self.l_init, shift)
 
     def to_json(self) -> dict[str, Any]:
         """The device as the ``exodesign device --json`` object (mm, degrees)."""

@@ -10,13 +10,16 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio as pin
 
 from exodesign.exceptions import DeviceError
 from exodesign.reading import MAX_DOCUMENT_BYTES, read_input_bytes
 from exodesign.typing import FloatArray
+
+if TYPE_CHECKING:
+    import pinocchio as pin
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ import numpy as np
 
 from exodesign import limits
 from exodesign.device import Device, Side
-from exodesign.exceptions import ResourceError, TrialError
+from exodesign.exceptions import DeviceError, ResourceError, TrialError
 from exodesign.limits import BYTES_PER_INPUT_BYTE, check_memory, check_trial_samples, human_bytes
 from exodesign.reading import check_regular_file
 from exodesign.trial.model import Trial
@@ -224,7 +224,7 @@ def _setting(device: Device, msgs: Sequence[Mapping[str, float]], source: str
         return None
     try:
         return device.check_setting(found)
-    except Exception as exc:
+    except DeviceError as exc:  # a joint position outside its axis's range
         raise TrialError(f"setting from the adjustment joints: {exc}", path=source) from None
 
 
