@@ -145,6 +145,9 @@ def _as_cors(device: Device, cors: Mapping[str, npt.ArrayLike], frame: str,
     for side, value in cors.items():
         if side not in SIDES:
             raise AdjustmentError(f"unknown side {side!r}; sides are right, left")
+        if not device.has_side(side):
+            raise AdjustmentError(f"{device.path}: the device has no {side} arm (it has "
+                                  f"{' and '.join(device.sides)} only)")
         h = np.asarray(value, dtype=float)
         if h.ndim != 2 or h.shape[1] != 3 or h.shape[0] == 0:
             raise AdjustmentError(f"{side} CORs must be an (n, 3) array in m, got shape {h.shape}")

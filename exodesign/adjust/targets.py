@@ -69,7 +69,7 @@ class SideTargets:
 def side_targets(device: Device, side: Side, cors: tuple[Cor, ...],
                  setting: Mapping[str, float]) -> SideTargets:
     """Targets of one side from CORs given in its KCF at the (validated, SI) ``setting``."""
-    pose = device.kcf_pose(setting)[side]
+    pose = device.kcf_pose(setting)[device.require_side(side)]
     R = np.asarray(pose.rotation)
     o = np.asarray(pose.translation)
     h = np.stack([o + R @ c.position for c in cors])[None]

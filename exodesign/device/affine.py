@@ -18,7 +18,7 @@ import numpy.typing as npt
 
 from exodesign.device.kinematics import linearise
 from exodesign.device.model import Device
-from exodesign.device.spec import SIDES, AdjustmentAxis
+from exodesign.device.spec import SIDES, AdjustmentAxis, Side
 from exodesign.exceptions import DeviceError
 from exodesign.typing import FloatArray, IntArray
 
@@ -47,7 +47,8 @@ class AffineKcf:
 
     Attributes:
         axes: the device's adjustment axes (all prismatic), in setting-vector order.
-        origin0: (2, 3) KCF origins at ``q = 0``, torso frame, m (SIDES order).
+        origin0: (2, 3) KCF origins at ``q = 0``, torso frame, m (SIDES order; zeros for the
+            arm a one-arm device lacks).
         jacobian: (2, 3, n) ``dO_s/dq``.
         separable: the axis-aligned structure, or ``None`` for a general ``A``.
     """
@@ -72,14 +73,14 @@ class AffineKcf:
         centred = device.setting_vector()
         lin = linearise(device, centred)
         jac, origin = lin.jacobian, lin.origin
-        A = np.stack([jac[s] for s in SIDES])
+        A = _per_side(jac, (3, centred.size))
         for probe in (device.lower, device.upper):
             other = linearise(device, probe).jacobian
-            if max(float(np.abs(other[s] - jac[s]).max(initial=0.0)) for s in SIDES) > \
+            if max(float(np.abs(other[s] - jac[s]).max(initial=0.0)) for s in device.sides) > \
                     _AFFINE_TOL:
                 raise DeviceError(f"{device.path}: KCF origins are not affine in the setting "
                                   f"(the Jacobian changes across the ranges)")
-        o0 = np.stack([origin[s] - jac[s] @ centred for s in SIDES])
+        o0 = _per_side({s: origin[s] - jac[s] @ centred for s in device.sides}, (3,))
         return cls(axes=tuple(device.axes), origin0=o0, jacobian=A,
                    separable=_separable(A))
 
@@ -91,8 +92,8 @@ class AffineKcf:
         propose ranges, never to judge them).
         """
         lin = linearise(device, device.setting_vector())
-        A = np.stack([lin.jacobian[s] for s in SIDES])
-        o0 = np.stack([lin.origin[s] - lin.jacobian[s] @ lin.q for s in SIDES])
+        A = _per_side(lin.jacobian, (3, lin.q.size))
+        o0 = _per_side({s: lin.origin[s] - lin.jacobian[s] @ lin.q for s in device.sides}, (3,))
         return cls(axes=tuple(device.axes), origin0=o0, jacobian=A, separable=None)
 
     @property
@@ -124,6 +125,15 @@ class AffineKcf:
         """KCF origins (..., 2, 3) in the torso frame, m, for settings ``q`` (..., n)."""
         qa = np.asarray(q, dtype=float)
         return self.origin0 + np.einsum("sij,...j->...si", self.jacobian, qa)
+
+
+def _per_side(values: dict[Side, FloatArray], shape: tuple[int, ...]) -> FloatArray:
+    """Per-side arrays stacked in ``SIDES`` order; zeros for an arm a one-arm device lacks.
+
+    (No axis moves a missing arm's KCF and no shoulder is judged there: a study keeps only
+    the device's sides of a population.)
+    """
+    return np.stack([values[s] if s in values else np.zeros(shape) for s in SIDES])
 
 
 def _separable(A: FloatArray) -> Separable | None:

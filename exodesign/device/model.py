@@ -26,6 +26,18 @@ _NEWTON_TOL_M = 1e-13
 _BOUND_TOL = 1e-9
 
 
+class PerSide(dict[Side, Any]):
+    """Per-arm values of a device; asking for an arm it does not have is a named error."""
+
+    def __init__(self, device_path: Path, items: Mapping[Side, Any]) -> None:
+        super().__init__(items)
+        self._device_path = device_path
+
+    def __missing__(self, side: str) -> Any:
+        have = " and ".join(self) + (" only" if len(self) == 1 else "")
+        raise DeviceError(f"{self._device_path}: the device has no {side} arm (it has {have})")
+
+
 class Device:
     """A shoulder exoskeleton: Pinocchio model, adjustment axes, per-arm RRP measurement chain.
 
@@ -59,7 +71,9 @@ class Device:
         self._chains: dict[Side, ArmChain] = {}
         self._reading_limits: dict[Side, dict[str, tuple[float, float]]] = {}
         self._kcf_frame_id: dict[Side, int] = {}
-        for side in SIDES:
+        self.sides: tuple[Side, ...] = spec.sides
+        """The arms the device has (``SIDES`` order): both, or one for a one-arm device."""
+        for side in self.sides:
             self._check_arm(side, joints_doc)
         self._check_scopes()
 
@@ -136,6 +150,10 @@ class Device:
                 raise DeviceError(f"{self.path}: {where}: joint {joint!r} has no <limit lower=… "
                                   f"upper=…> in the URDF; the limits are the adjustment range")
             step_key = "step_mm" if kind == "prismatic" else "step_deg"
+            wrong_key = "step_deg" if kind == "prismatic" else "step_mm"
+            if wrong_key in raw:
+                raise DeviceError(f"{self.path}: {where}: joint {joint!r} is {kind}, so its "
+                                  f"scale step is {step_key}, not {wrong_key}")
             step_disp = raw.get(step_key, 0.0)
             if not isinstance(step_disp, int | float) or isinstance(step_disp, bool):
                 raise DeviceError(f"{self.path}: {where}: {step_key} must be a number")
@@ -213,7 +231,7 @@ class Device:
     def _check_scopes(self) -> None:
         """Each axis must drive the KCFs its scope says; every joint before a KCF is an axis."""
         upstream: dict[Side, set[int]] = {}
-        for side in SIDES:
+        for side in self.sides:
             j = self.model.frames[self._kcf_frame_id[side]].parentJoint
             chain = set()
             while j > 0:
@@ -221,7 +239,7 @@ class Device:
                 j = self.model.parents[j]
             upstream[side] = chain
         axis_joints = {self.model.getJointId(a.joint) for a in self.axes}
-        for side in SIDES:
+        for side in self.sides:
             loose = upstream[side] - axis_joints
             if loose:
                 names = sorted(self.model.names[j] for j in loose)
@@ -229,8 +247,11 @@ class Device:
                                   f"are not adjustment axes in the spec")
         for a in self.axes:
             jid = self.model.getJointId(a.joint)
-            moves = {s for s in SIDES if jid in upstream[s]}
-            want = set(SIDES) if a.scope == "shared" else {a.scope}
+            moves = {s for s in self.sides if jid in upstream[s]}
+            want = set(self.sides) if a.scope == "shared" else {a.scope}
+            if a.scope not in ("shared", *self.sides):
+                raise DeviceError(f"{self.path}: axis {a.name!r} has scope {a.scope!r} but the "
+                                  f"device has no {a.scope} arm (it has {self._sides_text()})")
             if moves != want:
                 raise DeviceError(
                     f"{self.path}: axis {a.name!r} has scope {a.scope!r} but its joint "
@@ -311,11 +332,13 @@ class Device:
         """Pose of each arm's KCF in the torso frame at a setting."""
         q = self.configuration(setting)
         pin.framesForwardKinematics(self.model, self.data, q)
-        return {s: pin.SE3(self.data.oMf[self._kcf_frame_id[s]]) for s in SIDES}
+        return PerSide(self.path, {s: pin.SE3(self.data.oMf[self._kcf_frame_id[s]])
+                                   for s in self.sides})
 
     def kcf_origin(self, setting: Setting | None = None) -> dict[Side, FloatArray]:
         """Origin of each arm's KCF in the torso frame at a setting, m."""
-        return {s: pose.translation.copy() for s, pose in self.kcf_pose(setting).items()}
+        return PerSide(self.path, {s: pose.translation.copy()
+                                   for s, pose in self.kcf_pose(setting).items()})
 
     def kcf_jacobian(self, setting: Setting | None = None) -> dict[Side, FloatArray]:
         """Jacobian (3, n_axes) of each KCF origin (torso frame, m) w.r.t. the setting vector."""
@@ -324,7 +347,8 @@ class Device:
     def kcf_origin_at(self, q_axes: npt.ArrayLike) -> dict[Side, FloatArray]:
         """KCF origins (3,) m at a setting *vector* (axis order, SI), unchecked (see below)."""
         pin.framesForwardKinematics(self.model, self.data, self._configuration_at(q_axes))
-        return {s: np.array(self.data.oMf[self._kcf_frame_id[s]].translation) for s in SIDES}
+        return PerSide(self.path, {s: np.array(self.data.oMf[self._kcf_frame_id[s]].translation)
+                                   for s in self.sides})
 
     def kcf_linearisation_at(self, q_axes: npt.ArrayLike
                              ) -> tuple[dict[Side, FloatArray], dict[Side, FloatArray]]:
@@ -337,13 +361,13 @@ class Device:
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
         origin, jac = {}, {}
-        for s in SIDES:
+        for s in self.sides:
             fid = self._kcf_frame_id[s]
             origin[s] = np.array(self.data.oMf[fid].translation)
             J = pin.getFrameJacobian(self.model, self.data, fid,
                                      pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
             jac[s] = np.asarray(J[:3, self._axis_v]).copy()
-        return origin, jac
+        return PerSide(self.path, origin), PerSide(self.path, jac)
 
     @property
     def is_affine(self) -> bool:
@@ -353,17 +377,36 @@ class Device:
     # ------------------------------------------------------------------ measurement chain
     def reading_limits(self, side: Side) -> dict[str, tuple[float, float]]:
         """Joint limits of the measurement joints (``phi``, ``theta`` rad; ``slide`` m)."""
-        return dict(self._reading_limits[self._side(side)])
+        return dict(self._reading_limits[self.require_side(side)])
 
     def chain(self, side: Side) -> ArmChain:
         """The vectorised measurement chain of one arm."""
-        return self._chains[self._side(side)]
+        return self._chains[self.require_side(side)]
 
-    @staticmethod
-    def _side(side: str) -> Side:
+    @property
+    def is_bilateral(self) -> bool:
+        """Whether the device has both arms."""
+        return len(self.sides) == 2
+
+    def _sides_text(self) -> str:
+        return " and ".join(self.sides) + (" only" if len(self.sides) == 1 else "")
+
+    def require_side(self, side: str) -> Side:
+        """``side`` when the device has that arm.
+
+        Raises:
+            DeviceError: not right or left, or an arm the device does not have.
+        """
         if side not in SIDES:
             raise DeviceError(f"side must be 'right' or 'left', got {side!r}")
+        if side not in self.sides:
+            raise DeviceError(f"{self.path}: the device has no {side} arm (it has "
+                              f"{self._sides_text()})")
         return side
+
+    def has_side(self, side: str) -> bool:
+        """Whether the device has the arm ``side``."""
+        return side in self.sides
 
     def _slide(self, d_l: npt.ArrayLike, l_init: float | None) -> FloatArray:
         d = np.asarray(d_l, dtype=float).reshape(-1)
@@ -404,7 +447,7 @@ class Device:
         Raises:
             DeviceError: a point the chain cannot reach.
         """
-        side = self._side(side)
+        side = self.require_side(side)
         P = np.asarray(points, dtype=float).reshape(-1, 3)
         if not np.all(np.isfinite(P)):
             raise DeviceError(f"{side} arm: contact points must be finite numbers")
@@ -473,8 +516,10 @@ class Device:
         return {
             "name": self.name, "spec": str(self.path), "urdf": str(self.urdf_path),
             "axes": axes,
-            "kcf_origin_mm": {s: [round(float(v) * 1e3, 9) for v in origins[s]] for s in SIDES},
+            "sides": list(self.sides),
+            "kcf_origin_mm": {s: [round(float(v) * 1e3, 9) for v in origins[s]]
+                              for s in self.sides},
             "l_init_mm": self.l_init * 1e3,
             "measurement": {s: {"theta": self.arms[s].theta, "phi": self.arms[s].phi,
-                                "slide": self.arms[s].slide} for s in SIDES},
+                                "slide": self.arms[s].slide} for s in self.sides},
         }

@@ -8,10 +8,11 @@ back as TOML (a redesign's export).
 
 from __future__ import annotations
 
+import difflib
 import json
 import math
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -23,6 +24,11 @@ Side = Literal["right", "left"]
 SIDES: tuple[Side, Side] = ("right", "left")
 SCOPES = ("shared", "right", "left")
 MAX_NOTCHES = 10_000
+TOP_KEYS = ("device", "axis", "arm")
+DEVICE_KEYS = ("name", "urdf", "l_init_mm")
+AXIS_KEYS = ("name", "joint", "label", "positive", "step_mm", "step_deg", "scope", "on_body")
+ARM_KEYS = ("theta", "phi", "slide", "kcf_frame", "interface_frame")
+"""The keys a spec's tables take (``docs/formats.md``); any other key is refused by name."""
 """Most notches a stepped axis may have: the adjustment and the redesign enumerate notches, so
 a finer scale (``step_mm = 1e-6``) is refused at load instead of exhausting the memory."""
 
@@ -56,17 +62,19 @@ class AdjustmentAxis:
     on_body: bool
 
     def __post_init__(self) -> None:
+        lo, hi, u = self.to_display(self.lower), self.to_display(self.upper), self.unit
         if not (math.isfinite(self.lower) and math.isfinite(self.upper)):
             raise DeviceError(f"axis {self.name!r}: range must be finite, got "
-                              f"[{self.lower}, {self.upper}]")
+                              f"[{lo:g}, {hi:g}] {u}")
         if self.lower > self.upper:
-            raise DeviceError(f"axis {self.name!r}: lower bound {self.lower} is above "
-                              f"upper bound {self.upper}")
+            raise DeviceError(f"axis {self.name!r}: lower bound {lo:g} {u} is above "
+                              f"upper bound {hi:g} {u}")
         if self.step < 0 or not math.isfinite(self.step):
-            raise DeviceError(f"axis {self.name!r}: step must be >= 0, got {self.step}")
+            raise DeviceError(f"axis {self.name!r}: step must be >= 0 {u}, got "
+                              f"{self.to_display(self.step):g} {u}")
         width = self.upper - self.lower
         if not math.isfinite(width):
-            raise DeviceError(f"axis {self.name!r}: range [{self.lower:g}, {self.upper:g}] is "
+            raise DeviceError(f"axis {self.name!r}: range [{lo:g}, {hi:g}] {u} is "
                               f"not a finite width")
         if self.step > 0:
             if width > 0 and self.step > width:
@@ -151,6 +159,11 @@ class DeviceSpec:
     axes: tuple[dict[str, Any], ...]
     arms: Mapping[Side, ArmSpec]
 
+    @property
+    def sides(self) -> tuple[Side, ...]:
+        """The arms the device has, in ``SIDES`` order (one or both)."""
+        return tuple(s for s in SIDES if s in self.arms)
+
 
 def _require(table: Mapping[str, Any], key: str, kind: type | tuple[type, ...], where: str) -> Any:
     if key not in table:
@@ -160,6 +173,21 @@ def _require(table: Mapping[str, Any], key: str, kind: type | tuple[type, ...], 
         names = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
         raise DeviceError(f"{where}: key {key!r} must be {names}, got {value!r}")
     return value
+
+
+def check_keys(table: Mapping[str, Any], allowed: Sequence[str], where: str) -> None:
+    """Refuse any key of ``table`` not in ``allowed``, naming it and the nearest valid key.
+
+    Raises:
+        DeviceError: ``where: unknown key 'setp_mm' (did you mean 'step_mm'?); ... takes ...``.
+    """
+    for key in table:
+        if key in allowed:
+            continue
+        near = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
+        hint = f" (did you mean {near[0]!r}?)" if near else ""
+        raise DeviceError(f"{where}: unknown key {key!r}{hint}; this table takes "
+                          f"{', '.join(allowed)}")
 
 
 def read_spec(path: Path) -> DeviceSpec:
@@ -186,23 +214,38 @@ def read_spec(path: Path) -> DeviceSpec:
     except tomllib.TOMLDecodeError as exc:
         raise DeviceError(f"{path}: not valid TOML ({exc})") from exc
     where = f"{path}"
+    check_keys(doc, TOP_KEYS, where)
     device = _require(doc, "device", dict, where)
+    check_keys(device, DEVICE_KEYS, f"{where} [device]")
     name = _require(device, "name", str, f"{where} [device]")
     urdf = path.parent / _require(device, "urdf", str, f"{where} [device]")
     l_init_mm = float(_require(device, "l_init_mm", (int, float), f"{where} [device]"))
     if not (math.isfinite(l_init_mm) and l_init_mm > 0):
-        raise DeviceError(f"{where} [device]: l_init_mm must be > 0, got {l_init_mm}")
+        raise DeviceError(f"{where} [device]: l_init_mm must be > 0 mm, got {l_init_mm:g}")
     axes = _require(doc, "axis", list, where)
     if not axes:
         raise DeviceError(f"{where}: no [[axis]] defined")
     for i, axis in enumerate(axes):
         if not isinstance(axis, dict):
             raise DeviceError(f"{where} [[axis]] #{i + 1}: must be a table")
+        label = f" ({axis['name']!r})" if isinstance(axis.get("name"), str) else ""
+        check_keys(axis, AXIS_KEYS, f"{where} [[axis]] #{i + 1}{label}")
+        for key in ("label", "positive"):
+            if key in axis and not isinstance(axis[key], str):
+                raise DeviceError(f"{where} [[axis]] #{i + 1}{label}: key {key!r} must be a "
+                                  f"string, got {axis[key]!r}")
     arms_doc = _require(doc, "arm", dict, where)
+    check_keys(arms_doc, SIDES, f"{where} [arm]")
+    if not arms_doc:
+        raise DeviceError(f"{where} [arm]: no [arm.right] or [arm.left] table; a device has "
+                          f"one arm or both")
     arms: dict[Side, ArmSpec] = {}
     for side in SIDES:
+        if side not in arms_doc:
+            continue
         arm = _require(arms_doc, side, dict, f"{where} [arm]")
         w = f"{where} [arm.{side}]"
+        check_keys(arm, ARM_KEYS, w)
         arms[side] = ArmSpec(
             side=side,
             theta=_require(arm, "theta", str, w),
@@ -211,9 +254,6 @@ def read_spec(path: Path) -> DeviceSpec:
             kcf_frame=_require(arm, "kcf_frame", str, w),
             interface_frame=_require(arm, "interface_frame", str, w),
         )
-    extra = set(arms_doc) - set(SIDES)
-    if extra:
-        raise DeviceError(f"{where} [arm]: unknown side(s) {sorted(extra)}; expected right, left")
     return DeviceSpec(path=path, name=name, urdf=urdf, l_init=l_init_mm * 1e-3,
                       axes=tuple(axes), arms=arms)
 

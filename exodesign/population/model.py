@@ -179,6 +179,13 @@ class Population:
                           columns={n: v[rows] for n, v in self.columns.items()},
                           source=self.source if source is None else source)
 
+    def select_sides(self, sides: tuple[str, ...]) -> Population:
+        """The shoulder rows of ``sides`` only (subjects left with no row drop out)."""
+        rows = np.isin(self.side, sides)
+        return Population(subject=self.subject[rows], side=self.side[rows], cor=self.cor[rows],
+                          columns={n: v[rows] for n, v in self.columns.items()},
+                          source=self.source)
+
     def where(self, column: str, value: str) -> Population:
         """The subjects whose optional ``column`` equals ``value`` (e.g. ``sex`` = ``female``)."""
         if column not in self.subjects.attrs:

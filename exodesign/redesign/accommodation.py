@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from exodesign.device import Device
+from exodesign.device import SIDES, Device
 from exodesign.device.affine import AffineKcf, Separable
 from exodesign.exceptions import PopulationError
 from exodesign.population import Population, SubjectTable, relative_weights
@@ -101,6 +101,14 @@ class Accommodator:
             raise PopulationError("the population has no subjects")
         self.tolerance = float(tolerance)
         self.present = self.subjects.present
+        if isinstance(device, Device):
+            lacking = [k for k, s in enumerate(SIDES) if not device.has_side(s)
+                       and self.present[:, k].any()]
+            if lacking:
+                side = SIDES[lacking[0]]
+                raise PopulationError(
+                    f"the population lists {side} shoulders but {device.path} has no {side} "
+                    f"arm; keep the device's side (Population.select_sides)")
         #: per-subject weights rescaled to mean 1 (only ratios matter; keeps the MILP's
         #: coefficients and the tie tolerances at the scale of a head count).
         self.weight = relative_weights(self.subjects.weight)

@@ -79,4 +79,5 @@ class RotarySolver:
     def origins(self, q: FloatArray) -> FloatArray:
         """Exact KCF origins (m', 2, 3), torso frame, for settings (m', n)."""
         ref = self.device.setting_vector()
-        return np.stack([candidate_origins(self.device, s, q, ref) for s in SIDES], axis=1)
+        return np.stack([candidate_origins(self.device, s, q, ref) if self.device.has_side(s)
+                         else np.zeros((q.shape[0], 3)) for s in SIDES], axis=1)

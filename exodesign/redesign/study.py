@@ -19,6 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.device import Device
+from exodesign.exceptions import PopulationError
 from exodesign.population import Population
 from exodesign.redesign.accommodation import Accommodation, Accommodator, fraction
 from exodesign.redesign.explore import GrowthCurves, ParetoFront, growth_curves, pareto_front
@@ -184,6 +185,18 @@ def run_study(device: Device, population: Population, tolerance: float = 0.010,
         progress: called with (fraction done, what).
     """
     note = progress or (lambda _f, _m: None)
+    warnings = []
+    if not device.is_bilateral:
+        kept = population.select_sides(device.sides)
+        dropped = population.n_shoulders - kept.n_shoulders
+        if kept.n_shoulders == 0:
+            raise PopulationError(f"{population.source or 'the population'}: no "
+                                  f"{device.sides[0]} shoulder for the one-arm device "
+                                  f"{device.name}")
+        if dropped:
+            warnings.append(f"the device has a {device.sides[0]} arm only: {dropped} shoulder "
+                            f"row(s) of the other side left out")
+        population = kept
     acc = Accommodator(device, population, tolerance)
     note(0.02, "accommodation")
     current = acc.evaluate()
@@ -196,9 +209,8 @@ def run_study(device: Device, population: Population, tolerance: float = 0.010,
 
     design = optimise_ranges(acc, target, axis_weights=axis_weights, symmetric=symmetric,
                              max_extension=max_extension, time_limit=time_limit, progress=sub)
-    warnings = []
     one_sided = int((~acc.subjects.present.all(axis=1)).sum())
-    if one_sided:
+    if one_sided and device.is_bilateral:
         warnings.append(f"{one_sided} subject(s) have only one shoulder listed; they are "
                         f"judged on that side alone")
     if not design.optimal:

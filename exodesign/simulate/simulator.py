@@ -124,6 +124,9 @@ def simulate_trial(
     """
     if side not in SIDES:
         raise SimulationError(f"side must be 'right' or 'left', got {side!r}")
+    if not device.has_side(side):
+        raise SimulationError(f"{device.path}: the device has no {side} arm (it has "
+                              f"{' and '.join(device.sides)} only)")
     if not isinstance(seed, int | np.integer) or isinstance(seed, bool) or seed < 0:
         raise SimulationError(f"seed must be an integer >= 0, got {seed!r}")
     if not isinstance(n_samples, int | np.integer) or isinstance(n_samples, bool) \

@@ -125,11 +125,13 @@ def cor_cloud_figure(acc: Accommodator, current: Ranges, redesign: Ranges | None
     keep = np.unique(np.linspace(0, acc.n - 1, min(acc.n, max_points)).astype(int))
     cor = acc.subjects.cor[keep] * 1e3
     pres = acc.subjects.present[keep]
-    fig = Figure(figsize=(14, 9))
+    listed = [s for s in range(len(SIDE_NAMES)) if acc.present[:, s].any()]  # one-arm: one row
+    fig = Figure(figsize=(14, 4.5 * len(listed)))
     FigureCanvasAgg(fig)
-    for s, side in enumerate(SIDE_NAMES):
+    for row, s in enumerate(listed):
+        side = SIDE_NAMES[s]
         for k, (plane, name) in enumerate(PLANES):
-            ax = fig.add_subplot(2, 3, 3 * s + k + 1)
+            ax = fig.add_subplot(len(listed), 3, 3 * row + k + 1)
             for flag, colour, label in ((False, OUT, "not accommodated"),
                                         (True, IN, "accommodated")):
                 pts = cor[(ok[keep] == flag) & pres[:, s], s]
@@ -152,7 +154,7 @@ def cor_cloud_figure(acc: Accommodator, current: Ranges, redesign: Ranges | None
             ax.set_title(f"{side} shoulder, {name} plane")
             ax.set_aspect("equal", adjustable="datalim")
             ax.grid(True, alpha=0.3)
-            if s == 0 and k == 0:
+            if row == 0 and k == 0:
                 ax.legend(fontsize=7, loc="best", markerscale=3)
     fig.suptitle(f"Shoulder CORs of {acc.n} subjects (torso frame) and each KCF's range box")
     fig.tight_layout()

@@ -89,7 +89,7 @@ def population_scene(device: Device, cors_torso: npt.ArrayLike, sides: Sequence[
         acc = np.asarray(accommodated, dtype=bool).reshape(-1)
         if acc.shape != (len(C),):
             raise VisualisationError(f"accommodated must have {len(C)} entries, got {acc.size}")
-    shown: tuple[Side, ...] = SIDES if side is None else (side,)
+    shown: tuple[Side, ...] = device.sides if side is None else (device.require_side(side),)
     keep = np.isin(S, shown)
     if not keep.any():
         raise VisualisationError(f"no COR of the {' or '.join(shown)} side to show")
