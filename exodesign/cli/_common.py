@@ -372,8 +372,8 @@ port = number(int, low=0, high=65535, what="a port number 0..65535")
 def add_trial_source_flags(parser: argparse.ArgumentParser) -> None:
     """``--map MAP.toml``, ``--drop-invalid`` and ``--topic``: trials from logs and ROS 2 bags."""
     parser.add_argument("--map", type=Path, default=None, metavar="MAP.toml",
-                        help="read the trial from a device log through this log map "
-                        "(docs/formats.md)")
+                        help="read the trial from a device log through this log map, or "
+                        "map a ROS 2 bag's joint names and units (docs/formats.md)")
     parser.add_argument("--drop-invalid", action="store_true",
                         help="device logs: drop rows with an empty or non-numeric cell (warns "
                         "with the count; refuses when more than 10%% would go)")

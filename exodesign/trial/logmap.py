@@ -18,6 +18,11 @@ to turn it into a :class:`~exodesign.trial.Trial` (schema in ``docs/formats.md``
 Each reading is ``raw * scale + offset`` in ``unit`` (``deg``/``rad`` for ``phi`` and ``theta``,
 ``mm``/``m`` for ``dl``); ``scale`` defaults to 1 and ``offset`` to 0.
 
+The same format maps a ROS 2 bag (:func:`parse_log_map` with ``for_bag=True``): ``column`` then
+names a ``sensor_msgs/msg/JointState`` joint, ``unit`` may be left out (the reading is then SI,
+rad or m, as ROS sends it), and ``[log]`` needs no ``time`` (a bag's time is its message stamps),
+nor ``delimiter`` or ``decimal`` (which a bag's map refuses, as it refuses ``time``).
+
 Dropouts: a row with an empty or non-numeric cell in a column the chosen arm uses (or in the
 time column) is an error naming its line; with ``drop_invalid=True`` such rows are dropped and a
 :class:`~exodesign.trial.TrialWarning` gives their count, unless more than
@@ -59,6 +64,8 @@ CHANNEL_UNITS = {"phi": {"deg": math.pi / 180.0, "rad": 1.0},
                  "theta": {"deg": math.pi / 180.0, "rad": 1.0},
                  "dl": {"mm": 1e-3, "m": 1.0}}
 """Units each reading may be given in, to SI (rad, m)."""
+SI_UNITS = {"phi": "rad", "theta": "rad", "dl": "m"}
+"""The unit of a bag's reading whose map gives none (REP 103: ROS sends SI)."""
 DELIMITERS = (";", ",", "\t", "|")
 """Delimiters the sniffer chooses from."""
 
@@ -96,15 +103,16 @@ class LogMap:
         path: the map file (for messages).
         delimiter: the field delimiter, or ``None`` to sniff it from the header line.
         decimal: the decimal mark, ``.`` or ``,``.
-        time: the time column.
+        time: the time column (``None`` in a bag's map: time from the message stamps).
         arms: side → {``phi``, ``theta``, ``dl``} → :class:`Channel`, for the sides the map has.
     """
 
     path: str
     delimiter: str | None
     decimal: str
-    time: Channel
+    time: Channel | None
     arms: dict[Side, dict[str, Channel]]
+    for_bag: bool = False
 
     def columns(self, side: Side) -> dict[str, Channel]:
         """``time``, ``phi``, ``theta``, ``dl`` channels of one arm.
@@ -116,6 +124,9 @@ class LogMap:
             have = ", ".join(f"[log.{s}]" for s in self.arms) or "no arm"
             raise TrialError(f"no [log.{side}] table for the {side} arm (the map has {have})",
                              path=self.path)
+        if self.time is None:
+            raise TrialError("this map (for a ROS 2 bag) has no time = {column = ..., unit = "
+                             "...} in [log]; a device log needs one", path=self.path)
         return {"time": self.time, **self.arms[side]}
 
 
@@ -154,7 +165,7 @@ def _number(value: Any, path: str, text: str, field: str) -> float:
 
 
 def _channel(raw: Any, path: str, text: str, field: str, units: dict[str, float] | set[str],
-             keys: set[str]) -> Channel:
+             keys: set[str], si_unit: str | None = None) -> Channel:
     if not isinstance(raw, dict):
         raise _fail(path, text, field, "expected an inline table {column = \"...\", unit = "
                     "\"...\"}")
@@ -163,12 +174,12 @@ def _channel(raw: Any, path: str, text: str, field: str, units: dict[str, float]
         raise _fail(path, text, field, f"unknown key(s) {', '.join(unknown)}; expected "
                     f"{', '.join(sorted(keys))}")
     for key in ("column", "unit"):
-        if key not in raw:
+        if key not in raw and not (key == "unit" and si_unit is not None):
             raise _fail(path, text, field, f"missing key {key!r}")
     column = raw["column"]
     if not isinstance(column, str) or not column.strip():
         raise _fail(path, text, f"{field}.column", f"expected a column name, got {column!r}")
-    unit = raw["unit"]
+    unit = raw.get("unit", si_unit)
     if unit not in units:
         raise _fail(path, text, f"{field}.unit", f"expected one of {', '.join(units)}, got "
                     f"{unit!r}")
@@ -179,8 +190,12 @@ def _channel(raw: Any, path: str, text: str, field: str, units: dict[str, float]
     return Channel(column.strip(), unit, scale, offset)
 
 
-def parse_log_map(text: str, *, source: str = "<map>") -> LogMap:
-    """A :class:`LogMap` from TOML text (see :func:`load_log_map`)."""
+def parse_log_map(text: str, *, source: str = "<map>", for_bag: bool = False) -> LogMap:
+    """A :class:`LogMap` from TOML text (see :func:`load_log_map`).
+
+    ``for_bag``: the map of a ROS 2 bag (``column`` names a JointState joint, no ``time``,
+    ``unit`` optional and then SI; see the module docstring).
+    """
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -206,10 +221,17 @@ def parse_log_map(text: str, *, source: str = "<map>") -> LogMap:
         raise _fail(source, text, "log.decimal", f"expected \".\" or \",\", got {decimal!r}")
     if delimiter is not None and delimiter == decimal:
         raise _fail(source, text, "log.decimal", "the decimal mark cannot be the delimiter")
-    if "time" not in log:
+    if for_bag:
+        csv_only = [k for k in ("time", "delimiter", "decimal") if k in log]
+        if csv_only:
+            raise _fail(source, text, f"log.{csv_only[0]}", "a ROS 2 bag's map takes no "
+                        f"{', '.join(csv_only)}: its time is the message stamps and it has no "
+                        f"text columns")
+    elif "time" not in log:
         raise TrialError("[log] lacks time = {column = \"...\", unit = \"s|ms|us\"}",
                          path=source)
-    time = _channel(log["time"], source, text, "log.time", TIME_UNITS, _TIME_KEYS)
+    time = None if for_bag else _channel(log["time"], source, text, "log.time", TIME_UNITS,
+                                         _TIME_KEYS)
     arms: dict[Side, dict[str, Channel]] = {}
     for side in SIDES:
         if side not in log:
@@ -225,8 +247,9 @@ def parse_log_map(text: str, *, source: str = "<map>") -> LogMap:
         if missing:
             raise TrialError(f"[log.{side}] lacks {', '.join(missing)}", path=source)
         arms[side] = {k: _channel(table[k], source, text, f"log.{side}.{k}", CHANNEL_UNITS[k],
-                                  _CHANNEL_KEYS) for k in CHANNEL_UNITS}
-        used = [time.column] + [c.column for c in arms[side].values()]
+                                  _CHANNEL_KEYS, SI_UNITS[k] if for_bag else None)
+                      for k in CHANNEL_UNITS}
+        used = ([] if time is None else [time.column]) + [c.column for c in arms[side].values()]
         twice = sorted({c for c in used if used.count(c) > 1})
         if twice:
             raise TrialError(f"[log.{side}]: column(s) {', '.join(repr(c) for c in twice)} "
@@ -234,11 +257,11 @@ def parse_log_map(text: str, *, source: str = "<map>") -> LogMap:
                              path=source)
     if not arms:
         raise TrialError("no [log.right] or [log.left] table: the map names no arm", path=source)
-    return LogMap(source, delimiter, decimal, time, arms)
+    return LogMap(source, delimiter, decimal, time, arms, for_bag)
 
 
-def load_log_map(path: str | Path) -> LogMap:
-    """Read and validate a log map file.
+def load_log_map(path: str | Path, *, for_bag: bool = False) -> LogMap:
+    """Read and validate a log map file (``for_bag``: the map of a ROS 2 bag).
 
     Raises:
         TrialError: unreadable file, bad TOML, unknown or missing key, bad unit or number
@@ -249,7 +272,7 @@ def load_log_map(path: str | Path) -> LogMap:
         text = p.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise TrialError(f"cannot read the log map ({exc})", path=str(p)) from None
-    return parse_log_map(text, source=str(p))
+    return parse_log_map(text, source=str(p), for_bag=for_bag)
 
 
 def sniff_delimiter(header: str) -> str:

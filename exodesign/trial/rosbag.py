@@ -7,6 +7,11 @@ order, extra joints ignored, SI units as REP 103 says (rad, m). Sample times are
 header stamps (the recording time is used only when every stamp is zero). Adjustment joints
 (``width_right``, ``height``, ...), where the bag has them, give the setting during the trial.
 
+A lab whose driver publishes its own joint names (``r_shoulder_elevation``) or units gives a
+map (``--map MAP.toml``, the log-map format of :mod:`exodesign.trial.logmap` with ``column``
+naming a JointState joint and ``unit`` SI when left out): the readings are then the mapped
+joints, ``raw * scale + offset`` in their units.
+
 Bags are read with ``rosbags`` (pure Python, no ROS installation): a bag folder with sqlite3
 or mcap storage, or a bare ``.mcap`` file.
 """
@@ -23,6 +28,7 @@ import numpy as np
 
 from exodesign.device import Device, Side
 from exodesign.exceptions import TrialError
+from exodesign.trial.logmap import CHANNEL_UNITS, Channel, LogMap, load_log_map
 from exodesign.trial.model import Trial
 from exodesign.trial.read import MIN_TRIAL_SAMPLES, TrialWarning, _check_limits, _suspicious, _Table
 
@@ -105,7 +111,8 @@ def read_bag_joint_states(path: str | Path, topic: str = DEFAULT_TOPIC
 
 
 def read_bag(path: str | Path, *, side: str, device: Device | None = None,
-             l_init: float | None = None, topic: str | None = None) -> Trial:
+             l_init: float | None = None, topic: str | None = None,
+             log_map: str | Path | LogMap | None = None) -> Trial:
     """One arm's trial from a ROS 2 bag of ``sensor_msgs/msg/JointState``.
 
     Args:
@@ -115,6 +122,9 @@ def read_bag(path: str | Path, *, side: str, device: Device | None = None,
             by name.
         l_init: initial interface length, m (``None``: the device's).
         topic: the JointState topic (default ``/joint_states``).
+        log_map: a bag map (its path, or a :class:`~exodesign.trial.logmap.LogMap` parsed
+            with ``for_bag=True``): the arm's readings are the joints it names, in its units;
+            ``None``: the device's measurement joints, SI.
 
     Returns:
         The trial (time from 0 s), with ``setting`` from the adjustment joints the bag has
@@ -131,24 +141,30 @@ def read_bag(path: str | Path, *, side: str, device: Device | None = None,
     dev = device if device is not None else Device.default()
     name = DEFAULT_TOPIC if topic is None else topic
     source = str(path)
+    channels = _mapped_channels(log_map, arm)
     stamps, recorded, msgs = read_bag_joint_states(path, name)
     if len(msgs) < MIN_TRIAL_SAMPLES:
         raise TrialError(f"too few JointState messages on {name}: {len(msgs)}, need at least "
                          f"{MIN_TRIAL_SAMPLES}", path=source)
-    chain = dev.arms[arm]
-    joints = {"phi": chain.phi, "theta": chain.theta, "dl": chain.slide}
+    chain = dev.arms[dev.require_side(arm)]
+    joints = ({"phi": chain.phi, "theta": chain.theta, "dl": chain.slide} if channels is None
+              else {k: c.column for k, c in channels.items()})
     values = {k: np.empty(len(msgs)) for k in joints}
     for i, msg in enumerate(msgs):
         for key, joint in joints.items():
             v = msg.get(joint)
             if v is None:
+                via = "" if channels is None else ", as the map says"
                 raise TrialError(f"message {i + 1} on {name} has no joint {joint!r} (the "
-                                 f"{side} arm's {key}; it has {', '.join(msg) or 'none'})",
-                                 path=source)
+                                 f"{side} arm's {key}{via}; it has "
+                                 f"{', '.join(msg) or 'none'})", path=source)
             if not math.isfinite(v):
                 raise TrialError(f"message {i + 1} on {name}: joint {joint!r} position {v!r} "
                                  f"is not finite", path=source)
             values[key][i] = v
+    if channels is not None:
+        values = {k: channels[k].to_si(v, CHANNEL_UNITS[k][channels[k].unit])
+                  for k, v in values.items()}
     ns = stamps if np.any(stamps != 0) else recorded
     t = (ns - ns.min()) * 1e-9
     order = np.argsort(t, kind="stable")
@@ -175,6 +191,22 @@ def read_bag(path: str | Path, *, side: str, device: Device | None = None,
     return Trial(side=arm, time=t - t[0], phi=values["phi"], theta=values["theta"],
                  d_l=values["dl"], l_init=None if l_init is None else float(l_init),
                  setting=_setting(dev, msgs, source))
+
+
+def _mapped_channels(log_map: str | Path | LogMap | None, side: Side
+                     ) -> dict[str, Channel] | None:
+    """The map's ``phi``/``theta``/``dl`` channels of ``side`` (``None`` without a map)."""
+    if log_map is None:
+        return None
+    lm = log_map if isinstance(log_map, LogMap) else load_log_map(log_map, for_bag=True)
+    if not lm.for_bag:
+        raise TrialError("this map was read for a device log; read a bag's map with "
+                         "for_bag=True", path=lm.path)
+    if side not in lm.arms:
+        have = ", ".join(f"[log.{s}]" for s in lm.arms)
+        raise TrialError(f"no [log.{side}] table for the {side} arm (the map has {have})",
+                         path=lm.path)
+    return dict(lm.arms[side])
 
 
 def _setting(device: Device, msgs: Sequence[Mapping[str, float]], source: str

@@ -13,12 +13,12 @@ if TYPE_CHECKING:
 
 
 def trial_source_kind(path: str | Path, *, log_map: str | Path | None = None) -> str:
-    """``log`` (a map is given), ``bag`` (a ROS 2 bag folder or ``.mcap`` file) or ``csv``."""
+    """``bag`` (a ROS 2 bag folder or ``.mcap`` file), ``log`` (a map is given) or ``csv``."""
     from exodesign.trial.rosbag import is_bag
 
-    if log_map is not None:
-        return "log"
-    return "bag" if is_bag(path) else "csv"
+    if is_bag(path):
+        return "bag"
+    return "log" if log_map is not None else "csv"
 
 
 def read_trial(path: str | Path, *, side: str | None, device: Device | None,
@@ -26,10 +26,11 @@ def read_trial(path: str | Path, *, side: str | None, device: Device | None,
                topic: str | None = None, drop_invalid: bool = False) -> Trial:
     """Read one arm's trial from any supported source.
 
+    * ``path`` a ROS 2 bag folder or ``.mcap`` file: ``sensor_msgs/msg/JointState`` on
+      ``topic`` (:func:`exodesign.trial.rosbag.read_bag`), its joints and units through
+      ``log_map`` when one is given (a bag's map);
     * ``log_map`` given: a device log read through that TOML map
       (:func:`exodesign.trial.logmap.read_log`);
-    * ``path`` a ROS 2 bag folder or ``.mcap`` file: ``sensor_msgs/msg/JointState`` on
-      ``topic`` (:func:`exodesign.trial.rosbag.read_bag`);
     * otherwise a trial CSV (:func:`exodesign.trial.read_trial_csv`).
 
     Args:
@@ -38,7 +39,7 @@ def read_trial(path: str | Path, *, side: str | None, device: Device | None,
             bags need it).
         device: the device (``None``: the packaged one).
         l_init: initial interface length, m (``None``: the file's, else the device's).
-        log_map: the log map file, for a device log.
+        log_map: the log map file, for a device log or a bag.
         topic: the JointState topic of a bag (default ``/joint_states``).
         drop_invalid: drop log rows with an empty or non-numeric used cell (logs only).
 
@@ -65,7 +66,8 @@ def read_trial(path: str | Path, *, side: str | None, device: Device | None,
         from exodesign.trial.rosbag import read_bag
 
         assert side is not None
-        return read_bag(path, side=side, device=device, l_init=l_init, topic=topic)
+        return read_bag(path, side=side, device=device, l_init=l_init, topic=topic,
+                        log_map=log_map)
     from exodesign.trial.read import read_trial_csv
 
     return read_trial_csv(path, side=side, device=device, l_init=l_init)
