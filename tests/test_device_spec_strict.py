@@ -6,14 +6,14 @@ import math
 from pathlib import Path
 
 import pytest
+from devices import SPEC, URDF
 
 from exodesign import Device
 from exodesign.cli import main
 from exodesign.device import AdjustmentAxis, AffineKcf
+from exodesign.exceptions import DeviceError
 from exodesign.redesign import export_device
 from exodesign.redesign.ranges import Ranges
-from exodesign.exceptions import DeviceError
-from devices import SPEC, URDF
 
 
 def write_spec(tmp_path: Path, edit) -> Path:

@@ -95,7 +95,7 @@ def test_study_uses_that_sides_rows_only_and_matches_the_bilateral_device(
     one = Accommodator(dev, left, 0.010).evaluate()
     both = Accommodator(Device.default(), left, 0.010).evaluate()
     np.testing.assert_allclose(one.misalignment, both.misalignment, atol=1e-12)
-    with pytest.raises(PopulationError, match="lists right shoulders but .* has no right arm"):
+    with pytest.raises(PopulationError, match=r"lists right shoulders but .* has no right arm"):
         Accommodator(dev, pop, 0.010)
     csv = write_population_csv(pop, tmp_path / "pop.csv")
     out_dir = tmp_path / "export"

@@ -14,6 +14,7 @@ import pinocchio as pin
 
 from exodesign._resources import urdf_dir
 from exodesign.device.chain import ArmChain
+from exodesign.device.inverse import invert_chain
 from exodesign.device.spec import SIDES, AdjustmentAxis, ArmSpec, DeviceSpec, Side, read_spec
 from exodesign.device.urdf import JointInfo, captured_stderr_fd, one_dof_axis, urdf_joints
 from exodesign.exceptions import DeviceError
@@ -22,7 +23,6 @@ from exodesign.typing import FloatArray
 Setting = Mapping[str, float]
 
 DEFAULT_DEVICE = "lucy_like.toml"
-_NEWTON_TOL_M = 1e-13
 _BOUND_TOL = 1e-9
 
 
@@ -434,18 +434,29 @@ class Device:
         d = np.broadcast_to(self._slide(d_l, l_init), ph.shape)
         return self.chain(side).points_and_jacobian(ph, th, d)
 
-    def readings(self, side: Side, points: npt.ArrayLike, l_init: float | None = None
-                 ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def readings(self, side: Side, points: npt.ArrayLike, l_init: float | None = None, *,
+                 within_limits: bool = True) -> tuple[FloatArray, FloatArray, FloatArray]:
         """The readings ``(phi, theta, d_l)`` (rad, rad, m) at which the interface is at ``points``.
 
         Closed form for the geometry of docs/frames.md (axes intersecting at the KCF origin,
         interface on the link axis); Newton steps on the chain's Jacobian refine it for other
-        geometry.
-        Of the two readings that reach a point, the one with ``|phi| <= 90 deg`` is returned
-        unless only the other one lies within the joint limits (the arm raised over the top).
+        geometry (:mod:`~exodesign.device.inverse`). The angles returned lie within the joint
+        limits (whole turns removed); of two branches within them, the one with the smaller
+        ``|phi|`` (for the geometry of docs/frames.md: ``|phi| <= 90 deg``, unless only the arm
+        raised over the top is within the limits). The slide reading is not checked against
+        its limits.
+
+        Args:
+            side: the arm.
+            points: contact points (n, 3) in its KCF, m.
+            l_init: the initial interface length, m (``None``: the device's).
+            within_limits: refuse a point the angle limits exclude on every branch; ``False``
+                returns the closest branch's readings instead (for a caller that reports it).
 
         Raises:
-            DeviceError: a point the chain cannot reach.
+            DeviceError: a point the chain cannot reach, or (``within_limits``) one reached
+                only outside the angle limits; the message names the sample (``point #i``)
+                and the point in mm.
         """
         side = self.require_side(side)
         P = np.asarray(points, dtype=float).reshape(-1, 3)
@@ -453,52 +464,14 @@ class Device:
             raise DeviceError(f"{side} arm: contact points must be finite numbers")
         sign = 1.0 if side == "right" else -1.0
         shift = 0.0 if l_init is None else float(l_init) - self.l_init
-        x = np.stack([
+        guess = np.stack([
             np.arctan2(P[:, 1], np.hypot(P[:, 0], P[:, 2])),
             np.arctan2(P[:, 0], sign * P[:, 2]),
             np.linalg.norm(P, axis=1) - self.l_init - shift,
         ], axis=1)
-        x, ok = self._newton(side, P, x, shift)
-        lim = self._reading_limits[side]
-        outside = ((x[:, 0] < lim["phi"][0]) | (x[:, 0] > lim["phi"][1])
-                   | (x[:, 1] < lim["theta"][0]) | (x[:, 1] > lim["theta"][1]))
-        if outside.any():
-            # Over the top the same direction is also reached at (pi - phi, theta + pi).
-            alt = x[outside].copy()
-            alt[:, 0] = np.where(alt[:, 0] >= 0, np.pi, -np.pi) - alt[:, 0]
-            alt[:, 1] = np.angle(np.exp(1j * (alt[:, 1] + np.pi)))
-            alt, alt_ok = self._newton(side, P[outside], alt, shift)
-            better = alt_ok & ((alt[:, 0] >= lim["phi"][0]) & (alt[:, 0] <= lim["phi"][1])
-                               & (alt[:, 1] >= lim["theta"][0]) & (alt[:, 1] <= lim["theta"][1]))
-            idx = np.flatnonzero(outside)[better]
-            x[idx], ok[idx] = alt[better], True
-        if not ok.all():
-            worst = int(np.flatnonzero(~ok)[0])
-            raise DeviceError(f"{side} arm: point #{worst} {np.round(P[worst] * 1e3, 3)} mm "
-                              f"cannot be reached by the measurement chain")
+        x = invert_chain(self.chain(side), self._reading_limits[side], P, guess, shift,
+                         within_limits=within_limits, label=f"{side} arm")
         return x[:, 0].copy(), x[:, 1].copy(), x[:, 2].copy()
-
-    def _newton(self, side: Side, P: FloatArray, x: FloatArray, shift: float
-                ) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
-        """Newton steps from readings ``x`` (n, 3) towards points ``P``; returns x, converged."""
-        chain = self.chain(side)
-        x = x.copy()
-        r = P - chain.points(x[:, 0], x[:, 1], x[:, 2] + shift)
-        for _ in range(50):
-            bad = np.linalg.norm(r, axis=1) > _NEWTON_TOL_M
-            if not bad.any():
-                break
-            xb = x[bad]
-            p, J = chain.points_and_jacobian(xb[:, 0], xb[:, 1], xb[:, 2] + shift)
-            det = np.abs(np.linalg.det(J))
-            solvable = det > 1e-12
-            upd = np.zeros_like(xb)
-            if solvable.any():
-                upd[solvable] = np.linalg.solve(
-                    J[solvable], (P[bad][solvable] - p[solvable])[:, :, None])[:, :, 0]
-            x[bad] += upd
-            r = P - chain.points(x[:, 0], x[:, 1], x[:, 2] + shift)
-        return x, np.linalg.norm(r, axis=1) <= _NEWTON_TOL_M
 
     def to_json(self) -> dict[str, Any]:
         """The device as the ``exodesign device --json`` object (mm, degrees)."""

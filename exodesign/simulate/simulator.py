@@ -171,7 +171,7 @@ def simulate_trial(
         human = src.perturb_human(human, rng, notes)
     P = human.contact
     try:
-        true = Readings(*device.readings(side, P, l_init=l_true))
+        true = Readings(*device.readings(side, P, l_init=l_true, within_limits=False))
     except DeviceError as exc:
         raise SimulationError(f"protocol {proto.name!r}: {exc}") from exc
     _check_limits(device, side, true, time, f"protocol {proto.name!r} needs")

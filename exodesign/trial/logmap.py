@@ -180,7 +180,7 @@ def _channel(raw: Any, path: str, text: str, field: str, units: dict[str, float]
     if not isinstance(column, str) or not column.strip():
         raise _fail(path, text, f"{field}.column", f"expected a column name, got {column!r}")
     unit = raw.get("unit", si_unit)
-    if unit not in units:
+    if not isinstance(unit, str) or unit not in units:
         raise _fail(path, text, f"{field}.unit", f"expected one of {', '.join(units)}, got "
                     f"{unit!r}")
     scale = _number(raw.get("scale", 1.0), path, text, f"{field}.scale")

@@ -130,7 +130,7 @@ def _draw_devices(scene: Scene, device: Device, setting: Setting | None,
                 device_configuration(device, setting, readings))
     scene.legend.append(LegendEntry(f"device at the trial setting ({device.name})",
                                     (31, 89, 191), "square"))
-    scene.legend.append(LegendEntry("KCF origin (exo axes' intersection)", KCF))
+    scene.legend.append(LegendEntry("KCF origin (the exo axes' meeting or closest point)", KCF))
     if recommended is not None:
         draw_device(scene.root, "device (recommended setting)", device,
                     device_configuration(device, recommended, readings),
