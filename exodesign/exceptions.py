@@ -79,3 +79,17 @@ class MocapError(ExodesignError):
 
 class ResourceError(ExodesignError):
     """An input asks for more memory than the machine has (refused up front, with an estimate)."""
+
+
+class UnreachableTargetError(PopulationError):
+    """No ranges within the allowed growth reach the accommodation target.
+
+    Attributes:
+        target: the accommodation asked for (weighted fraction).
+        best_fraction: the most any ranges within the growth accommodate.
+    """
+
+    def __init__(self, message: str, *, target: float, best_fraction: float) -> None:
+        self.target = target
+        self.best_fraction = best_fraction
+        super().__init__(message)

@@ -74,3 +74,19 @@ def general_geometry_device(folder: Path, *, rpy_deg: tuple[float, float, float]
     (folder / "general.toml").write_text(
         SPEC.read_text().replace('urdf = "lucy_like.urdf"', 'urdf = "general.urdf"'))
     return Device.load(folder / "general.toml")
+
+
+def no_depth_device(folder: Path) -> Device:
+    """The default device with its depth sliders fixed (no axis moves a KCF forward)."""
+    urdf = URDF.read_text()
+    for side in ("right", "left"):
+        urdf = re.sub(rf'<joint name="depth_{side}" type="prismatic">(.*?)<axis xyz="1 0 0"/>'
+                      r'\s*<limit [^>]*/>', rf'<joint name="depth_{side}" type="fixed">\1',
+                      urdf, flags=re.S)
+    (folder / "no_depth.urdf").write_text(urdf)
+    spec = SPEC.read_text().replace('urdf = "lucy_like.urdf"', 'urdf = "no_depth.urdf"')
+    body, arms = spec.split("# Measurement joints")
+    head, *tables = body.split("[[axis]]")
+    spec = head + "".join("[[axis]]" + t for t in tables if 'name = "depth_' not in t)
+    (folder / "no_depth.toml").write_text(spec + "# Measurement joints" + arms)
+    return Device.load(folder / "no_depth.toml")

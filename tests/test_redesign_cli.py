@@ -121,8 +121,6 @@ def test_bad_population_files_exit_2_with_one_line(capsys: pytest.CaptureFixture
     (["study", "x.csv", "--n", "10"], "--n only apply with --ansur"),
     (["study", "--ansur", "--n", "50", "--axis-weight", "tilt=2"], "unknown axis 'tilt'"),
     (["study", "--ansur", "--n", "50", "--axis-weight", "height=-1"], "NAME=WEIGHT"),
-    (["study", "--ansur", "--n", "50", "--target", "1", "--max-extension-mm", "5"],
-     "cannot be reached"),
 ])
 def test_bad_arguments_exit_2_with_one_line(capsys: pytest.CaptureFixture[str],
                                             argv: list[str], part: str) -> None:

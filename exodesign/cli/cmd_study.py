@@ -301,7 +301,7 @@ def _run(args: argparse.Namespace, device: Any, outputs: Outputs,
         from exodesign.redesign.export import export_device
 
         files = export_device(device, study.design.ranges, staged["export"], args.export_name,
-                              note=f"Recommended for {args.target:g} accommodation at "
+                              note=f"Recommended for {study.design.target:.4g} accommodation at "
                                    f"{args.tolerance_mm:g} mm of {pop.source}.")
         summary["export"] = {"urdf": str(args.export / files.urdf.name),
                              "spec": str(args.export / files.spec.name)}
@@ -343,7 +343,10 @@ def _text(s: dict[str, Any]) -> str:
                 lines.append(f"  {axis:<14} {bound:<5} stops {st['n_stopped']:>5} by median "
                              f"{st['beyond_median_mm']:.1f} mm (max {st['beyond_max_mm']:.1f});"
                              f" {st['group']} alone frees {st['n_freed_with_group']}")
-    lines.append(f"redesign for {s['target'] * 100:g} % ({s['redesign']['method']}"
+    if not s["target_reached"]:
+        lines.append(f"target {s['target'] * 100:g} % cannot be reached: any ranges accommodate "
+                     f"at most {s['best_reachable_fraction'] * 100:.1f} %")
+    lines.append(f"redesign for {s['redesign_target'] * 100:.4g} % ({s['redesign']['method']}"
                  f"{', proven least travel' if s['redesign']['optimal'] else ''}): adds "
                  f"{s['added_travel_mm']:g} mm, accommodates "
                  f"{s['accommodated_fraction_redesign'] * 100:.1f} %")

@@ -28,7 +28,7 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.device import AdjustmentAxis
-from exodesign.exceptions import DeviceError, PopulationError
+from exodesign.exceptions import DeviceError, PopulationError, UnreachableTargetError
 from exodesign.redesign import cover as cover_mod
 from exodesign.redesign.accommodation import TIE, Accommodator, fraction
 from exodesign.redesign.milp import build_lattice_problem, solve_lattice_problem
@@ -177,8 +177,9 @@ def optimise_ranges(acc: Accommodator, target: float = 0.95, *, base: Ranges | N
         progress: called with (fraction done, what) on long work.
 
     Raises:
-        PopulationError: a bad target or weights, or a target no ranges within
-            ``max_extension`` can reach.
+        PopulationError: a bad target or weights.
+        UnreachableTargetError: a target no ranges within ``max_extension`` can reach (it
+            carries the best reachable fraction).
     """
     if not (math.isfinite(target) and 0.0 < target <= 1.0):
         raise PopulationError(f"target must be an accommodation fraction in (0, 1], "
@@ -194,9 +195,10 @@ def optimise_ranges(acc: Accommodator, target: float = 0.95, *, base: Ranges | N
     reachable = acc.evaluate(unbounded(acc, base, max_extension)).accommodated
     best_frac = fraction(reachable, acc.weight)
     if best_frac < target - TIE:
-        raise PopulationError(
+        raise UnreachableTargetError(
             f"target {target:g} cannot be reached: any ranges (each bound grown by up to "
-            f"{reach * 1e3:g} mm) accommodate at most {best_frac:.4f} of the subjects")
+            f"{reach * 1e3:g} mm) accommodate at most {best_frac:.4f} of the subjects",
+            target=target, best_fraction=best_frac)
     cand = np.flatnonzero(~base_acc.accommodated & reachable)
     total = float(acc.weight.sum())
     need = target * total - float(acc.weight[base_acc.accommodated].sum()) - TIE * total

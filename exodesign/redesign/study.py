@@ -19,9 +19,9 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.device import Device
-from exodesign.exceptions import PopulationError
+from exodesign.exceptions import PopulationError, UnreachableTargetError
 from exodesign.population import Population
-from exodesign.redesign.accommodation import Accommodation, Accommodator, fraction
+from exodesign.redesign.accommodation import TIE, Accommodation, Accommodator, fraction
 from exodesign.redesign.explore import GrowthCurves, ParetoFront, growth_curves, pareto_front
 from exodesign.redesign.onbody import misalignment_stats, on_body_accommodation
 from exodesign.redesign.optimise import Progress, RangeDesign, optimise_ranges
@@ -52,6 +52,9 @@ class Study:
         curves: growth curves (when explored).
         front: Pareto front (when explored).
         warnings: things the user should know.
+        target: the accommodation asked for (``design.target`` unless unreachable).
+        best_reachable: when ``target`` cannot be reached, the most any ranges accommodate
+            (the redesign then reaches that); ``None`` when it can.
     """
 
     device: Device
@@ -67,6 +70,8 @@ class Study:
     curves: GrowthCurves | None = None
     front: ParetoFront | None = None
     warnings: list[str] = field(default_factory=list)
+    target: float | None = None
+    best_reachable: float | None = None
 
     def groups(self) -> dict[str, dict[str, Any]]:
         """Accommodation per value of the population's ``sex`` column (if it has one)."""
@@ -105,7 +110,10 @@ class Study:
                            "n_bilateral": int(subj.present.all(axis=1).sum())},
             "device": self.device.name,
             "tolerance_mm": self.accommodator.tolerance * 1e3,
-            "target": d.target,
+            "target": d.target if self.target is None else self.target,
+            "target_reached": self.best_reachable is None,
+            "best_reachable_fraction": self.best_reachable,
+            "redesign_target": d.target,
             "accommodated_fraction": self.current.fraction,
             "n_accommodated": self.current.n_accommodated,
             "accommodated_fraction_on_body": self.on_body.fraction,
@@ -207,8 +215,19 @@ def run_study(device: Device, population: Population, tolerance: float = 0.010,
     def sub(f: float, what: str) -> None:
         note(0.1 + span * f, what)
 
-    design = optimise_ranges(acc, target, axis_weights=axis_weights, symmetric=symmetric,
-                             max_extension=max_extension, time_limit=time_limit, progress=sub)
+    best_reachable = None
+    try:
+        design = optimise_ranges(acc, target, axis_weights=axis_weights, symmetric=symmetric,
+                                 max_extension=max_extension, time_limit=time_limit,
+                                 progress=sub)
+    except UnreachableTargetError as exc:
+        # Still answer: today's accommodation, and the least travel that reaches the best
+        # reachable fraction (a tiny positive target when nobody can be: the device as it is).
+        best_reachable = exc.best_fraction
+        warnings.append(f"{exc}; the redesign below reaches that best fraction instead")
+        design = optimise_ranges(acc, max(best_reachable, 2 * TIE), axis_weights=axis_weights,
+                                 symmetric=symmetric, max_extension=max_extension,
+                                 time_limit=time_limit, progress=sub)
     one_sided = int((~acc.subjects.present.all(axis=1)).sum())
     if one_sided and device.is_bilateral:
         warnings.append(f"{one_sided} subject(s) have only one shoulder listed; they are "
@@ -235,4 +254,5 @@ def run_study(device: Device, population: Population, tolerance: float = 0.010,
                  stops=stops, design=design, redesign=acc.evaluate(design.ranges),
                  symmetric=symmetric, on_body=on_body_accommodation(acc, setting=setting),
                  on_body_redesign=on_body_accommodation(acc, design.ranges, setting),
-                 curves=curves, front=front, warnings=warnings)
+                 curves=curves, front=front, warnings=warnings, target=target,
+                 best_reachable=best_reachable)
