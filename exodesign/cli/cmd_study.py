@@ -316,14 +316,28 @@ def _run(args: argparse.Namespace, device: Any, outputs: Outputs,
     return 0
 
 
+SHOW_CI_BELOW = 1000
+"""Populations with fewer (effective) subjects show each fraction's 95 % interval in the text."""
+
+
+def _ci(s: dict[str, Any], key: str, sep: str = "; ") -> str:
+    """``; 95 % CI 71.2-84.0 %`` for a small population, else ``''``."""
+    if s["confidence"]["n_effective"] >= SHOW_CI_BELOW:
+        return ""
+    lo, hi = s[f"{key}_ci95"]
+    text = f"95 % CI {lo * 100:.1f}-{hi * 100:.1f} %"
+    return f"{sep}{text}" if sep == "; " else f" ({text})"
+
+
 def _text(s: dict[str, Any]) -> str:
     p = s["population"]
     lines = [f"population: {p['n_subjects']} subjects, {p['n_shoulders']} shoulders "
              f"({p['source']})",
              f"device {s['device']}, tolerance {s['tolerance_mm']:g} mm",
              f"accommodated now: {s['accommodated_fraction'] * 100:.1f} % "
-             f"({s['n_accommodated']} subjects); on-body only "
-             f"{s['accommodated_fraction_on_body'] * 100:.1f} %, "
+             f"({s['n_accommodated']} subjects{_ci(s, 'accommodated_fraction')}); on-body only "
+             f"{s['accommodated_fraction_on_body'] * 100:.1f} %"
+             f"{_ci(s, 'accommodated_fraction_on_body', ' ')}, "
              f"{s['needs_doffing_fraction'] * 100:.1f} % need the device taken off"]
     after = s["misalignment_after_mm"]
     lines.append(f"misalignment after adjustment (worse shoulder): on-body mean "
@@ -349,7 +363,8 @@ def _text(s: dict[str, Any]) -> str:
     lines.append(f"redesign for {s['redesign_target'] * 100:.4g} % ({s['redesign']['method']}"
                  f"{', proven least travel' if s['redesign']['optimal'] else ''}): adds "
                  f"{s['added_travel_mm']:g} mm, accommodates "
-                 f"{s['accommodated_fraction_redesign'] * 100:.1f} %")
+                 f"{s['accommodated_fraction_redesign'] * 100:.1f} %"
+                 f"{_ci(s, 'accommodated_fraction_redesign', ' ')}")
     for axis, (lo, hi) in s["ranges_mm"].items():
         old = s["current_ranges_mm"][axis]
         add = s["added_mm"][axis]

@@ -21,7 +21,9 @@ import numpy.typing as npt
 from exodesign.device import Device
 from exodesign.exceptions import PopulationError, UnreachableTargetError
 from exodesign.population import Population
+from exodesign.population.plausible import check_plausible
 from exodesign.redesign.accommodation import TIE, Accommodation, Accommodator, fraction
+from exodesign.redesign.confidence import SMALL_POPULATION, effective_n, wilson_interval
 from exodesign.redesign.explore import GrowthCurves, ParetoFront, growth_curves, pareto_front
 from exodesign.redesign.onbody import misalignment_stats, on_body_accommodation
 from exodesign.redesign.optimise import Progress, RangeDesign, optimise_ranges
@@ -30,8 +32,6 @@ from exodesign.typing import FloatArray
 
 GROUP_COLUMN = "sex"
 
-METRES_M = 0.005
-"""CORs all within this of the torso origin (m) were likely written in metres, not mm."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,12 +82,13 @@ class Study:
         for value in sorted(set(subj.attrs[GROUP_COLUMN].tolist())):
             m = subj.attrs[GROUP_COLUMN] == value
             w = subj.weight[m]
-            out[value] = {
-                "n_subjects": int(m.sum()),
-                "accommodated_fraction": fraction(self.current.accommodated[m], w),
-                "accommodated_fraction_on_body": fraction(self.on_body.accommodated[m], w),
-                "accommodated_fraction_redesign": fraction(self.redesign.accommodated[m], w),
-            }
+            entry: dict[str, Any] = {"n_subjects": int(m.sum())}
+            for key, acc in (("accommodated_fraction", self.current),
+                             ("accommodated_fraction_on_body", self.on_body),
+                             ("accommodated_fraction_redesign", self.redesign)):
+                entry[key] = fraction(acc.accommodated[m], w)
+                entry[f"{key}_ci95"] = list(wilson_interval(acc.accommodated[m], w))
+            out[value] = entry
         return out
 
     def to_json(self) -> dict[str, Any]:
@@ -152,6 +153,14 @@ class Study:
             "n_unreachable": self.stops.n_unreachable,
             "warnings": list(self.warnings),
         }
+        w = subj.weight
+        for key, acc in (("accommodated_fraction", self.current),
+                         ("accommodated_fraction_on_body", self.on_body),
+                         ("accommodated_fraction_redesign", self.redesign),
+                         ("accommodated_fraction_on_body_redesign", self.on_body_redesign)):
+            out[f"{key}_ci95"] = list(wilson_interval(acc.accommodated, w))
+        out["confidence"] = {"method": "wilson", "level": 0.95,
+                             "n_effective": effective_n(w)}
         groups = self.groups()
         if groups:
             out["by_sex"] = groups
@@ -193,7 +202,7 @@ def run_study(device: Device, population: Population, tolerance: float = 0.010,
         progress: called with (fraction done, what).
     """
     note = progress or (lambda _f, _m: None)
-    warnings = []
+    warnings = check_plausible(population)
     if not device.is_bilateral:
         kept = population.select_sides(device.sides)
         dropped = population.n_shoulders - kept.n_shoulders
@@ -234,10 +243,10 @@ def run_study(device: Device, population: Population, tolerance: float = 0.010,
                         f"judged on that side alone")
     if not design.optimal:
         warnings.append(f"the redesign ({design.method}) is not proven least-travel")
-    cor = acc.subjects.cor[acc.present]
-    if cor.size and float(np.max(np.abs(cor))) < METRES_M:
-        warnings.append(f"every COR is within {METRES_M * 1e3:g} mm of the torso origin: "
-                        f"coordinates in metres? (population files are in mm)")
+    n_eff = effective_n(acc.subjects.weight)
+    if n_eff < SMALL_POPULATION:
+        warnings.append(f"only {n_eff:.4g} (effective) subjects: every accommodated fraction "
+                        f"is uncertain; see the 95 % Wilson intervals (*_ci95)")
     curves = front = None
     if explore:
         note(0.4, "growth curves")
