@@ -94,6 +94,33 @@ def cluster_poses(points: FloatArray) -> tuple[FloatArray, FloatArray, FloatArra
     return R, t, shape
 
 
+MIN_SPREAD_RATIO = 0.05
+"""A marker set fixes a frame when its spread across its best line is at least this fraction
+of its spread along it: nearer collinear, the turn about that line is not determined."""
+MIN_SPREAD_M = 0.01
+"""...and when its markers span at least this much, m (coincident markers fix nothing)."""
+
+
+def check_fixes_a_frame(points: FloatArray, what: str) -> None:
+    """Refuse a marker set (k, 3), m, that cannot fix a rigid frame.
+
+    Raises:
+        MocapError: fewer than 3 markers, coincident markers, or (nearly) collinear ones;
+            the message names the set (``what``) and its spreads in mm.
+    """
+    k = points.shape[0]
+    if k < 3:
+        raise MocapError(f"{what}: {k} marker(s); a frame needs at least 3 not on one line")
+    sv = np.linalg.svd(points - points.mean(axis=0), compute_uv=False) / np.sqrt(k)
+    if sv[0] < MIN_SPREAD_M:
+        raise MocapError(f"{what}: the markers span {sv[0] * 1e3:.2f} mm (RMS): coincident, "
+                         f"they cannot fix a frame")
+    if sv[1] < MIN_SPREAD_RATIO * sv[0]:
+        raise MocapError(f"{what}: the markers are (nearly) collinear ({sv[1] * 1e3:.2f} mm "
+                         f"RMS off their line, {sv[0] * 1e3:.1f} mm along it): they cannot "
+                         f"fix a frame (the turn about that line); use markers off the line")
+
+
 @dataclass(frozen=True)
 class KcfRegistration:
     """One arm's KCF located in a capture from markers on the device.
@@ -132,11 +159,19 @@ def register_kcf(device: object, side: str, device_markers_torso: Mapping[str, n
 
     Returns:
         The KCF's mean pose in the proximal frame and how well the markers fit.
+
+    Raises:
+        MocapError: a marker count that differs, or markers that cannot fix a frame
+            (fewer than 3, coincident or collinear: :func:`check_fixes_a_frame`).
     """
     ref = np.array([np.asarray(v, dtype=float).reshape(3) for v in device_markers_torso.values()])
     if ref.shape[0] != observed.shape[1]:
         raise MocapError(f"{ref.shape[0]} device marker positions for {observed.shape[1]} "
                          f"observed device markers")
+    names = ", ".join(device_markers_torso)
+    check_fixes_a_frame(ref, f"device markers {names} (torso-frame positions)")
+    check_fixes_a_frame(observed.mean(axis=0) if observed.shape[0] else ref,
+                        f"device markers {names} (as captured)")
     R_lt, t_lt = kabsch(ref, observed)  # torso → capture, per frame
     fitted = np.einsum("nij,kj->nki", R_lt, ref) + t_lt[:, None, :]
     rms = float(np.sqrt(np.mean(np.sum((fitted - observed) ** 2, axis=2)))) * 1e3

@@ -30,7 +30,7 @@ from scipy.optimize import least_squares
 from exodesign.cor.covariance import block_edges, hotelling_scale
 from exodesign.exceptions import MocapError
 from exodesign.mocap.frames import cluster_poses
-from exodesign.typing import FloatArray
+from exodesign.typing import FloatArray, IntArray
 
 METHODS = ("score", "sara", "sphere")
 N_BLOCKS = 10
@@ -39,6 +39,9 @@ MIN_ROTATION_DEG = 10.0
 """Least rotation of the distal cluster (from its mean pose) for a joint centre."""
 SINGULAR_RATIO = 1e-6
 """Below this ratio the motion is a pure hinge (or planar paths): no centre, an error."""
+SARA_HINGE_RATIO = 0.05
+"""SARA warns when that ratio is at least this: the motion is not hinge-like, its smallest
+singular direction is no axis (a ball-joint motion determines a centre: SCoRE)."""
 HINGE_RATIO = 0.05
 """SCoRE warns when the smallest singular value of its system over the next is below this:
 the motion is nearly a hinge and the centre along the axis is poorly determined."""
@@ -115,6 +118,12 @@ def _score(R: FloatArray, d: FloatArray) -> tuple[FloatArray, float, float]:
     return centre, rms, float(sv[-1] / sv[-2])
 
 
+def _sara_ratio(R: FloatArray, d: FloatArray) -> float:
+    """Smallest over next-smallest singular value of the system: small for a hinge."""
+    sv = np.linalg.svd(_system(R, d)[0], compute_uv=False)
+    return float(sv[-1] / sv[-2])
+
+
 def _sara(R: FloatArray, d: FloatArray, target: FloatArray) -> tuple[FloatArray, FloatArray, float]:
     A, b = _system(R, d)
     U, s, Vt = np.linalg.svd(A, full_matrices=False)
@@ -151,12 +160,12 @@ def fit_sphere(points: FloatArray) -> tuple[FloatArray, float, float]:
     return c, float(r.mean()), float(np.sqrt(np.mean((r - r.mean()) ** 2)))
 
 
-def _blocks(n: int) -> list[FloatArray]:
+def _blocks(n: int) -> list[IntArray]:
     edges = block_edges(n, N_BLOCKS)
     return [np.r_[0:edges[b], edges[b + 1]:n] for b in range(N_BLOCKS)]
 
 
-def _jackknife(estimate: Callable[[FloatArray], FloatArray], n: int) -> FloatArray:
+def _jackknife(estimate: Callable[[IntArray], FloatArray], n: int) -> FloatArray:
     """Delete-a-block jackknife covariance, Hotelling-scaled.
 
     The factor for its ``N_BLOCKS − 1`` degrees of freedom makes its 95 % χ² ellipsoid mean
@@ -223,7 +232,12 @@ def joint_centre(distal: FloatArray, names: tuple[str, ...], method: str = "scor
                          f"the axis")
         cov = _jackknife(lambda keep: _score(R[keep], d[keep])[0], n)
         return JointCentre("score", centre, cov, n, rms, warnings=tuple(notes))
+    ratio = _sara_ratio(R, d)
+    if ratio >= SARA_HINGE_RATIO:
+        notes.append(f"the motion is not hinge-like (singular value ratio {ratio:.3g} >= "
+                     f"{SARA_HINGE_RATIO:g}): SARA's axis is not determined and its centre is "
+                     f"arbitrary along it; use --method score for a ball-joint motion")
     target = distal.reshape(-1, 3).mean(axis=0)
     centre, axis, rms = _sara(R, d, target)
     cov = _jackknife(lambda keep: _sara(R[keep], d[keep], target)[0], n)
-    return JointCentre("sara", centre, cov, n, rms, axis=axis)
+    return JointCentre("sara", centre, cov, n, rms, axis=axis, warnings=tuple(notes))
