@@ -40,7 +40,8 @@ def test_marker_sets_that_cannot_fix_a_frame():
         check_fixes_a_frame(np.zeros((3, 3)) + 1e-4 * np.eye(3), "dev")
     with pytest.raises(MocapError, match="at least 3"):
         check_fixes_a_frame(line[:2], "dev")
-    check_fixes_a_frame(line + [[0, 0, 0], [0, 0.05, 0], [0, 0, 0.04], [0, 0, 0]], "dev")
+    check_fixes_a_frame(line + np.array([[0, 0, 0], [0, 0.05, 0], [0, 0, 0.04], [0, 0, 0]]),
+                        "dev")
 
 
 def test_register_kcf_refuses_collinear_device_markers(device):
@@ -49,7 +50,7 @@ def test_register_kcf_refuses_collinear_device_markers(device):
     frame = segment_frame(*[pts[:, data.labels.index(m)] for m in FRAME])
     design = {"E1": (-0.14, 0.12, -0.10), "E2": (-0.14, 0.12, 0.0), "E3": (-0.14, 0.12, 0.10)}
     ref = np.array(list(design.values()))
-    observed = np.broadcast_to(ref + [0.4, 1.0, 0.2], (60, 3, 3)).copy()
+    observed = np.broadcast_to(ref + np.array([0.4, 1.0, 0.2]), (60, 3, 3)).copy()
     with pytest.raises(MocapError, match=r"device markers E1, E2, E3 \(torso-frame positions\): "
                                          r"the markers are \(nearly\) collinear"):
         register_kcf(device, "right", design, observed, frame)
