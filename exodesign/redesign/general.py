@@ -1,5 +1,11 @@
 """Accommodation for a general (not axis-aligned) affine device: slower, still exact.
 
+Stepped axes go first through the vectorised exact notch search of
+:mod:`~exodesign.redesign.notch_grid` (every subject's best notch, exact misalignment); only
+subjects whose search window is too large fall back to the per-subject route below. The
+continuous optimum goes first through the certified vectorised minimax of
+:mod:`~exodesign.redesign.minimax`; only subjects it cannot certify get the SOCP below.
+
 Continuous axes: per subject, the small second-order cone program
 
     minimise  m  subject to  ||A_s q - d_s|| <= m  (listed sides s),  L <= q <= U,
@@ -24,6 +30,8 @@ import numpy.typing as npt
 
 from exodesign.device.affine import AffineKcf
 from exodesign.exceptions import DeviceError, SolverError
+from exodesign.redesign.minimax import ContinuousMinimax
+from exodesign.redesign.notch_grid import NotchGrid
 from exodesign.typing import BoolArray, FloatArray
 
 MAX_GRID = 200_000
@@ -43,6 +51,8 @@ class GeneralSolver:
             raise DeviceError("a device whose axes are not axis-aligned sliders must have all "
                               "axes stepped or all continuous for accommodation")
         self.stepped = bool(stepped.all())
+        self._grid = NotchGrid(kcf, target, present)
+        self._minimax = ContinuousMinimax(kcf, target, present)
         self._problems: dict[tuple[bool, bool], tuple[cp.Problem, dict[str, cp.Parameter],
                                                       cp.Variable, cp.Variable]] = {}
 
@@ -57,7 +67,15 @@ class GeneralSolver:
         hi = np.broadcast_to(hi, (idx.size, n))
         mis = np.empty(idx.size)
         q = np.empty((idx.size, n))
-        for r, i in enumerate(idx):
+        if self.stepped and not continuous:     # the exact vectorised notch search first
+            mis, q, done = self._grid.solve(idx, np.ascontiguousarray(lo),
+                                            np.ascontiguousarray(hi))
+        else:                                   # the certified vectorised minimax first
+            mis, q, done = self._minimax.solve(idx, np.array(lo, dtype=float),
+                                               np.array(hi, dtype=float))
+        rest = np.flatnonzero(~done)
+        for r in rest:
+            i = idx[r]
             mis[r], q[r] = self._socp(int(i), lo[r], hi[r])
             if self.stepped and not continuous:
                 mis[r], q[r] = self._notches(int(i), lo[r], hi[r], mis[r], q[r])
