@@ -171,8 +171,8 @@ class NotchGrid:
         q[:, sh] = t_val[rows, t_best]
         for s in range(2):
             own = self.own[s]
-            arg, g_val = best_g[s], own_vals[s]
-            assert arg is not None and g_val is not None
-            pick = g_val[rows, arg[rows, t_best]]                 # (m, |own|)
+            arg_s, vals_s = best_g[s], own_vals[s]
+            assert arg_s is not None and vals_s is not None
+            pick = vals_s[rows, arg_s[rows, t_best]]              # (m, |own|)
             q[:, own] = np.where(pres[:, s][:, None], pick, q[:, own])
         return worst[rows, t_best], q

@@ -1,0 +1,116 @@
+"""Benchmark: studies off the default geometry (width sliders tilted 20 degrees forward).
+
+Run on demand:  python benchmarks/bench_general_study.py [--quick] [--out FILE]
+
+1. Accommodation of the ANSUR II population (6,068 people, both shoulders) on the tilted
+   device's notches: the exact vectorised notch search (``exodesign.redesign.notch_grid``)
+   against a plain vectorised enumeration of the whole notch grid (every combination, every
+   person, in chunks), same run, same answers checked.
+2. ``run_study`` (accommodation, stops, redesign for 95 %) on the tilted device against the
+   default device, same population, same run: the ratio is the speed target's measure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import itertools
+import math
+import re
+import tempfile
+import time
+from contextlib import redirect_stdout
+from pathlib import Path
+
+import numpy as np
+from environment import environment_lines
+
+from exodesign import Device
+from exodesign._resources import urdf_dir
+from exodesign.population import ansur_population
+from exodesign.redesign import Accommodator
+from exodesign.redesign.study import run_study
+
+TOL = 0.010   # m
+TILT_DEG = 20.0
+
+
+def tilted_device(folder: Path) -> Device:
+    """The default device with both width sliders tilted ``TILT_DEG`` forward."""
+    urdf = (urdf_dir() / "lucy_like.urdf").read_text()
+    t = math.radians(TILT_DEG)
+    for side, s in (("right", 1.0), ("left", -1.0)):
+        urdf = re.sub(rf'(<joint name="width_{side}" type="prismatic">.*?<axis xyz=")[^"]*"',
+                      rf'\g<1>{math.sin(t):.12f} 0 {s * math.cos(t):.12f}"', urdf, flags=re.S)
+    (folder / "tilted.urdf").write_text(urdf)
+    spec = (urdf_dir() / "lucy_like.toml").read_text()
+    (folder / "tilted.toml").write_text(spec.replace("lucy_like.urdf", "tilted.urdf"))
+    return Device.load(folder / "tilted.toml")
+
+
+def plain_enumeration(acc: Accommodator) -> np.ndarray:
+    """Every notch combination for every person (chunked): best worse-side misalignment."""
+    kcf = acc.kcf
+    values = [np.arange(lo, hi + 0.5 * st, st) for lo, hi, st in
+              zip(kcf.lower, kcf.upper, kcf.step, strict=True)]
+    grid = np.array(list(itertools.product(*values)))
+    origins = kcf.origin(grid)                                       # (K, 2, 3)
+    cor = np.nan_to_num(acc.subjects.cor)
+    out = np.empty(acc.n)
+    chunk = max(1, 2_000_000 // grid.shape[0])
+    for start in range(0, acc.n, chunk):
+        c = cor[start:start + chunk]                                 # (m, 2, 3)
+        d = np.linalg.norm(origins[None] - c[:, None], axis=3)       # (m, K, 2)
+        d = np.where(acc.present[start:start + chunk, None, :], d, -np.inf).max(axis=2)
+        out[start:start + chunk] = d.min(axis=1)
+    return out
+
+
+def main(quick: bool) -> None:
+    pop = ansur_population(n=1000, seed=1) if quick else ansur_population()
+    with tempfile.TemporaryDirectory() as folder:
+        dev = tilted_device(Path(folder))
+        acc = Accommodator(dev, pop, TOL)
+        print(f"== accommodation on the notches, tilted device: {acc.n} people ==")
+        t0 = time.perf_counter()
+        fast = acc.evaluate()
+        t_fast = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        plain = plain_enumeration(acc)
+        t_plain = time.perf_counter() - t0
+        n_grid = int(np.prod([a.n_notches for a in dev.axes]))
+        print(f"exact vectorised notch search:      {t_fast * 1e3:8.1f} ms")
+        print(f"plain enumeration ({n_grid} notches): {t_plain * 1e3:8.1f} ms")
+        print(f"ratio plain / notch search:         {t_plain / t_fast:8.1f} x")
+        print(f"max |difference|: {np.abs(fast.misalignment - plain).max() * 1e3:.2e} mm; "
+              f"accommodated {fast.fraction:.4f}")
+        print()
+        print(f"== run_study for 95 %: {acc.n} people ==")
+        t0 = time.perf_counter()
+        ref = run_study(Device.default(), pop, TOL, 0.95)
+        t_ref = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        gen = run_study(dev, pop, TOL, 0.95)
+        t_gen = time.perf_counter() - t0
+        print(f"default device:  {t_ref:7.2f} s  (now {ref.current.fraction:.4f}, redesign "
+              f"{ref.redesign.fraction:.4f}, {ref.design.method})")
+        print(f"tilted sliders:  {t_gen:7.2f} s  (now {gen.current.fraction:.4f}, redesign "
+              f"{gen.redesign.fraction:.4f}, {gen.design.method})")
+        print(f"ratio tilted / default: {t_gen / t_ref:.1f} x")
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="1,000 resampled people")
+    parser.add_argument("--out", type=Path, default=None, help="also write the results here")
+    args = parser.parse_args()
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        main(quick=args.quick)
+    print(buf.getvalue(), end="")
+    if args.out is not None:
+        text = ["# Studies off the default geometry (benchmarks/bench_general_study.py)", "",
+                "Tilted width sliders against a plain enumeration and the default device, "
+                "in the same run.", "", "```", buf.getvalue().rstrip("\n"), "```", "",
+                *environment_lines()]
+        args.out.write_text("\n".join(text) + "\n", encoding="utf-8")
