@@ -8,6 +8,10 @@ Run on demand:  python benchmarks/bench_general_study.py [--quick] [--out FILE]
    person, in chunks), same run, same answers checked.
 2. ``run_study`` (accommodation, stops, redesign for 95 %) on the tilted device against the
    default device, same population, same run: the ratio is the speed target's measure.
+3. A device with a rotary adjustment axis (``tests/data/lucy_tilt``, right shoulder tilt in
+   2.5 degree notches): accommodation by the rotary grid (``exodesign.redesign.rotary_grid``)
+   against adjust's per-group notch search it replaced (same answers checked), and
+   ``run_study`` on 300 right shoulders against the default device (the issue's case).
 """
 
 from __future__ import annotations
@@ -97,6 +101,35 @@ def main(quick: bool) -> None:
         print(f"tilted sliders:  {t_gen:7.2f} s  (now {gen.current.fraction:.4f}, redesign "
               f"{gen.redesign.fraction:.4f}, {gen.design.method})")
         print(f"ratio tilted / default: {t_gen / t_ref:.1f} x")
+    print()
+    rot = Device.load(Path(__file__).resolve().parents[1] / "tests" / "data" / "lucy_tilt.toml")
+    sub = ansur_population(n=300 if quick else 1000, seed=2)
+    acc_r = Accommodator(rot, sub, TOL)
+    solver = acc_r._rotary
+    assert solver is not None
+    n = len(rot.axes)
+    lo = np.broadcast_to(acc_r.kcf.lower, (acc_r.n, n))
+    hi = np.broadcast_to(acc_r.kcf.upper, (acc_r.n, n))
+    print(f"== rotary tilt: accommodation of {acc_r.n} people ==")
+    t0 = time.perf_counter()
+    fast_r, _ = solver(acc_r.subjects.cor, acc_r.present, lo, hi)
+    t_fast = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    slow_r, _ = solver._by_groups(acc_r.subjects.cor, acc_r.present, lo, hi)
+    t_slow = time.perf_counter() - t0
+    print(f"rotary grid (vectorised):        {t_fast * 1e3:8.1f} ms")
+    print(f"adjust's search per group:       {t_slow * 1e3:8.1f} ms")
+    print(f"ratio group search / grid:       {t_slow / t_fast:8.1f} x; max |difference| "
+          f"{np.abs(fast_r - slow_r).max() * 1e3:.2e} mm")
+    right = ansur_population(n=300, seed=1).select_sides(("right",))
+    t0 = time.perf_counter()
+    run_study(Device.default(), right, TOL, 0.95)
+    t_ref = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    st = run_study(rot, right, TOL, 0.95)
+    t_rot = time.perf_counter() - t0
+    print(f"run_study, 300 right shoulders: default {t_ref:.2f} s, rotary {t_rot:.2f} s "
+          f"({st.design.method}), ratio {t_rot / t_ref:.1f} x")
 
 
 if __name__ == "__main__":

@@ -109,3 +109,24 @@ def test_rotary_what_if_and_cli(tilt: Device, capsys: pytest.CaptureFixture[str]
     assert out["accommodated_fraction"] == pytest.approx(acc.fraction())
     assert out["accommodated_fraction_redesign"] >= 0.85
     assert out["redesign"]["method"] == "greedy notches"
+
+
+def test_rotary_grid_equals_adjusts_group_search(tilt: Device) -> None:
+    """The vectorised rotary grid and adjust's per-group notch search: the same optimum, also
+    for grown and per-person bounds (each person's own ranges)."""
+    acc = Accommodator(tilt, POP, TOL)
+    solver = acc._rotary
+    assert solver is not None
+    rng = np.random.default_rng(8)
+    step = np.array([a.step for a in tilt.axes])
+    base_lo, base_hi = acc.kcf.lower, acc.kcf.upper
+    lo = base_lo - rng.integers(0, 3, (acc.n, step.size)) * step
+    hi = base_hi + rng.integers(0, 3, (acc.n, step.size)) * step
+    cor = acc.subjects.cor
+    fast, q = solver(cor, acc.present, lo, hi)
+    slow, _ = solver._by_groups(cor, acc.present, lo, hi)
+    np.testing.assert_allclose(fast, slow, atol=1e-12)
+    o = solver.origins(q)                         # the setting found achieves the value
+    d = np.where(acc.present, np.linalg.norm(o - cor, axis=2), -np.inf).max(axis=1)
+    np.testing.assert_allclose(d, fast, atol=1e-12)
+    assert np.all(q >= lo - 1e-12) and np.all(q <= hi + 1e-12)

@@ -48,12 +48,13 @@ class NotchGrid:
         self.own = [np.flatnonzero(moves[s] & ~moves[1 - s]) for s in range(2)]
         self.step = kcf.step
 
-    def solve(self, idx: IntArray, lo: FloatArray, hi: FloatArray
-              ) -> tuple[FloatArray, FloatArray, BoolArray]:
+    def solve(self, idx: IntArray, lo: FloatArray, hi: FloatArray,
+              bound: FloatArray | None = None) -> tuple[FloatArray, FloatArray, BoolArray]:
         """Misalignment (m',), best notch (m', n) and solved flags (m',) of subjects ``idx``.
 
-        ``lo``/``hi`` are (m', n) bounds on the notch grid. Rows not solved (window too large
-        or undetermined) hold NaN.
+        ``lo``/``hi`` are (m', n) bounds on the notch grid. ``bound`` (m',), m: only notches
+        better than this matter (a best already found elsewhere); a subject with none gets
+        ``inf``. Rows not solved (window too large or undetermined) hold NaN.
         """
         m = idx.size
         n = self.kcf.n_axes
@@ -61,17 +62,20 @@ class NotchGrid:
         top = np.rint((hi - lo) / step)                           # last notch index per axis
         centre = lo + np.clip(np.rint((0.5 * (lo + hi) - lo) / step), 0, top) * step
         pres = self.present[idx]
-        k_lo, k_hi, ok = self._windows(idx, pres, lo, hi, top)
+        k_lo, k_hi, ok, hopeless = self._windows(idx, pres, lo, hi, top, bound)
         sizes = self._work(k_lo, k_hi, pres)
-        ok &= sizes <= MAX_WINDOW
+        ok &= (sizes <= MAX_WINDOW) | hopeless
         mis = np.full(m, np.nan)
         q = np.full((m, n), np.nan)
-        rows = np.flatnonzero(ok)
+        mis[ok & hopeless] = np.inf
+        rows = np.flatnonzero(ok & ~hopeless)
         # batch subjects of similar window size together; bound each batch's memory
         rows = rows[np.argsort(sizes[rows], kind="stable")]
         start = 0
         while start < rows.size:
-            per = max(1, int(CHUNK_ELEMENTS // max(1, sizes[rows[start:]].max(initial=1))))
+            ahead = sizes[rows[start:]]
+            fits = np.arange(1, ahead.size + 1) * ahead <= CHUNK_ELEMENTS   # ascending sizes
+            per = max(1, int(np.argmin(fits)) if not fits.all() else ahead.size)
             batch = rows[start:start + per]
             start += per
             mis[batch], q[batch] = self._search(idx[batch], pres[batch], lo[batch], step,
@@ -80,12 +84,15 @@ class NotchGrid:
 
     # ------------------------------------------------------------------ window
     def _windows(self, idx: IntArray, pres: BoolArray, lo: FloatArray, hi: FloatArray,
-                 top: FloatArray) -> tuple[FloatArray, FloatArray, BoolArray]:
-        """Notch index bounds (m', n) that hold each subject's optimum; determined flags."""
+                 top: FloatArray, bound: FloatArray | None
+                 ) -> tuple[FloatArray, FloatArray, BoolArray, BoolArray]:
+        """Notch index bounds (m', n) that hold each subject's optimum; determined flags;
+        subjects no notch of which can beat ``bound``."""
         mid = np.clip(np.rint((0.5 * (hi - lo)) / self.step), 0, top)  # unused: the centre
         k_lo, k_hi = mid.copy(), mid.copy()
         ok = np.ones(idx.size, dtype=bool)
-        for pattern in {(bool(a), bool(b)) for a, b in pres}:
+        hopeless = np.zeros(idx.size, dtype=bool)
+        for pattern in {(bool(a), bool(b)) for a, b in np.unique(pres, axis=0)}:
             rows = np.flatnonzero((pres[:, 0] == pattern[0]) & (pres[:, 1] == pattern[1]))
             sides = [s for s in range(2) if pattern[s]]
             used = np.union1d(self.shared, np.concatenate([self.own[s] for s in sides]))
@@ -106,6 +113,11 @@ class NotchGrid:
             upper = np.max([np.linalg.norm(near @ self.kcf.jacobian[s][:, used].T
                                            - self.target[idx[rows], s], axis=1)
                             for s in sides], axis=0)
+            if bound is not None:                # only notches better than the bound matter
+                tighter = bound[rows] < upper
+                upper = np.where(tighter, bound[rows], upper)
+                # even the least-squares setting is worse than the bound: nothing to search
+                hopeless[rows] = tighter & (len(sides) * upper ** 2 < r0sq)
             room = np.maximum(len(sides) * upper ** 2 - r0sq, 0.0)
             half = (np.sqrt(room[:, None] * np.clip(np.diag(inv), 0.0, None)[None])
                     * (1 + _SLACK) + _SLACK)
@@ -113,7 +125,7 @@ class NotchGrid:
             b = np.clip(np.floor((q0 + half - lo_u) / step + _SLACK), 0, top_u)
             k_lo[np.ix_(rows, used)] = a
             k_hi[np.ix_(rows, used)] = np.maximum(a, b)
-        return k_lo, k_hi, ok
+        return k_lo, k_hi, ok, hopeless
 
     def _work(self, k_lo: FloatArray, k_hi: FloatArray, pres: BoolArray) -> FloatArray:
         """Distance evaluations per subject: |T| (sum over listed sides of |G_s|)."""

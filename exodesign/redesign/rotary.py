@@ -9,7 +9,9 @@ the shared axis. Accommodation on a rotary device is therefore always on the not
 axis must be stepped), and "unlimited" ranges mean within :data:`ROTARY_REACH_M` /
 :data:`ROTARY_REACH_RAD` of each bound (the enumeration has to stay finite).
 
-People are solved in groups of equal bounds and equal listed sides.
+People are first solved all at once by :mod:`~exodesign.redesign.rotary_grid` (every
+combination of rotary notches, each with its exact slider map, the sliders by the vectorised
+notch search); what it leaves open is solved in groups of equal bounds and listed sides.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from exodesign.adjust.objective import Objective
 from exodesign.adjust.targets import SideTargets
 from exodesign.device import SIDES, Device
 from exodesign.exceptions import DeviceError
+from exodesign.redesign.rotary_grid import RotaryGrid
 from exodesign.typing import BoolArray, FloatArray
 
 ROTARY_REACH_M = 0.05
@@ -41,6 +44,7 @@ class RotarySolver:
             raise DeviceError(f"{device.path}: accommodation on a device with rotary axes needs "
                               f"every axis stepped; {', '.join(loose)} is continuous")
         self.device = device
+        self._grid = RotaryGrid(device)
         self.reach = np.array([ROTARY_REACH_RAD if a.kind == "revolute" else ROTARY_REACH_M
                                for a in device.axes])
 
@@ -50,6 +54,17 @@ class RotarySolver:
 
         ``lo``/``hi`` are (m', n) bounds on the device's notch grid.
         """
+        m, n = cor.shape[0], len(self.device.axes)
+        mis, q, done = self._grid.solve(cor, present, np.ascontiguousarray(lo),
+                                        np.ascontiguousarray(hi))
+        rest = np.flatnonzero(~done)
+        if rest.size:                       # what the grid left open: adjust's search
+            mis[rest], q[rest] = self._by_groups(cor[rest], present[rest], lo[rest], hi[rest])
+        return mis, q
+
+    def _by_groups(self, cor: FloatArray, present: BoolArray, lo: FloatArray, hi: FloatArray
+                   ) -> tuple[FloatArray, FloatArray]:
+        """Adjust's exact notch search per group of people with equal bounds and sides."""
         m, n = cor.shape[0], len(self.device.axes)
         mis = np.zeros(m)
         q = np.zeros((m, n))

@@ -1,0 +1,97 @@
+"""Exact, vectorised accommodation for a device with rotary axes: a grid over the rotary notches.
+
+With the rotary axes held at one combination of notches, the KCF origins are exactly affine in
+the sliders (they are prismatic), so each combination's slider map is precomputed once by
+Pinocchio (:func:`~exodesign.device.kinematics.linearise`) and the sliders are searched
+exactly by :class:`~exodesign.redesign.notch_grid.NotchGrid` for every person at once. Each
+person's answer is the best over the rotary combinations within their bounds: an exhaustive,
+exact search (no linearisation in the rotary angles), vectorised over people instead of one
+enumeration per group of people with equal bounds.
+
+People the slider search leaves open (window too large) and grids of more than
+:data:`MAX_ROTARY_COMBINATIONS` rotary combinations are left to the caller (``solved`` false).
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from exodesign.device import SIDES, Device
+from exodesign.device.affine import AffineKcf
+from exodesign.device.kinematics import linearise
+from exodesign.redesign.notch_grid import NotchGrid
+from exodesign.typing import BoolArray, FloatArray
+
+MAX_ROTARY_COMBINATIONS = 5_000
+"""Most combinations of rotary notches searched (one slider search each)."""
+_TOL = 1e-9
+
+
+class RotaryGrid:
+    """Best worse-shoulder misalignment over the notches of a device with rotary axes."""
+
+    def __init__(self, device: Device) -> None:
+        self.device = device
+        self.rot = np.array([j for j, a in enumerate(device.axes) if a.kind == "revolute"])
+        self.sl = np.array([j for j, a in enumerate(device.axes) if a.kind != "revolute"])
+        self.step = np.array([a.step for a in device.axes])
+        self.slider_axes = tuple(device.axes[j] for j in self.sl)
+
+    def _slider_map(self, q_ref: FloatArray) -> AffineKcf:
+        """The exact affine map of the sliders with the rotary axes at ``q_ref``'s values."""
+        lin = linearise(self.device, q_ref)
+        jac = np.stack([lin.jacobian[s][:, self.sl] if self.device.has_side(s)
+                        else np.zeros((3, self.sl.size)) for s in SIDES])
+        o0 = np.stack([lin.origin[s] - lin.jacobian[s][:, self.sl] @ q_ref[self.sl]
+                       if self.device.has_side(s) else np.zeros(3) for s in SIDES])
+        return AffineKcf(axes=self.slider_axes, origin0=o0, jacobian=jac, separable=None)
+
+    def solve(self, cor: FloatArray, present: BoolArray, lo: FloatArray, hi: FloatArray
+              ) -> tuple[FloatArray, FloatArray, BoolArray]:
+        """Misalignment (m',), best setting (m', n) and solved flags for torso CORs (m', 2, 3).
+
+        ``lo``/``hi`` are (m', n) bounds on the device's notch grid.
+        """
+        m = cor.shape[0]
+        mis = np.full(m, np.inf)
+        q = np.tile(self.device.setting_vector(), (m, 1))
+        ok = np.ones(m, dtype=bool)
+        values = []
+        for j in self.rot:
+            k_max = int(round((hi[:, j].max() - lo[:, j].min()) / self.step[j]))
+            values.append(lo[:, j].min() + self.step[j] * np.arange(k_max + 1))
+        if int(np.prod([v.size for v in values])) > MAX_ROTARY_COMBINATIONS:
+            return mis, q, np.zeros(m, dtype=bool)
+        if self.sl.size == 0:
+            return mis, q, np.zeros(m, dtype=bool)
+        # The centred rotary notch first: its answers bound the rest, whose searches then
+        # shrink to what could beat them (or vanish).
+        combos = sorted(itertools.product(*values), key=lambda c: float(np.sum(
+            ((np.asarray(c) - 0.5 * (lo[:, self.rot].mean(axis=0) + hi[:, self.rot].mean(axis=0)))
+             / self.step[self.rot]) ** 2)))
+        for combo in combos:
+            r = np.asarray(combo, dtype=float)
+            inside = np.all((lo[:, self.rot] <= r + _TOL) & (hi[:, self.rot] >= r - _TOL),
+                            axis=1)
+            rows = np.flatnonzero(inside)
+            if rows.size == 0:
+                continue
+            q_ref = self.device.setting_vector()
+            q_ref[self.rot] = r
+            kcf = self._slider_map(q_ref)
+            target = np.where(present[rows, :, None],
+                              np.nan_to_num(cor[rows]) - kcf.origin0, 0.0)
+            grid = NotchGrid(kcf, target, present[rows])
+            m_r, q_r, ok_r = grid.solve(np.arange(rows.size),
+                                        np.ascontiguousarray(lo[rows][:, self.sl]),
+                                        np.ascontiguousarray(hi[rows][:, self.sl]),
+                                        bound=mis[rows])
+            ok[rows[~ok_r]] = False
+            better = ok_r & (m_r < mis[rows])
+            sel = rows[better]
+            mis[sel] = m_r[better]
+            q[np.ix_(sel, self.sl)] = q_r[better]
+            q[np.ix_(sel, self.rot)] = r
+        return mis, q, ok & np.isfinite(mis)
