@@ -86,8 +86,10 @@ class NotchGrid:
     def _windows(self, idx: IntArray, pres: BoolArray, lo: FloatArray, hi: FloatArray,
                  top: FloatArray, bound: FloatArray | None
                  ) -> tuple[FloatArray, FloatArray, BoolArray, BoolArray]:
-        """Notch index bounds (m', n) that hold each subject's optimum; determined flags;
-        subjects no notch of which can beat ``bound``."""
+        """Per subject: notch index bounds (m', n) holding the optimum, and two flags.
+
+        The flags: the window is determined; no notch can beat ``bound`` (hopeless).
+        """
         mid = np.clip(np.rint((0.5 * (hi - lo)) / self.step), 0, top)  # unused: the centre
         k_lo, k_hi = mid.copy(), mid.copy()
         ok = np.ones(idx.size, dtype=bool)

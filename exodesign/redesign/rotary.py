@@ -54,7 +54,6 @@ class RotarySolver:
 
         ``lo``/``hi`` are (m', n) bounds on the device's notch grid.
         """
-        m, n = cor.shape[0], len(self.device.axes)
         mis, q, done = self._grid.solve(cor, present, np.ascontiguousarray(lo),
                                         np.ascontiguousarray(hi))
         rest = np.flatnonzero(~done)

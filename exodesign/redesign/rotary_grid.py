@@ -60,7 +60,7 @@ class RotaryGrid:
         ok = np.ones(m, dtype=bool)
         values = []
         for j in self.rot:
-            k_max = int(round((hi[:, j].max() - lo[:, j].min()) / self.step[j]))
+            k_max = int(np.rint((hi[:, j].max() - lo[:, j].min()) / self.step[j]))
             values.append(lo[:, j].min() + self.step[j] * np.arange(k_max + 1))
         if int(np.prod([v.size for v in values])) > MAX_ROTARY_COMBINATIONS:
             return mis, q, np.zeros(m, dtype=bool)
