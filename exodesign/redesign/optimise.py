@@ -34,7 +34,7 @@ from exodesign.redesign.accommodation import TIE, Accommodator, fraction
 from exodesign.redesign.milp import build_lattice_problem, solve_lattice_problem
 from exodesign.redesign.ranges import Ranges, snap
 from exodesign.redesign.stops import REACH, mirrored_bounds, reach_of, unbounded
-from exodesign.typing import FloatArray, IntArray
+from exodesign.typing import BoolArray, FloatArray, IntArray
 
 Progress = Callable[[float, str], None]
 
@@ -409,32 +409,47 @@ def _greedy_notches(acc: Accommodator, base: Ranges, target: float, w: FloatArra
     def make(kk: FloatArray) -> Ranges:
         return _with_ext(base, kk * step_g, groups)
 
-    cur = acc.fraction(make(k))
+    # Whole notches added keep every old notch, so growing never loses anyone and shrinking
+    # never gains anyone: each step evaluates only the people whose answer can change.
+    total = float(acc.weight.sum())
+
+    def fitted(kk: FloatArray, rows: IntArray) -> BoolArray:
+        r = make(kk)
+        return acc.accommodated(r.lower, r.upper, rows)
+
+    fit = acc.evaluate(make(k)).accommodated
+    cur = float(acc.weight[fit].sum()) / total
     while cur < target - TIE:
         open_g = np.flatnonzero(k < top)
         if open_g.size == 0:
             raise PopulationError(f"target {target:g} cannot be reached within the reach")
+        out = np.flatnonzero(~fit)
         gains = []
         for g in open_g:
             kk = k.copy()
             kk[g] += 1
-            gains.append(((acc.fraction(make(kk)) - cur) / cost_g[g], -g))
+            gain = float(acc.weight[out[fitted(kk, out)]].sum()) / total
+            gains.append((gain / cost_g[g], -g))
         gain, g_best = max(gains)
         if gain > 0:
             k[-g_best] += 1
         else:
             k[open_g] += 1
-        cur = acc.fraction(make(k))
+        fit[out] = fitted(k, out)
+        cur = float(acc.weight[fit].sum()) / total
     while True:
         options = []
+        inside = np.flatnonzero(fit)
         for g in np.flatnonzero(k > 0):
             kk = k.copy()
             kk[g] -= 1
-            if acc.fraction(make(kk)) >= target - TIE:
+            keep = float(acc.weight[inside[fitted(kk, inside)]].sum()) / total
+            if keep >= target - TIE:
                 options.append((cost_g[g], -g))
         if not options:
             break
         k[-max(options)[1]] -= 1
+        fit[inside] = fitted(k, inside)
     return make(k)
 
 
