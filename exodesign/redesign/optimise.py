@@ -32,9 +32,10 @@ from exodesign.exceptions import DeviceError, PopulationError, UnreachableTarget
 from exodesign.redesign import cover as cover_mod
 from exodesign.redesign.accommodation import TIE, Accommodator, fraction
 from exodesign.redesign.milp import build_lattice_problem, solve_lattice_problem
+from exodesign.redesign.notches import greedy_notches, group_ext, notch_repair, with_ext
 from exodesign.redesign.ranges import Ranges, snap
 from exodesign.redesign.stops import REACH, mirrored_bounds, reach_of, unbounded
-from exodesign.typing import BoolArray, FloatArray, IntArray
+from exodesign.typing import FloatArray, IntArray
 
 Progress = Callable[[float, str], None]
 
@@ -233,12 +234,12 @@ def optimise_ranges(acc: Accommodator, target: float = 0.95, *, base: Ranges | N
         # No affine model to propose ranges from: grow whole notches greedily from the base
         # (exact accommodation at every step), then prune.
         note(0.3, "greedy notches")
-        ranges = _greedy_notches(acc, base, target, w, groups, reach_of(acc, max_extension))
+        ranges = greedy_notches(acc, base, target, w, groups, reach_of(acc, max_extension))
         note(1.0, "done")
         return _design(acc, base, ranges, target, w, "greedy notches", False, 0.0, frac0)
     ranges = _peel(acc, base, cand, need, w, groups, max_extension, note)
     if np.any(acc.kcf.step > 0):
-        ranges = _notch_repair(acc, base, ranges, target, w, groups)
+        ranges = notch_repair(acc, base, ranges, target, w, groups)
     else:
         ranges = _shrink(acc, base, ranges, target, w, groups)
     note(1.0, "done")
@@ -289,7 +290,7 @@ def cover_all(acc: Accommodator, subjects: npt.ArrayLike, *, base: Ranges | None
     cost = ranges.added_travel(base, w)
     exact = not np.any(acc.kcf.step > 0)
     if not exact:
-        ranges = _notch_repair(acc, base, ranges, target, w, groups, rows=cand)
+        ranges = notch_repair(acc, base, ranges, target, w, groups, rows=cand)
     return _design(acc, base, ranges, target, w, "socp", exact, cost if exact else 0.0,
                    base_acc.fraction)
 
@@ -341,18 +342,6 @@ def _peel(acc: Accommodator, base: Ranges, cand: IntArray, need: float, w: Float
     return best
 
 
-def _group_ext(acc: Accommodator, base: Ranges, ranges: Ranges, groups: IntArray
-               ) -> FloatArray:
-    down, up = ranges.added(base)
-    ext = np.stack([down, up], axis=1).reshape(-1)
-    return np.array([ext[groups == g].max() for g in range(int(groups.max()) + 1)])
-
-
-def _with_ext(base: Ranges, ext_g: FloatArray, groups: IntArray) -> Ranges:
-    ext = np.maximum(ext_g[groups], 0.0)
-    return base.extended(ext[0::2], ext[1::2])
-
-
 def _ok(acc: Accommodator, r: Ranges, target: float, rows: IntArray | None) -> bool:
     if rows is None:
         return acc.fraction(r) >= target - TIE
@@ -362,7 +351,7 @@ def _ok(acc: Accommodator, r: Ranges, target: float, rows: IntArray | None) -> b
 def _shrink(acc: Accommodator, base: Ranges, ranges: Ranges, target: float, w: FloatArray,
             groups: IntArray) -> Ranges:
     """Shrink each bound group as far as the target allows (bisection, exact test)."""
-    ext = _group_ext(acc, base, ranges, groups)
+    ext = group_ext(acc, base, ranges, groups)
     for _ in range(4):
         moved = False
         for g in np.argsort(-ext):
@@ -371,13 +360,13 @@ def _shrink(acc: Accommodator, base: Ranges, ranges: Ranges, target: float, w: F
             lo, hi = 0.0, float(ext[g])
             trial = ext.copy()
             trial[g] = 0.0
-            if _ok(acc, _with_ext(base, trial, groups), target, None):
+            if _ok(acc, with_ext(base, trial, groups), target, None):
                 ext, moved = trial, True
                 continue
             for _ in range(40):
                 mid = 0.5 * (lo + hi)
                 trial[g] = mid
-                if _ok(acc, _with_ext(base, trial, groups), target, None):
+                if _ok(acc, with_ext(base, trial, groups), target, None):
                     hi = mid
                 else:
                     lo = mid
@@ -385,111 +374,4 @@ def _shrink(acc: Accommodator, base: Ranges, ranges: Ranges, target: float, w: F
                 ext[g], moved = hi, True
         if not moved:
             break
-    return _with_ext(base, ext, groups)
-
-
-def _greedy_notches(acc: Accommodator, base: Ranges, target: float, w: FloatArray,
-                    groups: IntArray, reach: FloatArray) -> Ranges:
-    """Add the notch with the best accommodation gain per cost until the target holds.
-
-    When no single notch gains, every group that can still grow (within ``reach``) gets one
-    (the target is known to be reachable there); then notches are pruned one by one while the
-    target holds. Exact accommodation at every step; not proven least-travel.
-    """
-    step_d = np.repeat(acc.kcf.step, 2)
-    n_g = int(groups.max()) + 1
-    step_g = np.array([step_d[groups == g].max() for g in range(n_g)])
-    cost_g = np.array([float(np.sum(np.repeat(w, 2)[groups == g] * step_d[groups == g]))
-                       for g in range(n_g)])
-    reach_d = np.repeat(reach, 2)
-    top = np.array([np.floor(reach_d[groups == g].min() / step_g[g] + 1e-9)
-                    for g in range(n_g)])
-    k = np.zeros(n_g)
-
-    def make(kk: FloatArray) -> Ranges:
-        return _with_ext(base, kk * step_g, groups)
-
-    # Whole notches added keep every old notch, so growing never loses anyone and shrinking
-    # never gains anyone: each step evaluates only the people whose answer can change.
-    total = float(acc.weight.sum())
-
-    def fitted(kk: FloatArray, rows: IntArray) -> BoolArray:
-        r = make(kk)
-        return acc.accommodated(r.lower, r.upper, rows)
-
-    fit = acc.evaluate(make(k)).accommodated
-    cur = float(acc.weight[fit].sum()) / total
-    while cur < target - TIE:
-        open_g = np.flatnonzero(k < top)
-        if open_g.size == 0:
-            raise PopulationError(f"target {target:g} cannot be reached within the reach")
-        out = np.flatnonzero(~fit)
-        gains = []
-        for g in open_g:
-            kk = k.copy()
-            kk[g] += 1
-            gain = float(acc.weight[out[fitted(kk, out)]].sum()) / total
-            gains.append((gain / cost_g[g], -g))
-        gain, g_best = max(gains)
-        if gain > 0:
-            k[-g_best] += 1
-        else:
-            k[open_g] += 1
-        fit[out] = fitted(k, out)
-        cur = float(acc.weight[fit].sum()) / total
-    while True:
-        options = []
-        inside = np.flatnonzero(fit)
-        for g in np.flatnonzero(k > 0):
-            kk = k.copy()
-            kk[g] -= 1
-            keep = float(acc.weight[inside[fitted(kk, inside)]].sum()) / total
-            if keep >= target - TIE:
-                options.append((cost_g[g], -g))
-        if not options:
-            break
-        k[-max(options)[1]] -= 1
-        fit[inside] = fitted(k, inside)
-    return make(k)
-
-
-def _notch_repair(acc: Accommodator, base: Ranges, ranges: Ranges, target: float,
-                  w: FloatArray, groups: IntArray, rows: IntArray | None = None) -> Ranges:
-    """Round out to notches, add notches until the target holds, then prune notch by notch."""
-    step_d = np.repeat(acc.kcf.step, 2)
-    step_g = np.array([step_d[groups == g].max() for g in range(int(groups.max()) + 1)])
-    cost_g = np.array([float(np.sum(np.repeat(w, 2)[groups == g] * step_d[groups == g]))
-                       for g in range(step_g.size)])
-    ext = _group_ext(acc, base, ranges, groups)
-    k = np.where(step_g > 0, np.ceil(ext / np.where(step_g > 0, step_g, 1) - 1e-9), 0)
-
-    def make(kk: FloatArray) -> Ranges:
-        return _with_ext(base, np.where(step_g > 0, kk * step_g, ext), groups)
-
-    def score(r: Ranges) -> float:
-        if rows is None:
-            return acc.fraction(r)
-        return float(acc.accommodated(r.lower, r.upper, rows).mean())
-
-    goal = target if rows is None else 1.0
-    for _ in range(1000):
-        cur = score(make(k))
-        if cur >= goal - TIE:
-            break
-        gains = []
-        for g in np.flatnonzero(step_g > 0):
-            kk = k.copy()
-            kk[g] += 1
-            gains.append(((score(make(kk)) - cur) / cost_g[g], g))
-        k[max(gains)[1]] += 1
-    while True:
-        options = []
-        for g in np.flatnonzero((step_g > 0) & (k > 0)):
-            kk = k.copy()
-            kk[g] -= 1
-            if score(make(kk)) >= goal - TIE:
-                options.append((cost_g[g], g))
-        if not options:
-            break
-        k[max(options)[1]] -= 1
-    return make(k)
+    return with_ext(base, ext, groups)
