@@ -291,7 +291,7 @@ def _run(args: argparse.Namespace, device: Any, outputs: Outputs,
         from exodesign.redesign.export import export_device
 
         files = export_device(device, study.design.ranges, staged["export"], args.export_name,
-                              note=f"Recommended for {args.target:g} accommodation at "
+                              note=f"Recommended for {study.design.target:.4g} accommodation at "
                                    f"{args.tolerance_mm:g} mm of {pop.source}.")
         summary["export"] = {"urdf": str(args.export / files.urdf.name),
                              "spec": str(args.export / files.spec.name)}
@@ -306,13 +306,28 @@ def _run(args: argparse.Namespace, device: Any, outputs: Outputs,
     return 0
 
 
+SHOW_CI_BELOW = 1000
+"""Populations with fewer (effective) subjects show each fraction's 95 % interval in the text."""
+
+
+def _ci(s: dict[str, Any], key: str, sep: str = "; ") -> str:
+    """``; 95 % CI 71.2-84.0 %`` for a small population, else ``''``."""
+    if s["confidence"]["n_effective"] >= SHOW_CI_BELOW or f"{key}_ci95" not in s:
+        return ""
+    lo, hi = s[f"{key}_ci95"]
+    text = f"95 % CI {lo * 100:.1f}-{hi * 100:.1f} %"
+    return f"{sep}{text}" if sep == "; " else f" ({text})"
+
+
 def _shares(s: dict[str, Any], suffix: str) -> str:
     """``95.1 % with the full plan (device off where needed), 23.8 % on-body; 71.3 % ...``."""
     full = s[f"accommodated_fraction{suffix}"] * 100
     body = s[f"accommodated_fraction_on_body{suffix}"] * 100
     doff = s[f"needs_doffing_fraction{suffix}"] * 100
-    return (f"{full:.1f} % with the full plan (the device taken off where needed), "
-            f"{body:.1f} % with the on-body plan alone; {doff:.1f} % need the device taken off")
+    return (f"{full:.1f} %{_ci(s, f'accommodated_fraction{suffix}', ' ')} with the full plan "
+            f"(the device taken off where needed), {body:.1f} %"
+            f"{_ci(s, f'accommodated_fraction_on_body{suffix}', ' ')} with the on-body plan "
+            f"alone; {doff:.1f} % need the device taken off")
 
 
 def _after(a: dict[str, Any], b: dict[str, Any]) -> str:
@@ -377,10 +392,14 @@ def _text(s: dict[str, Any]) -> str:
                 lines.append(f"  {axis:<14} {bound:<5} stops {st['n_stopped']:>5} by median "
                              f"{st['beyond_median_mm']:.1f} mm (max {st['beyond_max_mm']:.1f});"
                              f" {st['group']} alone frees {st['n_freed_with_group']}")
-    lines.append(f"redesign for {s['target'] * 100:g} % ({s['redesign']['method']}"
+    if not s["target_reached"]:
+        lines.append(f"target {s['target'] * 100:g} % cannot be reached: any ranges accommodate "
+                     f"at most {s['best_reachable_fraction'] * 100:.1f} %")
+    lines.append(f"redesign for {s['redesign_target'] * 100:.4g} % ({s['redesign']['method']}"
                  f"{', proven least travel' if s['redesign']['optimal'] else ''}): adds "
                  f"{s['added_travel_mm']:g} mm, accommodates "
-                 f"{s['accommodated_fraction_redesign'] * 100:.1f} %")
+                 f"{s['accommodated_fraction_redesign'] * 100:.1f} %"
+                 f"{_ci(s, 'accommodated_fraction_redesign', ' ')}")
     for axis, (lo, hi) in s["ranges_mm"].items():
         old = s["current_ranges_mm"][axis]
         add = s["added_mm"][axis]

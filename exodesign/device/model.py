@@ -14,7 +14,7 @@ import numpy.typing as npt
 from exodesign._resources import urdf_dir
 from exodesign.device.cache import DerivedGeometry, read_cache
 from exodesign.device.chain import ArmChain
-from exodesign.device.inverse import chain_readings
+from exodesign.device.inverse import invert_chain
 from exodesign.device.spec import SIDES, AdjustmentAxis, ArmSpec, DeviceSpec, Side, read_spec
 from exodesign.device.urdf import JointInfo, captured_stderr_fd, one_dof_axis, urdf_joints
 from exodesign.exceptions import DeviceError
@@ -28,6 +28,18 @@ Setting = Mapping[str, float]
 
 DEFAULT_DEVICE = "lucy_like.toml"
 _BOUND_TOL = 1e-9
+
+
+class PerSide(dict[Side, Any]):
+    """Per-arm values of a device; asking for an arm it does not have is a named error."""
+
+    def __init__(self, device_path: Path, items: Mapping[Side, Any]) -> None:
+        super().__init__(items)
+        self._device_path = device_path
+
+    def __missing__(self, side: str) -> Any:
+        have = " and ".join(self) + (" only" if len(self) == 1 else "")
+        raise DeviceError(f"{self._device_path}: the device has no {side} arm (it has {have})")
 
 
 class Device:
@@ -68,7 +80,9 @@ class Device:
         self._chains: dict[Side, ArmChain] = {}
         self._reading_limits: dict[Side, dict[str, tuple[float, float]]] = {}
         self._kcf_frame_id: dict[Side, int] = {}
-        for side in SIDES:
+        self.sides: tuple[Side, ...] = spec.sides
+        """The arms the device has (``SIDES`` order): both, or one for a one-arm device."""
+        for side in self.sides:
             self._check_arm(side, joints_doc)
         self._check_scopes()
 
@@ -185,6 +199,10 @@ class Device:
                 raise DeviceError(f"{self.path}: {where}: joint {joint!r} has no <limit lower=… "
                                   f"upper=…> in the URDF; the limits are the adjustment range")
             step_key = "step_mm" if kind == "prismatic" else "step_deg"
+            wrong_key = "step_deg" if kind == "prismatic" else "step_mm"
+            if wrong_key in raw:
+                raise DeviceError(f"{self.path}: {where}: joint {joint!r} is {kind}, so its "
+                                  f"scale step is {step_key}, not {wrong_key}")
             step_disp = raw.get(step_key, 0.0)
             if not isinstance(step_disp, int | float) or isinstance(step_disp, bool):
                 raise DeviceError(f"{self.path}: {where}: {step_key} must be a number")
@@ -262,7 +280,7 @@ class Device:
     def _check_scopes(self) -> None:
         """Each axis must drive the KCFs its scope says; every joint before a KCF is an axis."""
         upstream: dict[Side, set[int]] = {}
-        for side in SIDES:
+        for side in self.sides:
             j = self.model.frames[self._kcf_frame_id[side]].parentJoint
             chain = set()
             while j > 0:
@@ -270,7 +288,7 @@ class Device:
                 j = self.model.parents[j]
             upstream[side] = chain
         axis_joints = {self.model.getJointId(a.joint) for a in self.axes}
-        for side in SIDES:
+        for side in self.sides:
             loose = upstream[side] - axis_joints
             if loose:
                 names = sorted(self.model.names[j] for j in loose)
@@ -278,8 +296,11 @@ class Device:
                                   f"are not adjustment axes in the spec")
         for a in self.axes:
             jid = self.model.getJointId(a.joint)
-            moves = {s for s in SIDES if jid in upstream[s]}
-            want = set(SIDES) if a.scope == "shared" else {a.scope}
+            moves = {s for s in self.sides if jid in upstream[s]}
+            want = set(self.sides) if a.scope == "shared" else {a.scope}
+            if a.scope not in ("shared", *self.sides):
+                raise DeviceError(f"{self.path}: axis {a.name!r} has scope {a.scope!r} but the "
+                                  f"device has no {a.scope} arm (it has {self._sides_text()})")
             if moves != want:
                 raise DeviceError(
                     f"{self.path}: axis {a.name!r} has scope {a.scope!r} but its joint "
@@ -364,11 +385,13 @@ class Device:
 
         q = self.configuration(setting)
         pin.framesForwardKinematics(self.model, self.data, q)
-        return {s: pin.SE3(self.data.oMf[self._kcf_frame_id[s]]) for s in SIDES}
+        return PerSide(self.path, {s: pin.SE3(self.data.oMf[self._kcf_frame_id[s]])
+                                   for s in self.sides})
 
     def kcf_origin(self, setting: Setting | None = None) -> dict[Side, FloatArray]:
         """Origin of each arm's KCF in the torso frame at a setting, m."""
-        return {s: pose.translation.copy() for s, pose in self.kcf_pose(setting).items()}
+        return PerSide(self.path, {s: pose.translation.copy()
+                                   for s, pose in self.kcf_pose(setting).items()})
 
     def kcf_jacobian(self, setting: Setting | None = None) -> dict[Side, FloatArray]:
         """Jacobian (3, n_axes) of each KCF origin (torso frame, m) w.r.t. the setting vector."""
@@ -379,7 +402,8 @@ class Device:
         import pinocchio as pin
 
         pin.framesForwardKinematics(self.model, self.data, self._configuration_at(q_axes))
-        return {s: np.array(self.data.oMf[self._kcf_frame_id[s]].translation) for s in SIDES}
+        return PerSide(self.path, {s: np.array(self.data.oMf[self._kcf_frame_id[s]].translation)
+                                   for s in self.sides})
 
     def kcf_linearisation_at(self, q_axes: npt.ArrayLike
                              ) -> tuple[dict[Side, FloatArray], dict[Side, FloatArray]]:
@@ -394,13 +418,13 @@ class Device:
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
         origin, jac = {}, {}
-        for s in SIDES:
+        for s in self.sides:
             fid = self._kcf_frame_id[s]
             origin[s] = np.array(self.data.oMf[fid].translation)
             J = pin.getFrameJacobian(self.model, self.data, fid,
                                      pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
             jac[s] = np.asarray(J[:3, self._axis_v]).copy()
-        return origin, jac
+        return PerSide(self.path, origin), PerSide(self.path, jac)
 
     @property
     def is_affine(self) -> bool:
@@ -410,17 +434,36 @@ class Device:
     # ------------------------------------------------------------------ measurement chain
     def reading_limits(self, side: Side) -> dict[str, tuple[float, float]]:
         """Joint limits of the measurement joints (``phi``, ``theta`` rad; ``slide`` m)."""
-        return dict(self._reading_limits[self._side(side)])
+        return dict(self._reading_limits[self.require_side(side)])
 
     def chain(self, side: Side) -> ArmChain:
         """The vectorised measurement chain of one arm."""
-        return self._chains[self._side(side)]
+        return self._chains[self.require_side(side)]
 
-    @staticmethod
-    def _side(side: str) -> Side:
+    @property
+    def is_bilateral(self) -> bool:
+        """Whether the device has both arms."""
+        return len(self.sides) == 2
+
+    def _sides_text(self) -> str:
+        return " and ".join(self.sides) + (" only" if len(self.sides) == 1 else "")
+
+    def require_side(self, side: str) -> Side:
+        """``side`` when the device has that arm.
+
+        Raises:
+            DeviceError: not right or left, or an arm the device does not have.
+        """
         if side not in SIDES:
             raise DeviceError(f"side must be 'right' or 'left', got {side!r}")
+        if side not in self.sides:
+            raise DeviceError(f"{self.path}: the device has no {side} arm (it has "
+                              f"{self._sides_text()})")
         return side
+
+    def has_side(self, side: str) -> bool:
+        """Whether the device has the arm ``side``."""
+        return side in self.sides
 
     def _slide(self, d_l: npt.ArrayLike, l_init: float | None) -> FloatArray:
         d = np.asarray(d_l, dtype=float).reshape(-1)
@@ -448,23 +491,44 @@ class Device:
         d = np.broadcast_to(self._slide(d_l, l_init), ph.shape)
         return self.chain(side).points_and_jacobian(ph, th, d)
 
-    def readings(self, side: Side, points: npt.ArrayLike, l_init: float | None = None
-                 ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def readings(self, side: Side, points: npt.ArrayLike, l_init: float | None = None, *,
+                 within_limits: bool = True) -> tuple[FloatArray, FloatArray, FloatArray]:
         """The readings ``(phi, theta, d_l)`` (rad, rad, m) at which the interface is at ``points``.
 
         Closed form for the geometry of docs/frames.md (axes intersecting at the KCF origin,
         interface on the link axis); Newton steps on the chain's Jacobian refine it for other
-        geometry (:func:`exodesign.device.inverse.chain_readings`).
-        Of the two readings that reach a point, the one with ``|phi| <= 90 deg`` is returned
-        unless only the other one lies within the joint limits (the arm raised over the top).
+        geometry (:mod:`~exodesign.device.inverse`). The angles returned lie within the joint
+        limits (whole turns removed); of two branches within them, the one with the smaller
+        ``|phi|`` (for the geometry of docs/frames.md: ``|phi| <= 90 deg``, unless only the arm
+        raised over the top is within the limits). The slide reading is not checked against
+        its limits.
+
+        Args:
+            side: the arm.
+            points: contact points (n, 3) in its KCF, m.
+            l_init: the initial interface length, m (``None``: the device's).
+            within_limits: refuse a point the angle limits exclude on every branch; ``False``
+                returns the closest branch's readings instead (for a caller that reports it).
 
         Raises:
-            DeviceError: a point the chain cannot reach.
+            DeviceError: a point the chain cannot reach, or (``within_limits``) one reached
+                only outside the angle limits; the message names the sample (``point #i``)
+                and the point in mm.
         """
-        side = self._side(side)
+        side = self.require_side(side)
+        P = np.asarray(points, dtype=float).reshape(-1, 3)
+        if not np.all(np.isfinite(P)):
+            raise DeviceError(f"{side} arm: contact points must be finite numbers")
+        sign = 1.0 if side == "right" else -1.0
         shift = 0.0 if l_init is None else float(l_init) - self.l_init
-        return chain_readings(self.chain(side), self._reading_limits[side], side, points,
-                              self.l_init, shift)
+        guess = np.stack([
+            np.arctan2(P[:, 1], np.hypot(P[:, 0], P[:, 2])),
+            np.arctan2(P[:, 0], sign * P[:, 2]),
+            np.linalg.norm(P, axis=1) - self.l_init - shift,
+        ], axis=1)
+        x = invert_chain(self.chain(side), self._reading_limits[side], P, guess, shift,
+                         within_limits=within_limits, label=f"{side} arm")
+        return x[:, 0].copy(), x[:, 1].copy(), x[:, 2].copy()
 
     def to_json(self) -> dict[str, Any]:
         """The device as the ``exodesign device --json`` object (mm, degrees)."""
@@ -482,8 +546,10 @@ class Device:
         return {
             "name": self.name, "spec": str(self.path), "urdf": str(self.urdf_path),
             "axes": axes,
-            "kcf_origin_mm": {s: [round(float(v) * 1e3, 9) for v in origins[s]] for s in SIDES},
+            "sides": list(self.sides),
+            "kcf_origin_mm": {s: [round(float(v) * 1e3, 9) for v in origins[s]]
+                              for s in self.sides},
             "l_init_mm": self.l_init * 1e3,
             "measurement": {s: {"theta": self.arms[s].theta, "phi": self.arms[s].phi,
-                                "slide": self.arms[s].slide} for s in SIDES},
+                                "slide": self.arms[s].slide} for s in self.sides},
         }

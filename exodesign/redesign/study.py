@@ -19,9 +19,12 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.device import Device
+from exodesign.exceptions import PopulationError, UnreachableTargetError
 from exodesign.limits import check_study_subjects
 from exodesign.population import Population
-from exodesign.redesign.accommodation import Accommodation, Accommodator, fraction
+from exodesign.population.plausible import check_plausible
+from exodesign.redesign.accommodation import TIE, Accommodation, Accommodator, fraction
+from exodesign.redesign.confidence import SMALL_POPULATION, effective_n, wilson_interval
 from exodesign.redesign.explore import GrowthCurves, ParetoFront, growth_curves, pareto_front
 from exodesign.redesign.onbody import misalignment_stats, on_body_accommodation
 from exodesign.redesign.optimise import Progress, RangeDesign, optimise_ranges
@@ -30,8 +33,6 @@ from exodesign.typing import FloatArray
 
 GROUP_COLUMN = "sex"
 
-METRES_M = 0.005
-"""CORs all within this of the torso origin (m) were likely written in metres, not mm."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,6 +53,9 @@ class Study:
         curves: growth curves (when explored).
         front: Pareto front (when explored).
         warnings: things the user should know.
+        target: the accommodation asked for (``design.target`` unless unreachable).
+        best_reachable: when ``target`` cannot be reached, the most any ranges accommodate
+            (the redesign then reaches that); ``None`` when it can.
     """
 
     device: Device
@@ -67,6 +71,8 @@ class Study:
     curves: GrowthCurves | None = None
     front: ParetoFront | None = None
     warnings: list[str] = field(default_factory=list)
+    target: float | None = None
+    best_reachable: float | None = None
 
     def groups(self) -> dict[str, dict[str, Any]]:
         """Accommodation per value of the population's ``sex`` column (if it has one)."""
@@ -77,12 +83,13 @@ class Study:
         for value in sorted(set(subj.attrs[GROUP_COLUMN].tolist())):
             m = subj.attrs[GROUP_COLUMN] == value
             w = subj.weight[m]
-            out[value] = {
-                "n_subjects": int(m.sum()),
-                "accommodated_fraction": fraction(self.current.accommodated[m], w),
-                "accommodated_fraction_on_body": fraction(self.on_body.accommodated[m], w),
-                "accommodated_fraction_redesign": fraction(self.redesign.accommodated[m], w),
-            }
+            entry: dict[str, Any] = {"n_subjects": int(m.sum())}
+            for key, acc in (("accommodated_fraction", self.current),
+                             ("accommodated_fraction_on_body", self.on_body),
+                             ("accommodated_fraction_redesign", self.redesign)):
+                entry[key] = fraction(acc.accommodated[m], w)
+                entry[f"{key}_ci95"] = list(wilson_interval(acc.accommodated[m], w))
+            out[value] = entry
         return out
 
     def to_json(self) -> dict[str, Any]:
@@ -105,7 +112,10 @@ class Study:
                            "n_bilateral": int(subj.present.all(axis=1).sum())},
             "device": self.device.name,
             "tolerance_mm": self.accommodator.tolerance * 1e3,
-            "target": d.target,
+            "target": d.target if self.target is None else self.target,
+            "target_reached": self.best_reachable is None,
+            "best_reachable_fraction": self.best_reachable,
+            "redesign_target": d.target,
             "accommodated_fraction": self.current.fraction,
             "n_accommodated": self.current.n_accommodated,
             "accommodated_fraction_on_body": self.on_body.fraction,
@@ -144,6 +154,14 @@ class Study:
             "n_unreachable": self.stops.n_unreachable,
             "warnings": list(self.warnings),
         }
+        w = subj.weight
+        for key, acc in (("accommodated_fraction", self.current),
+                         ("accommodated_fraction_on_body", self.on_body),
+                         ("accommodated_fraction_redesign", self.redesign),
+                         ("accommodated_fraction_on_body_redesign", self.on_body_redesign)):
+            out[f"{key}_ci95"] = list(wilson_interval(acc.accommodated, w))
+        out["confidence"] = {"method": "wilson", "level": 0.95,
+                             "n_effective": effective_n(w)}
         groups = self.groups()
         if groups:
             out["by_sex"] = groups
@@ -186,6 +204,18 @@ def run_study(device: Device, population: Population, tolerance: float = 0.010,
     """
     note = progress or (lambda _f, _m: None)
     check_study_subjects(population.n_subjects, population.source or "the population")
+    warnings = check_plausible(population)
+    if not device.is_bilateral:
+        kept = population.select_sides(device.sides)
+        dropped = population.n_shoulders - kept.n_shoulders
+        if kept.n_shoulders == 0:
+            raise PopulationError(f"{population.source or 'the population'}: no "
+                                  f"{device.sides[0]} shoulder for the one-arm device "
+                                  f"{device.name}")
+        if dropped:
+            warnings.append(f"the device has a {device.sides[0]} arm only: {dropped} shoulder "
+                            f"row(s) of the other side left out")
+        population = kept
     acc = Accommodator(device, population, tolerance)
     note(0.02, "accommodation")
     current = acc.evaluate()
@@ -196,19 +226,29 @@ def run_study(device: Device, population: Population, tolerance: float = 0.010,
     def sub(f: float, what: str) -> None:
         note(0.1 + span * f, what)
 
-    design = optimise_ranges(acc, target, axis_weights=axis_weights, symmetric=symmetric,
-                             max_extension=max_extension, time_limit=time_limit, progress=sub)
-    warnings = []
+    best_reachable = None
+    try:
+        design = optimise_ranges(acc, target, axis_weights=axis_weights, symmetric=symmetric,
+                                 max_extension=max_extension, time_limit=time_limit,
+                                 progress=sub)
+    except UnreachableTargetError as exc:
+        # Still answer: today's accommodation, and the least travel that reaches the best
+        # reachable fraction (a tiny positive target when nobody can be: the device as it is).
+        best_reachable = exc.best_fraction
+        warnings.append(f"{exc}; the redesign below reaches that best fraction instead")
+        design = optimise_ranges(acc, max(best_reachable, 2 * TIE), axis_weights=axis_weights,
+                                 symmetric=symmetric, max_extension=max_extension,
+                                 time_limit=time_limit, progress=sub)
     one_sided = int((~acc.subjects.present.all(axis=1)).sum())
-    if one_sided:
+    if one_sided and device.is_bilateral:
         warnings.append(f"{one_sided} subject(s) have only one shoulder listed; they are "
                         f"judged on that side alone")
     if not design.optimal:
         warnings.append(f"the redesign ({design.method}) is not proven least-travel")
-    cor = acc.subjects.cor[acc.present]
-    if cor.size and float(np.max(np.abs(cor))) < METRES_M:
-        warnings.append(f"every COR is within {METRES_M * 1e3:g} mm of the torso origin: "
-                        f"coordinates in metres? (population files are in mm)")
+    n_eff = effective_n(acc.subjects.weight)
+    if n_eff < SMALL_POPULATION:
+        warnings.append(f"only {n_eff:.4g} (effective) subjects: every accommodated fraction "
+                        f"is uncertain; see the 95 % Wilson intervals (*_ci95)")
     curves = front = None
     if explore:
         note(0.4, "growth curves")
@@ -225,4 +265,5 @@ def run_study(device: Device, population: Population, tolerance: float = 0.010,
                  stops=stops, design=design, redesign=acc.evaluate(design.ranges),
                  symmetric=symmetric, on_body=on_body_accommodation(acc, setting=setting),
                  on_body_redesign=on_body_accommodation(acc, design.ranges, setting),
-                 curves=curves, front=front, warnings=warnings)
+                 curves=curves, front=front, warnings=warnings, target=target,
+                 best_reachable=best_reachable)
