@@ -163,7 +163,9 @@ def hausman_shift(sol: Solution, extended_model: object, probes: tuple[CalParam,
         return None
     e0 = sol.evaluation.e
     s2 = residual_variance(e0, lay.size)  # unweighted, as the unweighted steps below
-    tau, _ = correlation_time(e0)
+    # The one τ: of the weighted residuals, as every other consumer (the test runs on least
+    # squares only, where the weights are 1).
+    tau, _ = correlation_time(sol.weights * e0)
     p = lay.size
     keep = _screen_probes(J, p, probes, max(s2, 1.0) * math.sqrt(tau),
                           lay.fixed_radius is not None) if k == 3 else list(range(len(probes)))

@@ -12,6 +12,7 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign._resources import urdf_dir
+from exodesign.device.build_checks import check_arm, check_scopes
 from exodesign.device.cache import DerivedGeometry, read_cache
 from exodesign.device.chain import ArmChain
 from exodesign.device.inverse import invert_chain
@@ -64,6 +65,8 @@ class Device:
         if not spec.urdf.is_file():
             raise DeviceError(f"{spec.path}: URDF file {spec.urdf} does not exist")
         self.arms: dict[Side, ArmSpec] = dict(spec.arms)
+        self.sides: tuple[Side, ...] = spec.sides
+        """The arms the device has (``SIDES`` order): both, or one for a one-arm device."""
         cached = read_cache(spec) if use_cache else None
         if cached is not None:
             self._restore(cached)
@@ -80,11 +83,9 @@ class Device:
         self._chains: dict[Side, ArmChain] = {}
         self._reading_limits: dict[Side, dict[str, tuple[float, float]]] = {}
         self._kcf_frame_id: dict[Side, int] = {}
-        self.sides: tuple[Side, ...] = spec.sides
-        """The arms the device has (``SIDES`` order): both, or one for a one-arm device."""
         for side in self.sides:
-            self._check_arm(side, joints_doc)
-        self._check_scopes()
+            check_arm(self, side, joints_doc)
+        check_scopes(self)
 
     def _restore(self, cached: DerivedGeometry) -> None:
         """Take what a Pinocchio build derived from the cache (the model is built on demand)."""
@@ -220,91 +221,6 @@ class Device:
             except DeviceError as exc:
                 raise DeviceError(f"{self.path}: {exc}") from None
         return tuple(axes)
-
-    def _check_arm(self, side: Side, joints_doc: Mapping[str, JointInfo]) -> None:
-        arm = self.spec.arms[side]
-        m = self.model
-        frames = [f.name for f in m.frames]
-        for key in ("kcf_frame", "interface_frame"):
-            fname = getattr(arm, key)
-            if not m.existFrame(fname):
-                raise DeviceError(f"{self.path}: [arm.{side}] {key}: frame {fname!r} is missing "
-                                  f"from the URDF; frames are {', '.join(frames[1:])}")
-        kcf_id = m.getFrameId(arm.kcf_frame)
-        iface_id = m.getFrameId(arm.interface_frame)
-        self._kcf_frame_id[side] = kcf_id
-        ids = {k: self._joint_id(getattr(arm, k), f"[arm.{side}] {k}")
-               for k in ("theta", "phi", "slide")}
-        kinds = {k: one_dof_axis(m, self.data, j) for k, j in ids.items()}
-        expected = {"theta": "revolute", "phi": "revolute", "slide": "prismatic"}
-        for k, want in expected.items():
-            if kinds[k][0] != want:
-                raise DeviceError(f"{self.path}: [arm.{side}] chain is not RRP: {k} joint "
-                                  f"{getattr(arm, k)!r} must be {want}, it is {kinds[k][0]}")
-        parent = m.frames[kcf_id].parentJoint
-        order = [("theta", parent), ("phi", ids["theta"]), ("slide", ids["phi"])]
-        for k, want_parent in order:
-            if m.parents[ids[k]] != want_parent:
-                raise DeviceError(
-                    f"{self.path}: [arm.{side}] chain is not RRP: joint {getattr(arm, k)!r} must "
-                    f"follow {m.names[want_parent]!r} (kcf_frame → theta → phi → slide → "
-                    f"interface), it follows {m.names[m.parents[ids[k]]]!r}")
-        if m.frames[iface_id].parentJoint != ids["slide"]:
-            raise DeviceError(f"{self.path}: [arm.{side}] interface frame "
-                              f"{arm.interface_frame!r} must be carried by the slide joint "
-                              f"{arm.slide!r}")
-        limits = {}
-        for k in ("phi", "theta", "slide"):
-            info = joints_doc.get(getattr(arm, k))
-            if info is None or info.lower is None or info.upper is None:
-                raise DeviceError(f"{self.path}: [arm.{side}] joint {getattr(arm, k)!r} has no "
-                                  f"<limit lower=… upper=…> in the URDF")
-            limits[k] = (info.lower, info.upper)
-        self._reading_limits[side] = limits
-        A = m.frames[kcf_id].placement.inverse() * m.jointPlacements[ids["theta"]]
-        B = m.jointPlacements[ids["phi"]]
-        C = m.jointPlacements[ids["slide"]]
-        D = m.frames[iface_id].placement
-        axis_slide = kinds["slide"][1]
-        l_init_urdf = float(axis_slide @ (C.translation + C.rotation @ D.translation))
-        if abs(l_init_urdf - self.l_init) > 1e-6:
-            raise DeviceError(f"{self.path}: [device] l_init_mm = {self.l_init * 1e3:g} but the "
-                              f"URDF puts the {side} interface at {l_init_urdf * 1e3:.3f} mm "
-                              f"along the slide")
-        self._chains[side] = ArmChain(
-            A_R=A.rotation.copy(), A_t=A.translation.copy(), axis_theta=kinds["theta"][1],
-            B_R=B.rotation.copy(), B_t=B.translation.copy(), axis_phi=kinds["phi"][1],
-            C_R=C.rotation.copy(), C_t=C.translation.copy(), axis_slide=axis_slide,
-            D_t=D.translation.copy(), l_init=self.l_init)
-
-    def _check_scopes(self) -> None:
-        """Each axis must drive the KCFs its scope says; every joint before a KCF is an axis."""
-        upstream: dict[Side, set[int]] = {}
-        for side in self.sides:
-            j = self.model.frames[self._kcf_frame_id[side]].parentJoint
-            chain = set()
-            while j > 0:
-                chain.add(j)
-                j = self.model.parents[j]
-            upstream[side] = chain
-        axis_joints = {self.model.getJointId(a.joint) for a in self.axes}
-        for side in self.sides:
-            loose = upstream[side] - axis_joints
-            if loose:
-                names = sorted(self.model.names[j] for j in loose)
-                raise DeviceError(f"{self.path}: joint(s) {', '.join(names)} move kcf_{side} but "
-                                  f"are not adjustment axes in the spec")
-        for a in self.axes:
-            jid = self.model.getJointId(a.joint)
-            moves = {s for s in self.sides if jid in upstream[s]}
-            want = set(self.sides) if a.scope == "shared" else {a.scope}
-            if a.scope not in ("shared", *self.sides):
-                raise DeviceError(f"{self.path}: axis {a.name!r} has scope {a.scope!r} but the "
-                                  f"device has no {a.scope} arm (it has {self._sides_text()})")
-            if moves != want:
-                raise DeviceError(
-                    f"{self.path}: axis {a.name!r} has scope {a.scope!r} but its joint "
-                    f"{a.joint!r} moves {' and '.join(sorted(moves)) or 'no'} KCF")
 
     # ------------------------------------------------------------------ settings
     @property
