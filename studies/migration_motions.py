@@ -60,9 +60,9 @@ def label(protocol: str, options: dict[str, float]) -> str:
 def run_motion(device: Device, protocol: str, options: dict[str, float], errors: str,
                n: int) -> dict[str, float]:
     err, sd, mig, hits = [], [], [], []
-    refused = tried = 0
+    refused = tried = skipped = 0
     seed = 0
-    while tried < n:
+    while tried < n and seed < 10 * n:   # a motion the slide cannot follow: give up, say so
         seed += 1
         rng = np.random.default_rng(seed)
         cor = rng.uniform(-0.02, 0.02, 3)
@@ -71,6 +71,7 @@ def run_motion(device: Device, protocol: str, options: dict[str, float], errors:
                                    seed=seed, n_samples=2000, **options)
             fit = fit_trial(trial, device)
         except (SimulationError, FitError):
+            skipped += 1
             continue
         tried += 1
         truth = trial.truth["cor_path_m"].mean(axis=0)
@@ -87,9 +88,9 @@ def run_motion(device: Device, protocol: str, options: dict[str, float], errors:
     def med(x: list[float]) -> float:
         return float(np.median(x)) if x else math.nan
 
-    return {"error": med(err), "sd": med(sd), "refused": refused / n,
+    return {"error": med(err), "sd": med(sd), "refused": refused / max(tried, 1),
             "covered": float(np.mean(hits)) if hits else math.nan, "migration_sd": med(mig),
-            "n": n}
+            "n": tried, "skipped": skipped}
 
 
 def report(rows: list[tuple[str, dict[str, float], dict[str, float]]], quick: bool,
@@ -99,15 +100,16 @@ def report(rows: list[tuple[str, dict[str, float], dict[str, float]]], quick: bo
              f"{n} trials per motion, seeds 1 on, 2000 samples, right arm, misalignment within "
              "±20 mm; `migration-real` errors (a shoulder that moves as published kinematics "
              "say, a new person per trial) against `noise` (the shoulder still).", "",
-             "| motion | median error mm | median SD mm | refused (unusable) | 95 % ellipsoid "
-             "holds the truth (of the rest) | median migration SD mm | still shoulder: median "
-             "error mm |",
-             "|---|---|---|---|---|---|---|"]
+             "| motion | trials (skipped: slide out of range or no fit) | median error mm | "
+             "median SD mm | refused (unusable) | 95 % ellipsoid holds the truth (of the rest) | "
+             "median migration SD mm | still shoulder: median error mm |",
+             "|---|---|---|---|---|---|---|---|"]
     for name, moving, still in rows:
-        lines.append(f"| {name} | {moving['error']:.2f} | {moving['sd']:.2f} | "
-                     f"{100 * moving['refused']:.0f} % | {100 * moving['covered']:.0f} % | "
-                     f"{moving['migration_sd']:.2f} | {still['error']:.3f} |")
-    best = min(rows, key=lambda r: r[1]["error"])
+        lines.append(f"| {name} | {moving['n']} ({moving['skipped']}) | {moving['error']:.2f} | "
+                     f"{moving['sd']:.2f} | {100 * moving['refused']:.0f} % | "
+                     f"{100 * moving['covered']:.0f} % | {moving['migration_sd']:.2f} | "
+                     f"{still['error']:.3f} |")
+    best = min((r for r in rows if r[1]["n"]), key=lambda r: r[1]["error"])
     lines += ["", f"Smallest median error on the moving shoulder: {best[0]}, "
               f"{best[1]['error']:.2f} mm, {best[1]['error'] / best[2]['error']:.0f}× the still "
               "shoulder's on the same motion. The fit's migration model is linear in the "

@@ -180,7 +180,7 @@ def test_huge_or_collinear_device_markers_are_refused(tmp_path, capfd, capture):
     refused(capfd, [*argv, str(huge)], tmp_path, words="1 km")
     line = _device_markers(tmp_path / "line.csv", {names[0]: (0, 0, 0), names[1]: (1, 0, 0),
                                                    names[2]: (2, 0, 0)})
-    refused(capfd, [*argv, str(line)], tmp_path, words="lie on one line")
+    refused(capfd, [*argv, str(line)], tmp_path, words="cannot fix a frame")
     assert main([*argv, str(_device_markers(tmp_path / "ok.csv", good))]) == 0
     assert "centre_kcf_mm" in json.loads(capfd.readouterr().out)
 

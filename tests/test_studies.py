@@ -274,5 +274,6 @@ def test_migration_motions_table_is_the_fits_own(quick):
 
     row = study.run_motion(Device.default(), "spiral", {"half_angle_deg": 50.0},
                            "migration-real", 4)
-    assert f"| spiral 50° | {row['error']:.2f} | {row['sd']:.2f} |" in text
+    assert f"| spiral 50° | {row['n']} ({row['skipped']}) | {row['error']:.2f} | " \
+           f"{row['sd']:.2f} |" in text
     assert (out / "migration_motions.png").read_bytes().startswith(PNG_SIGNATURE)

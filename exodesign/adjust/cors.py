@@ -212,15 +212,13 @@ class Cor:
 def _trial_migration(fit: Any, centre: FloatArray
                      ) -> tuple[float | None, FloatArray | None, FloatArray | None]:
     """A trial fit's mean arm elevation (rad) and migration rate and SDs (m/rad), if any."""
-    points = getattr(fit, "points", None)
-    if not getattr(fit, "is_trial", False) or points is None or not np.all(np.isfinite(centre)):
-        return None, None, None
-    from exodesign.cor.migration import AXIS_NAMES, elevation
+    from exodesign.cor.migration import AXIS_NAMES, trial_mean_elevation
 
-    pts = np.asarray(points, dtype=float)
-    if pts.ndim != 2 or pts.shape[0] == 0:
+    if not np.all(np.isfinite(centre)):
         return None, None, None
-    mean = float(np.mean(elevation(pts, centre)))
+    mean = trial_mean_elevation(fit)
+    if mean is None:
+        return None, None, None
     cal = getattr(fit, "calibration", {}) or {}
     cal_sd = getattr(fit, "calibration_sd", {}) or {}
     names = [f"migration_{a}" for a in AXIS_NAMES]

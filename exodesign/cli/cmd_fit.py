@@ -53,10 +53,10 @@ def _elevation_keys(result: Any, out: dict[str, Any], shoulder: str | None) -> N
     """``shoulder`` and ``trial_elevation_mean_deg``: what ``adjust --working-range-deg`` needs."""
     import math
 
-    from exodesign.adjust import Cor
+    from exodesign.cor.migration import trial_mean_elevation
 
     out["shoulder"] = shoulder or result.trial.shoulder or "human"
-    elevation = Cor.from_fit(result.fit).elevation_mean
+    elevation = trial_mean_elevation(result.fit)
     out["trial_elevation_mean_deg"] = (None if elevation is None
                                        else round(math.degrees(elevation), 6) + 0.0)
 

@@ -324,10 +324,10 @@ def _shares(s: dict[str, Any], suffix: str) -> str:
     full = s[f"accommodated_fraction{suffix}"] * 100
     body = s[f"accommodated_fraction_on_body{suffix}"] * 100
     doff = s[f"needs_doffing_fraction{suffix}"] * 100
-    return (f"{full:.1f} %{_ci(s, f'accommodated_fraction{suffix}', ' ')} with the full plan "
-            f"(the device taken off where needed), {body:.1f} %"
-            f"{_ci(s, f'accommodated_fraction_on_body{suffix}', ' ')} with the on-body plan "
-            f"alone; {doff:.1f} % need the device taken off")
+    return (f"{full:.1f} % with the full plan (the device taken off where needed"
+            f"{_ci(s, f'accommodated_fraction{suffix}')}), {body:.1f} % with the on-body plan "
+            f"alone{_ci(s, f'accommodated_fraction_on_body{suffix}', ' ')}; {doff:.1f} % need "
+            f"the device taken off")
 
 
 def _after(a: dict[str, Any], b: dict[str, Any]) -> str:

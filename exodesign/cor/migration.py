@@ -143,6 +143,23 @@ def form_regressor(points: FloatArray, centre: FloatArray | None, form: str) -> 
     return h - h.mean() if h.size else h
 
 
+def trial_mean_elevation(fit: object) -> float | None:
+    """A trial fit's mean arm elevation ``ē``, rad, from its points and centre.
+
+    The elevation its time-averaged COR belongs to (what ``adjust --working-range-deg`` moves
+    the target from); ``None`` for a fit that is not a trial's or whose centre is not wholly
+    determined.
+    """
+    points = getattr(fit, "points", None)
+    centre = np.asarray(getattr(fit, "centre", np.full(3, np.nan)), dtype=float)
+    if not getattr(fit, "is_trial", False) or points is None or not np.all(np.isfinite(centre)):
+        return None
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[0] == 0:
+        return None
+    return float(np.mean(elevation(pts, centre)))
+
+
 def migration_point_derivative(g: FloatArray, axis: int) -> FloatArray:
     """``∂p/∂m_axis`` as (3, n) rows: ``−g_i`` on that axis, zero on the others."""
     out = np.zeros((3, g.size))

@@ -143,22 +143,6 @@ class KcfRegistration:
         return self.rotation.T @ (np.asarray(point, dtype=float) - self.origin)
 
 
-MIN_MARKER_SPREAD_M = 1e-3
-"""Least RMS distance of registration markers from their best-fit line, m: closer to a line,
-the rotation about it is not determined."""
-
-
-def _check_not_collinear(points: FloatArray, what: str) -> None:
-    """Refuse markers (k, 3) or (n, k, 3), m, (nearly) on one line (in the median frame)."""
-    centred = points - points.mean(axis=-2, keepdims=True)
-    s = np.linalg.svd(centred, compute_uv=False)
-    off_line = float(np.median(np.sqrt(np.sum(s[..., 1:] ** 2, axis=-1) / points.shape[-2])))
-    if not off_line >= MIN_MARKER_SPREAD_M:
-        raise MocapError(f"{what} lie on one line (within {off_line * 1e3:.3g} mm; need at "
-                         f"least {MIN_MARKER_SPREAD_M * 1e3:g} mm off it): the rotation "
-                         f"about that line is not determined; place a marker off the line")
-
-
 def register_kcf(device: object, side: str, device_markers_torso: Mapping[str, npt.ArrayLike],
                  observed: FloatArray, frame: tuple[FloatArray, FloatArray],
                  setting: Mapping[str, float] | None = None) -> KcfRegistration:
