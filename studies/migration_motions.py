@@ -104,11 +104,18 @@ def report(rows: list[tuple[str, dict[str, float], dict[str, float]]], quick: bo
              "median SD mm | refused (unusable) | 95 % ellipsoid holds the truth (of the rest) | "
              "median migration SD mm | still shoulder: median error mm |",
              "|---|---|---|---|---|---|---|---|"]
+    def cell(v: float, fmt: str) -> str:
+        return "–" if not math.isfinite(v) else format(v, fmt)
+
     for name, moving, still in rows:
+        if not moving["n"]:
+            lines.append(f"| {name} | 0 ({moving['skipped']}): the slide cannot follow it on "
+                         f"a moving shoulder | – | – | – | – | – | {cell(still['error'], '.3f')} |")
+            continue
         lines.append(f"| {name} | {moving['n']} ({moving['skipped']}) | {moving['error']:.2f} | "
                      f"{moving['sd']:.2f} | {100 * moving['refused']:.0f} % | "
-                     f"{100 * moving['covered']:.0f} % | {moving['migration_sd']:.2f} | "
-                     f"{still['error']:.3f} |")
+                     f"{cell(100 * moving['covered'], '.0f')} % | {moving['migration_sd']:.2f} | "
+                     f"{cell(still['error'], '.3f')} |")
     best = min((r for r in rows if r[1]["n"]), key=lambda r: r[1]["error"])
     lines += ["", f"Smallest median error on the moving shoulder: {best[0]}, "
               f"{best[1]['error']:.2f} mm, {best[1]['error'] / best[2]['error']:.0f}× the still "
