@@ -102,6 +102,11 @@ def fit_algebraic(points: FloatArray, kind: str, *, sigma: float = POINT_SIGMA,
                     centre_covariance=own)
 
 
+REFIT_MAX_BLOCKS = 24
+"""Most blocks of an algebraic fit's own jackknife: each block is a full refit (the sensor-space
+fit's jackknife is a linear step per block and takes up to ``MAX_BLOCKS``)."""
+
+
 def algebraic_covariance(P: FloatArray, algo: object, est: SphereEstimate, e: FloatArray
                          ) -> FloatArray | None:
     """Block-jackknife covariance (3, 3), m², of an algebraic centre, its bias included.
@@ -112,7 +117,7 @@ def algebraic_covariance(P: FloatArray, algo: object, est: SphereEstimate, e: Fl
     """
     n = P.shape[0]
     tau, _ = correlation_time(e)
-    K = choose_blocks(n, tau, 3)
+    K = min(choose_blocks(n, tau, 3), REFIT_MAX_BLOCKS)
     if n - n // K < 4:
         return None
     edges = block_edges(n, K)
