@@ -36,6 +36,7 @@ Nothing else is stacked on it: an earlier floor at ``τ`` times the Fisher covar
 from __future__ import annotations
 
 import math
+from itertools import pairwise
 from typing import NamedTuple
 
 import numpy as np
@@ -226,18 +227,16 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
     H = 0.5 * (H + H.T)
     edges = block_edges(n, K)
     G = np.add.reduceat(scores_t, edges[:-1], axis=0)
-    D = np.empty((K, p))
+    # Each block's Hessian part, then every block's pseudo-inverse in one batched call.
+    Hk = np.stack([Jw[lo:hi].T @ J[lo:hi] for lo, hi in pairwise(edges)])
+    Hb = H - Hk
+    A = np.linalg.pinv(0.5 * (Hb + Hb.transpose(0, 2, 1)), rcond=1e-12, hermitian=True)
+    D = np.einsum("kij,kj->ki", A, G)
     scores = np.empty(K)
-    for b in range(K):
-        lo, hi = edges[b], edges[b + 1]
-        Hk = Jw[lo:hi].T @ J[lo:hi]
-        Hb = H - Hk
-        A = np.linalg.pinv(0.5 * (Hb + Hb.T), rcond=1e-12, hermitian=True)
-        D[b] = A @ G[b]
-        if k:
-            W = (A @ Hk @ A)[:k, :k]
-            Winv = np.linalg.pinv(0.5 * (W + W.T), rcond=1e-12, hermitian=True)
-            scores[b] = float(D[b, :k] @ Winv @ D[b, :k])
+    if k:
+        W = (A @ Hk @ A)[:, :k, :k]
+        Winv = np.linalg.pinv(0.5 * (W + W.transpose(0, 2, 1)), rcond=1e-12, hermitian=True)
+        scores = np.einsum("ki,kij,kj->k", D[:, :k], Winv, D[:, :k])
     D -= D.mean(axis=0)
     V = (K - 1) / K * (D.T @ D) * block_bias_factor(n, K, tau)
     fisher = residual_variance(e, p, weights) * np.linalg.pinv(H, rcond=1e-14, hermitian=True)

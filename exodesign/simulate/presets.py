@@ -54,6 +54,19 @@ from exodesign.simulate.sources import ErrorModel, ErrorSource
 ADC_ANGLE_STEP_DEG = 360.0 / 4096
 ADC_SLIDE_STEP_MM = 0.01
 
+WORN_DEVICE: tuple[ErrorSource, ...] = (
+    AngleNoise(phi_deg=0.2, theta_deg=0.2),
+    SlideNoise(sd_mm=0.2),
+    Quantisation(angle_step_deg=ADC_ANGLE_STEP_DEG, slide_step_mm=ADC_SLIDE_STEP_MM),
+    Backlash(width_mm=0.5),
+    JointPlay(phi_deg=0.3, theta_deg=0.3),
+    ZeroOffset(phi_deg=1.0, theta_deg=1.0, dl_mm=0.0, random=True),
+    LInitError(sd_mm=3.0),
+    SoftTissue(gamma_deg=2.0, lever_mm=20.0, tau_s=1.0, slip_mm=1.0),
+)
+"""A worn device without its shoulder: what ``field`` and ``field-real`` share (they differ in
+how the COR migrates)."""
+
 ERROR_PRESETS: dict[str, ErrorModel] = {
     m.name: m for m in (
         ErrorModel("none", (), "no error at all: ideal sensors, rigid contact, fixed COR"),
@@ -78,26 +91,12 @@ ERROR_PRESETS: dict[str, ErrorModel] = {
         ), "the paper's rigid 3D mock-up: angle and slide noise, ADC, rack backlash, "
            "rotational play of DOF I and II (calibrated with PAPER_MOCKUPS['paper-3d'])"),
         ErrorModel("field", (
-            AngleNoise(phi_deg=0.2, theta_deg=0.2),
-            SlideNoise(sd_mm=0.2),
-            Quantisation(angle_step_deg=ADC_ANGLE_STEP_DEG, slide_step_mm=ADC_SLIDE_STEP_MM),
-            Backlash(width_mm=0.5),
-            JointPlay(phi_deg=0.3, theta_deg=0.3),
-            ZeroOffset(phi_deg=1.0, theta_deg=1.0, dl_mm=0.0, random=True),
-            LInitError(sd_mm=3.0),
-            SoftTissue(gamma_deg=2.0, lever_mm=20.0, tau_s=1.0, slip_mm=1.0),
+            *WORN_DEVICE,
             Migration(elevation_max_deg=180.0),
         ), "a worn device: sensor and mechanism errors, zero offsets, l_init error, "
            "soft tissue, COR migration (linear, 0.28 mm/deg superior)"),
         ErrorModel("field-real", (
-            AngleNoise(phi_deg=0.2, theta_deg=0.2),
-            SlideNoise(sd_mm=0.2),
-            Quantisation(angle_step_deg=ADC_ANGLE_STEP_DEG, slide_step_mm=ADC_SLIDE_STEP_MM),
-            Backlash(width_mm=0.5),
-            JointPlay(phi_deg=0.3, theta_deg=0.3),
-            ZeroOffset(phi_deg=1.0, theta_deg=1.0, dl_mm=0.0, random=True),
-            LInitError(sd_mm=3.0),
-            SoftTissue(gamma_deg=2.0, lever_mm=20.0, tau_s=1.0, slip_mm=1.0),
+            *WORN_DEVICE,
             ShoulderRhythm(random=True),
         ), "field with a shoulder that moves as published kinematics say (scapulohumeral "
            "rhythm: non-linear in elevation and plane, drawn per person)"),
