@@ -83,14 +83,13 @@ def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device:
     n = 0
     while n < mc:
         trial, truth = next(trials)
+        n += 1
         try:
             fit = fit_trial(trial, device)
             geo = fit_trial(trial, device, method="geometric")
         except FitError:
             failed += 1
-            n += 1
             continue
-        n += 1
         assert fit.quality is not None
         word, _ = fit.quality.verdict()
         verdicts[word] += 1

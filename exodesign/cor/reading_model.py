@@ -74,6 +74,7 @@ class ReadingModel:
         self._cache: dict[str, FloatArray] = _cache if _cache is not None else {}
         self.migration_centre = migration_centre
         self._migration = _migration
+        self._forms: dict[str, FloatArray] = {}
         cols = []
         for p in params:
             if p.kind == "migration":
@@ -121,7 +122,9 @@ class ReadingModel:
         """The regressor (n,) a migration term of that form multiplies."""
         if form == "linear":
             return self.migration_g
-        return form_regressor(self.p0, self.migration_centre, form)
+        if form not in self._forms:  # one per form, however many axes use it
+            self._forms[form] = form_regressor(self.p0, self.migration_centre, form)
+        return self._forms[form]
 
     @property
     def migration_g(self) -> FloatArray:
