@@ -10,9 +10,11 @@ Rows:
 
 - the mock-up (``exodesign.simulate``): 50° spirals, 2000 samples at 100 Hz, right arm, a
   misalignment uniform within ±25 mm per axis, for the error models ``noise``, ``paper-3d``,
-  ``correlated``, ``field`` (linear migration), ``field-real`` and ``migration-real`` (a
-  shoulder that moves as published kinematics say, :class:`~exodesign.simulate.rhythm.
-  ShoulderRhythm`), ``cuff-lag`` (one-way and out and back) and ``cuff-slip``;
+  ``correlated``, ``field`` and ``migration-real`` (a shoulder that moves as published
+  kinematics say, :class:`~exodesign.simulate.rhythm.ShoulderRhythm`), ``field-linear`` and
+  ``migration-linear`` (the earlier mock-up's linear 0.28 mm/deg migration: outside the
+  literature's range the fit's prior is built on, to show what a shoulder off it does),
+  ``cuff-lag`` (one-way and out and back) and ``cuff-slip``;
 - trials made without the simulator (:mod:`independent_trials`): white noise and AR(1) noise
   on Lissajous and sweep motions of ±40°, and an independent scapulohumeral-rhythm migration
   on ±40° and ±25° motions.
@@ -52,7 +54,8 @@ RESULTS = Path(__file__).parent / "results"
 SEED_SETS = {"tuning": (11, 1000), "report": (2027, 100_000)}
 """Set → (``rng_seed`` of the spiral field, first seed of the independent trials)."""
 MOCKUP = (("noise", "spiral"), ("paper-3d", "spiral"), ("correlated", "spiral"),
-          ("field", "spiral"), ("field-real", "spiral"), ("migration-real", "spiral"),
+          ("field", "spiral"), ("migration-real", "spiral"), ("field-linear", "spiral"),
+          ("migration-linear", "spiral"),
           ("cuff-lag", "spiral"), ("cuff-lag", "spiral-return"), ("cuff-slip", "spiral"))
 INDEPENDENT: dict[str, dict[str, object]] = {
     "white, Lissajous ±40°": {"noise": Noise()},

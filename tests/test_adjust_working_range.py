@@ -13,7 +13,7 @@ from exodesign.adjust import Cor, recommend
 from exodesign.adjust.working_range import WorkingRange, floor, prior_rate, retarget
 from exodesign.cli import main
 from exodesign.cor import fit_trial
-from exodesign.cor.migration import NOMINAL_RATE_MM_PER_DEG, RATE_PRIOR_MM_PER_DEG
+from exodesign.cor.migration import NOMINAL_RATE_MM_PER_DEG, RATE_RMS_MM_PER_DEG
 from exodesign.exceptions import AdjustmentError
 from exodesign.population import Population
 from exodesign.redesign.working_floor import (
@@ -82,7 +82,7 @@ def test_prior_rate_without_a_fitted_one_and_none_for_a_rigid_shoulder():
     assert "kept no migration rate" in notes[0] and f"{NOMINAL_RATE_MM_PER_DEG:.2f}" in notes[0]
     rate, sd = prior_rate()
     np.testing.assert_allclose(moved.position - bare.position, rate * math.radians(50.0))
-    np.testing.assert_allclose(sd * 1e3 * PER_DEG, RATE_PRIOR_MM_PER_DEG)
+    np.testing.assert_allclose(sd * 1e3 * PER_DEG, RATE_RMS_MM_PER_DEG)
     rigid = dataclasses.replace(bare, shoulder="rigid")
     moved, target, notes = retarget(rigid, WorkingRange.from_deg(100, 140))
     assert target.rate_source == "rigid" and target.floor_rms == 0.0 and not notes
@@ -102,7 +102,7 @@ def trials(tmp_path_factory, device):
     folder = tmp_path_factory.mktemp("wr")
     out = {}
     for side, cor, seed in (("right", (6, -4, 8), 3), ("left", (-5, 7, -9), 4)):
-        trial = simulate_trial(device, side, np.array(cor) * 1e-3, errors="field", seed=seed,
+        trial = simulate_trial(device, side, np.array(cor) * 1e-3, errors="field-linear", seed=seed,
                                n_samples=600)
         path = folder / f"{side}.csv"
         write_trial_csv(trial, path)
@@ -119,7 +119,7 @@ def _json(capsys, argv):
 
 def test_fit_carries_the_trial_elevation_and_recommend_uses_it(trials, device):
     trial, _ = trials["right"]
-    fit = fit_trial(trial, device)
+    fit = fit_trial(trial, device, migration="fit")
     cor = Cor.from_fit(fit)
     assert "migration_y" in fit.calibration  # the field trial's migration is measured
     assert 0.0 < cor.elevation_mean < math.pi and cor.migration[1] == fit.calibration[
@@ -176,8 +176,8 @@ def test_cli_refuses_a_working_range_without_a_trial(capsys):
 
 def test_rate_ranges_match_the_prior_sds():
     rms = [math.sqrt((hi ** 3 - lo ** 3) / (3 * (hi - lo))) for lo, hi in RATE_RANGES_MM_PER_DEG]
-    np.testing.assert_allclose(rms[1:], RATE_PRIOR_MM_PER_DEG[1:], atol=0.01)
-    assert rms[0] == pytest.approx(RATE_PRIOR_MM_PER_DEG[0], abs=0.03)
+    np.testing.assert_allclose(rms[1:], RATE_RMS_MM_PER_DEG[1:], atol=0.01)
+    assert rms[0] == pytest.approx(RATE_RMS_MM_PER_DEG[0], abs=0.03)
     rates = draw_rates(20_000, 1) * 1e3 * PER_DEG
     for k, (lo, hi) in enumerate(RATE_RANGES_MM_PER_DEG):
         assert lo <= rates[:, k].min() and rates[:, k].max() <= hi
@@ -217,7 +217,7 @@ def test_study_cli_reports_the_floor(capsys):
 def test_saved_fit_fields_are_checked(trials, capsys):
     from exodesign.adjust.fit_json import parse_fit_json
 
-    fit = _json(capsys, ["fit", str(trials["right"][1])])
+    fit = _json(capsys, ["fit", str(trials["right"][1]), "--migration", "fit"])
     saved = parse_fit_json(json.dumps(fit), source="f.json").cor
     assert saved.elevation_mean == pytest.approx(math.radians(fit["trial_elevation_mean_deg"]))
     assert saved.shoulder == "human" and saved.migration is not None

@@ -128,7 +128,9 @@ def test_a_stated_zero_tolerance_enters_ml_and_is_named_by_the_point_fits(device
     trusted = fit_trial(trial, device, zero_sd_deg=0.0)
     assert stated.quality.zero_sd == pytest.approx(math.radians(1.0))
     assert trusted.quality.zero_sd == 0.0 and trusted.quality.tolerance_sd == 0.0
-    assert np.trace(stated.covariance) > np.trace(trusted.covariance)
+    assert stated.quality.tolerance_sd > 1e-4  # the zeros' first-order effect, in the cov
+    assert {"phi_offset", "theta_offset"} <= set(stated.systematic)
+    assert not {"phi_offset", "theta_offset"} & set(trusted.systematic)
     for method in ("kasa", "hyper", "geometric"):
         fit = fit_trial(trial, device, method=method)
         assert any("zero_sd_deg" in w and f"the {method} fit leaves" in w

@@ -67,7 +67,7 @@ def test_reading_model_jacobian_with_migration(device, side):
 @pytest.mark.parametrize("protocol", ["spiral", "paper-circle"])
 def test_migration_alone_is_recovered(device, side, protocol):
     trial = simulate_trial(device, side, COR, protocol=protocol, errors=MIGRATION_ONLY, seed=2)
-    fit = fit_trial(trial, device)
+    fit = fit_trial(trial, device, migration="fit")
     plain = fit_trial(trial, device, calibrate="none")
     truth = _mean_path(trial)
     assert plain.error(truth) > 5e-3          # the sphere model is wrong by several mm
@@ -138,7 +138,7 @@ def test_migration_rate_sd_grows_as_the_elevation_range_shrinks(device):
     for half in (6.0, 25.0, 55.0):
         trial = simulate_trial(device, "left", COR, protocol="paper-circle", errors=errors,
                                seed=1, half_angle_deg=half)
-        fit = fit_trial(trial, device)
+        fit = fit_trial(trial, device, migration="fit")
         if half == 6.0:  # a 12° cone: too little elevation range (or COR) to try it on
             assert not set(MIGRATION) & set(fit.calibration)
             assert set(MIGRATION) <= set(fit.calibration_dropped)
@@ -162,7 +162,7 @@ def test_segments_share_the_sensor_calibration_but_not_the_migration(device):
     from exodesign.cor.segments import fit_segments
     trial = simulate_trial(device, "right", COR, protocol="spiral", errors=MIGRATION_ONLY,
                            seed=4)
-    segs = fit_segments(trial, device, window_deg=60.0)
+    segs = fit_segments(trial, device, window_deg=60.0, migration="fit")
     assert "migration_y" in segs.overall.calibration
     assert segs.fits
     for fit in segs.fits:
@@ -185,14 +185,15 @@ def test_an_unobservable_l_init_error_does_not_push_out_the_migration(device):
     # The demo's wearer_b, right arm, 40° paper circle under field errors: the slide's l_init
     # error is too uncertain on its own, but jointly with the slide backlash it used to make
     # the migration look confounded, which switched it off (COR error 29.7 mm, Kasa 17.9).
+    # The linear migration the fit's "fit" mode models, on the worn device of field.
     from exodesign.demo import example_wearers
 
     wearers = example_wearers().subjects
     trial = simulate_trial(device, "right", cor_torso=wearers.cor[1, 0],
-                           protocol="paper-circle", errors="field", seed=2035,
+                           protocol="paper-circle", errors="field-linear", seed=2035,
                            setting=device.centred_setting(), half_angle_deg=40.0)
     truth = _mean_path(trial)
-    fit = fit_trial(trial, device)
+    fit = fit_trial(trial, device, migration="fit")
     kasa = fit_trial(trial, device, method="kasa")
     assert fit.calibration_dropped["l_init_error"].startswith("too uncertain")
     assert "migration_y" in fit.calibration

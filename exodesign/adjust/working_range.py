@@ -15,9 +15,11 @@ over the range (the misalignment at any static ``o`` has RMS ``√(‖o − c̄�
 
 Where the rate comes from: the fit's (axes it did not keep count as zero), its SDs added to
 the target's covariance as ``(ē_w − ē_t)² σ_m²`` (the rate's correlation with ``c0`` is not
-kept by a fit and is left out); for a human shoulder whose fit kept no rate, the literature's
+kept by a fit and is left out); for a human shoulder whose fit kept no rate (the default fit
+holds it at the literature's nominal, :data:`~exodesign.cor.migration.NOMINAL_MM_PER_DEG`),
+the literature's
 (:data:`~exodesign.cor.migration.NOMINAL_RATE_MM_PER_DEG` superior, SDs
-:data:`~exodesign.cor.migration.RATE_PRIOR_MM_PER_DEG`), with a warning; for a ``rigid``
+:data:`~exodesign.cor.migration.RATE_RMS_MM_PER_DEG`), with a warning; for a ``rigid``
 shoulder (a mock-up) none: its centre does not move. The linear model has no term in the plane
 of elevation, so a working plane would not change the target and is not taken.
 """
@@ -43,10 +45,10 @@ SQRT12 = math.sqrt(12.0)
 
 def prior_rate() -> tuple[FloatArray, FloatArray]:
     """The literature's migration rate and its SDs (3,) m/rad in the KCF (x, y superior, z)."""
-    from exodesign.cor.migration import NOMINAL_RATE_MM_PER_DEG, RATE_PRIOR_MM_PER_DEG
+    from exodesign.cor.migration import NOMINAL_RATE_MM_PER_DEG, RATE_RMS_MM_PER_DEG
 
     rate = np.array([0.0, NOMINAL_RATE_MM_PER_DEG, 0.0]) * _PER_DEG
-    return rate, np.asarray(RATE_PRIOR_MM_PER_DEG, dtype=float) * _PER_DEG
+    return rate, np.asarray(RATE_RMS_MM_PER_DEG, dtype=float) * _PER_DEG
 
 
 @dataclass(frozen=True)

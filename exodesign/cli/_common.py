@@ -223,7 +223,8 @@ def add_fit_file_flags(parser: argparse.ArgumentParser, *, side_help: str) -> No
 
 
 def add_trial_fit_flags(parser: argparse.ArgumentParser, prefix: str = "") -> None:
-    """``--zero-sd-deg``, ``--lag-sd-ms``, ``--keep-all-blocks``, ``--shoulder``: fit options.
+    """``--zero-sd-deg``, ``--lag-sd-ms``, ``--keep-all-blocks``, ``--shoulder``,
+    ``--migration``: fit options.
 
     Read back by :func:`trial_fit_options`; ``prefix`` starts each help text.
     """
@@ -244,6 +245,11 @@ def add_trial_fit_flags(parser: argparse.ArgumentParser, prefix: str = "") -> No
                         "centre migrates with the arm (its unknown form enters the COR "
                         "covariance), or a rigid mock-up (default: the trial's '# shoulder:' "
                         "comment, else human; docs/cor.md)")
+    parser.add_argument("--migration", choices=("nominal", "fit"), default="nominal",
+                        help=f"{prefix}a human shoulder's migration: 'nominal' takes the "
+                        "literature's middle migration out and its person-to-person spread "
+                        "into the covariance; 'fit' estimates a linear rate from the trial "
+                        "(for a migration known to be linear; docs/cor.md)")
 
 
 def trial_fit_options(args: argparse.Namespace) -> Any:
@@ -254,7 +260,8 @@ def trial_fit_options(args: argparse.Namespace) -> Any:
     return TrialFitOptions(zero_sd_deg=None if zero is None else float(zero),
                            lag_sd_ms=float(getattr(args, "lag_sd_ms", 0.0)),
                            reject_blocks=not bool(getattr(args, "keep_all_blocks", False)),
-                           shoulder=getattr(args, "shoulder", None))
+                           shoulder=getattr(args, "shoulder", None),
+                           migration=getattr(args, "migration", "nominal"))
 
 
 def fit_file_of(args: argparse.Namespace, device: Device | None) -> Any:

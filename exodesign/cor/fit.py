@@ -116,7 +116,8 @@ def fit_trial(trial: Trial, device: Device | None = None, *, method: str | None 
                      else dict(opt.fixed_calibration),
                      start=_start(opt.start_centre, opt.fixed_radius), zero_sd=zero_sd,
                      time=trial.time, lag_sd=opt.lag_sd_ms * 1e-3,
-                     human=(opt.shoulder or trial.shoulder or "human") == "human")
+                     human=(opt.shoulder or trial.shoulder or "human") == "human",
+                     migration=opt.migration)
         if opt.reject_blocks and fit.quality is not None and fit.quality.outlying_block >= 0:
             return _without_blocks(trial, dev, name, length, opt, fit)
         return fit

@@ -60,12 +60,30 @@ cap) the component is confounded with the centre and switched off."""
 MIN_ELEVATION_RANGE_DEG = 10.0
 """Least range of arm elevation (deg, 5th to 95th percentile) for a migration to be tried."""
 AXIS_NAMES = ("x", "y", "z")
-RATE_PRIOR_MM_PER_DEG = (0.2, 0.57, 0.23)
-"""Prior SD (RMS, mm/deg) of the migration rate along the KCF's x (anterior–posterior),
-y (superior) and z (medial–lateral) axes where a trial cannot determine it: the root mean
-square of uniform ranges 0.3–0.8 superior, 0–0.4 medial and ±0.3 anterior–posterior, the
-ranges issue 20 summarises from published thoracoscapular kinematics."""
-NOMINAL_RATE_MM_PER_DEG = 0.55
+NOMINAL_MM_PER_DEG = (0.0, 0.55, 0.2)
+"""The literature's middle migration rate (mm/deg) the fit of a human shoulder starts from:
+anterior–posterior 0 (±0.3, the sign differs between the planes), superior 0.55 (0.3–0.8),
+medial 0.2 (0–0.4): the middle of the ranges issue 20 summarises from published
+thoracoscapular kinematics. The fit estimates the trial's departure from it where the motion
+determines one (:func:`nominal_shift`)."""
+NOMINAL_STEEPENING = 0.6
+"""The slopes' relative growth per 100° of elevation in the nominal migration: 0.7× the
+90° slope at 40° and 1.3× at 140° (the literature's curve steepens at high elevation;
+issue 20), with a spread of 0.3–0.9 across people (:data:`FORM_PRIOR`)."""
+NOMINAL_POSTERIOR_MM_PER_DEG = 0.15
+"""The nominal posterior slope (mm/deg) in the frontal plane, and anterior by as much in the
+sagittal one: the middle of 0–0.3 posterior in abduction and 0–0.3 anterior in flexion
+(the clavicle retracts more in abduction than in flexion: Ludewig et al. 2009)."""
+RATE_PRIOR_MM_PER_DEG = (0.17, 0.14, 0.12)
+"""Prior SD (mm/deg) of the migration rate about :data:`NOMINAL_MM_PER_DEG` along the KCF's x
+(anterior–posterior), y (superior) and z (medial–lateral) axes where a trial cannot determine
+it: the SDs of uniform ranges ±0.3, 0.3–0.8 and 0–0.4 mm/deg (width / √12), the person-to-person
+spread of the same ranges."""
+RATE_RMS_MM_PER_DEG = tuple(math.hypot(m, sd) for m, sd in
+                            zip(NOMINAL_MM_PER_DEG, RATE_PRIOR_MM_PER_DEG, strict=True))
+"""Prior SD (RMS about zero, mm/deg) of a rate a fit with ``migration="fit"`` could not
+determine: the nominal and the spread together (0.17, 0.57, 0.23)."""
+NOMINAL_RATE_MM_PER_DEG = NOMINAL_MM_PER_DEG[1]
 """The middle of the superior range (0.3–0.8 mm/deg) the form priors are shares of."""
 FORM_PRIOR = {"quadratic": (0.26, 0.26, 0.26), "plane": (0.5, 0.2, 0.2),
               "plane2": (0.5, 0.2, 0.2)}
@@ -160,6 +178,56 @@ def trial_mean_elevation(fit: object) -> float | None:
     return float(np.mean(elevation(pts, centre)))
 
 
+def nominal_rate(side: str) -> FloatArray:
+    """:data:`NOMINAL_MM_PER_DEG` as a rate (3,) m/rad in the KCF of that arm.
+
+    The KCF's axes are the torso's (X anterior, Y superior, Z to the right), so medial is −Z
+    for the right arm and +Z for the left one (docs/frames.md).
+    """
+    x, y, medial = NOMINAL_MM_PER_DEG
+    z = -medial if side == "right" else medial
+    return np.array([x, y, z]) * 1e-3 * 180.0 / math.pi
+
+
+def plane_of_elevation(points: FloatArray, centre: FloatArray, side: str) -> FloatArray:
+    """The plane of elevation (n,) rad: 0 frontal (abduction), π/2 sagittal (flexion).
+
+    The angle of the arm's horizontal part from lateral towards anterior, in the KCF's axes
+    (the torso's: X anterior, Z to the right; docs/frames.md).
+    """
+    d = np.asarray(points, dtype=float) - np.asarray(centre, dtype=float)
+    lateral = d[:, 2] if side == "right" else -d[:, 2]
+    return np.arctan2(d[:, 0], lateral)
+
+
+def nominal_path(points: FloatArray, centre: FloatArray, side: str) -> FloatArray:
+    """The nominal migration's centre displacement (n, 3) m from the arm at rest.
+
+    ``m₀ S(e)`` with ``S(e) = e + β ((e − 90°)² − 90²) / (2 · 100°)`` (the slopes grow
+    linearly with the elevation ``e``, β :data:`NOMINAL_STEEPENING`) for the superior and the
+    medial rates of :func:`nominal_rate`, and a posterior one that turns from
+    :data:`NOMINAL_POSTERIOR_MM_PER_DEG` in the frontal plane to its opposite in the sagittal
+    one (``cos 2p``, ``p`` :func:`plane_of_elevation`). Elevation and plane are measured from
+    ``centre`` (3,) m.
+    """
+    e = elevation(points, centre)
+    right = math.radians(90.0)
+    s = e + NOMINAL_STEEPENING * ((e - right) ** 2 - right**2) / (2.0 * math.radians(100.0))
+    posterior = NOMINAL_POSTERIOR_MM_PER_DEG * 1e-3 * 180.0 / math.pi * np.cos(
+        2.0 * plane_of_elevation(points, centre, side))
+    return np.outer(s, nominal_rate(side)) + np.outer(-posterior * s, [1.0, 0.0, 0.0])
+
+
+def nominal_shift(points: FloatArray, centre: FloatArray, side: str) -> FloatArray:
+    """The point shift (n, 3) m that takes the nominal migration out of a trial's points.
+
+    :func:`nominal_path` about its mean over the trial, so that the time-averaged centre is
+    unchanged; each point moves by the opposite of its centre's displacement.
+    """
+    path = nominal_path(points, centre, side)
+    return -(path - path.mean(axis=0))
+
+
 def migration_point_derivative(g: FloatArray, axis: int) -> FloatArray:
     """``∂p/∂m_axis`` as (3, n) rows: ``−g_i`` on that axis, zero on the others."""
     out = np.zeros((3, g.size))
@@ -187,8 +255,13 @@ def migration_unsupported(g: FloatArray, centre_observable: bool) -> str:
     return ""
 
 
+HELD_AT_NOMINAL = "a human shoulder's rate is held at the literature's nominal"
+"""Why a human shoulder's migration rates are not fitted (:func:`migration_considered`)."""
+
+
 def migration_considered(kept_rate: FloatArray, dropped: dict[str, str],
-                         centre_observable: bool) -> list[tuple[str, float]]:
+                         centre_observable: bool, about_nominal: bool = True
+                         ) -> list[tuple[str, float]]:
     """The migration terms a fit of a human shoulder takes into its covariance, with SDs (SI).
 
     - For each axis whose rate the fit did not keep because the motion could not determine it
@@ -206,7 +279,8 @@ def migration_considered(kept_rate: FloatArray, dropped: dict[str, str],
     if not centre_observable:
         return []
     out: list[tuple[str, float]] = []
-    for axis, (name, sd) in enumerate(zip(AXIS_NAMES, RATE_PRIOR_MM_PER_DEG, strict=True)):
+    prior = RATE_PRIOR_MM_PER_DEG if about_nominal else RATE_RMS_MM_PER_DEG
+    for axis, (name, sd) in enumerate(zip(AXIS_NAMES, prior, strict=True)):
         why = dropped.get(f"migration_{name}", "")
         if kept_rate[axis] == 0 and why and not why.startswith("not significant"):
             out.append((f"migration_{name}", sd * 1e-3 * 180.0 / math.pi))

@@ -20,6 +20,10 @@ from exodesign.cor.losses import LOSSES
 from exodesign.exceptions import FitError
 
 
+MIGRATION_MODES = ("nominal", "fit")
+"""How a human shoulder's migration is handled (:class:`TrialFitOptions`)."""
+
+
 def _positive(where: str, name: str, value: float | None, *, optional: bool = False) -> None:
     if value is None and optional:
         return
@@ -88,6 +92,12 @@ class TrialFitOptions(_Replace):
             does, enters the covariance (:func:`~exodesign.cor.migration.
             migration_considered`). ``None`` (the default) takes the trial's statement
             (:attr:`~exodesign.trial.Trial.shoulder`) and a human one if it states none.
+        migration: how a human shoulder's migration is handled: ``"nominal"`` (the default)
+            takes the literature's middle migration out of the points and the person's
+            departure from it into the covariance; ``"fit"`` estimates a linear rate from the
+            trial where the motion determines one (right when the migration is known to be
+            linear, as on a mock-up; biased by centimetres on a real shoulder's curve:
+            docs/cor.md).
     """
 
     sigma_deg: float | None = None
@@ -105,6 +115,7 @@ class TrialFitOptions(_Replace):
     lag_sd_ms: float = 0.0
     reject_blocks: bool = True
     shoulder: str | None = None
+    migration: str = "nominal"
 
     def __post_init__(self) -> None:
         where = "fit_trial"
@@ -117,6 +128,9 @@ class TrialFitOptions(_Replace):
         if self.shoulder is not None and self.shoulder not in ("human", "rigid"):
             raise FitError(f"{where}: shoulder must be 'human' or 'rigid', got "
                            f"{self.shoulder!r}"[:200])
+        if self.migration not in MIGRATION_MODES:
+            raise FitError(f"{where}: migration must be one of {', '.join(MIGRATION_MODES)}, "
+                           f"got {self.migration!r}"[:200])
         if self.loss is not None and self.loss not in LOSSES:
             raise FitError(f"{where}: unknown loss {self.loss!r}; losses are "
                            f"{', '.join(LOSSES)}")

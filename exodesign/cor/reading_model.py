@@ -118,6 +118,19 @@ class ReadingModel:
                             self.time, _base=self._base, _cache=self._cache if same else None,
                             _migration=None if new_mig else self._migration)
 
+    def shifted(self, shift: FloatArray) -> ReadingModel:
+        """The same trial with every contact point moved by ``shift`` (n, 3), m.
+
+        How a known part of the COR's migration is taken out of the points (moving the centre
+        by ``m`` is the same as moving the point by ``−m``; :mod:`exodesign.cor.migration`).
+        The readings, their Jacobians and the design columns are unchanged.
+        """
+        p0 = self.p0 + np.asarray(shift, dtype=float)
+        base = (p0, self.J0, np.ascontiguousarray(p0.T), self._Jt)
+        return ReadingModel(self.device, self.side, self.readings, self.l_init, self.sigma,
+                            self.params, self.true_dl, None, self.migration_centre, self.time,
+                            _base=base, _cache=self._cache)
+
     def _regressor(self, form: str) -> FloatArray:
         """The regressor (n,) a migration term of that form multiplies."""
         if form == "linear":

@@ -162,7 +162,7 @@ def fit_segments(trial: Trial, device: Device | None = None, *, window_deg: floa
             continue
         part = Trial(side=trial.side, time=trial.time[a:b], phi=trial.phi[a:b],
                      theta=trial.theta[a:b], d_l=trial.d_l[a:b], l_init=trial.l_init,
-                     setting=trial.setting, zero_sd=trial.zero_sd)
+                     setting=trial.setting, zero_sd=trial.zero_sd, shoulder=trial.shoulder)
         try:
             fit = fit_trial(part, dev, method=method, **seg_opts)
         except FitError as exc:

@@ -25,7 +25,12 @@ from exodesign.cor.discrepancy import hausman_shift, probe_terms
 from exodesign.cor.engine import MAX_SD, assemble, fit_model, initial_estimate, judge
 from exodesign.cor.extended import consider_shifts
 from exodesign.cor.losses import LINEAR, Loss, robust_noise
-from exodesign.cor.migration import migration_considered, migration_unsupported
+from exodesign.cor.migration import (
+    HELD_AT_NOMINAL,
+    migration_considered,
+    migration_unsupported,
+    nominal_shift,
+)
 from exodesign.cor.observability import Observability
 from exodesign.cor.problem import FixedPoints
 from exodesign.cor.quality import ACTIONABLE_SHIFT
@@ -55,6 +60,8 @@ __all__ = ["DEFAULT_SIGMA_DEG", "DEFAULT_SIGMA_MM", "ReadingModel", "fit_ml", "s
 _PATH_ROUNDS = 4
 _PATH_ITER = 4
 _PATH_TOL = 1e-5
+_NOMINAL_ROUNDS = 4
+"""Rounds of re-measuring the elevation the nominal migration is taken out with."""
 
 
 def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | None = None,
@@ -63,7 +70,7 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
            method: str = "ml", start: SphereEstimate | None = None,
            fixed_radius: float | None = None, fixed_calibration: dict[str, float] | None = None,
            zero_sd: float = 0.0, time: FloatArray | None = None, lag_sd: float = 0.0,
-           human: bool = False) -> CorFit:
+           human: bool = False, migration: str = "nominal") -> CorFit:
     """Maximum-likelihood COR from readings, with self-calibration where the data allow it.
 
     Args:
@@ -92,6 +99,10 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
             (:func:`~exodesign.cor.migration.migration_considered`); ``False`` (the default of
             this low-level function; :func:`~exodesign.cor.fit_trial` takes the trial's
             statement, human when it states none) for a rigid mock-up.
+        migration: for a human shoulder, ``"nominal"`` (the literature's middle migration
+            taken out of the points, the person's departure from it in the covariance) or
+            ``"fit"`` (a linear rate estimated where the motion determines one;
+            :class:`~exodesign.cor.options.TrialFitOptions`).
 
     Returns:
         The fit (centre in the arm's KCF).
@@ -125,6 +136,20 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         sol, obs = fit_model(base, sphere_of(sol), loss=loss, noise=noise, max_sd=max_sd,
                              fixed_radius=fixed_radius)
     dropped: dict[str, str] = {}
+    raw = base
+    # A human shoulder: the literature's middle migration is taken out of the points, and the
+    # person's departure from it enters the covariance (migration_considered), not the fit:
+    # with one contact point a rate fitted to the sphere's curvature takes up the form's error
+    # and moves the COR by centimetres (docs/cor.md, "A moving shoulder").
+    use_nominal = (human and migration == "nominal" and obs.full and not fixed_calibration
+                   and calibrate != "none")
+    for _ in range(_NOMINAL_ROUNDS if use_nominal else 0):
+        centre = sphere_of(sol).centre
+        base = raw.shifted(nominal_shift(raw.p0, centre, side))
+        sol, obs = fit_model(base, sphere_of(sol), fixed_radius=fixed_radius, max_sd=max_sd,
+                             loss=loss, noise=noise)
+        if float(np.linalg.norm(sphere_of(sol).centre - centre)) < _PATH_TOL:
+            break
     sol_base, obs_base, begin_base = sol, obs, sphere_of(sol)
     base = base.with_params((), base.predicted_slide(begin_base.centre, begin_base.radius),
                             migration_centre=begin_base.centre)
@@ -136,6 +161,8 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         for p in params:
             if p.kind == "migration" and no_migration:
                 dropped[p.name] = no_migration
+            elif p.kind == "migration" and use_nominal:
+                dropped[p.name] = HELD_AT_NOMINAL
             elif p.kind == "lag" and t is None:
                 dropped[p.name] = "no sample times"
             elif np.any(base.with_params((p,)).dP0):
@@ -200,7 +227,7 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
     for j, p in enumerate(model.params):
         if p.kind == "migration":
             kept_rate[p.axis] = sol.layout.kappa(sol.x)[j]
-    migration_terms = migration_considered(kept_rate, dropped, obs.full) \
+    migration_terms = migration_considered(kept_rate, dropped, obs.full, about_nominal=use_nominal) \
         if human and not fixed_calibration and calibrate != "none" else []
     consider += [(CATALOGUE[name], sd) for name, sd in migration_terms]
     if lag_sd > 0:

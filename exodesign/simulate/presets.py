@@ -64,8 +64,8 @@ WORN_DEVICE: tuple[ErrorSource, ...] = (
     LInitError(sd_mm=3.0),
     SoftTissue(gamma_deg=2.0, lever_mm=20.0, tau_s=1.0, slip_mm=1.0),
 )
-"""A worn device without its shoulder: what ``field`` and ``field-real`` share (they differ in
-how the COR migrates)."""
+"""A worn device without its shoulder: what ``field`` and ``field-linear`` share (they differ
+in how the COR migrates)."""
 
 ERROR_PRESETS: dict[str, ErrorModel] = {
     m.name: m for m in (
@@ -92,14 +92,19 @@ ERROR_PRESETS: dict[str, ErrorModel] = {
            "rotational play of DOF I and II (calibrated with PAPER_MOCKUPS['paper-3d'])"),
         ErrorModel("field", (
             *WORN_DEVICE,
-            Migration(elevation_max_deg=180.0),
-        ), "a worn device: sensor and mechanism errors, zero offsets, l_init error, "
-           "soft tissue, COR migration (linear, 0.28 mm/deg superior)"),
+            ShoulderRhythm(random=True),
+        ), "a worn device: sensor and mechanism errors, zero offsets, l_init error, soft "
+           "tissue, and a shoulder that moves as published kinematics say (scapulohumeral "
+           "rhythm: non-linear in elevation and plane, drawn per person)"),
         ErrorModel("field-real", (
             *WORN_DEVICE,
             ShoulderRhythm(random=True),
-        ), "field with a shoulder that moves as published kinematics say (scapulohumeral "
-           "rhythm: non-linear in elevation and plane, drawn per person)"),
+        ), "the same as field (its name before field took the moving shoulder)"),
+        ErrorModel("field-linear", (
+            *WORN_DEVICE,
+            Migration(elevation_max_deg=180.0),
+        ), "field with the earlier mock-up's linear COR migration (0.28 mm/deg superior, "
+           "unclamped)"),
         ErrorModel("migration-real", (
             AngleNoise(phi_deg=0.2, theta_deg=0.2),
             SlideNoise(sd_mm=0.2),
