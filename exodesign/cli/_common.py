@@ -223,8 +223,7 @@ def add_fit_file_flags(parser: argparse.ArgumentParser, *, side_help: str) -> No
 
 
 def add_trial_fit_flags(parser: argparse.ArgumentParser, prefix: str = "") -> None:
-    """``--zero-sd-deg``, ``--lag-sd-ms``, ``--keep-all-blocks``, ``--shoulder``,
-    ``--migration``: fit options.
+    """The trial fit's flags: zero and lag tolerances, blocks, shoulder, migration.
 
     Read back by :func:`trial_fit_options`; ``prefix`` starts each help text.
     """

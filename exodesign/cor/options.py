@@ -19,7 +19,6 @@ import numpy.typing as npt
 from exodesign.cor.losses import LOSSES
 from exodesign.exceptions import FitError
 
-
 MIGRATION_MODES = ("nominal", "fit")
 """How a human shoulder's migration is handled (:class:`TrialFitOptions`)."""
 

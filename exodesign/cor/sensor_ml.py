@@ -227,7 +227,8 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
     for j, p in enumerate(model.params):
         if p.kind == "migration":
             kept_rate[p.axis] = sol.layout.kappa(sol.x)[j]
-    migration_terms = migration_considered(kept_rate, dropped, obs.full, about_nominal=use_nominal) \
+    migration_terms = migration_considered(kept_rate, dropped, obs.full,
+                                           about_nominal=use_nominal) \
         if human and not fixed_calibration and calibrate != "none" else []
     consider += [(CATALOGUE[name], sd) for name, sd in migration_terms]
     if lag_sd > 0:

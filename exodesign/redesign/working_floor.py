@@ -5,7 +5,7 @@ elevation, at least the floor ``‖m‖ (HI − LO) / √12`` (RMS; maximum ``�
 :mod:`exodesign.adjust.working_range`, whatever the device's ranges. A population's CORs are
 static (one centre per shoulder) and carry no migration rate, so each shoulder's rate is drawn
 from the literature's ranges (issue 20, :data:`RATE_RANGES_MM_PER_DEG`, the same ranges whose
-RMS about zero :data:`~exodesign.cor.migration.RATE_RMS_MM_PER_DEG` gives), seeded. A person's floor is
+RMS :data:`~exodesign.cor.migration.RATE_RMS_MM_PER_DEG` gives), seeded. A person's floor is
 that of the worse shoulder (accommodation asks for both). The share whose floor exceeds the
 tolerance cannot be accommodated over that range by any range redesign: only a degree of
 freedom that follows the centre (a passive slide) can.
