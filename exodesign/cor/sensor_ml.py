@@ -250,11 +250,11 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         return fit
     # The tolerances that did enter (not the zeros or the lag the fit estimated itself).
     names = set(systematic)
-    migration = math.sqrt(sum(float(g @ g) for name, g in fit.systematic.items()
-                              if name.startswith("migration")))
+    migration_sd = math.sqrt(sum(float(g @ g) for name, g in fit.systematic.items()
+                                 if name.startswith("migration")))
     return dataclasses.replace(fit, quality=dataclasses.replace(
         fit.quality, zero_sd=zero_sd if names & {"phi_offset", "theta_offset"} else 0.0,
-        lag_sd=lag_sd if "lag_dl" in names else 0.0, migration_sd=migration,
+        lag_sd=lag_sd if "lag_dl" in names else 0.0, migration_sd=migration_sd,
         migration_fitted=bool(np.any(kept_rate))))
 
 
