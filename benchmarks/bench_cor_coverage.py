@@ -13,7 +13,8 @@ Rows:
   ``correlated``, ``field`` and ``migration-real`` (a shoulder that moves as published
   kinematics say, :class:`~exodesign.simulate.rhythm.ShoulderRhythm`), ``field-linear`` and
   ``migration-linear`` (the earlier mock-up's linear 0.28 mm/deg migration: outside the
-  literature's range the fit's prior is built on, to show what a shoulder off it does),
+  literature's range the fit's prior is built on, to show what a shoulder off it does; and
+  fitted with ``--migration fit``, the linear model that is right there),
   ``cuff-lag`` (one-way and out and back) and ``cuff-slip``;
 - trials made without the simulator (:mod:`independent_trials`): white noise and AR(1) noise
   on Lissajous and sweep motions of ±40°, and an independent scapulohumeral-rhythm migration
@@ -55,7 +56,8 @@ SEED_SETS = {"tuning": (11, 1000), "report": (2027, 100_000)}
 """Set → (``rng_seed`` of the spiral field, first seed of the independent trials)."""
 MOCKUP = (("noise", "spiral"), ("paper-3d", "spiral"), ("correlated", "spiral"),
           ("field", "spiral"), ("migration-real", "spiral"), ("field-linear", "spiral"),
-          ("migration-linear", "spiral"),
+          ("migration-linear", "spiral"), ("field-linear", "spiral", "fit"),
+          ("migration-linear", "spiral", "fit"),
           ("cuff-lag", "spiral"), ("cuff-lag", "spiral-return"), ("cuff-slip", "spiral"))
 INDEPENDENT: dict[str, dict[str, object]] = {
     "white, Lissajous ±40°": {"noise": Noise()},
@@ -78,8 +80,8 @@ def independent(first_seed: int, spec: dict[str, object]) -> Iterator[tuple[Tria
                          **kw)  # type: ignore[arg-type]
 
 
-def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device: Device
-        ) -> tuple[str, dict[str, float]]:
+def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device: Device,
+        migration: str = "nominal") -> tuple[str, dict[str, float]]:
     q, q_geo, err, err_geo, sd, ratio = [], [], [], [], [], []
     verdicts: dict[str, int] = {"good": 0, "doubtful": 0, "unusable": 0}
     warned = fired = failed = 0
@@ -88,7 +90,7 @@ def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device:
         trial, truth = next(trials)
         n += 1
         try:
-            fit = fit_trial(trial, device)
+            fit = fit_trial(trial, device, migration=migration)
             geo = fit_trial(trial, device, method="geometric")
         except FitError:
             failed += 1
@@ -143,15 +145,18 @@ def run(mc: int, which: str) -> str:
              "fits judged |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     t0 = time.perf_counter()
-    sources: list[tuple[str, Callable[[], Iterator[tuple[Trial, FloatArray]]]]] = []
-    for model, protocol in MOCKUP:
-        sources.append((f"mock-up `{model}`, {protocol}",
-                        lambda m=model, p=protocol: spiral_trials(device, m, spiral_seed, p)))
+    sources: list[tuple[str, Callable[[], Iterator[tuple[Trial, FloatArray]]], str]] = []
+    for model, protocol, *how in MOCKUP:
+        mode = how[0] if how else "nominal"
+        sources.append((f"mock-up `{model}`, {protocol}"
+                        + (f", `--migration {mode}`" if how else ""),
+                        lambda m=model, p=protocol: spiral_trials(device, m, spiral_seed, p),
+                        mode))
     for k, (name, spec) in enumerate(INDEPENDENT.items()):
         sources.append((f"independent: {name}",
-                        lambda s=spec, k=k: independent(first + 10_000 * k, s)))
-    for label, make in sources:
-        text, _ = row(label, make(), mc, device)
+                        lambda s=spec, k=k: independent(first + 10_000 * k, s), "nominal"))
+    for label, make, mode in sources:
+        text, _ = row(label, make(), mc, device, mode)
         lines.append(text)
         print(f"{label}: done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
     lines += ["", f"Run time {time.perf_counter() - t0:.0f} s.", "", *environment_lines()]

@@ -73,9 +73,10 @@ def test_bounds_command(capsys):
     assert code == 2 and "nope" in err
 
 
-def _field_trial(tmp_path: Path, capsys, name: str, seed: int, cor: str = "10,5,-8") -> Path:
+def _field_trial(tmp_path: Path, capsys, name: str, seed: int, cor: str = "10,5,-8",
+                 errors: str = "field") -> Path:
     f = tmp_path / name
-    assert main(["simulate", f"--cor-mm={cor}", "--side", "right", "--errors", "field",
+    assert main(["simulate", f"--cor-mm={cor}", "--side", "right", "--errors", errors,
                  "--seed", str(seed), "--out", str(f), "--n-samples", "800"]) == 0
     capsys.readouterr()
     return f
@@ -130,8 +131,10 @@ def test_fit_lag_tolerance_widens_the_covariance_and_is_refused_for_points(tmp_p
 
 
 def test_fit_repeat_combines_trials_and_plot_writes_a_png(tmp_path: Path, capsys):
-    a = _field_trial(tmp_path, capsys, "a.csv", 3)
-    b = _field_trial(tmp_path, capsys, "b.csv", 4)
+    # One wearer twice: field-linear's shoulder is the same in every trial (field draws a new
+    # person's rhythm per seed, and two people's centres rightly do not combine into one).
+    a = _field_trial(tmp_path, capsys, "a.csv", 3, errors="field-linear")
+    b = _field_trial(tmp_path, capsys, "b.csv", 4, errors="field-linear")
     png = tmp_path / "q.png"
     code, out, _ = _run(capsys, ["fit", str(a), "--repeat", str(b), "--plot", str(png),
                                  "--json"])

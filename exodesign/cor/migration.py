@@ -1,37 +1,42 @@
-"""COR migration with arm elevation, as a self-calibration parameter of the sensor-space fit.
+"""COR migration with arm elevation: the literature's nominal, its spread, and a fitted rate.
 
-The glenohumeral centre rides on the shoulder girdle: it moves (nearly linearly) with humeral
-elevation, about 0.28 mm superior per degree (Ludewig et al. 2004, J Orthop Sports Phys Ther
-34(3):140-149, as used by the simulator). The fit then models the centre per sample as
+The glenohumeral centre rides on the shoulder girdle: it rises, moves medially and — depending
+on the plane of elevation — backwards or forwards as the arm elevates, on a curve that
+steepens (issue 20 summarises the published thoracoscapular kinematics: 0.5–0.8 mm/deg
+superior between 40° and 140°, 0.2–0.4 medial, an anterior–posterior part that differs between
+the frontal and the sagittal plane). The elevation ``e_i`` of sample ``i`` is the angle, rad,
+between the arm and the downward vertical ``−Y`` of the KCF, measured from the current centre
+estimate; no clamp.
+
+**A human shoulder (the default, ``migration="nominal"``).** With one contact point a migration
+that varies with the arm's direction is partly a centre shift: a rate fitted to the sphere's
+curvature takes up whatever the linear model leaves out and moved the COR by 20–50 mm on the
+mock-up's realistic shoulder. So the fit does not estimate it. It takes the literature's middle
+migration out of the points (:func:`nominal_path`: :data:`NOMINAL_MM_PER_DEG` superior and
+medial, steepening by :data:`NOMINAL_STEEPENING`, a posterior part that turns with the plane),
+about its trial mean so that the centre is still the **time-averaged COR**, and takes the
+person's departure from it into the covariance as "consider" terms
+(:func:`migration_considered`): the rate per axis with the person-to-person spread
+(:data:`RATE_PRIOR_MM_PER_DEG`) and the form terms the linear picture leaves out
+(:data:`FORM_PRIOR`). No estimator recovers the time-averaged centre beyond what is known about
+the migration's form; these priors are that knowledge, from the literature's ranges, not fitted
+to any trial. The mock-up's :class:`~exodesign.simulate.rhythm.ShoulderRhythm` is written apart
+from this module on purpose (its own shapes: exponential steepening, ``cos²`` plane weights).
+
+**A migration known to be linear (``migration="fit"``).** The linear model
 
     c_i = c0 + m (e_i − ē),
 
-with ``e_i`` the arm elevation of sample ``i`` (the angle, rad, between the arm and the downward
-vertical ``−Y`` of the KCF; not clamped: shoulder kinematics show the rise going on above
-120°), ``ē`` its mean over the trial and ``m`` (3,) the migration rate,
-m/rad (reported in mm per degree). Because ``Σ (e_i − ē) = 0``, ``c0`` is the **time-averaged
-COR** over the trial, which is what an alignment recommendation targets. Moving the centre by
-``m (e_i − ē)`` is the same as moving the point by the opposite amount, so each component
-``m_k`` enters the sphere problem like any other calibration parameter, with the exactly
-linear point derivative ``∂p_i/∂m_k = −(e_i − ē) ê_k``.
-
-The arm direction is the contact point's direction from a reference centre (the current COR
-estimate: the human arm's direction; the KCF origin gives the exo link's). The regressor is
-held fixed while the solver runs and re-derived from the new centre between rounds
-(:func:`exodesign.cor.sensor_ml.fit_ml`). Each component is kept only where the motion makes it
-observable and the estimate significant (:func:`exodesign.cor.selfcal.decide`); a motion at
-constant elevation (planar in ``theta``) or over a tiny range switches it off.
-
-**The form is a model, not the truth.** A real shoulder's migration is not linear: it steepens
-with elevation and changes with the plane of elevation (issue 20; the mock-up's
-:class:`~exodesign.simulate.rhythm.ShoulderRhythm` is written apart from this module on
-purpose). What the linear model leaves out enters the covariance as "consider" terms
-(:func:`migration_considered`): a quadratic term in the elevation and an elevation × plane term
-per axis, with prior SDs proportional to the fitted rate (:data:`FORM_PRIOR`); and where the
-motion cannot determine the rate at all (confounded with the centre, too uncertain, too little
-elevation), the rate itself with the literature's spread (:data:`RATE_PRIOR_MM_PER_DEG`).
-With one contact point a migration that varies with the arm's direction is partly a centre
-shift, so no estimator recovers the time-averaged centre beyond what these priors allow.
+with ``ē`` the trial's mean elevation and ``m`` (3,) the rate, m/rad (reported in mm per
+degree), is estimated jointly with the sphere where the motion makes it observable and
+significant (:func:`exodesign.cor.selfcal.decide`). Because ``Σ (e_i − ē) = 0``, ``c0`` is
+the time-averaged COR. Moving the centre by ``m (e_i − ē)`` is the same as moving the point by
+the opposite amount, so each component ``m_k`` enters the sphere problem like any other
+calibration parameter, with the exactly linear point derivative ``∂p_i/∂m_k = −(e_i − ē) ê_k``;
+the regressor is re-derived from the new centre between rounds
+(:func:`exodesign.cor.sensor_ml.fit_ml`). A motion at constant elevation or over a tiny range
+switches it off; a rate the motion cannot determine is considered with
+:data:`RATE_RMS_MM_PER_DEG`.
 """
 
 from __future__ import annotations
