@@ -119,10 +119,12 @@ def report(rows: list[tuple[str, dict[str, float], dict[str, float]]], quick: bo
     best = min((r for r in rows if r[1]["n"]), key=lambda r: r[1]["error"])
     lines += ["", f"Smallest median error on the moving shoulder: {best[0]}, "
               f"{best[1]['error']:.2f} mm, {best[1]['error'] / best[2]['error']:.0f}× the still "
-              "shoulder's on the same motion. The fit's migration model is linear in the "
-              "elevation; the shoulder's is not and depends on the plane (docs/cor.md, \"A "
-              "shoulder that moves\"); with one contact point a migration that varies with the "
-              "arm's direction is partly a centre shift.", ""]
+              "shoulder's on the same motion. With one contact point a migration that varies "
+              "with the arm's direction is partly a centre shift: the fit takes the "
+              "literature's middle migration out and holds the person's departure from it in "
+              "its covariance (docs/cor.md, \"A shoulder that moves\"), so what remains is "
+              "set by how strongly the motion couples that departure into the centre, not by "
+              "the sensors.", ""]
     return "\n".join(lines)
 
 

@@ -79,7 +79,7 @@ def test_the_packaged_map_reads_the_labs_names_and_units(device, trials, lab_bag
 
 def test_fit_on_a_mapped_bag_through_the_cli(lab_bag, capsys):
     code = main(["fit", str(lab_bag), "--map", str(MAP), "--side", "left", "--topic",
-                 "/lab/joints", "--json"])
+                 "/lab/joints", "--shoulder", "rigid", "--json"])  # a fixed-centre mock-up
     out, err = capsys.readouterr()
     assert code == 0, err
     fit = json.loads(out)

@@ -169,7 +169,7 @@ def test_cli_fit_with_map(capsys):
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "row 236" in err
     code = main(["fit", str(LOG), "--map", str(MAP), "--side", "right", "--drop-invalid",
-                 "--json"])
+                 "--shoulder", "rigid", "--json"])  # the log is a rigid mock-up's
     import json
     out = json.loads(capsys.readouterr().out)
     assert code == 0 and out["side"] == "right" and out["n_points"] == 599

@@ -104,7 +104,8 @@ def test_cli_topic_and_errors(tmp_path, device, trials, capsys):
     assert main(["fit", str(path), "--side", "left"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no topic '/joint_states'" in err and "/exo/joints" in err
-    assert main(["fit", str(path), "--side", "left", "--topic", "/exo/joints", "--json"]) == 0
+    assert main(["fit", str(path), "--side", "left", "--topic", "/exo/joints", "--shoulder",
+                 "rigid", "--json"]) == 0  # simulated with a fixed centre
     out = json.loads(capsys.readouterr().out)
     assert out["side"] == "left" and out["setting_mm"]["depth_left"] == -5.0
     assert np.linalg.norm(np.array(out["cor_mm"]) - COR_MM["left"]) < 1.0

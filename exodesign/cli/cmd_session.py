@@ -22,6 +22,7 @@ from exodesign.cli._common import (
     add_device_flag,
     add_force_flag,
     add_json_flag,
+    add_trial_fit_flags,
     emit_json,
     info,
     load_device,
@@ -29,6 +30,7 @@ from exodesign.cli._common import (
     port,
     setting_display,
     setting_from_display,
+    trial_fit_options,
 )
 from exodesign.cli._guards import warn
 
@@ -64,6 +66,7 @@ def register(sub: Any) -> None:
     p.add_argument("--accept-unusable", action="store_true",
                    help="recommend a setting even when the final fit's verdict is 'unusable' "
                    "(by default that is refused, exit 2, after the final fit is printed)")
+    add_trial_fit_flags(p)
     add_force_flag(p)
     add_device_flag(p)
     add_json_flag(p)
@@ -145,8 +148,9 @@ def run(args: argparse.Namespace) -> int:
 
     info(f"exodesign session: following {args.follow} (Ctrl-C or {args.idle:g} s without "
          f"new data ends it)")
-    _, interrupted = follow(follower, lambda t: fit_trial(t, device), interval=args.interval,
-                            idle=args.idle, on_update=show)
+    options = trial_fit_options(args)
+    _, interrupted = follow(follower, lambda t: fit_trial(t, device, options=options),
+                            interval=args.interval, idle=args.idle, on_update=show)
     if width[0]:
         sys.stderr.write("\n")
     info("exodesign session: " + ("interrupted; " if interrupted else "the log stopped "

@@ -35,6 +35,9 @@ from exodesign.demo.sizing import sizing_setting
 from exodesign.device import SIDES, Device, Side
 from exodesign.exceptions import SimulationError
 from exodesign.simulate import csv_truth, simulate_trial
+from exodesign.simulate.presets import ERROR_PRESETS
+from exodesign.simulate.rhythm import ShoulderRhythm
+from exodesign.simulate.sources import ErrorModel
 from exodesign.trial import Trial, write_trial_csv
 
 PROTOCOL = "spiral"
@@ -111,12 +114,29 @@ class WearerResult:
     notes: tuple[str, ...] = ()
 
 
+def wearer_errors(seed: int) -> ErrorModel:
+    """:data:`ERRORS` with one person's shoulder, drawn once from ``seed``.
+
+    The preset draws a new person's scapulohumeral rhythm per trial; a wearer's trials must
+    share theirs (the same shoulder measured twice), so the rhythm is drawn here, per wearer,
+    from the preset's ranges (:data:`~exodesign.simulate.rhythm.SPREAD`).
+    """
+    model = ERROR_PRESETS[ERRORS]
+    rng = np.random.default_rng(seed)
+    sources = tuple(ShoulderRhythm(**s.person(rng))
+                    if isinstance(s, ShoulderRhythm) and s.random else s
+                    for s in model.sources)
+    return ErrorModel(model.name, sources, f"{model.description}; one person per wearer")
+
+
 def record(device: Device, side: Side, cor_torso: np.ndarray, setting: dict[str, float],
            seed: int, path: Path, notes: list[str],
-           half_angles: tuple[float, ...] = HALF_ANGLES_DEG) -> Recorded:
+           half_angles: tuple[float, ...] = HALF_ANGLES_DEG,
+           errors: ErrorModel | str = ERRORS) -> Recorded:
     """Simulate a trial, write it, read it back and fit it (as ``exodesign fit`` does).
 
-    The spiral's cap is the largest of ``half_angles`` the slide can follow.
+    The spiral's cap is the largest of ``half_angles`` the slide can follow; ``errors`` the
+    error model (a wearer's: :func:`wearer_errors`).
 
     Raises:
         SimulationError: the slide cannot follow even the smallest cap.
@@ -124,7 +144,7 @@ def record(device: Device, side: Side, cor_torso: np.ndarray, setting: dict[str,
     for half_angle in half_angles:
         try:
             simulated = simulate_trial(device, side, cor_torso=cor_torso, protocol=PROTOCOL,
-                                       errors=ERRORS, seed=seed, setting=setting,
+                                       errors=errors, seed=seed, setting=setting,
                                        half_angle_deg=half_angle)
             break
         except SimulationError:
@@ -183,13 +203,15 @@ def _true_misalignment(device: Device, side: Side, trial: Recorded,
 
 def _first_trials(device: Device, subject: str, ansur_subject: str,
                   cors: dict[Side, np.ndarray], seeds: dict[Side, int], folder: Path,
-                  notes: list[str]) -> tuple[dict[str, float], bool, dict[Side, Recorded]]:
+                  notes: list[str], errors: ErrorModel
+                  ) -> tuple[dict[str, float], bool, dict[Side, Recorded]]:
     """The first trials: at the centred setting on the 50° spiral, else sized first."""
     centred = device.centred_setting()
     said: list[str] = []
     try:
         trials = {s: record(device, s, c, centred, seeds[s], folder / f"{subject}_{s}_1.csv",
-                            said, half_angles=HALF_ANGLES_DEG[:1]) for s, c in cors.items()}
+                            said, half_angles=HALF_ANGLES_DEG[:1], errors=errors)
+                  for s, c in cors.items()}
         notes.extend(said)
         return centred, False, trials
     except SimulationError:
@@ -200,7 +222,7 @@ def _first_trials(device: Device, subject: str, ansur_subject: str,
                  f"centred setting; the device was first sized from the body measurements "
                  f"({moved or 'no change'})")
     return start, True, {s: record(device, s, c, start, seeds[s],
-                                   folder / f"{subject}_{s}_1.csv", notes)
+                                   folder / f"{subject}_{s}_1.csv", notes, errors=errors)
                          for s, c in cors.items()}
 
 
@@ -211,15 +233,16 @@ def run_session(device: Device, k: int, subj: Any, folder: Path, seed: int,
     cors = {s: subj.cor[k, j] for j, s in enumerate(SIDES) if subj.present[k, j]}
     seeds = {s: seed + 10 * k + j for j, s in enumerate(SIDES)}
     notes: list[str] = []
+    errors = wearer_errors(seed + 10 * k + 7)
     progress(f"wearer {subject}: first trials, fits")
     start, sized, first = _first_trials(device, subject, str(subj.attrs["ansur_subject"][k]),
-                                        cors, seeds, folder, notes)
+                                        cors, seeds, folder, notes, errors)
     repeats: dict[Side, Recorded] = {}
     planned: dict[Side, Combined] = {}
     for side, t in first.items():
         if _verdict(t.fit) == "unusable":  # no instructions from it: repeat and combine
             repeats[side] = record(device, side, cors[side], start, seeds[side] + 3,
-                                   folder / f"{subject}_{side}_1b.csv", notes)
+                                   folder / f"{subject}_{side}_1b.csv", notes, errors=errors)
             planned[side] = combine_trials(device, side, [(t.fit, start),
                                                           (repeats[side].fit, start)],
                                            start, "trial 1 and its repeat")
@@ -229,7 +252,8 @@ def run_session(device: Device, k: int, subj: Any, folder: Path, seed: int,
                                 for s, t in first.items()}, start, notes, "first plan")
     progress(f"wearer {subject}: check trials at the recommended setting, final plan")
     second = {s: record(device, s, c, adjustment.setting, seeds[s] + 5,
-                        folder / f"{subject}_{s}_2.csv", notes) for s, c in cors.items()}
+                        folder / f"{subject}_{s}_2.csv", notes, errors=errors)
+              for s, c in cors.items()}
     combined = {}
     for side in cors:
         done = [first[side], *([repeats[side]] if side in repeats else []), second[side]]
