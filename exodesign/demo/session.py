@@ -21,6 +21,7 @@ the plans aim at), so the true misalignment at every setting is kept beside what
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -123,7 +124,7 @@ def wearer_errors(seed: int) -> ErrorModel:
     """
     model = ERROR_PRESETS[ERRORS]
     rng = np.random.default_rng(seed)
-    sources = tuple(ShoulderRhythm(**s.person(rng))
+    sources = tuple(dataclasses.replace(s, random=False, **s.person(rng))
                     if isinstance(s, ShoulderRhythm) and s.random else s
                     for s in model.sources)
     return ErrorModel(model.name, sources, f"{model.description}; one person per wearer")
