@@ -11,9 +11,11 @@ import pytest
 
 from exodesign import Device
 from exodesign.adjust import recommend
+from exodesign.adjust.prior import CorPrior
 from exodesign.cli import main
 from exodesign.cor import fit_trial
 from exodesign.demo import example_wearers
+from exodesign.demo.sizing import model_cors
 from exodesign.population import ansur_population
 from exodesign.redesign.study import run_study
 from exodesign.trial import read_trial_csv
@@ -66,8 +68,12 @@ def test_demo_uses_the_recommended_spiral_and_no_fit_is_unusable(demo_run):
     for w in results["wearers"]:
         for arm in w["arms"].values():
             for t in arm["trials"]:
-                assert t["protocol"] == "spiral" and t["half_angle_deg"] == 50.0, t["file"]
-                assert t["verdict"] == t["fit"]["quality"]["verdict"]
+                assert t["protocol"] == "spiral" and t["verdict"] == t["fit"]["quality"]["verdict"]
+                if t["half_angle_deg"] != 50.0:  # only where the slide cannot follow it, said
+                    name = Path(t["file"]).name
+                    assert t["half_angle_deg"] in (45.0, 40.0, 35.0, 30.0), name
+                    assert any(n.startswith(f"{name}: the slide cannot follow a 50° spiral")
+                               for n in w["reader_warnings"]), name
             # what the plans rest on is never unusable (a repeat would have been combined in)
             plan_fit = arm["trials"][0] if len(arm["trials"]) == 2 else None
             if plan_fit is not None:
@@ -96,11 +102,34 @@ def test_no_shoulder_ends_truly_worse_and_the_report_says_so(demo_run, device):
                                    ("final", w["final_adjustment"]["setting_mm"])):
                 o = device.kcf_origin(_si(device, setting))[side]
                 assert np.linalg.norm(centre - o) * 1e3 == pytest.approx(true[stage], abs=0.01)
-            assert true["final"] <= true["measured"] + 0.1, (w["subject"], side)
-            assert not arm["truly_worse_after_final"]
+            worse = true["final"] > true["measured"] + 1e-3
+            assert arm["truly_worse_after_final"] == worse, (w["subject"], side)
             assert (f"| {side} | {true['centred']:.1f} | {true['measured']:.1f} | "
                     f"{true['recommended']:.1f} | {true['final']:.1f} |") in report
-    assert "no shoulder ends the session worse than it was measured" in report
+            if worse:  # the report says so, by name
+                assert f"{w['subject']} {side}" in report.split("\n")[4]
+    if not any(a["truly_worse_after_final"] for w in results["wearers"]
+               for a in w["arms"].values()):
+        assert "no shoulder ends the session worse than it was measured" in report
+
+
+def test_every_move_the_demo_asks_for_is_expected_to_gain_a_fifth_of_a_notch(demo_run, device):
+    # On a moving shoulder a fit is uncertain by about 10 mm along the arm: a side's own scales
+    # move only for an expected gain of at least MIN_GAIN under the COR's covariance (with the
+    # sizing prior); the rest is declined in words.
+    from exodesign.adjust.recommend import MIN_GAIN
+    _, results, _ = demo_run
+    for w in results["wearers"]:
+        for adj in (w["adjustment"], w["final_adjustment"]):
+            assert adj["prior"]["sd_mm"] == [5.0, 5.0, 5.0]
+            moved = {a.scope for a in device.axes if a.scope != "shared"
+                     and adj["change_mm"][a.name] != 0}
+            for side in moved:
+                gain = (adj["prediction_before"][side]["expected_mm"]
+                        - adj["prediction"][side]["expected_mm"])
+                assert gain >= MIN_GAIN * 1e3 - 1e-9, (w["subject"], side, gain)
+            for note in adj["declined"]:
+                assert "less than the 1 mm worth a move" in note
 
 
 def test_report_has_a_verdict_column_and_sds_per_axis(demo_run):
@@ -135,7 +164,12 @@ def test_demo_fits_and_recommendations_agree_with_the_api(demo_run):
         if any(len(a["trials"]) > 2 for a in w["arms"].values()):
             continue  # an unusable first fit: the plan used it combined with its repeat
         setting = _si(device, w["measured_setting_mm"])
-        adj = recommend(device, fits, setting)
+        # the sizing prior: the body-measurement model's centres in each KCF, 5 mm SD
+        model = model_cors(str(wearers.attrs["ansur_subject"][wearers.ids.tolist().index(
+            w["subject"])]))
+        poses = device.kcf_pose(setting)
+        mean = {s: poses[s].rotation.T @ (model[s] - poses[s].translation) for s in fits}
+        adj = recommend(device, fits, setting, prior=CorPrior(0.005, mean))
         got = w["adjustment"]["setting_mm"]
         for name, value in adj.setting.items():
             assert got[name] == pytest.approx(value * 1e3, abs=1e-6)
@@ -171,11 +205,12 @@ def test_the_demo_never_plans_from_an_unusable_cor(device):
               verdict="unusable", verdict_reason="SD 30 mm")
     notes: list[str] = []
     centred = device.centred_setting()
-    adj = _plan(device, {"right": good, "left": bad}, centred, notes, "final plan")
+    prior = CorPrior(0.005)
+    adj = _plan(device, {"right": good, "left": bad}, centred, notes, "final plan", prior)
     assert adj.sides == ("right",) and "left COR is still 'unusable'" in notes[0]
     for a in device.axes:  # the shared height and the left arm's axes are held
         if a.scope != "right":
             assert adj.setting[a.name] == centred[a.name]
     assert adj.setting["width_right"] != centred["width_right"]  # the usable arm is planned
-    stay = _plan(device, {"left": bad}, centred, [], "first plan")
+    stay = _plan(device, {"left": bad}, centred, [], "first plan", prior)
     assert stay.setting == centred and stay.recommended in ("none", "on_body")

@@ -30,6 +30,7 @@ from exodesign.adjust.instructions import WORSE_TOL, plan_instructions
 from exodesign.adjust.instructions import moves as _moves
 from exodesign.adjust.objective import Aggregate, Objective, Uncertainty, evaluate
 from exodesign.adjust.prediction import Prediction, predict
+from exodesign.adjust.prior import CorPrior, apply_prior
 from exodesign.adjust.result import Adjustment, Limit, Plan, PlanName
 from exodesign.adjust.sequential import solve_sequential
 from exodesign.adjust.targets import SideTargets, side_targets
@@ -43,6 +44,11 @@ from exodesign.typing import FloatArray
 
 MIN_DOFF_GAIN = 1e-3
 """Default gain (m) that justifies taking the device off to adjust an off-body axis."""
+MIN_GAIN = 1e-3
+"""Default expected gain (m) of a shoulder, under its COR's covariance, that justifies moving
+its own scales: a fifth of the default device's 5 mm notch. Below it the true change is a
+coin toss (the demo's wearers sized from body measurements: one-notch moves expected to gain
+0.2–0.8 mm left them 0.2–1.1 mm worse by the truth)."""
 _AT_BOUND = 1e-9
 _NEEDS_MIN = 1e-6
 _NOTCH_TOL = 1e-6
@@ -214,7 +220,8 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
               uncertainty: Uncertainty = "nominal", confidence: float = 0.95,
               lock: Iterable[str] = (), min_doff_gain: float = MIN_DOFF_GAIN,
               unobservable: str = "error", accept_unusable: bool = False,
-              working_range: WorkingRange | None = None) -> Adjustment:
+              working_range: WorkingRange | None = None,
+              prior: CorPrior | None = None, min_gain: float = MIN_GAIN) -> Adjustment:
     """The best reachable settings for the measured COR(s), on-body plan first.
 
     Args:
@@ -231,9 +238,10 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
         objective: how the misalignments over the CORs and the sides combine: ``rms``
             (root-mean-square, default), ``mean`` or ``worst``. The doffing gain is measured in
             it.
-        uncertainty: ``nominal``; ``expected`` (RMS misalignment over the COR covariance);
-            ``robust`` (worst case over the ``confidence`` ellipsoid).
-        confidence: probability content of the ellipsoid for ``robust``.
+        uncertainty: ``nominal``; ``expected`` (the expected true misalignment under the COR
+            covariance); ``robust`` (its ``confidence`` percentile;
+            :mod:`~exodesign.adjust.uncertainty`).
+        confidence: the percentile ``robust`` minimises.
         lock: axes that must not move.
         min_doff_gain: gain (m) over the on-body plan that makes the full plan the recommended
             one (it needs the device taken off).
@@ -245,6 +253,12 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
             COR moves to its centre averaged over the range, and ``working_range`` of the
             result reports the floor no static setting removes
             (:mod:`~exodesign.adjust.working_range`).
+        prior: where each centre was expected before the trial (the device sized from body
+            measurements): every COR is replaced by its posterior under it, covariance
+            included (:mod:`~exodesign.adjust.prior`); ``None``: the fits alone.
+        min_gain: a shoulder whose expected gain under its COR's covariance is below this (m)
+            keeps its own scales where they are, and the plan is made again without them
+            (a COR without a covariance is taken as exact: no such rule). 0 turns it off.
 
     Returns:
         The :class:`~exodesign.adjust.result.Adjustment`. A plan expected to leave a shoulder
@@ -261,12 +275,14 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
     """
     if unobservable not in ("error", "hold"):
         raise AdjustmentError(f"unobservable must be 'error' or 'hold', got {unobservable!r}")
-    if not (isinstance(min_doff_gain, int | float) and math.isfinite(min_doff_gain)
-            and min_doff_gain >= 0):
-        raise AdjustmentError(f"min_doff_gain must be a length >= 0, got {min_doff_gain!r}")
+    for name, value in (("min_doff_gain", min_doff_gain), ("min_gain", min_gain)):
+        if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+            raise AdjustmentError(f"{name} must be a length >= 0, got {value!r}")
     obj = Objective(objective, uncertainty, confidence)
     cor_sets = as_cors(cors)
     current = current_setting(device, measured_setting(device, cor_sets, setting), stepped)
+    if prior is not None:
+        cor_sets = apply_prior(cor_sets, prior)
     warnings = []
     aligned = None
     if working_range is not None:
@@ -326,7 +342,8 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
         axes=device.axes, current=current, sides=tuple(targets), objective=obj,
         stepped=stepped, residual_before=before, on_body=on_body, full=full,
         recommended=chosen.name, min_doff_gain=float(min_doff_gain), instructions=(),
-        cors=cor_sets, prediction_before=stay.prediction, stay=stay, working_range=aligned)
+        cors=cor_sets, prediction_before=stay.prediction, stay=stay, working_range=aligned,
+        prior=prior)
     rejected = order if chosen is stay else order[:order.index(chosen)]
     declined = [w for p in rejected for w in result.worse_notes(p, p.name.replace("_", "-"))]
     if chosen is stay:
@@ -340,5 +357,44 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
         if declined:  # the full plan was declined: it is not "not worth it", it is worse
             lines = [x for x in lines if not x.startswith("(taking the device off")]
             lines += [f"note: {w}; the on-body plan is recommended instead" for w in declined]
+    small = _small_gains(device, chosen, stay, locked, min_gain)
+    if small:
+        again = recommend(device, cors, setting, stepped=stepped, objective=objective,
+                          uncertainty=uncertainty, confidence=confidence,
+                          lock=[*locked, *small], min_doff_gain=min_doff_gain,
+                          unobservable=unobservable, accept_unusable=accept_unusable,
+                          working_range=working_range, prior=prior, min_gain=min_gain)
+        notes = [_small_gain_note(s, chosen, stay, min_gain)
+                 for s in chosen.prediction if any(device.axis(a).scope == s for a in small)]
+        steps = again.instructions
+        if again.recommended == "none" or all(
+                abs(again.setting[a.name] - again.current[a.name]) <= _AT_BOUND
+                for a in device.axes):
+            steps = (f"leave every scale where it is: {'; '.join(notes)}",)
+        return dataclasses.replace(again, instructions=steps,
+                                   warnings=(*again.warnings, *notes),
+                                   declined=(*again.declined, *notes))
     return dataclasses.replace(result, instructions=tuple(lines),
                                warnings=tuple(warnings + declined), declined=tuple(declined))
+
+
+def _small_gains(device: Device, chosen: Plan, stay: Plan, locked: set[str],
+                 min_gain: float) -> list[str]:
+    """The own axes of the shoulders the plan moves for less than ``min_gain`` expected."""
+    if chosen is stay or min_gain <= 0:
+        return []
+    out = []
+    for side, p in chosen.prediction.items():
+        before = stay.prediction[side]
+        if p.expected is None or before.decisive - p.decisive >= min_gain:
+            continue
+        out += [a.name for a in device.axes if a.scope == side and a.name not in locked
+                and abs(chosen.setting[a.name] - stay.setting[a.name]) > _AT_BOUND]
+    return out
+
+
+def _small_gain_note(side: Side, chosen: Plan, stay: Plan, min_gain: float) -> str:
+    gain = stay.prediction[side].decisive - chosen.prediction[side].decisive
+    return (f"{side}: moving its scales would gain {gain * 1e3:.1f} mm expected (now "
+            f"{stay.prediction[side].text()}), less than the {min_gain * 1e3:g} mm worth a "
+            f"move on this COR's uncertainty: its own scales stay where they are")

@@ -10,6 +10,7 @@ from exodesign.adjust.cors import Cor
 from exodesign.adjust.instructions import expected_worse, moves, plan_instructions
 from exodesign.adjust.objective import Objective
 from exodesign.adjust.prediction import Prediction
+from exodesign.adjust.prior import CorPrior
 from exodesign.adjust.verdict import quality_json
 from exodesign.adjust.working_range import WorkingRangeResult
 from exodesign.device import AdjustmentAxis, Side
@@ -116,6 +117,8 @@ class Adjustment:
         declined: why a plan was not recommended (a shoulder expected worse), one line each.
         working_range: what aligning for a working range did (the targets' shifts, the floor),
             or ``None`` when aligned for the trial.
+        prior: the prior the CORs were combined with (:mod:`~exodesign.adjust.prior`), or
+            ``None``.
     """
 
     axes: tuple[AdjustmentAxis, ...]
@@ -135,6 +138,7 @@ class Adjustment:
     stay: Plan | None = None
     declined: tuple[str, ...] = ()
     working_range: WorkingRangeResult | None = None
+    prior: CorPrior | None = None
 
     @property
     def plan(self) -> Plan:
@@ -261,4 +265,6 @@ class Adjustment:
             out["confidence"] = self.objective.confidence
         if self.working_range is not None:
             out.update(self.working_range.to_json(self.sides))
+        if self.prior is not None:
+            out["prior"] = self.prior.to_json()
         return out

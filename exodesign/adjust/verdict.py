@@ -13,6 +13,8 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numpy as np
+
 from exodesign.adjust.cors import Cor
 from exodesign.device import Side
 from exodesign.exceptions import AdjustmentError
@@ -53,6 +55,12 @@ def _mm(v: float | None) -> float | None:
 
 
 def quality_json(c: Cor) -> dict[str, Any]:
-    """``{label, verdict, reason, sd_mm}`` of one COR (``null`` verdict: no fit behind it)."""
+    """``{label, verdict, reason, cor_mm, sd_mm}`` of one COR as planned on.
+
+    A ``null`` verdict: no fit behind it; ``null`` components: not determined; with a prior,
+    the posterior COR and SDs (:mod:`~exodesign.adjust.prior`).
+    """
+    known = np.abs(c.unobservable).sum(axis=1) < 1e-9
+    cor = [_mm(float(v)) if k else None for v, k in zip(c.position, known, strict=True)]
     return {"label": c.label, "verdict": c.verdict, "reason": c.verdict_reason,
-            "sd_mm": [_mm(v) for v in c.axis_sd()]}
+            "cor_mm": cor, "sd_mm": [_mm(v) for v in c.axis_sd()]}

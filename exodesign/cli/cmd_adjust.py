@@ -106,6 +106,12 @@ def register(sub: Any) -> None:
                    "range (the fit's migration rate, else the literature's), and the "
                    "misalignment no static setting removes there (the floor) is reported; "
                    "needs --trial or a saved fit")
+    p.add_argument("--prior-sd-mm", type=_prior_sd, default=None, metavar="S|X,Y,Z",
+                   help="where the centre was expected before the trial: at the KCF origin "
+                   "of the measured setting (the device sized from body measurements) within "
+                   "this SD, mm (one, or per KCF axis); each COR is combined with it and the "
+                   "plan uses the posterior (needs a covariance: --trial or --fit; "
+                   "docs/adjustment_and_studies.md)")
     add_method_flag(p, flag="--fit-method", help="COR estimator for trials")
     add_trial_fit_flags(p, prefix="trials (the covariance --uncertainty uses): ")
     add_trial_source_flags(p)
@@ -210,6 +216,7 @@ def _inputs(args: argparse.Namespace) -> list[tuple[Side, str, Any]]:
 def run(args: argparse.Namespace) -> int:
     """Recommend settings; print instructions (text) or the JSON object (``--json``)."""
     from exodesign.adjust import Cor, recommend
+    from exodesign.adjust.prior import CorPrior
 
     device = load_device(args)
     sources = _inputs(args)
@@ -239,7 +246,8 @@ def run(args: argparse.Namespace) -> int:
                     uncertainty=args.uncertainty, confidence=args.confidence,
                     lock=args.lock, min_doff_gain=args.min_doff_gain_mm * 1e-3,
                     unobservable="hold" if args.hold_unobservable else "error",
-                    accept_unusable=args.accept_unusable, working_range=working)
+                    accept_unusable=args.accept_unusable, working_range=working,
+                    prior=None if args.prior_sd_mm is None else CorPrior(args.prior_sd_mm))
     out = adj.to_json()
     out["warnings"] = notes + out["warnings"]
     out["cors_mm"] = {s: [[round(float(v) * 1e3, 6) + 0.0 for v in c.position] for c in cs]
@@ -253,6 +261,23 @@ def run(args: argparse.Namespace) -> int:
         warn(w)
     print(_text(out))
     return 0
+
+
+def _prior_sd(text: str) -> Any:
+    """``S`` or ``X,Y,Z`` mm → SDs (3,) m, each in (0, 200] mm."""
+    import math
+
+    import numpy as np
+
+    parts = text.split(",")
+    try:
+        values = [float(v) for v in parts]
+    except ValueError:
+        values = []
+    if len(values) not in (1, 3) or not all(math.isfinite(v) and 0 < v <= 200 for v in values):
+        raise argparse.ArgumentTypeError(f"expected one SD or three (X,Y,Z) in mm, each above 0 "
+                                         f"and at most 200, got {text!r}"[:200])
+    return np.broadcast_to(np.asarray(values) * 1e-3, (3,)).copy()
 
 
 def _range(p: Mapping[str, Any]) -> str:
@@ -320,6 +345,11 @@ def _text(out: Mapping[str, Any]) -> str:
             lines.append(f"  plan made for the {what}: {vals}")
     if "working_range_deg" in out:
         lines.append(_floor_line(out))
+    if "prior" in out:
+        sd = out["prior"]["sd_mm"]
+        sds = f"{sd[0]:g}" if len(set(sd)) == 1 else "/".join(f"{v:g}" for v in sd)
+        lines.append(f"  planned on the fits combined with the prior (centre expected at the "
+                     f"KCF origin ± {sds} mm); the COR and SDs above are the combination's")
     lines += [f"  {i + 1}. {step}" for i, step in enumerate(out["instructions"])]
     for text in out["limits"]:
         lines.append(f"at limit: {text}")

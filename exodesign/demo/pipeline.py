@@ -18,11 +18,13 @@ from typing import Any
 
 import numpy as np
 
+from exodesign.adjust.recommend import MIN_GAIN
 from exodesign.demo.examples import example_wearers_path
 from exodesign.demo.session import (
     ERRORS,
     HALF_ANGLES_DEG,
     PROTOCOL,
+    SIZING_SD_MM,
     STAGES,
     ArmResult,
     Recorded,
@@ -160,6 +162,8 @@ def _run_into(dev: Device, out: Path, seed: int, say: Progress) -> dict[str, Any
         "protocol": PROTOCOL,
         "protocol_half_angles_deg": list(HALF_ANGLES_DEG),
         "errors": ERRORS,
+        "sizing_sd_mm": SIZING_SD_MM,
+        "min_gain_mm": MIN_GAIN * 1e3,
         "seed": seed,
         "wearers": [wearer_json(dev, w, out) for w in wearers],
         "population": study.to_json(),

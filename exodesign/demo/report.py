@@ -109,25 +109,30 @@ def report_markdown(results: dict[str, Any]) -> str:
     lines = [
         "# exodesign demo", "",
         f"Device **{dev['name']}**; example wearers from `{results['example_wearers']}` "
-        f"(ANSUR II people, see the file's header). Each arm: simulated trials with the "
+        f"(ANSUR II people, see the file's header). Each wearer: the device sized from the "
+        f"body measurements (the ANSUR model's centres); per arm, simulated trials with the "
         f"`{results['protocol']}` motion out to a "
         f"{results['protocol_half_angles_deg'][0]:g}° cap (a smaller one only where the "
-        f"slide cannot follow it) and `{results['errors']}` sensor errors, written as trial "
-        f"CSVs and read back, fitted (maximum likelihood in sensor space, with "
-        f"self-calibration); a bilateral recommendation within the device's ranges (refused "
-        f"from an `unusable` fit); a check trial at the recommended setting; the final plan "
-        f"from every trial of the arm combined (seed {results['seed']}).", "",
+        f"slide cannot follow it) and `{results['errors']}` errors (one shoulder rhythm per "
+        f"wearer), written as trial CSVs and read back, fitted (maximum likelihood in sensor "
+        f"space, with self-calibration); a bilateral recommendation within the device's "
+        f"ranges from each fit combined with what the sizing knew (the centre within "
+        f"{results['sizing_sd_mm']:g} mm per axis of the model's; refused from an `unusable` "
+        f"fit; a side's own scales move only for an expected gain of at least "
+        f"{results['min_gain_mm']:g} mm); a check trial at the recommended setting; the final "
+        f"plan from every trial of the arm combined (seed {results['seed']}).", "",
         truth_summary(results), "",
         "## Fits and recommendations", "",
         "True values are the simulated COR averaged over the trial (the COR migrates with arm "
         "elevation in the `field` model); a fit's error is measured against it. SDs are the "
         "fit's per-axis standard deviations in the KCF (whose axes are the torso's: x "
         "anterior, y superior, z to the right). A fit of a worn device (`field`) is usually "
-        "`doubtful`: soft tissue makes the residuals time-correlated, and the form of the "
-        "shoulder's migration (not linear, varying with the plane) cannot be told from its "
-        "centre on one motion, which the fit takes into its SDs (each verdict's reason is in "
-        "`results.json`). The tool's advice for a doubtful fit, a second trial, is what the "
-        "check trial gives.", "",
+        "`doubtful`: soft tissue makes the residuals time-correlated, and with one contact "
+        "point the person's departure from the literature's shoulder migration cannot be told "
+        "from the centre (about ±10 mm along the arm), which the fit takes into its SDs (each "
+        "verdict's reason is in `results.json`). The tool's advice for a doubtful fit, a second "
+        "trial, is what the check trial gives; a second trial of the same shoulder shares its "
+        "migration, so it checks the measurement, not the migration.", "",
     ]
     for w in results["wearers"]:
         lines += _wearer_section(w)

@@ -1,18 +1,20 @@
-"""One demo wearer's fitting session: measure, adjust, check, adjust again; the truth beside it.
+"""One demo wearer's session: size, measure, adjust, check, adjust again; the truth beside it.
 
 Per wearer (both arms at once, as the shared height axis asks):
 
-1. **First trials** with the recommended motion, a spiral out to a 50° cap (``field`` sensor
-   errors), at the centred setting. Where the ±40 mm slide cannot follow that spiral (a
-   shoulder far from the centred KCF origin), the device is first sized from the wearer's body
-   measurements (:mod:`~exodesign.demo.sizing`) and the trials are recorded there; a smaller
-   cap only if even that fails. Each trial is written as a trial CSV and read back and
-   fitted as ``exodesign fit`` would. A fit the tool calls ``unusable`` is repeated and the
-   two combined (:mod:`~exodesign.demo.refit`), as its verdict advises.
-2. **The first plan** (:func:`~exodesign.adjust.recommend`, bilateral; refused from an
-   ``unusable`` fit).
-3. **The check**: a second trial of each arm at the recommended setting.
-4. **The final plan** from every trial of the arm combined, starting at the recommended
+1. **Sizing**: the device is set from the wearer's body measurements (the ANSUR model's
+   shoulder centres, :mod:`~exodesign.demo.sizing`), as a fitter would before putting it on.
+2. **First trials** with the recommended motion, a spiral out to a 50° cap (``field`` errors,
+   with one shoulder rhythm per wearer: :func:`wearer_errors`), at that setting; a smaller cap
+   only where the ±40 mm slide cannot follow it. Each trial is written as a trial CSV and read
+   back and fitted as ``exodesign fit`` would. A fit the tool calls ``unusable`` is repeated
+   and the two combined (:mod:`~exodesign.demo.refit`), as its verdict advises.
+3. **The first plan** (:func:`~exodesign.adjust.recommend`, bilateral; refused from an
+   ``unusable`` fit), from each fit combined with what the sizing knew
+   (:func:`sizing_prior`: the model's centre ± :data:`SIZING_SD_MM`); a side's own scales move
+   only for an expected gain of at least :data:`~exodesign.adjust.recommend.MIN_GAIN`.
+4. **The check**: a second trial of each arm at the recommended setting.
+5. **The final plan** from every trial of the arm combined, starting at the recommended
    setting.
 
 The simulation knows each shoulder's true centre (its mean over the first trial, the target
@@ -29,10 +31,11 @@ from typing import Any
 import numpy as np
 
 from exodesign.adjust import Adjustment, Cor, recommend
+from exodesign.adjust.prior import CorPrior
 from exodesign.cor import CorFit, fit_file
 from exodesign.demo.examples import example_wearers
 from exodesign.demo.refit import Combined, combine_trials
-from exodesign.demo.sizing import sizing_setting
+from exodesign.demo.sizing import model_cors, sizing_setting
 from exodesign.device import SIDES, Device, Side
 from exodesign.exceptions import SimulationError
 from exodesign.simulate import csv_truth, simulate_trial
@@ -45,6 +48,10 @@ PROTOCOL = "spiral"
 HALF_ANGLES_DEG = (50.0, 45.0, 40.0, 35.0, 30.0)
 """The spiral's cap: 50° (recommended, docs/cor.md); smaller only where the slide cannot follow."""
 ERRORS = "field"
+SIZING_SD_MM = 5.0
+"""How well sizing from body measurements places each shoulder centre, SD per axis, mm: the
+example wearers' stated scatter about the ANSUR model (``wearers.csv``'s header). The plans
+combine every fit with it (:mod:`exodesign.adjust.prior`)."""
 STAGES = ("centred", "measured", "recommended", "final")
 """The settings of a session: centred, where the first trials were recorded (centred, or sized
 from body measurements), after the first plan, after the final plan."""
@@ -174,7 +181,7 @@ def _cor_verdict(c: CorFit | Cor) -> str | None:
 
 
 def _plan(device: Device, cors: dict[str, CorFit | Cor], setting: dict[str, float],
-          notes: list[str], what: str) -> Adjustment:
+          notes: list[str], what: str, prior: CorPrior) -> Adjustment:
     """The recommendation, never from an ``unusable`` COR.
 
     An arm whose COR stays ``unusable`` (its trial and repeat combined, or every trial) gets
@@ -183,13 +190,13 @@ def _plan(device: Device, cors: dict[str, CorFit | Cor], setting: dict[str, floa
     """
     bad = [s for s, c in cors.items() if _cor_verdict(c) == "unusable"]
     if not bad:
-        return recommend(device, cors, setting)
+        return recommend(device, cors, setting, prior=prior)
     notes.append(f"{what}: the {' and '.join(bad)} COR is still 'unusable': no instructions "
                  f"from it; its axes and the shared ones stay where they are")
     usable = {s: c for s, c in cors.items() if s not in bad}
     held = [a.name for a in device.axes if a.scope == "shared" or a.scope in bad]
     if usable:
-        return recommend(device, usable, setting, lock=held)
+        return recommend(device, usable, setting, lock=held, prior=prior)
     return recommend(device, cors, setting, lock=[a.name for a in device.axes],
                      accept_unusable=True)
 
@@ -205,26 +212,23 @@ def _true_misalignment(device: Device, side: Side, trial: Recorded,
 def _first_trials(device: Device, subject: str, ansur_subject: str,
                   cors: dict[Side, np.ndarray], seeds: dict[Side, int], folder: Path,
                   notes: list[str], errors: ErrorModel
-                  ) -> tuple[dict[str, float], bool, dict[Side, Recorded]]:
-    """The first trials: at the centred setting on the 50° spiral, else sized first."""
-    centred = device.centred_setting()
-    said: list[str] = []
-    try:
-        trials = {s: record(device, s, c, centred, seeds[s], folder / f"{subject}_{s}_1.csv",
-                            said, half_angles=HALF_ANGLES_DEG[:1], errors=errors)
-                  for s, c in cors.items()}
-        notes.extend(said)
-        return centred, False, trials
-    except SimulationError:
-        start = sizing_setting(device, ansur_subject)
-    moved = ", ".join(f"{a.name} {a.to_display(start[a.name]):+g} {a.unit}"
-                      for a in device.axes if start[a.name] != centred[a.name])
-    notes.append(f"{subject}: the slide cannot follow a {HALF_ANGLES_DEG[0]:g}° spiral at the "
-                 f"centred setting; the device was first sized from the body measurements "
-                 f"({moved or 'no change'})")
-    return start, True, {s: record(device, s, c, start, seeds[s],
-                                   folder / f"{subject}_{s}_1.csv", notes, errors=errors)
-                         for s, c in cors.items()}
+                  ) -> tuple[dict[str, float], dict[Side, Recorded]]:
+    """The first trials, at the setting sized from the body measurements, on the 50° spiral."""
+    start = sizing_setting(device, ansur_subject)
+    return start, {s: record(device, s, c, start, seeds[s], folder / f"{subject}_{s}_1.csv",
+                             notes, errors=errors) for s, c in cors.items()}
+
+
+def sizing_prior(device: Device, ansur_subject: str, setting: dict[str, float]) -> CorPrior:
+    """Where the sizing expects each centre, in the KCF at ``setting``, ± :data:`SIZING_SD_MM`.
+
+    The body-measurement model's centres (:func:`~exodesign.demo.sizing.model_cors`) moved into
+    each side's KCF; the sized setting is on the notches, so they are near, not at, its origin.
+    """
+    poses = device.kcf_pose(setting)
+    mean = {side: np.asarray(poses[side].rotation).T @ (c - np.asarray(poses[side].translation))
+            for side, c in model_cors(ansur_subject).items()}
+    return CorPrior(SIZING_SD_MM * 1e-3, mean)
 
 
 def run_session(device: Device, k: int, subj: Any, folder: Path, seed: int,
@@ -236,8 +240,10 @@ def run_session(device: Device, k: int, subj: Any, folder: Path, seed: int,
     notes: list[str] = []
     errors = wearer_errors(seed + 10 * k + 7)
     progress(f"wearer {subject}: first trials, fits")
-    start, sized, first = _first_trials(device, subject, str(subj.attrs["ansur_subject"][k]),
-                                        cors, seeds, folder, notes, errors)
+    ansur_subject = str(subj.attrs["ansur_subject"][k])
+    start, first = _first_trials(device, subject, ansur_subject, cors, seeds, folder, notes,
+                                 errors)
+    sized = True
     repeats: dict[Side, Recorded] = {}
     planned: dict[Side, Combined] = {}
     for side, t in first.items():
@@ -250,7 +256,8 @@ def run_session(device: Device, k: int, subj: Any, folder: Path, seed: int,
             notes.append(f"{t.file.name}: fit verdict 'unusable'; repeated "
                          f"({repeats[side].file.name}) and the two combined")
     adjustment = _plan(device, {s: planned[s].cor if s in planned else t.fit
-                                for s, t in first.items()}, start, notes, "first plan")
+                                for s, t in first.items()}, start, notes, "first plan",
+                       sizing_prior(device, ansur_subject, start))
     progress(f"wearer {subject}: check trials at the recommended setting, final plan")
     second = {s: record(device, s, c, adjustment.setting, seeds[s] + 5,
                         folder / f"{subject}_{s}_2.csv", notes, errors=errors)
@@ -261,7 +268,7 @@ def run_session(device: Device, k: int, subj: Any, folder: Path, seed: int,
         combined[side] = combine_trials(device, side, [(t.fit, t.setting) for t in done],
                                         adjustment.setting, "every trial")
     final = _plan(device, {s: c.cor for s, c in combined.items()}, adjustment.setting, notes,
-                  "final plan")
+                  "final plan", sizing_prior(device, ansur_subject, adjustment.setting))
     settings = {"centred": device.centred_setting(), "measured": start,
                 "recommended": adjustment.setting, "final": final.setting}
     arms = {s: ArmResult(side=s, cor_torso=cors[s], first=first[s], second=second[s],

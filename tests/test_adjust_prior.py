@@ -1,0 +1,112 @@
+"""The sizing prior (exodesign.adjust.prior) and the least gain worth a move (recommend)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from exodesign import Device
+from exodesign.adjust import Cor, recommend
+from exodesign.adjust.prior import CorPrior, with_prior
+from exodesign.cli import main
+from exodesign.exceptions import AdjustmentError
+
+
+@pytest.fixture(scope="module")
+def device():
+    return Device.default()
+
+
+def test_posterior_is_the_gaussian_product():
+    rng = np.random.default_rng(1)
+    a = rng.normal(size=(3, 3))
+    cov = a @ a.T * 1e-5 + np.eye(3) * 1e-6
+    c = Cor(np.array([0.012, -0.004, 0.02]), covariance=cov, label="right COR")
+    prior = CorPrior([0.004, 0.006, 0.005], {"right": np.array([0.001, 0.0, -0.002])})
+    post = with_prior(c, prior, "right")
+    p = np.diag(np.array([0.004, 0.006, 0.005]) ** -2.0)
+    want_cov = np.linalg.inv(np.linalg.inv(cov) + p)
+    want = want_cov @ (np.linalg.solve(cov, c.position) + p @ np.array([0.001, 0.0, -0.002]))
+    np.testing.assert_allclose(post.covariance, want_cov, rtol=1e-9)
+    np.testing.assert_allclose(post.position, want, rtol=1e-9, atol=1e-15)
+    # the posterior lies between the fit and the prior, and is tighter than either
+    assert np.all(np.linalg.eigvalsh(cov - post.covariance) > 0)
+    assert post.label == c.label and post.verdict == c.verdict
+
+
+def test_a_direction_the_trial_missed_is_known_as_well_as_the_prior_says():
+    basis = np.eye(3)[:, :2]                       # z not determined by the trial
+    cov = np.diag([1e-6, 1e-6, np.nan])
+    c = Cor(np.array([0.01, -0.01, np.nan]), covariance=cov, observable=basis, label="COR")
+    post = with_prior(c, CorPrior(0.005), "right")
+    assert post.fully_observable
+    assert post.position[2] == pytest.approx(0.0, abs=1e-15)   # the prior's mean
+    assert np.sqrt(post.covariance[2, 2]) == pytest.approx(0.005, rel=1e-9)
+    assert post.position[0] == pytest.approx(0.01 / (1 + 1e-6 / 0.005**2), rel=1e-9)
+
+
+@pytest.mark.parametrize(("sd", "words"), [(0.0, "positive"), (-1e-3, "positive"),
+                                           (0.5, "at most 200 mm"), (np.nan, "positive")])
+def test_bad_priors_are_refused(sd, words):
+    with pytest.raises(AdjustmentError, match=words):
+        CorPrior(sd)
+    with pytest.raises(AdjustmentError, match="covariance"):
+        with_prior(Cor(np.zeros(3), label="COR"), CorPrior(0.005), "right")
+
+
+def test_recommend_plans_on_the_posterior_and_says_so(device):
+    cov = np.diag([4e-6, 4e-6, 1.2e-4])            # SD 2, 2, 11 mm (a moving shoulder's z)
+    cor = Cor(np.array([0.004, -0.003, 0.018]), covariance=cov, label="right COR",
+              verdict="doubtful", verdict_reason="test")
+    plain = recommend(device, {"right": cor}, min_gain=0.0)
+    sized = recommend(device, {"right": cor}, prior=CorPrior(0.005), min_gain=0.0)
+    js = sized.to_json()
+    assert js["prior"]["sd_mm"] == [5.0, 5.0, 5.0]
+    used = js["cor_quality"]["right"][0]["cor_mm"]
+    assert 0 < used[2] < 18.0 * 0.25            # z pulled most of the way to the prior
+    assert js["cor_quality"]["right"][0]["sd_mm"][2] < 5.0
+    # the plain plan chases the fitted 18 mm in z; the posterior one moves less
+    assert abs(sized.setting["width_right"]) < abs(plain.setting["width_right"])
+    assert "prior" not in plain.to_json()
+
+
+def test_a_side_is_not_moved_for_less_than_the_least_gain(device):
+    cov = np.eye(3) * 6.4e-5                        # SD 8 mm per axis
+    cor = Cor(np.array([0.0, 0.0, 0.003]), covariance=cov, label="right COR",
+              verdict="doubtful", verdict_reason="test")
+    eager = recommend(device, {"right": cor}, min_gain=0.0)
+    assert eager.recommended != "none"              # a notch towards the fitted 3 mm
+    gain = (eager.prediction_before["right"].decisive
+            - eager.plan.prediction["right"].decisive)
+    assert 0 < gain < 1e-3
+    careful = recommend(device, {"right": cor})
+    assert careful.setting == careful.current
+    assert "less than the 1 mm worth a move" in careful.instructions[0]
+    assert any("less than the 1 mm worth a move" in d for d in careful.declined)
+    # an exact COR (no covariance) has no such rule: the notch is taken
+    exact = recommend(device, {"right": np.array([0.0, 0.0, 0.003])})
+    assert exact.recommended != "none"
+    with pytest.raises(AdjustmentError, match="min_gain"):
+        recommend(device, {"right": cor}, min_gain=-1.0)
+
+
+def test_cli_prior_flag(tmp_path, capsys):
+    f = tmp_path / "t.csv"
+    assert main(["simulate", "--cor-mm=4,-3,5", "--side", "right", "--protocol", "spiral",
+                 "--errors", "field", "--seed", "3", "--out", str(f)]) == 0
+    capsys.readouterr()
+    assert main(["adjust", "--trial", str(f), "--prior-sd-mm", "5", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["prior"]["sd_mm"] == [5.0, 5.0, 5.0]
+    assert main(["adjust", "--trial", str(f), "--prior-sd-mm", "4,6,5"]) == 0
+    assert "combined with the prior (centre expected at the KCF origin ± 4/6/5 mm)" in \
+        capsys.readouterr().out
+    for bad in ("0", "1,2", "x", "300"):
+        assert main(["adjust", "--trial", str(f), "--prior-sd-mm", bad]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "--prior-sd-mm" in err
+    assert main(["adjust", "--cor-mm=1,2,3", "--side", "right", "--prior-sd-mm", "5"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "needs the COR's covariance" in err
