@@ -1,65 +1,114 @@
 """Do the uncertainty-aware plans beat the plain one, against the truth? (issues 11 and 21)
 
-For N seeded ``field`` trials (spiral 50°, 2000 samples, right arm, misalignment uniform within
-±25 mm; ``spiral_trials(..., rng_seed=12)``, trials no part of the code was tuned on) the
-default fit is handed to ``recommend`` three times, stepped, on the same trial:
-``nominal`` (the baseline), ``expected`` (minimises the expected true misalignment under the
-fit's covariance) and ``robust`` (minimises its 95th percentile). Each plan is followed in
-simulation and judged by the truth: the true misalignment after the move (the true
-time-averaged COR against the KCF origin moved by the plan) — mean, median, 90th percentile —
-and how often it is worse than not moving. Beside those, the promises: how often the truth
-lies in the plan's predicted 95 % range, and (``robust``) how often it is within the stated
-95th percentile. Fits whose verdict is ``unusable`` are refused by ``recommend`` (as ``adjust``
+Two sets of seeded ``field`` trials (spiral 50°, 2000 samples, right arm, at the centred
+setting; a moving shoulder, one person per trial), none of which any part of the code was
+tuned on:
+
+- **A, unsized**: misalignment uniform within ±25 mm per axis (``spiral_trials(...,
+  rng_seed=12)``): a device put on without sizing.
+- **B, sized**: misalignment normal with 5 mm SD per axis (seeds from ``numpy`` rng 13): a
+  device first set from body measurements to within 5 mm.
+
+On each trial the default fit is handed to ``recommend`` once per plan, stepped:
+``nominal`` (the baseline; every plan with ``min_gain=0`` unless named), ``expected``
+(minimises the expected true misalignment under the fit's covariance), ``robust`` (its 95th
+percentile), ``nominal, 1 mm least gain`` (the default ``min_gain``), and, with the prior the
+trials are drawn from (``CorPrior``: 14.4 mm, the SD of the uniform ±25 mm, for A; 5 mm for
+B), ``prior`` and ``prior, 1 mm least gain`` (the default ``adjust --prior-sd-mm``).
+Each plan is followed in simulation and judged by the truth: the true misalignment after the
+move (the true time-averaged COR against the KCF origin moved by the plan) — mean, median,
+90th and 95th percentile — and how often it is worse than not moving ("stay" is the row of
+not moving). Beside those, the promises: how often the truth lies in the plan's predicted
+95 % range, and how often within its stated 95th percentile (the robust objective at its
+setting). Fits whose verdict is ``unusable`` are refused by ``recommend`` (as ``adjust``
 does) and counted.
 
-Run: ``python benchmarks/bench_adjust_robust.py [--mc N] [--out FILE]`` (N = 200 by default);
-results in ``benchmarks/results/adjust_robust.md``.
+Run: ``python benchmarks/bench_adjust_robust.py [--mc N] [--out FILE]`` (N = 200 per set by
+default); results in ``benchmarks/results/adjust_robust.md``.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 import time
+from collections.abc import Iterator
+from typing import Any
 
 import numpy as np
 from environment import environment_lines
 from monte_carlo_cli import main_mc
-from spiral_trials import spiral_trials
+from spiral_trials import HALF_ANGLE_DEG, N_SAMPLES, spiral_trials
 
 from exodesign import Device
 from exodesign.adjust import Objective, recommend
+from exodesign.adjust.prior import CorPrior
 from exodesign.adjust.targets import side_targets
 from exodesign.cor import fit_trial
-from exodesign.exceptions import AdjustmentError, FitError
+from exodesign.exceptions import AdjustmentError, FitError, SimulationError
+from exodesign.simulate import simulate_trial
+from exodesign.trial import Trial
+from exodesign.typing import FloatArray
 
-PLANS = ("nominal", "expected", "robust")
+PLANS: tuple[tuple[str, dict[str, Any], bool], ...] = (
+    ("nominal", {"uncertainty": "nominal", "min_gain": 0.0}, False),
+    ("expected", {"uncertainty": "expected", "min_gain": 0.0}, False),
+    ("robust", {"uncertainty": "robust", "min_gain": 0.0}, False),
+    ("nominal, 1 mm least gain", {"uncertainty": "nominal"}, False),
+    ("prior", {"uncertainty": "nominal", "min_gain": 0.0}, True),
+    ("prior, 1 mm least gain", {"uncertainty": "nominal"}, True),
+)
+"""Label, ``recommend`` options, whether the trials' own prior is given."""
+SIZED_SD = 0.005
+UNSIZED_SD = 0.05 / math.sqrt(12.0)
 
 
 def _row(name: str, after: np.ndarray, before: np.ndarray, extra: dict[str, list[float]]
          ) -> str:
     worse = float(np.mean(after > before + 1e-6))
-    inside = float(np.mean(extra["inside"]))
-    stated = np.array(extra["p95"])
-    kept = float(np.mean(after <= stated))
-    stay = float(np.mean(extra["none"]))
+    inside = float(np.mean(extra["inside"])) if extra["inside"] else math.nan
+    stated = np.array(extra["p95"]) if extra["p95"] else np.full(1, math.nan)
+    kept = float(np.mean(after <= stated)) if extra["p95"] else math.nan
+    stay = float(np.mean(extra["none"])) if extra["none"] else math.nan
+
+    def pct(v: float) -> str:
+        return "–" if math.isnan(v) else f"{100 * v:.1f} %"
+
     return (f"| {name} | {after.mean() * 1e3:.2f} | {np.median(after) * 1e3:.2f} | "
             f"{np.quantile(after, 0.9) * 1e3:.2f} | {np.quantile(after, 0.95) * 1e3:.2f} | "
-            f"{100 * worse:.1f} % | {100 * stay:.1f} % | {100 * inside:.1f} % | "
-            f"{np.median(stated) * 1e3:.2f} | {100 * kept:.1f} % |")
+            f"{pct(worse)} | {pct(stay)} | {pct(inside)} | "
+            f"{'–' if math.isnan(float(np.median(stated))) else f'{np.median(stated) * 1e3:.2f}'}"
+            f" | {pct(kept)} |")
 
 
-def run(mc: int) -> str:
-    device = Device.default()
+def sized_trials(device: Device, rng_seed: int) -> Iterator[tuple[Trial, FloatArray]]:
+    """Trials whose misalignment is normal with :data:`SIZED_SD` per axis (as spiral_trials)."""
+    rng = np.random.default_rng(rng_seed)
+    seed = 0
+    while True:
+        cor = rng.normal(0.0, SIZED_SD, 3)
+        seed += 1
+        try:
+            trial = simulate_trial(device, "right", cor, protocol="spiral", errors="field",
+                                   seed=seed, n_samples=N_SAMPLES, half_angle_deg=HALF_ANGLE_DEG)
+        except SimulationError:
+            continue
+        yield trial, trial.truth["cor_path_m"].mean(axis=0)
+
+
+def run_set(device: Device, trials: Iterator[tuple[Trial, FloatArray]], prior_sd: float,
+            mc: int) -> tuple[list[str], int]:
+    """The table rows of one set of trials and how many fits were refused."""
     centred = {a.name: 0.0 for a in device.axes}
     o0 = device.kcf_origin(centred)["right"]
-    after: dict[str, list[float]] = {p: [] for p in PLANS}
+    names = [p[0] for p in PLANS]
+    after: dict[str, list[float]] = {p: [] for p in names}
     extra: dict[str, dict[str, list[float]]] = {p: {"inside": [], "p95": [], "none": []}
-                                                for p in PLANS}
+                                                for p in names}
     percentile = Objective("rms", "robust", 0.95)
+    prior = CorPrior(prior_sd)
     before: list[float] = []
     refused = 0
-    trials = spiral_trials(device, "field", 12)
-    t0 = time.perf_counter()
     while len(before) < mc:
         trial, truth = next(trials)
         try:
@@ -67,8 +116,9 @@ def run(mc: int) -> str:
         except FitError:
             continue
         try:
-            adj = {p: recommend(device, {"right": fit}, centred, uncertainty=p)  # type: ignore[arg-type]
-                   for p in PLANS}
+            adj = {name: recommend(device, {"right": fit}, centred,
+                                   prior=prior if use_prior else None, **options)
+                   for name, options, use_prior in PLANS}
         except AdjustmentError:
             refused += 1  # an unusable fit: no instructions
             continue
@@ -80,37 +130,51 @@ def run(mc: int) -> str:
             pred = a.plan.prediction["right"]
             assert pred.low is not None and pred.high is not None
             extra[p]["inside"].append(float(pred.low <= true_after <= pred.high))
-            extra[p]["none"].append(float(a.recommended == "none"))
+            extra[p]["none"].append(float(all(v == centred[k]
+                                              for k, v in a.plan.setting.items())))
             # the plan's stated 95th percentile: the robust objective at its setting
             origin = device.kcf_origin(a.plan.setting)["right"]
             t = side_targets(device, "right", a.cors["right"], centred)
             extra[p]["p95"].append(float(percentile.cor_values(origin[None], t)[0, 0, 0]))
     b = np.array(before)
-    lines = [f"# Nominal, expected and robust plans on field trials ({mc} trials)", "",
-             "The same held-out trials, each plan followed in simulation and judged by the "
-             "true misalignment after the move (mm; mean, median, 90th and 95th percentile over "
-             "the trials). Nominal is the baseline. Beside them, the promises under the fit's "
-             "covariance: 'in 95 % range', the truth within the plan's predicted central 95 % "
-             "range; 'stated p95', the median over trials of the plan's predicted 95th "
-             "percentile (what `robust` minimises); 'promise kept', the truth within it "
-             "(target 95 %).", "",
-             f"True misalignment before any move: mean {b.mean() * 1e3:.2f}, median "
-             f"{np.median(b) * 1e3:.2f}, 90th percentile {np.quantile(b, 0.9) * 1e3:.2f} mm. "
-             f"Fits refused as unusable (not counted): {refused}.", "",
-             "| plan | mean | median | p90 | p95 | worse than not moving | no change "
-             "recommended | in 95 % range | stated p95 | promise kept |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-    for p in PLANS:
-        lines.append(_row(p, np.array(after[p]), b, extra[p]))
-    diff = {p: (np.array(after[p]) - np.array(after["nominal"])) * 1e3 for p in PLANS[1:]}
-    lines += ["", "Paired against nominal (mm, plan minus nominal; negative is better): "
-              + "; ".join(
+    rows = [_row("stay (no move)", b, b, {"inside": [], "p95": [], "none": []})]
+    rows += [_row(p, np.array(after[p]), b, extra[p]) for p in names]
+    diff = {p: (np.array(after[p]) - np.array(after["nominal"])) * 1e3 for p in names[1:]}
+    rows += ["", "Paired against nominal (mm, plan minus nominal; negative is better): "
+             + "; ".join(
         f"{p} mean {d.mean():+.3f} ± {d.std(ddof=1) / np.sqrt(d.size):.3f}, better in "
         f"{100 * np.mean(d < -1e-6):.1f} %, worse in {100 * np.mean(d > 1e-6):.1f} %"
         for p, d in diff.items()) + "."]
-    lines += ["", f"Run time {time.perf_counter() - t0:.0f} s."]
-    lines += ["", *environment_lines()]
-    print(f"done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+    return rows, refused
+
+
+def run(mc: int) -> str:
+    device = Device.default()
+    t0 = time.perf_counter()
+    lines = [f"# Plans judged by the truth on field trials ({mc} trials per set)", "",
+             "The same held-out trials per set, each plan followed in simulation and judged by "
+             "the true misalignment after the move (mm; mean, median, 90th and 95th "
+             "percentile over the trials). Nominal is the baseline; 'stay' is not moving. "
+             "'no move' is how often the plan left every scale where it was. Beside them, the "
+             "promises under the COR's covariance (the fit's, or the posterior's with a "
+             "prior): 'in 95 % range', the truth within the plan's predicted central 95 % "
+             "range; 'stated p95', the median over trials of the plan's predicted 95th "
+             "percentile (what `robust` minimises); 'promise kept', the truth within it "
+             "(target 95 %). Module docstring: the two sets and the plans.", ""]
+    header = ["| plan | mean | median | p90 | p95 | worse than not moving | no move | "
+              "in 95 % range | stated p95 | promise kept |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    for title, trials, sd in (
+            ("A, unsized: misalignment uniform within ±25 mm per axis",
+             spiral_trials(device, "field", 12), UNSIZED_SD),
+            ("B, sized from body measurements: misalignment 5 mm SD per axis",
+             sized_trials(device, 13), SIZED_SD)):
+        rows, refused = run_set(device, trials, sd, mc)
+        lines += [f"## {title}", "", f"Prior given to the 'prior' plans: {sd * 1e3:.1f} mm "
+                  f"SD per axis. Fits refused as unusable (not counted): {refused}.", "",
+                  *header, *rows, ""]
+        print(f"{title}: done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+    lines += [f"Run time {time.perf_counter() - t0:.0f} s.", "", *environment_lines()]
     return "\n".join(lines) + "\n"
 
 
