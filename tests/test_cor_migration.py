@@ -228,3 +228,41 @@ def test_a_migration_the_motion_cannot_show_is_considered_at_its_literature_spre
     assert terms["migration_z"] == pytest.approx(RATE_PRIOR_MM_PER_DEG[2] * 1e-3 * 180 / math.pi)
     assert {f"migration2_{a}" for a in "xyz"} <= set(terms)
     assert migration_considered(np.zeros(3), dropped, False) == []
+
+
+def test_a_moving_shoulder_is_calibrated_on_the_error_sd_scale(device):
+    # The mock-up's realistic shoulder (a new person per trial), 50° spirals, on seeds 5001-5060:
+    # neither the tuning seeds nor the report seeds of benchmarks/bench_cor_coverage.py. Each
+    # fit's e'C^-1 e against the reference a right covariance gives it (tests/calibration.py),
+    # in a band a right covariance passes with probability 0.999, which half the covariance
+    # fails; and the mean of e'C^-1 e / 3 (the squared error/SD scale) within the chi-squared
+    # 99.9 % band for that many trials, which half or twice the covariance fails. Fits the tool
+    # refuses are not judged (as in the benchmark).
+    from calibration import PIT_Z, pit_band, reference_pit
+
+    from exodesign.exceptions import SimulationError
+
+    q, blocks, refused = [], [], 0
+    for seed in range(5001, 5061):
+        cor = np.random.default_rng(seed).uniform(-0.02, 0.02, 3)
+        try:
+            trial = simulate_trial(device, "right", cor, protocol="spiral",
+                                   errors="migration-real", seed=seed, n_samples=800,
+                                   half_angle_deg=50.0)
+        except SimulationError:
+            continue
+        fit = fit_trial(trial, device)
+        if fit.quality.verdict()[0] == "unusable":
+            refused += 1
+            continue
+        e = fit.centre - _mean_path(trial)
+        q.append(float(e @ np.linalg.solve(fit.covariance, e)))
+        blocks.append(fit.quality.n_blocks)
+    q_arr, b_arr = np.array(q), np.array(blocks)
+    assert q_arr.size >= 40 and refused <= 6
+    lo, hi = pit_band(q_arr.size)
+    assert lo <= reference_pit(q_arr, b_arr) <= hi
+    assert not lo <= reference_pit(q_arr / 0.5, b_arr) <= hi
+    half = PIT_Z * math.sqrt(2.0 / 3.0 / q_arr.size)      # SD of mean(chi2_3 / 3)
+    for factor, right in ((1.0, True), (0.5, False), (2.0, False)):
+        assert (abs(np.mean(q_arr / factor) / 3.0 - 1.0) <= half) == right, factor

@@ -112,6 +112,10 @@ def register(sub: Any) -> None:
                    "this SD, mm (one, or per KCF axis); each COR is combined with it and the "
                    "plan uses the posterior (needs a covariance: --trial or --fit; "
                    "docs/adjustment_and_studies.md)")
+    p.add_argument("--min-gain-mm", type=non_negative_mm, default=1.0, metavar="MM",
+                   help="a side's own scales move only when that gains at least this much "
+                   "expected misalignment under its COR's covariance (default 1 mm, a fifth "
+                   "of a notch; 0: any gain; CORs without a covariance are taken as exact)")
     add_method_flag(p, flag="--fit-method", help="COR estimator for trials")
     add_trial_fit_flags(p, prefix="trials (the covariance --uncertainty uses): ")
     add_trial_source_flags(p)
@@ -247,7 +251,8 @@ def run(args: argparse.Namespace) -> int:
                     lock=args.lock, min_doff_gain=args.min_doff_gain_mm * 1e-3,
                     unobservable="hold" if args.hold_unobservable else "error",
                     accept_unusable=args.accept_unusable, working_range=working,
-                    prior=None if args.prior_sd_mm is None else CorPrior(args.prior_sd_mm))
+                    prior=None if args.prior_sd_mm is None else CorPrior(args.prior_sd_mm),
+                    min_gain=args.min_gain_mm * 1e-3)
     out = adj.to_json()
     out["warnings"] = notes + out["warnings"]
     out["cors_mm"] = {s: [[round(float(v) * 1e3, 6) + 0.0 for v in c.position] for c in cs]
