@@ -23,11 +23,14 @@ from exodesign import Device
 from exodesign.cor import fit_trial
 from exodesign.cor.bounds import protocol_bound
 from exodesign.cor.planning import planned_uncertainty
-from exodesign.exceptions import FitError
+from exodesign.exceptions import FitError, SimulationError
 from exodesign.simulate import simulate_trial
 
-PRESETS = ("noise", "paper-3d", "correlated", "field", "field-real", "migration-real",
+PRESETS = ("noise", "paper-3d", "correlated", "field", "migration-real", "field-linear",
            "cuff-lag", "cuff-slip")
+PROTOCOLS = (("spiral", 30.0), ("spiral", 50.0), ("spiral", 70.0), ("spiral-return", 50.0),
+             ("paper-circle", 50.0))
+"""The plans compared under the moving shoulder (``field``) with ``bounds``' planned figure."""
 COR = np.array([0.012, -0.005, 0.020])
 PLAN = {"protocol": "spiral", "n_samples": 2000, "half_angle_deg": 50.0}
 
@@ -58,6 +61,22 @@ def run(mc: int) -> str:
         lines.append(f"| {errors} | {kcr * 1e3:.3f} | {plan.rms * 1e3:.3f} | {fitted * 1e3:.3f} | "
                      f"{math.sqrt(np.mean(err2)) * 1e3:.3f} | {plan.rms / fitted:.2f} | "
                      f"{kcr / fitted:.3f} |")
+    lines += ["", "Protocols compared under the moving shoulder (`field`), as `exodesign bounds "
+              "--errors field --protocol P` does: the planned RMS SD and the planned fits' RMS "
+              "error against their truth (the same 8 simulated trials), mm; 2000 samples, the "
+              "same COR.", "",
+              "| protocol | KCR bound RMS mm | planned RMS SD mm | planned fits: RMS error mm | "
+              "refused (unusable) of 8 |", "|---|---|---|---|---|"]
+    for protocol, half in PROTOCOLS:
+        plan_p = {"protocol": protocol, "n_samples": 2000, "half_angle_deg": half}
+        try:
+            kcr = protocol_bound(device, "right", COR, errors="field", **plan_p).rms
+            p = planned_uncertainty(device, "right", COR, errors="field", **plan_p)
+        except SimulationError as exc:
+            lines.append(f"| {protocol} {half:g}° | – | – | – | ({str(exc)[:60]}) |")
+            continue
+        lines.append(f"| {protocol} {half:g}° | {kcr * 1e3:.3f} | {p.rms * 1e3:.3f} | "
+                     f"{p.error_rms * 1e3:.3f} | {p.verdicts['unusable']} |")
     lines += ["", f"Run time {time.perf_counter() - t0:.0f} s.", "", *environment_lines()]
     return "\n".join(lines) + "\n"
 
