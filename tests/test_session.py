@@ -55,8 +55,7 @@ def test_follow_refits_as_data_arrive_and_ends_when_idle(tmp_path, device):
     updates = []
     trial, interrupted = follow(LogFollower(rec.path, MAP, side="right", device=device,
                                             drop_invalid=True),
-                                lambda t: fit_trial(t, device, shoulder="rigid"), interval=1.0,
-                                idle=3.0,
+                                lambda t: fit_trial(t, device), interval=1.0, idle=3.0,
                                 on_update=updates.append, clock=rec.clock, sleep=rec.sleep)
     assert not interrupted and trial is not None and trial.n_samples == 599
     counts = [u.n_samples for u in updates]
@@ -71,7 +70,7 @@ def test_cli_session_final_recommendation(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(follow_module, "_time",
                         types.SimpleNamespace(monotonic=rec.clock, sleep=rec.sleep))
     assert main(["session", "--follow", str(rec.path), "--map", str(MAP), "--side", "left",
-                 "--drop-invalid", "--idle", "2", "--shoulder", "rigid", "--json"]) == 0
+                 "--drop-invalid", "--idle", "2", "--json"]) == 0
     captured = capsys.readouterr()
     out = json.loads(captured.out)
     assert out["interrupted"] is False and out["fit"]["n_points"] == 599

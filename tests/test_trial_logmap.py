@@ -169,7 +169,7 @@ def test_cli_fit_with_map(capsys):
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "row 236" in err
     code = main(["fit", str(LOG), "--map", str(MAP), "--side", "right", "--drop-invalid",
-                 "--shoulder", "rigid", "--json"])  # the log is a rigid mock-up's
+                 "--json"])  # the map says the log is a rigid mock-up's (shoulder = "rigid")
     import json
     out = json.loads(capsys.readouterr().out)
     assert code == 0 and out["side"] == "right" and out["n_points"] == 599
@@ -211,3 +211,18 @@ def test_cli_view_html_of_a_log(tmp_path, capsys):
     assert main(["view", str(LOG), "--map", str(MAP), "--side", "left", "--html",
                  str(tmp_path / "no.html")]) == 2
     assert not (tmp_path / "no.html").exists()
+
+
+def test_the_map_states_the_shoulder_and_the_flag_overrides_it(capsys, tmp_path):
+    import json
+
+    code = main(["fit", str(LOG), "--map", str(MAP), "--side", "right", "--drop-invalid",
+                 "--shoulder", "human", "--json"])
+    human = json.loads(capsys.readouterr().out)
+    assert code == 0 and human["quality"]["migration_sd_mm"] > 1.0   # the nominal migration
+    assert np.linalg.norm(np.array(human["cor_mm"]) - DAQ_TRUTH_MM["right"]) > 5.0
+    bad = tmp_path / "bad.toml"
+    bad.write_text(MAP.read_text().replace('shoulder = "rigid"', 'shoulder = "robot"'))
+    assert main(["fit", str(LOG), "--map", str(bad), "--side", "right"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "log.shoulder" in err and '"human" or "rigid"' in err

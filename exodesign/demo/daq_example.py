@@ -35,6 +35,7 @@ DROPOUTS = ((57, "enc_l2", ""), (233, "pot_r", "ERR"))
 
 MAP_TEXT = f"""# Log map of the example DAQ log (docs/formats.md, "Log maps").
 [log]
+shoulder = "rigid"        # the example was simulated with a fixed centre (a mock-up)
 delimiter = ";"
 decimal = ","
 time = {{ column = "t [ms]", unit = "ms" }}

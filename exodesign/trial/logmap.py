@@ -70,7 +70,7 @@ SI_UNITS = {"phi": "rad", "theta": "rad", "dl": "m"}
 DELIMITERS = (";", ",", "\t", "|")
 """Delimiters the sniffer chooses from."""
 
-_LOG_KEYS = {"delimiter", "decimal", "time", "right", "left"}
+_LOG_KEYS = {"delimiter", "decimal", "time", "right", "left", "shoulder"}
 _CHANNEL_KEYS = {"column", "unit", "scale", "offset"}
 _TIME_KEYS = {"column", "unit"}
 
@@ -106,6 +106,9 @@ class LogMap:
         decimal: the decimal mark, ``.`` or ``,``.
         time: the time column (``None`` in a bag's map: time from the message stamps).
         arms: side → {``phi``, ``theta``, ``dl``} → :class:`Channel`, for the sides the map has.
+        for_bag: whether it maps a ROS 2 bag (no text columns, no time).
+        shoulder: what turned the interface in the recordings it maps (``human``, ``rigid``
+            for a mock-up; :attr:`~exodesign.trial.Trial.shoulder`), or ``None`` (unstated).
     """
 
     path: str
@@ -114,6 +117,7 @@ class LogMap:
     time: Channel | None
     arms: dict[Side, dict[str, Channel]]
     for_bag: bool = False
+    shoulder: str | None = None
 
     def columns(self, side: Side) -> dict[str, Channel]:
         """``time``, ``phi``, ``theta``, ``dl`` channels of one arm.
@@ -258,7 +262,11 @@ def parse_log_map(text: str, *, source: str = "<map>", for_bag: bool = False) ->
                              path=source)
     if not arms:
         raise TrialError("no [log.right] or [log.left] table: the map names no arm", path=source)
-    return LogMap(source, delimiter, decimal, time, arms, for_bag)
+    shoulder = log.get("shoulder")
+    if shoulder is not None and shoulder not in ("human", "rigid"):
+        raise _fail(source, text, "log.shoulder", f"expected \"human\" or \"rigid\" (a "
+                    f"mock-up), got {shoulder!r}"[:200])
+    return LogMap(source, delimiter, decimal, time, arms, for_bag, shoulder)
 
 
 def load_log_map(path: str | Path, *, for_bag: bool = False) -> LogMap:
@@ -393,7 +401,7 @@ def parse_log(text: str, log_map: LogMap, *, source: str = "<log>", side: str,
     _check_limits(table, dev, arm, source)
     _suspicious(table, source)
     return Trial(side=arm, time=t - t[0], phi=si["phi"], theta=si["theta"], d_l=si["dl"],
-                 l_init=None if l_init is None else float(l_init))
+                 l_init=None if l_init is None else float(l_init), shoulder=log_map.shoulder)
 
 
 def read_log(path: str | Path, log_map: LogMap | str | Path, *, side: str,

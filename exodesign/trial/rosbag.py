@@ -168,7 +168,7 @@ def read_bag(path: str | Path, *, side: str, device: Device | None = None,
     dev = device if device is not None else Device.default()
     name = DEFAULT_TOPIC if topic is None else topic
     source = str(path)
-    channels = _mapped_channels(log_map, arm)
+    channels, shoulder = _mapped_channels(log_map, arm)
     stamps, recorded, msgs = read_bag_joint_states(path, name)
     if len(msgs) < MIN_TRIAL_SAMPLES:
         raise TrialError(f"too few JointState messages on {name}: {len(msgs)}, need at least "
@@ -217,14 +217,17 @@ def read_bag(path: str | Path, *, side: str, device: Device | None = None,
     _suspicious(table, source)
     return Trial(side=arm, time=t - t[0], phi=values["phi"], theta=values["theta"],
                  d_l=values["dl"], l_init=None if l_init is None else float(l_init),
-                 setting=_setting(dev, msgs, source))
+                 setting=_setting(dev, msgs, source), shoulder=shoulder)
 
 
 def _mapped_channels(log_map: str | Path | LogMap | None, side: Side
-                     ) -> dict[str, Channel] | None:
-    """The map's ``phi``/``theta``/``dl`` channels of ``side`` (``None`` without a map)."""
+                     ) -> tuple[dict[str, Channel] | None, str | None]:
+    """The map's ``phi``/``theta``/``dl`` channels of ``side`` and its ``shoulder``.
+
+    ``(None, None)`` without a map.
+    """
     if log_map is None:
-        return None
+        return None, None
     lm = log_map if isinstance(log_map, LogMap) else load_log_map(log_map, for_bag=True)
     if not lm.for_bag:
         raise TrialError("this map was read for a device log; read a bag's map with "
@@ -233,7 +236,7 @@ def _mapped_channels(log_map: str | Path | LogMap | None, side: Side
         have = ", ".join(f"[log.{s}]" for s in lm.arms)
         raise TrialError(f"no [log.{side}] table for the {side} arm (the map has {have})",
                          path=lm.path)
-    return dict(lm.arms[side])
+    return dict(lm.arms[side]), lm.shoulder
 
 
 def _setting(device: Device, msgs: Sequence[Mapping[str, float]], source: str
