@@ -10,7 +10,8 @@
    error and median SD.
 2. The paper's circle under ``field`` errors at 50°, 30° and 25° (the migration is harder to
    tell from the COR on a small circle): coverage, mean and median error, median SD and how
-   often a COR migration was kept; beside it, a plain geometric fit of the same trials.
+   many fits the tool refuses (``unusable``, still judged here); beside it, a plain geometric
+   fit of the same trials. A fit that determines no COR component is counted apart.
 
 Run: ``python benchmarks/bench_cor_ablations.py [--mc N] [--out FILE]`` (N = 100 by default);
 results in ``benchmarks/results/cor_ablations.md``.
@@ -89,11 +90,12 @@ def ablations(device: Device, mc: int) -> list[str]:
 def circles(device: Device, mc: int) -> list[str]:
     lines = ["", "## 2. The paper's circle under `field` errors (2000 samples)", "",
              "| half-angle | coverage | mean error mm | median error mm | median SD mm | "
-             "migration kept | geometric: mean / median error mm | trials |",
+             "refused (unusable) | geometric: mean / median error mm | trials |",
              "|---|---|---|---|---|---|---|---|"]
     for half in CIRCLES_DEG:
         rng = np.random.default_rng(5)
         hit, err, sd, mig, geo = [], [], [], 0, []
+        undetermined = 0
         seed = 0
         while len(hit) < mc:
             cor = rng.uniform(-0.025, 0.025, 3)
@@ -108,15 +110,19 @@ def circles(device: Device, mc: int) -> list[str]:
                 continue
             truth = trial.truth["cor_path_m"].mean(axis=0)
             ok = np.isfinite(fit.centre)
+            if not ok.any():  # nothing determined: counted as refused, not judged
+                undetermined += 1
+                continue
             hit.append(_inside(fit, truth))
             err.append(float(np.linalg.norm((fit.centre - truth)[ok])) * 1e3)
             sd.append(_sd(fit))
             ok_g = np.isfinite(plain.centre)
             geo.append(float(np.linalg.norm((plain.centre - truth)[ok_g])) * 1e3)
-            mig += any(n.startswith("migration") for n in fit.calibration)
+            mig += fit.quality is not None and fit.quality.verdict()[0] == "unusable"
+        note = f" ({undetermined} with no COR component determined)" if undetermined else ""
         lines.append(f"| {half:g}° | {100 * np.mean(hit):.1f} % | {np.mean(err):.2f} | "
                      f"{np.median(err):.2f} | {np.median(sd):.2f} | {mig} of {len(hit)} | "
-                     f"{np.mean(geo):.2f} / {np.median(geo):.2f} | {len(hit)} |")
+                     f"{np.mean(geo):.2f} / {np.median(geo):.2f} | {len(hit)}{note} |")
     return lines
 
 
