@@ -23,7 +23,7 @@ import numpy.typing as npt
 
 from exodesign.convex import RESOLVE_ATTEMPTS, solve_clarabel
 from exodesign.exceptions import SolverError
-from exodesign.redesign.accommodation import Accommodator
+from exodesign.redesign.accommodation import TIE, Accommodator
 from exodesign.redesign.ranges import Ranges
 from exodesign.typing import FloatArray, IntArray
 
@@ -118,3 +118,142 @@ def pushes(cover: CoverProblem) -> FloatArray:
     if dl is None or du is None:
         return np.zeros(cover.settings.shape[0])
     return np.asarray(np.abs(dl).sum(axis=1) + np.abs(du).sum(axis=1), dtype=float)
+
+
+NEAR = 1e-6
+"""m: people within this of the cover's tolerance join the working set with the violators."""
+VIOLATED = 1e-9
+"""m: a person beyond the cover's tolerance by more than this is violated (the solver's ~1e-9)."""
+START_PER_BOUND = 8
+ADD_PER_ROUND = 32
+"""Most violated people added to the working set per round (the most violated first)."""
+KEEP_WITHIN = 2e-3
+"""m: working-set people this close to the tolerance stay for the next call (the next edge)."""
+"""People per bound in the first working set: those whose ideal setting lies farthest out."""
+
+
+class WorkingCover:
+    """The cover program by a working set: the same optimum, a much smaller program.
+
+    Only the few people at the ranges' edges shape the cover's optimum (about a dozen of the
+    1,400 candidates of ANSUR II on the default geometry). :meth:`solve` solves the program
+    for a working set, checks every person of the set asked for (certified vectorised
+    continuous accommodation), adds the violated ones with those within :data:`NEAR` of the
+    tolerance and solves again, until none is violated: the answer is then feasible for the
+    whole set and optimal for a relaxation, so it is the whole set's optimum. Checks are
+    cheap: each person keeps a witness setting (the last one found), clipped to the new
+    ranges it bounds their misalignment from above, and only people it does not clear are
+    solved again. The working set carries over between calls (a shrinking set of people).
+
+    Args:
+        acc: the population against the device.
+        check: every subject any call may ask for (indices); each call's rows are among them.
+        base, axis_weights, groups, max_extension: as for :func:`build_cover_problem`.
+    """
+
+    def __init__(self, acc: Accommodator, check: IntArray, base: Ranges,
+                 axis_weights: FloatArray | None = None, groups: IntArray | None = None,
+                 max_extension: float | None = None) -> None:
+        self.acc, self.base = acc, base
+        self.check = np.asarray(check, dtype=np.int64)
+        self.options = (axis_weights, groups, max_extension)
+        n = acc.kcf.n_axes
+        big = np.full(n, 10.0)
+        self.witness = acc.best(-big, big, self.check, continuous=True)[1]   # ideal settings
+        start: list[IntArray] = []
+        for j in range(n):
+            for beyond in (base.lower[j] - self.witness[:, j], self.witness[:, j] - base.upper[j]):
+                top = np.argsort(-beyond, kind="stable")[:START_PER_BOUND]
+                start.append(top[beyond[top] > 0])
+        self.work = np.unique(np.concatenate(start)) if start else np.zeros(0, np.int64)
+        #: per person, ranges known not to fit them (none yet: an empty box)
+        self.unfit_lo = np.full((self.check.size, n), np.inf)
+        self.unfit_hi = np.full((self.check.size, n), -np.inf)
+
+    def _upper(self, pos: IntArray, q: FloatArray) -> FloatArray:
+        """Worse-side misalignment (m',) of people ``check[pos]`` at settings ``q`` (m', n)."""
+        rows = self.check[pos]
+        d = np.einsum("sci,mi->msc", self.acc.kcf.jacobian, q) - self.acc.target[rows]
+        dist = np.sqrt(np.einsum("msc,msc->ms", d, d))
+        return np.where(self.acc.present[rows], dist, -np.inf).max(axis=1)
+
+    def _witnessed(self, work: IntArray, prob: CoverProblem, ranges: Ranges) -> FloatArray:
+        """Upper bounds on everybody's misalignment by ``ranges`` (their clipped witnesses)."""
+        if prob.settings.value is not None:
+            self.witness[work] = np.asarray(prob.settings.value, dtype=float)[:work.size] / MM
+        self.witness = np.clip(self.witness, ranges.lower, ranges.upper)
+        return self._upper(np.arange(self.check.size), self.witness)
+
+    def solve(self, rows: IntArray) -> tuple[Ranges, FloatArray]:
+        """Cover every subject of ``rows``: the ranges and each row's push.
+
+        ``push`` is :func:`pushes` for the people at the tolerance (within :data:`NEAR`), 0
+        for the others (their constraints are slack: any dual there is the solver's noise).
+        """
+        acc = self.acc
+        pos = np.searchsorted(self.check, rows)
+        if not np.array_equal(self.check[np.minimum(pos, self.check.size - 1)], rows):
+            raise ValueError("WorkingCover.solve: rows must be among check, in its order")
+        asked = np.zeros(self.check.size, dtype=bool)
+        asked[pos] = True
+        work = self.work[asked[self.work]]
+        if work.size == 0:
+            work = pos[:1]
+        limit = acc.tolerance - MARGIN
+        while True:
+            prob = build_cover_problem(acc, self.check[work], self.base, *self.options)
+            ranges = solve_cover_problem(prob, self.base)
+            ub = self._witnessed(work, prob, ranges)
+            outside = asked.copy()
+            outside[work] = False
+            # whoever's witness does not clear them may be violated: a few join at once;
+            # of many, those the exact test finds the most violated
+            maybe = np.flatnonzero(outside & (ub > limit + VIOLATED))
+            if maybe.size == 0:
+                break
+            if maybe.size > ADD_PER_ROUND:
+                ub[maybe] = self._exact(maybe, ranges)
+                maybe = maybe[ub[maybe] > limit + VIOLATED]
+                if maybe.size == 0:
+                    break
+            work = np.union1d(work, maybe[np.argsort(-ub[maybe], kind="stable")[:ADD_PER_ROUND]])
+        self._last = (ranges, ub)
+        # a slack constraint's dual is the solver's noise (1e-9 .. 1e-7): no push
+        at_edge = ub[work] > limit - NEAR
+        push = np.zeros(self.check.size)
+        push[work] = np.where(at_edge, pushes(prob)[:work.size], 0.0)
+        # the next call starts from the people at or near the edge
+        self.work = work[ub[work] > limit - KEEP_WITHIN]
+        return ranges, push[pos]
+
+    def reaches(self, weight: FloatArray, need: float) -> bool:
+        """Whether the last ranges fit ``check`` people of total ``weight`` >= ``need``.
+
+        Exact continuous accommodation (misalignment <= tolerance + ``TIE``); solved only
+        when the witnesses do not already show enough people fit.
+        """
+        acc = self.acc
+        ranges, ub = self._last
+        fit = ub <= acc.tolerance + TIE
+        if float(weight[fit].sum()) >= need:
+            return True
+        unsure = np.flatnonzero(~fit)
+        fit[unsure] = self._exact(unsure, ranges) <= acc.tolerance + TIE
+        return float(weight[fit].sum()) >= need
+
+    def _exact(self, pos: IntArray, ranges: Ranges) -> FloatArray:
+        """Exact misalignment of ``check[pos]`` by ``ranges`` (``inf``: beyond the tolerance)."""
+        acc = self.acc
+        # a person found beyond the tolerance by some ranges is so by any ranges inside them
+        unfit = np.all((self.unfit_lo[pos] <= ranges.lower) & (self.unfit_hi[pos] >= ranges.upper),
+                       axis=1)
+        mis = np.full(pos.size, np.inf)
+        redo = np.flatnonzero(~unfit)
+        if redo.size:
+            m_r, q_r = acc.best(ranges.lower, ranges.upper, self.check[pos[redo]],
+                                continuous=True)
+            mis[redo] = m_r
+            self.witness[pos[redo]] = q_r
+            out = pos[redo[m_r > acc.tolerance + TIE]]
+            self.unfit_lo[out], self.unfit_hi[out] = ranges.lower, ranges.upper
+        return mis

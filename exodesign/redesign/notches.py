@@ -17,6 +17,9 @@ from exodesign.redesign.accommodation import TIE, Accommodator
 from exodesign.redesign.ranges import Ranges
 from exodesign.typing import BoolArray, FloatArray, IntArray
 
+_ON = 1e-9
+"""m (rad): a setting this close outside a bound still lies on its notch."""
+
 
 def group_ext(acc: Accommodator, base: Ranges, ranges: Ranges, groups: IntArray
               ) -> FloatArray:
@@ -111,7 +114,9 @@ def notch_repair(acc: Accommodator, base: Ranges, ranges: Ranges, target: float,
         return with_ext(base, np.where(step_g > 0, kk * step_g, ext), groups)
 
     # Growing by whole notches never loses anyone, shrinking never gains anyone: each trial
-    # step re-evaluates only the people whose answer it can change.
+    # step re-evaluates only the people whose answer it can change. A person fitted on a
+    # notch that a shrunk design still holds stays fitted (that notch is still a setting):
+    # only the others are re-evaluated.
     who = np.arange(acc.n) if rows is None else np.asarray(rows)
     wt = acc.weight[who] if rows is None else np.ones(who.size)
     total = float(wt.sum())
@@ -120,8 +125,23 @@ def notch_repair(acc: Accommodator, base: Ranges, ranges: Ranges, target: float,
         r = make(kk)
         return acc.accommodated(r.lower, r.upper, who[sub])
 
+    def fitted_at(kk: FloatArray, sub: IntArray) -> tuple[BoolArray, FloatArray]:
+        r = make(kk)
+        mis, q = acc.best(r.lower, r.upper, who[sub])
+        return mis <= acc.tolerance + TIE, q
+
+    def kept(kk: FloatArray, sub: IntArray) -> tuple[BoolArray, FloatArray]:
+        """Fitted flags and settings of fitted people ``sub`` on the (smaller) ``kk``."""
+        r = make(kk)
+        ok = np.all((setting[sub] >= r.lower - _ON) & (setting[sub] <= r.upper + _ON), axis=1)
+        q = setting[sub].copy()
+        redo = np.flatnonzero(~ok)
+        if redo.size:
+            ok[redo], q[redo] = fitted_at(kk, sub[redo])
+        return ok, q
+
     goal = target if rows is None else 1.0
-    fit = fitted(k, np.arange(who.size))
+    fit, setting = fitted_at(k, np.arange(who.size))
     for _ in range(1000):
         cur = float(wt[fit].sum()) / total
         if cur >= goal - TIE:
@@ -133,17 +153,17 @@ def notch_repair(acc: Accommodator, base: Ranges, ranges: Ranges, target: float,
             kk[g] += 1
             gains.append((float(wt[out[fitted(kk, out)]].sum()) / total / cost_g[g], g))
         k[max(gains)[1]] += 1
-        fit[out] = fitted(k, out)
+        fit[out], setting[out] = fitted_at(k, out)
     while True:
         options = []
         inside = np.flatnonzero(fit)
         for g in np.flatnonzero((step_g > 0) & (k > 0)):
             kk = k.copy()
             kk[g] -= 1
-            if float(wt[inside[fitted(kk, inside)]].sum()) / total >= goal - TIE:
+            if float(wt[inside[kept(kk, inside)[0]]].sum()) / total >= goal - TIE:
                 options.append((cost_g[g], g))
         if not options:
             break
         k[max(options)[1]] -= 1
-        fit[inside] = fitted(k, inside)
+        fit[inside], setting[inside] = kept(k, inside)
     return make(k)

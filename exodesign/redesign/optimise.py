@@ -369,19 +369,16 @@ def _peel(acc: Accommodator, base: Ranges, cand: IntArray, need: float, w: Float
     best: Ranges | None = None
     best_cost = math.inf
     start = float(acc.weight[keep].sum()) - need
+    cover = cover_mod.WorkingCover(acc, cand, base, w, groups, max_extension)
     while True:
-        prob = cover_mod.build_cover_problem(acc, keep, base, w, groups, max_extension)
-        ranges = cover_mod.solve_cover_problem(prob, base)
-        got = float(acc.weight[cand][acc.accommodated(ranges.lower, ranges.upper, cand)]
-                    .sum()) if np.all(acc.kcf.step <= 0) else float(acc.weight[cand][
-                        acc.best(ranges.lower, ranges.upper, cand, continuous=True)[0]
-                        <= acc.tolerance + TIE].sum())
+        # who of the candidates the cover fits continuously (on notches it is rounded later)
+        ranges, push = cover.solve(keep)
         cost = ranges.added_travel(base, w)
-        if got >= need and cost < best_cost:
+        if cost < best_cost and cover.reaches(acc.weight[cand], need):
             best, best_cost = ranges, cost
         surplus = float(acc.weight[keep].sum()) - need
         note(0.05 + 0.8 * (1 - surplus / max(start, 1e-12)), "iterative convex")
-        push = cover_mod.pushes(prob)[:keep.size] / acc.weight[keep]
+        push = push / acc.weight[keep]
         if surplus <= 0 or not np.any(push > 1e-9):
             break
         order = np.argsort(-push, kind="stable")
