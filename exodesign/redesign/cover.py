@@ -80,16 +80,76 @@ def build_cover_problem(acc: Accommodator, rows: npt.ArrayLike, base: Ranges,
         if sel.size:
             D = acc.target[idx[sel], s] * MM
             cons.append(cp.norm(Q[sel] @ acc.kcf.jacobian[s].T - D, 2, axis=1) <= tol)
+    problem = cp.Problem(*_ranges_part(L, U, base, w, groups, max_extension, cons))
+    return CoverProblem(problem, L, U, Q, box_lower, box_upper)
+
+
+def _ranges_part(L: cp.Variable, U: cp.Variable, base: Ranges, w: FloatArray,
+                 groups: IntArray | None, max_extension: float | None,
+                 cons: list[cp.Constraint]) -> tuple[cp.Minimize, list[cp.Constraint]]:
+    """The objective and the constraints on the bounds alone (all in mm)."""
+    n = w.size
+    lo0, hi0 = base.lower * MM, base.upper * MM
     down, up = lo0 - L, U - hi0
     if max_extension is not None:
-        cons += [down <= max_extension * MM, up <= max_extension * MM]
+        cons = [*cons, down <= max_extension * MM, up <= max_extension * MM]
     if groups is not None:
         ext = cp.hstack([down[j] if b == 0 else up[j] for j in range(n) for b in (0, 1)])
         for g in np.unique(groups):
             members = np.flatnonzero(groups == g)
-            cons += [ext[members[0]] == ext[k] for k in members[1:]]
-    problem = cp.Problem(cp.Minimize(w @ (down + up)), cons)
-    return CoverProblem(problem, L, U, Q, box_lower, box_upper)
+            cons = cons + [ext[members[0]] == ext[k] for k in members[1:]]
+    return cp.Minimize(w @ (down + up)), cons
+
+
+ABSENT_MM = 1e5
+"""The slot program's tolerance for a side a person does not list, mm (no constraint)."""
+
+
+class _SlotProgram:
+    """The cover program for ``capacity`` people as cvxpy parameters: compiled once (DPP).
+
+    Rows past the working set repeat its first person (the same constraint again: the
+    optimum is unchanged, that person's push is the sum over the copies).
+    """
+
+    def __init__(self, acc: Accommodator, base: Ranges, capacity: int,
+                 axis_weights: FloatArray | None, groups: IntArray | None,
+                 max_extension: float | None) -> None:
+        self.acc, self.capacity = acc, capacity
+        n = acc.kcf.n_axes
+        w = np.ones(n) if axis_weights is None else np.asarray(axis_weights, dtype=float)
+        L = cp.Variable(n, name="lower_mm")
+        U = cp.Variable(n, name="upper_mm")
+        Q = cp.Variable((capacity, n), name="settings_mm")
+        ones = np.ones((capacity, 1))
+        box_lower = Q >= ones @ cp.reshape(L, (1, n), order="C")
+        box_upper = Q <= ones @ cp.reshape(U, (1, n), order="C")
+        cons = [box_lower, box_upper, L <= base.lower * MM, U >= base.upper * MM]
+        self.target = [cp.Parameter((capacity, 3)) for _ in range(2)]
+        self.tol = [cp.Parameter(capacity, nonneg=True) for _ in range(2)]
+        for s in range(2):
+            cons.append(cp.norm(Q @ acc.kcf.jacobian[s].T - self.target[s], 2, axis=1)
+                        <= self.tol[s])
+        problem = cp.Problem(*_ranges_part(L, U, base, w, groups, max_extension, cons))
+        self.cover = CoverProblem(problem, L, U, Q, box_lower, box_upper)
+
+    def fill(self, rows: IntArray) -> CoverProblem:
+        """The program for subjects ``rows`` (at most ``capacity``), ready to solve."""
+        acc = self.acc
+        slots = np.concatenate([rows, np.full(self.capacity - rows.size, rows[0])])
+        tol = (acc.tolerance - MARGIN) * MM
+        for s in range(2):
+            listed = acc.present[slots, s]
+            self.target[s].value = np.where(listed[:, None], acc.target[slots, s] * MM, 0.0)
+            self.tol[s].value = np.where(listed, tol, ABSENT_MM)
+        return self.cover
+
+    def pushes(self, n_rows: int) -> FloatArray:
+        """Each of the ``n_rows`` people's push (the first one's summed over its copies)."""
+        p = pushes(self.cover)
+        out = p[:n_rows].copy()
+        out[0] += p[n_rows:].sum()
+        return out
 
 
 def solve_cover_problem(cover: CoverProblem, base: Ranges) -> Ranges:
@@ -127,6 +187,8 @@ VIOLATED = 1e-9
 START_PER_BOUND = 8
 ADD_PER_ROUND = 32
 """Most violated people added to the working set per round (the most violated first)."""
+MIN_SLOTS = 32
+"""Fewest people a compiled working-set program holds (then 64, 128, ...)."""
 KEEP_WITHIN = 2e-3
 """m: working-set people this close to the tolerance stay for the next call (the next edge)."""
 """People per bound in the first working set: those whose ideal setting lies farthest out."""
@@ -166,6 +228,7 @@ class WorkingCover:
                 top = np.argsort(-beyond, kind="stable")[:START_PER_BOUND]
                 start.append(top[beyond[top] > 0])
         self.work = np.unique(np.concatenate(start)) if start else np.zeros(0, np.int64)
+        self._programs: dict[int, _SlotProgram] = {}
         #: per person, ranges known not to fit them (none yet: an empty box)
         self.unfit_lo = np.full((self.check.size, n), np.inf)
         self.unfit_hi = np.full((self.check.size, n), -np.inf)
@@ -176,6 +239,13 @@ class WorkingCover:
         d = np.einsum("sci,mi->msc", self.acc.kcf.jacobian, q) - self.acc.target[rows]
         dist = np.sqrt(np.einsum("msc,msc->ms", d, d))
         return np.where(self.acc.present[rows], dist, -np.inf).max(axis=1)
+
+    def _program(self, size: int) -> _SlotProgram:
+        """The compiled slot program holding ``size`` people (capacities double)."""
+        cap = max(MIN_SLOTS, 1 << (size - 1).bit_length())
+        if cap not in self._programs:
+            self._programs[cap] = _SlotProgram(self.acc, self.base, cap, *self.options)
+        return self._programs[cap]
 
     def _witnessed(self, work: IntArray, prob: CoverProblem, ranges: Ranges) -> FloatArray:
         """Upper bounds on everybody's misalignment by ``ranges`` (their clipped witnesses)."""
@@ -201,7 +271,8 @@ class WorkingCover:
             work = pos[:1]
         limit = acc.tolerance - MARGIN
         while True:
-            prob = build_cover_problem(acc, self.check[work], self.base, *self.options)
+            program = self._program(work.size)
+            prob = program.fill(self.check[work])
             ranges = solve_cover_problem(prob, self.base)
             ub = self._witnessed(work, prob, ranges)
             outside = asked.copy()
@@ -221,7 +292,7 @@ class WorkingCover:
         # a slack constraint's dual is the solver's noise (1e-9 .. 1e-7): no push
         at_edge = ub[work] > limit - NEAR
         push = np.zeros(self.check.size)
-        push[work] = np.where(at_edge, pushes(prob)[:work.size], 0.0)
+        push[work] = np.where(at_edge, program.pushes(work.size), 0.0)
         # the next call starts from the people at or near the edge
         self.work = work[ub[work] > limit - KEEP_WITHIN]
         return ranges, push[pos]
