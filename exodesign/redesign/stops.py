@@ -194,54 +194,63 @@ def bound_needs(acc: Accommodator, ranges: Ranges, groups: tuple[BoundGroup, ...
 
     Returns an (m, len(groups)) array: 0 for people already accommodated, ``inf`` when the
     group cannot do it within ``reach``. On stepped axes the extensions are whole notches.
+    Every (person, group) pair is bisected at once: one exact accommodation call per step.
     """
     r = snap(acc.kcf, ranges)
     base = base or acc.evaluate(r)
     needs = np.zeros((acc.n, len(groups)))
     rows = np.flatnonzero(~base.accommodated)
-    if rows.size == 0:
+    if rows.size == 0 or not groups:
         return needs
     far = reach_of(acc, reach)
-    for col, group in enumerate(groups):
-        step = float(acc.kcf.step[group.members[0][0]])
-        group_reach = float(far[group.members[0][0]])
+    first = np.array([g.members[0][0] for g in groups])
+    step = acc.kcf.step[first]                                # per group
+    stepped = step > 0
+    top = np.where(stepped, np.ceil(far[first] / np.where(stepped, step, 1.0)), far[first])
+    # every pair (group, person): group index, person index into rows
+    col = np.repeat(np.arange(len(groups)), rows.size)
+    who = np.tile(np.arange(rows.size), len(groups))
+    shift = np.zeros((len(groups), 2, acc.kcf.n_axes))        # bounds a unit extension moves
+    for g, group in enumerate(groups):
+        for j, side in group.members:
+            shift[g, side, j] = 1.0
 
-        def ok(ext: FloatArray, sub: npt.NDArray[np.int64],
-               group: BoundGroup = group) -> BoolArray:
-            lo = np.tile(r.lower, (sub.size, 1))
-            hi = np.tile(r.upper, (sub.size, 1))
-            for j, side in group.members:
-                if side == 0:
-                    lo[:, j] -= ext
-                else:
-                    hi[:, j] += ext
-            return acc.accommodated(lo, hi, sub)
+    def ok(pairs: npt.NDArray[np.int64], amount: FloatArray) -> BoolArray:
+        """Accommodated with each pair's group extended by ``amount`` (m or notches)."""
+        c = col[pairs]
+        ext = np.where(stepped[c], amount * step[c], amount)[:, None]
+        lo = r.lower[None] - shift[c, 0] * ext
+        hi = r.upper[None] + shift[c, 1] * ext
+        if not by_group:
+            return acc.accommodated(lo, hi, rows[who[pairs]])
+        out = np.zeros(pairs.size, dtype=bool)
+        for g in np.unique(c):
+            m = np.flatnonzero(c == g)
+            out[m] = acc.accommodated(lo[m], hi[m], rows[who[pairs[m]]])
+        return out
 
-        if step > 0:
-            top = float(np.ceil(group_reach / step))
-            k_lo = np.zeros(rows.size)                 # known: not accommodated
-            k_hi = np.full(rows.size, top)
-            fine = ok(k_hi * step, rows)
-            live = fine & (k_hi - k_lo > 1)
-            while live.any():
-                sub = np.flatnonzero(live)
-                mid = np.floor(0.5 * (k_lo[sub] + k_hi[sub]))
-                good = ok(mid * step, rows[sub])
-                k_hi[sub[good]] = mid[good]
-                k_lo[sub[~good]] = mid[~good]
-                live = live & (k_hi - k_lo > 1)
-            needs[rows, col] = np.where(fine, k_hi * step, np.inf)
-        else:
-            e_lo = np.zeros(rows.size)
-            e_hi = np.full(rows.size, group_reach)
-            fine = ok(e_hi, rows)
-            sub = np.flatnonzero(fine)
-            for _ in range(_CONT_ITER):
-                mid = 0.5 * (e_lo[sub] + e_hi[sub])
-                good = ok(mid, rows[sub])
-                e_hi[sub[good]] = mid[good]
-                e_lo[sub[~good]] = mid[~good]
-            needs[rows, col] = np.where(fine, e_hi, np.inf)
+    # the general notch search pads a batch's windows to its widest on every axis: one
+    # group at a time there (each widens its own axes); elsewhere all pairs in one call
+    by_group = acc.kcf.separable is None and not acc.has_rotary
+    everyone = np.arange(col.size)
+    k_lo = np.zeros(col.size)                                  # known: not accommodated
+    k_hi = top[col].copy()
+    fine = ok(everyone, k_hi)
+    cont = ~stepped[col]
+    live = fine & np.where(cont, True, k_hi - k_lo > 1)
+    for it in range(10_000):
+        live &= ~cont | (it < _CONT_ITER)
+        sub = np.flatnonzero(live)
+        if sub.size == 0:
+            break
+        mid = np.where(cont[sub], 0.5 * (k_lo[sub] + k_hi[sub]),
+                       np.floor(0.5 * (k_lo[sub] + k_hi[sub])))
+        good = ok(sub, mid)
+        k_hi[sub[good]] = mid[good]
+        k_lo[sub[~good]] = mid[~good]
+        live[sub] = cont[sub] | (k_hi[sub] - k_lo[sub] > 1)
+    value = np.where(stepped[col], k_hi * step[col], k_hi)
+    needs[rows[who], col] = np.where(fine, value, np.inf)
     return needs
 
 
@@ -249,9 +258,10 @@ def bound_stops(acc: Accommodator, ranges: Ranges | None = None) -> BoundStops:
     """Per-bound statistics of ``ranges`` (default: the device's) over the population."""
     r = snap(acc.kcf, ranges or acc.ranges())
     base = acc.evaluate(r)
-    needs = bound_needs(acc, r, single_bounds(acc.kcf), base)
+    single = single_bounds(acc.kcf)
     mirrored = mirrored_bounds(acc.kcf)
-    paired = bound_needs(acc, r, mirrored, base)
+    both = bound_needs(acc, r, single + mirrored, base)       # one bisection for all
+    needs, paired = both[:, :len(single)], both[:, len(single):]
     ideal = ideal_settings(acc)
     reachable = acc.evaluate(unbounded(acc, r)).accommodated
     out = []
