@@ -37,6 +37,8 @@ from exodesign.redesign.rotary import RotarySolver
 from exodesign.typing import BoolArray, FloatArray
 
 TIE = 1e-12   # m: a misalignment this close above the tolerance still counts as within it
+EVALUATIONS_KEPT = 8
+"""Accommodations by the last ranges evaluated that :meth:`Accommodator.evaluate` keeps."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -156,6 +158,7 @@ class Accommodator:
         if c.shape != self.target.shape:
             raise PopulationError(f"with_cors: expected shape {self.target.shape}, got {c.shape}")
         other = copy.copy(self)
+        other.__dict__.pop("_cache", None)              # answers for the other CORs differ
         other.target = np.where(self.present[..., None], np.nan_to_num(c) - self.kcf.origin0,
                                 0.0)
         other._general = None if self.kcf.separable is not None or self._rotary is not None \
@@ -167,11 +170,25 @@ class Accommodator:
         return Ranges.of(self.kcf)
 
     def evaluate(self, ranges: Ranges | None = None) -> Accommodation:
-        """Accommodation of every subject by ``ranges`` (default: the device's)."""
+        """Accommodation of every subject by ``ranges`` (default: the device's).
+
+        The last few answers are kept (a study asks for the device's ranges several times);
+        their arrays are read-only.
+        """
         r = snap(self.kcf, ranges or self.ranges())
+        key = (r.lower.tobytes(), r.upper.tobytes())
+        cache: dict[tuple[bytes, bytes], Accommodation] = self.__dict__.setdefault("_cache", {})
+        if key in cache:
+            return cache[key]
         mis, q = self.best(r.lower, r.upper)
-        return Accommodation(ranges=r, tolerance=self.tolerance, misalignment=mis, setting=q,
-                             accommodated=mis <= self.tolerance + TIE, weight=self.weight)
+        out = Accommodation(ranges=r, tolerance=self.tolerance, misalignment=mis, setting=q,
+                            accommodated=mis <= self.tolerance + TIE, weight=self.weight)
+        for a in (mis, q, out.accommodated):
+            a.setflags(write=False)
+        if len(cache) >= EVALUATIONS_KEPT:
+            cache.pop(next(iter(cache)))
+        cache[key] = out
+        return out
 
     def fraction(self, ranges: Ranges | None = None) -> float:
         """Weighted fraction of subjects accommodated by ``ranges``."""

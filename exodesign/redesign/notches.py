@@ -10,6 +10,8 @@ change.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from exodesign.exceptions import PopulationError
@@ -33,6 +35,69 @@ def with_ext(base: Ranges, ext_g: FloatArray, groups: IntArray) -> Ranges:
     """``base`` with each bound group extended by its ``ext_g`` (negative: none), SI."""
     ext = np.maximum(ext_g[groups], 0.0)
     return base.extended(ext[0::2], ext[1::2])
+
+
+class _Trials:
+    """Exact fitted flags of people on one-notch changes of a design, evaluated together.
+
+    A person fitted on a notch that a shrunk design still holds stays fitted (the notch is
+    still a setting); everyone else is solved exactly, all trial designs in one call where
+    the accommodator batches per-person bounds well (rotary and axis-aligned devices), one
+    call per trial on a general affine device (its notch search pads a batch's windows).
+    """
+
+    def __init__(self, acc: Accommodator, make: Callable[[FloatArray], Ranges]) -> None:
+        self.acc, self.make = acc, make
+        self.batch = acc.kcf.separable is not None or acc.has_rotary
+
+    def at(self, kk: FloatArray, rows: IntArray) -> tuple[BoolArray, FloatArray]:
+        """Fitted flags and best settings of ``rows`` on the design ``kk``."""
+        r = self.make(kk)
+        mis, q = self.acc.best(r.lower, r.upper, rows)
+        return mis <= self.acc.tolerance + TIE, q
+
+    def kept(self, kk: FloatArray, rows: IntArray, setting: FloatArray
+             ) -> tuple[BoolArray, FloatArray]:
+        """The same for fitted people ``rows`` (``setting`` theirs) on a smaller ``kk``."""
+        r = self.make(kk)
+        ok = np.all((setting >= r.lower - _ON) & (setting <= r.upper + _ON), axis=1)
+        q = setting.copy()
+        redo = np.flatnonzero(~ok)
+        if redo.size:
+            ok[redo], q[redo] = self.at(kk, rows[redo])
+        return ok, q
+
+    def each(self, k: FloatArray, trial: IntArray, delta: float, rows: IntArray,
+             setting: FloatArray | None = None) -> BoolArray:
+        """(len(trial), rows) fitted flags with each trial group moved by ``delta`` notches.
+
+        ``setting``: the people's fitting settings (all fitted) when ``delta`` shrinks.
+        """
+        designs = []
+        for g in trial:
+            kk = k.copy()
+            kk[g] += delta
+            designs.append(self.make(kk))
+        flags = np.zeros((len(designs), rows.size), dtype=bool)
+        todo = []
+        for t, r in enumerate(designs):
+            if setting is None:
+                todo.append(np.arange(rows.size))
+                continue
+            flags[t] = np.all((setting >= r.lower - _ON) & (setting <= r.upper + _ON), axis=1)
+            todo.append(np.flatnonzero(~flags[t]))
+        if not self.batch:
+            for t, r in enumerate(designs):
+                if todo[t].size:
+                    flags[t, todo[t]] = self.acc.accommodated(r.lower, r.upper, rows[todo[t]])
+            return flags
+        t_of = np.concatenate([np.full(p.size, t) for t, p in enumerate(todo)]).astype(int)
+        p_of = np.concatenate(todo).astype(int)
+        if p_of.size:
+            lo = np.stack([r.lower for r in designs])[t_of]
+            hi = np.stack([r.upper for r in designs])[t_of]
+            flags[t_of, p_of] = self.acc.accommodated(lo, hi, rows[p_of])
+        return flags
 
 
 def greedy_notches(acc: Accommodator, base: Ranges, target: float, w: FloatArray,
@@ -59,44 +124,35 @@ def greedy_notches(acc: Accommodator, base: Ranges, target: float, w: FloatArray
     # Whole notches added keep every old notch, so growing never loses anyone and shrinking
     # never gains anyone: each step evaluates only the people whose answer can change.
     total = float(acc.weight.sum())
-
-    def fitted(kk: FloatArray, rows: IntArray) -> BoolArray:
-        r = make(kk)
-        return acc.accommodated(r.lower, r.upper, rows)
-
-    fit = acc.evaluate(make(k)).accommodated
+    trials = _Trials(acc, make)
+    start = acc.evaluate(make(k))
+    fit, setting = start.accommodated.copy(), start.setting.copy()
     cur = float(acc.weight[fit].sum()) / total
     while cur < target - TIE:
         open_g = np.flatnonzero(k < top)
         if open_g.size == 0:
             raise PopulationError(f"target {target:g} cannot be reached within the reach")
         out = np.flatnonzero(~fit)
-        gains = []
-        for g in open_g:
-            kk = k.copy()
-            kk[g] += 1
-            gain = float(acc.weight[out[fitted(kk, out)]].sum()) / total
-            gains.append((gain / cost_g[g], -g))
+        flags = trials.each(k, open_g, 1.0, out)
+        gains = [(float(acc.weight[out[flags[t]]].sum()) / total / cost_g[g], -g)
+                 for t, g in enumerate(open_g)]
         gain, g_best = max(gains)
         if gain > 0:
             k[-g_best] += 1
         else:
             k[open_g] += 1
-        fit[out] = fitted(k, out)
+        fit[out], setting[out] = trials.at(k, out)
         cur = float(acc.weight[fit].sum()) / total
     while True:
-        options = []
         inside = np.flatnonzero(fit)
-        for g in np.flatnonzero(k > 0):
-            kk = k.copy()
-            kk[g] -= 1
-            keep = float(acc.weight[inside[fitted(kk, inside)]].sum()) / total
-            if keep >= target - TIE:
-                options.append((cost_g[g], -g))
+        shrink = np.flatnonzero(k > 0)
+        flags = trials.each(k, shrink, -1.0, inside, setting[inside])
+        options = [(cost_g[g], -g) for t, g in enumerate(shrink)
+                   if float(acc.weight[inside[flags[t]]].sum()) / total >= target - TIE]
         if not options:
             break
         k[-max(options)[1]] -= 1
-        fit[inside] = fitted(k, inside)
+        fit[inside], setting[inside] = trials.kept(k, inside, setting[inside])
     return make(k)
 
 
@@ -114,56 +170,32 @@ def notch_repair(acc: Accommodator, base: Ranges, ranges: Ranges, target: float,
         return with_ext(base, np.where(step_g > 0, kk * step_g, ext), groups)
 
     # Growing by whole notches never loses anyone, shrinking never gains anyone: each trial
-    # step re-evaluates only the people whose answer it can change. A person fitted on a
-    # notch that a shrunk design still holds stays fitted (that notch is still a setting):
-    # only the others are re-evaluated.
+    # step re-evaluates only the people whose answer it can change (see _Trials).
     who = np.arange(acc.n) if rows is None else np.asarray(rows)
     wt = acc.weight[who] if rows is None else np.ones(who.size)
     total = float(wt.sum())
-
-    def fitted(kk: FloatArray, sub: IntArray) -> BoolArray:
-        r = make(kk)
-        return acc.accommodated(r.lower, r.upper, who[sub])
-
-    def fitted_at(kk: FloatArray, sub: IntArray) -> tuple[BoolArray, FloatArray]:
-        r = make(kk)
-        mis, q = acc.best(r.lower, r.upper, who[sub])
-        return mis <= acc.tolerance + TIE, q
-
-    def kept(kk: FloatArray, sub: IntArray) -> tuple[BoolArray, FloatArray]:
-        """Fitted flags and settings of fitted people ``sub`` on the (smaller) ``kk``."""
-        r = make(kk)
-        ok = np.all((setting[sub] >= r.lower - _ON) & (setting[sub] <= r.upper + _ON), axis=1)
-        q = setting[sub].copy()
-        redo = np.flatnonzero(~ok)
-        if redo.size:
-            ok[redo], q[redo] = fitted_at(kk, sub[redo])
-        return ok, q
-
+    trials = _Trials(acc, make)
     goal = target if rows is None else 1.0
-    fit, setting = fitted_at(k, np.arange(who.size))
+    fit, setting = trials.at(k, who)
+    stepped = np.flatnonzero(step_g > 0)
     for _ in range(1000):
         cur = float(wt[fit].sum()) / total
         if cur >= goal - TIE:
             break
         out = np.flatnonzero(~fit)
-        gains = []
-        for g in np.flatnonzero(step_g > 0):
-            kk = k.copy()
-            kk[g] += 1
-            gains.append((float(wt[out[fitted(kk, out)]].sum()) / total / cost_g[g], g))
+        flags = trials.each(k, stepped, 1.0, who[out])
+        gains = [(float(wt[out[flags[t]]].sum()) / total / cost_g[g], g)
+                 for t, g in enumerate(stepped)]
         k[max(gains)[1]] += 1
-        fit[out], setting[out] = fitted_at(k, out)
+        fit[out], setting[out] = trials.at(k, who[out])
     while True:
-        options = []
         inside = np.flatnonzero(fit)
-        for g in np.flatnonzero((step_g > 0) & (k > 0)):
-            kk = k.copy()
-            kk[g] -= 1
-            if float(wt[inside[kept(kk, inside)[0]]].sum()) / total >= goal - TIE:
-                options.append((cost_g[g], g))
+        shrink = np.flatnonzero((step_g > 0) & (k > 0))
+        flags = trials.each(k, shrink, -1.0, who[inside], setting[inside])
+        options = [(cost_g[g], g) for t, g in enumerate(shrink)
+                   if float(wt[inside[flags[t]]].sum()) / total >= goal - TIE]
         if not options:
             break
         k[max(options)[1]] -= 1
-        fit[inside], setting[inside] = kept(k, inside)
+        fit[inside], setting[inside] = trials.kept(k, who[inside], setting[inside])
     return make(k)
