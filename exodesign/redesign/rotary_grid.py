@@ -38,9 +38,19 @@ class RotaryGrid:
         self.sl = np.array([j for j, a in enumerate(device.axes) if a.kind != "revolute"])
         self.step = np.array([a.step for a in device.axes])
         self.slider_axes = tuple(device.axes[j] for j in self.sl)
+        self._maps: dict[bytes, AffineKcf] = {}
 
     def _slider_map(self, q_ref: FloatArray) -> AffineKcf:
-        """The exact affine map of the sliders with the rotary axes at ``q_ref``'s values."""
+        """The exact affine map of the sliders with the rotary axes at ``q_ref``'s values.
+
+        Kept per combination of rotary values (the sliders' map does not depend on them).
+        """
+        key = q_ref[self.rot].tobytes()
+        if key not in self._maps:
+            self._maps[key] = self._compute_map(q_ref)
+        return self._maps[key]
+
+    def _compute_map(self, q_ref: FloatArray) -> AffineKcf:
         lin = linearise(self.device, q_ref)
         jac = np.stack([lin.jacobian[s][:, self.sl] if self.device.has_side(s)
                         else np.zeros((3, self.sl.size)) for s in SIDES])
