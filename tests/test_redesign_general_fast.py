@@ -74,3 +74,23 @@ def test_certified_minimax_matches_the_socp() -> None:
     assert np.all(q >= r.lower - 1e-15) and np.all(q <= r.upper + 1e-15)
     res = acc.evaluate(r)                              # uncertified rows: the SOCP's answer
     np.testing.assert_allclose(res.misalignment, ref, atol=GAP_M + 2e-8)
+
+
+@pytest.mark.parametrize("seed", [31, 32])
+def test_within_is_exact_up_to_it_and_above_it_elsewhere(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    tk = tilted(KCF, angle=rng.uniform(0.1, 0.6))
+    acc = Accommodator(tk, random_population(rng, 40, spread=0.05), TOL)
+    r = random_ranges(rng, tk)
+    truth = brute_notches(tk, acc, r)
+    mis, q = acc.best(r.lower, r.upper, within=acc.within)
+    good = truth <= acc.within
+    assert 0 < good.sum() < acc.n
+    np.testing.assert_allclose(mis[good], truth[good], atol=1e-12)
+    assert np.all(mis[~good] > acc.within)
+    o = tk.origin(q[good])                        # the notch reported where it fits
+    d = np.where(acc.present[good], np.linalg.norm(o - acc.subjects.cor[good], axis=2),
+                 -np.inf).max(axis=1)
+    np.testing.assert_allclose(d, truth[good], atol=1e-12)
+    np.testing.assert_array_equal(acc.accommodated(r.lower, r.upper),
+                                  acc.evaluate(r).accommodated)

@@ -130,3 +130,20 @@ def test_rotary_grid_equals_adjusts_group_search(tilt: Device) -> None:
     d = np.where(acc.present, np.linalg.norm(o - cor, axis=2), -np.inf).max(axis=1)
     np.testing.assert_allclose(d, fast, atol=1e-12)
     assert np.all(q >= lo - 1e-12) and np.all(q <= hi + 1e-12)
+
+
+def test_rotary_within_is_exact_up_to_it(tilt: Device) -> None:
+    """Searching only notches within the tolerance: the same answer wherever it is within."""
+    acc = Accommodator(tilt, POP, TOL)
+    grown = Ranges.of(acc.kcf).extended(np.array([0.01, 0.0, 0.005, 0.0, 0.0, 0.0]),
+                                        np.array([0.0, np.radians(2.5), 0.0, 0.005, 0.0, 0.0]))
+    truth = brute(tilt, grown.lower, grown.upper)
+    mis, q = acc.best(grown.lower, grown.upper, within=acc.within)
+    good = truth <= acc.within
+    assert 0 < good.sum() < acc.n
+    np.testing.assert_allclose(mis[good], truth[good], atol=1e-12)
+    assert np.all(mis[~good] > TOL + 1e-12)
+    o = acc.origins(q[good])
+    d = np.where(acc.present[good], np.linalg.norm(o - acc.subjects.cor[good], axis=2),
+                 -np.inf).max(axis=1)
+    np.testing.assert_allclose(d, truth[good], atol=1e-12)

@@ -197,12 +197,17 @@ class Accommodator:
     def accommodated(self, lower: npt.ArrayLike, upper: npt.ArrayLike,
                      rows: npt.ArrayLike | None = None) -> BoolArray:
         """Accommodated flags for bounds (n,) or per subject (m', n) on notches, of ``rows``."""
-        mis, _ = self.best(lower, upper, rows)
+        mis, _ = self.best(lower, upper, rows, within=self.within)
         return mis <= self.tolerance + TIE
 
+    @property
+    def within(self) -> float:
+        """The misalignment, m, up to which :meth:`accommodated` needs exact answers."""
+        return self.tolerance + 2 * TIE
+
     def best(self, lower: npt.ArrayLike, upper: npt.ArrayLike,
-             rows: npt.ArrayLike | None = None, continuous: bool = False
-             ) -> tuple[FloatArray, FloatArray]:
+             rows: npt.ArrayLike | None = None, continuous: bool = False,
+             within: float | None = None) -> tuple[FloatArray, FloatArray]:
         """Best worst-side misalignment (m',) and a setting achieving it (m', n).
 
         Args:
@@ -211,6 +216,10 @@ class Accommodator:
             rows: indices (or mask) of the subjects to evaluate; all by default.
             continuous: ignore the notches (every axis continuous); a device with rotary axes
                 is always solved on its notches.
+            within: only misalignments up to this matter, m: the notch searches of general
+                and rotary devices skip every notch worse, and a subject with none gets a
+                value above it (``inf`` or ``within`` itself) and an arbitrary setting.
+                Exact at and below ``within``.
         """
         idx = np.arange(self.n) if rows is None else np.arange(self.n)[np.asarray(rows)]
         lo = np.asarray(lower, dtype=float)
@@ -219,9 +228,9 @@ class Accommodator:
             n = self.kcf.n_axes
             return self._rotary(self.target[idx] + self.kcf.origin0, self.present[idx],
                                 np.broadcast_to(lo, (idx.size, n)),
-                                np.broadcast_to(hi, (idx.size, n)))
+                                np.broadcast_to(hi, (idx.size, n)), within)
         if self._general is not None:
-            return self._general(idx, lo, hi, continuous)
+            return self._general(idx, lo, hi, continuous, within)
         assert self.kcf.separable is not None
         step = np.zeros(self.kcf.n_axes) if continuous else self.kcf.step
         return _best_separable(self.target[idx], self.present[idx], lo, hi,

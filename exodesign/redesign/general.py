@@ -58,10 +58,13 @@ class GeneralSolver:
                                                       cp.Variable, cp.Variable]] = {}
 
     def __call__(self, idx: npt.NDArray[np.int64], lo: FloatArray, hi: FloatArray,
-                 continuous: bool = False) -> tuple[FloatArray, FloatArray]:
+                 continuous: bool = False, within: float | None = None
+                 ) -> tuple[FloatArray, FloatArray]:
         """Misalignment (m',) and best setting (m', n) of subjects ``idx``.
 
         ``continuous`` ignores the notches (solves the SOCP even for stepped axes).
+        ``within`` (m): on notches, only misalignments up to it are exact (a subject with
+        no notch that good gets ``inf``); see :meth:`Accommodator.best`.
         """
         n = self.kcf.n_axes
         lo = np.broadcast_to(lo, (idx.size, n))
@@ -70,7 +73,8 @@ class GeneralSolver:
         q = np.empty((idx.size, n))
         if self.stepped and not continuous:     # the exact vectorised notch search first
             mis, q, done = self._grid.solve(idx, np.ascontiguousarray(lo),
-                                            np.ascontiguousarray(hi))
+                                            np.ascontiguousarray(hi),
+                                            None if within is None else np.full(idx.size, within))
         else:                                   # the certified vectorised minimax first
             mis, q, done = self._minimax.solve(idx, np.array(lo, dtype=float),
                                                np.array(hi, dtype=float))

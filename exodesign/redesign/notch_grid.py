@@ -32,6 +32,12 @@ MAX_WINDOW = 20_000
 """Most notch evaluations per subject (shared combinations × the sides' own grids)."""
 CHUNK_ELEMENTS = 4_000_000
 """Rough cap on the elements of one batch's distance array (memory)."""
+PAD_FACTOR = 2.0
+"""Most a batch's padded work may exceed the sum of its rows' own work."""
+SMALL_BATCH = 500_000
+"""Padded work of a batch allowed whatever its rows' own (small batches cost their overhead)."""
+MAX_BATCH_ROWS = 50_000
+"""Rows looked ahead when forming one batch."""
 _SLACK = 1e-9
 
 
@@ -69,18 +75,38 @@ class NotchGrid:
         q = np.full((m, n), np.nan)
         mis[ok & hopeless] = np.inf
         rows = np.flatnonzero(ok & ~hopeless)
-        # batch subjects of similar window size together; bound each batch's memory
-        rows = rows[np.argsort(sizes[rows], kind="stable")]
-        start = 0
-        while start < rows.size:
-            ahead = sizes[rows[start:]]
-            fits = np.arange(1, ahead.size + 1) * ahead <= CHUNK_ELEMENTS   # ascending sizes
-            per = max(1, int(np.argmin(fits)) if not fits.all() else ahead.size)
-            batch = rows[start:start + per]
-            start += per
+        for batch in self._batches(rows, k_hi - k_lo + 1, pres, sizes):
             mis[batch], q[batch] = self._search(idx[batch], pres[batch], lo[batch], step,
                                                 k_lo[batch], k_hi[batch], centre[batch])
         return mis, q, ok
+
+    def _batches(self, rows: IntArray, width: FloatArray, pres: BoolArray, sizes: FloatArray
+                 ) -> list[IntArray]:
+        """Rows in batches of alike windows: a batch is padded to its widest on every axis.
+
+        Rows are ordered by their window shape; a batch grows while its padded work stays
+        within :data:`CHUNK_ELEMENTS` and within :data:`PAD_FACTOR` of its rows' own work
+        (or below :data:`SMALL_BATCH`).
+        """
+        order = np.lexsort(np.concatenate([width[rows], pres[rows]], axis=1).T[::-1])
+        rows = rows[order]
+        out = []
+        start = 0
+        while start < rows.size:
+            ahead = rows[start:start + MAX_BATCH_ROWS]
+            wmax = np.maximum.accumulate(width[ahead], axis=0)
+            listed = np.logical_or.accumulate(pres[ahead], axis=0)
+            t = np.prod(wmax[:, self.shared], axis=1) if self.shared.size else 1.0
+            g = sum(np.where(listed[:, s], np.prod(wmax[:, self.own[s]], axis=1)
+                             if self.own[s].size else 1.0, 0.0) for s in range(2))
+            count = np.arange(1, ahead.size + 1)
+            padded = count * t * np.maximum(g, 1.0)
+            fits = (padded <= CHUNK_ELEMENTS) & (
+                padded <= np.maximum(PAD_FACTOR * np.cumsum(sizes[ahead]), SMALL_BATCH))
+            per = max(1, int(np.argmin(fits)) if not fits.all() else ahead.size)
+            out.append(ahead[:per])
+            start += per
+        return out
 
     # ------------------------------------------------------------------ window
     def _windows(self, idx: IntArray, pres: BoolArray, lo: FloatArray, hi: FloatArray,

@@ -53,7 +53,7 @@ class _Trials:
     def at(self, kk: FloatArray, rows: IntArray) -> tuple[BoolArray, FloatArray]:
         """Fitted flags and best settings of ``rows`` on the design ``kk``."""
         r = self.make(kk)
-        mis, q = self.acc.best(r.lower, r.upper, rows)
+        mis, q = self.acc.best(r.lower, r.upper, rows, within=self.acc.within)
         return mis <= self.acc.tolerance + TIE, q
 
     def kept(self, kk: FloatArray, rows: IntArray, setting: FloatArray

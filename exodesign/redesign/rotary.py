@@ -48,14 +48,15 @@ class RotarySolver:
         self.reach = np.array([ROTARY_REACH_RAD if a.kind == "revolute" else ROTARY_REACH_M
                                for a in device.axes])
 
-    def __call__(self, cor: FloatArray, present: BoolArray, lo: FloatArray, hi: FloatArray
-                 ) -> tuple[FloatArray, FloatArray]:
+    def __call__(self, cor: FloatArray, present: BoolArray, lo: FloatArray, hi: FloatArray,
+                 within: float | None = None) -> tuple[FloatArray, FloatArray]:
         """Misalignment (m',) and best setting (m', n) for torso CORs (m', 2, 3).
 
-        ``lo``/``hi`` are (m', n) bounds on the device's notch grid.
+        ``lo``/``hi`` are (m', n) bounds on the device's notch grid; ``within`` (m): only
+        misalignments up to it are exact (see :meth:`Accommodator.best`).
         """
         mis, q, done = self._grid.solve(cor, present, np.ascontiguousarray(lo),
-                                        np.ascontiguousarray(hi))
+                                        np.ascontiguousarray(hi), within)
         rest = np.flatnonzero(~done)
         if rest.size:                       # what the grid left open: adjust's search
             mis[rest], q[rest] = self._by_groups(cor[rest], present[rest], lo[rest], hi[rest])

@@ -58,16 +58,18 @@ class RotaryGrid:
                        if self.device.has_side(s) else np.zeros(3) for s in SIDES])
         return AffineKcf(axes=self.slider_axes, origin0=o0, jacobian=jac, separable=None)
 
-    def solve(self, cor: FloatArray, present: BoolArray, lo: FloatArray, hi: FloatArray
-              ) -> tuple[FloatArray, FloatArray, BoolArray]:
+    def solve(self, cor: FloatArray, present: BoolArray, lo: FloatArray, hi: FloatArray,
+              within: float | None = None) -> tuple[FloatArray, FloatArray, BoolArray]:
         """Misalignment (m',), best setting (m', n) and solved flags for torso CORs (m', 2, 3).
 
-        ``lo``/``hi`` are (m', n) bounds on the device's notch grid.
+        ``lo``/``hi`` are (m', n) bounds on the device's notch grid. ``within`` (m): only
+        notches better than it are searched; a person with none keeps ``within`` (solved).
         """
         m = cor.shape[0]
-        mis = np.full(m, np.inf)
+        mis = np.full(m, np.inf if within is None else float(within))
         q = np.tile(self.device.setting_vector(), (m, 1))
         ok = np.ones(m, dtype=bool)
+        seen = np.zeros(m, dtype=bool)
         values = []
         for j in self.rot:
             k_max = int(np.rint((hi[:, j].max() - lo[:, j].min()) / self.step[j]))
@@ -88,6 +90,7 @@ class RotaryGrid:
             rows = np.flatnonzero(inside)
             if rows.size == 0:
                 continue
+            seen[rows] = True
             q_ref = self.device.setting_vector()
             q_ref[self.rot] = r
             kcf = self._slider_map(q_ref)
@@ -104,4 +107,4 @@ class RotaryGrid:
             mis[sel] = m_r[better]
             q[np.ix_(sel, self.sl)] = q_r[better]
             q[np.ix_(sel, self.rot)] = r
-        return mis, q, ok & np.isfinite(mis)
+        return mis, q, ok & seen & np.isfinite(mis)

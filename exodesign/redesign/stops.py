@@ -27,6 +27,8 @@ from exodesign.typing import BoolArray, FloatArray
 BOUNDS = ("lower", "upper")
 REACH = 1.0          # m: farther than any range extension a shoulder device could need
 _CONT_ITER = 42      # bisection steps on continuous axes: 1 m / 2^42 ≈ 2e-13 m
+SCAN_NOTCHES = 20_000
+"""Notches left to test (over all people and bounds) below which all are tested in one call."""
 
 
 @dataclass(frozen=True)
@@ -194,7 +196,8 @@ def bound_needs(acc: Accommodator, ranges: Ranges, groups: tuple[BoundGroup, ...
 
     Returns an (m, len(groups)) array: 0 for people already accommodated, ``inf`` when the
     group cannot do it within ``reach``. On stepped axes the extensions are whole notches.
-    Every (person, group) pair is bisected at once: one exact accommodation call per step.
+    Every (person, group) pair is bisected at once: one exact accommodation call per step,
+    and once few notches are left (:data:`SCAN_NOTCHES`), one call tests them all.
     """
     r = snap(acc.kcf, ranges)
     base = base or acc.evaluate(r)
@@ -243,11 +246,28 @@ def bound_needs(acc: Accommodator, ranges: Ranges, groups: tuple[BoundGroup, ...
         sub = np.flatnonzero(live)
         if sub.size == 0:
             break
-        mid = np.where(cont[sub], 0.5 * (k_lo[sub] + k_hi[sub]),
-                       np.floor(0.5 * (k_lo[sub] + k_hi[sub])))
-        good = ok(sub, mid)
-        k_hi[sub[good]] = mid[good]
-        k_lo[sub[~good]] = mid[~good]
+        ct, st = sub[cont[sub]], sub[~cont[sub]]
+        between = (k_hi[st] - k_lo[st] - 1).astype(np.int64)
+        # few notches left: every one at once (the least that fits is the need), else halve
+        scan = int(between.sum()) <= SCAN_NOTCHES
+        if scan:
+            q_pair = np.repeat(st, between)
+            first = np.cumsum(between) - between
+            q_k = k_lo[q_pair] + 1 + (np.arange(q_pair.size) - np.repeat(first, between))
+        else:
+            q_pair, q_k = st, np.floor(0.5 * (k_lo[st] + k_hi[st]))
+        c_mid = 0.5 * (k_lo[ct] + k_hi[ct])
+        good = ok(np.concatenate([ct, q_pair]), np.concatenate([c_mid, q_k]))
+        g_c, g_s = good[:ct.size], good[ct.size:]
+        k_hi[ct[g_c]] = c_mid[g_c]
+        k_lo[ct[~g_c]] = c_mid[~g_c]
+        if scan and st.size:
+            least = np.minimum.reduceat(np.where(g_s, q_k, np.inf), first)
+            k_hi[st] = np.minimum(k_hi[st], least)
+            k_lo[st] = k_hi[st] - 1
+        elif st.size:
+            k_hi[st[g_s]] = q_k[g_s]
+            k_lo[st[~g_s]] = q_k[~g_s]
         live[sub] = cont[sub] | (k_hi[sub] - k_lo[sub] > 1)
     value = np.where(stepped[col], k_hi * step[col], k_hi)
     needs[rows[who], col] = np.where(fine, value, np.inf)
