@@ -11,6 +11,8 @@ With one free setting :math:`q_i` per person, the ranges ``[L, U]`` grown from t
 
 a second-order cone program (cvxpy, Clarabel), exact for continuous settings and any affine
 ``A``. Built in millimetres for conditioning; ``build_cover_problem`` returns it unsolved.
+:class:`WorkingCover` reaches the same optimum through a small working set of people (those
+at the ranges' edges), for the iterative convex redesign's sequence of shrinking sets.
 """
 
 from __future__ import annotations

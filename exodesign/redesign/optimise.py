@@ -7,11 +7,13 @@
 * a device with rotary axes (no affine model): whole notches added greedily, the best
   accommodation gain per added travel first, exact accommodation at every step
   (:mod:`exodesign.redesign.rotary`), then pruned; not proven least-travel;
-* otherwise, an *iterative convex* method: the cover SOCP (:mod:`exodesign.redesign.cover`)
-  for every candidate, then people are dropped, those pushing the bounds hardest first (the
-  duals of ``L <= q_i <= U``), while the rest still reach the target; the best design seen
-  is then shrunk bound by bound as far as the exact accommodation test allows; on stepped
-  axes it is rounded out to notches, repaired and pruned notch by notch.
+* otherwise, an *iterative convex* method: the cover SOCP (:mod:`exodesign.redesign.cover`,
+  solved by a working set) for every candidate, then people are dropped, those pushing the
+  bounds hardest first (the duals of ``L <= q_i <= U``), while the rest still reach the
+  target; the best design seen is then shrunk bound by bound as far as the exact
+  accommodation test allows; on stepped axes the last few designs reaching the target
+  (:data:`ROUNDED`) are each rounded out to notches, repaired and pruned notch by notch, and
+  the least travel wins.
 
 :func:`cover_all` is the "every person of a chosen set" case (exact: the SOCP, or the same
 mixed-integer program). Every answer's accommodation is recomputed exactly before it is
@@ -39,6 +41,8 @@ from exodesign.redesign.stops import REACH, mirrored_bounds, reach_of, unbounded
 from exodesign.typing import FloatArray, IntArray
 
 Progress = Callable[[float, str], None]
+ROUNDED = 3
+"""Continuous designs of the iterative convex method rounded to notches (the cheapest last)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -292,11 +296,15 @@ def optimise_ranges(acc: Accommodator, target: float = 0.95, *, base: Ranges | N
         ranges = greedy_notches(acc, base, target, w, groups, reach_of(acc, max_extension))
         note(1.0, "done")
         return _design(acc, base, ranges, target, asked, "greedy notches", False, 0.0, frac0)
-    ranges = _peel(acc, base, cand, need, w, groups, max_extension, note)
+    designs = _peel_all(acc, base, cand, need, w, groups, max_extension, note)
     if np.any(acc.kcf.step > 0):
-        ranges = notch_repair(acc, base, ranges, target, w, groups)
+        # the cheapest continuous design need not round to the cheapest notches: the last
+        # few are rounded, the least travel (then the most accommodated) wins
+        rounded = [notch_repair(acc, base, r, target, w, groups) for r in designs[-ROUNDED:]]
+        ranges = min(rounded, key=lambda r: (round(r.added_travel(base, w), 12),
+                                             -acc.fraction(r)))
     else:
-        ranges = _shrink(acc, base, ranges, target, w, groups)
+        ranges = _shrink(acc, base, designs[-1], target, w, groups)
     note(1.0, "done")
     return _design(acc, base, ranges, target, asked, "iterative convex", False, 0.0, frac0)
 
@@ -365,9 +373,16 @@ def _polish(acc: Accommodator, base: Ranges, ranges: Ranges, cand: IntArray, tar
 def _peel(acc: Accommodator, base: Ranges, cand: IntArray, need: float, w: FloatArray,
           groups: IntArray, max_extension: float | None, note: Progress) -> Ranges:
     """Cover SOCPs on shrinking sets: drop the people pushing the bounds hardest first."""
+    return _peel_all(acc, base, cand, need, w, groups, max_extension, note)[-1]
+
+
+def _peel_all(acc: Accommodator, base: Ranges, cand: IntArray, need: float, w: FloatArray,
+              groups: IntArray, max_extension: float | None, note: Progress) -> list[Ranges]:
+    """The iterative convex method's designs reaching the target, each cheaper, best last."""
     keep = cand.copy()
     best: Ranges | None = None
     best_cost = math.inf
+    found: list[Ranges] = []
     start = float(acc.weight[keep].sum()) - need
     cover = cover_mod.WorkingCover(acc, cand, base, w, groups, max_extension)
     while True:
@@ -376,6 +391,7 @@ def _peel(acc: Accommodator, base: Ranges, cand: IntArray, need: float, w: Float
         cost = ranges.added_travel(base, w)
         if cost < best_cost and cover.reaches(acc.weight[cand], need):
             best, best_cost = ranges, cost
+            found.append(ranges)
         surplus = float(acc.weight[keep].sum()) - need
         note(0.05 + 0.8 * (1 - surplus / max(start, 1e-12)), "iterative convex")
         push = push / acc.weight[keep]
@@ -391,7 +407,7 @@ def _peel(acc: Accommodator, base: Ranges, cand: IntArray, need: float, w: Float
         keep = np.delete(keep, order[:n_drop])
     if best is None:                         # cannot happen: the first set reaches the target
         raise PopulationError("iterative convex redesign found no design reaching the target")
-    return best
+    return found
 
 
 def _ok(acc: Accommodator, r: Ranges, target: float, rows: IntArray | None) -> bool:
