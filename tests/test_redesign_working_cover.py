@@ -15,6 +15,7 @@ from test_redesign_accommodation import KCF, TOL, continuous, random_population,
 from exodesign.redesign import Accommodator, Ranges
 from exodesign.redesign import cover as cover_mod
 from exodesign.redesign.accommodation import TIE
+from exodesign.redesign.optimise import _groups
 from exodesign.redesign.stops import unbounded
 
 
@@ -73,3 +74,17 @@ def test_rows_must_be_among_check() -> None:
     cover = cover_mod.WorkingCover(acc, cand[1:], base)
     with pytest.raises(ValueError, match="rows must be among check"):
         cover.solve(cand[:3])
+
+
+def test_working_set_with_mirrored_groups_and_a_growth_limit() -> None:
+    acc, base, cand = _setup(6)
+    groups = _groups(acc, True)
+    limit = 0.2
+    whole = cover_mod.build_cover_problem(acc, cand, base, None, groups, limit)
+    r_whole = cover_mod.solve_cover_problem(whole, base)
+    r_work, _ = cover_mod.WorkingCover(acc, cand, base, None, groups, limit).solve(cand)
+    assert r_work.added_travel(base) == pytest.approx(r_whole.added_travel(base), abs=1e-8)
+    down, up = r_work.added(base)
+    ext = np.stack([down, up], axis=1).reshape(-1)
+    for g in np.unique(groups):                      # mirrored bounds grew alike
+        assert np.ptp(ext[groups == g]) < 1e-8
