@@ -8,10 +8,14 @@ Run on demand:  python benchmarks/bench_general_study.py [--quick] [--out FILE]
    person, in chunks), same run, same answers checked.
 2. ``run_study`` (accommodation, stops, redesign for 95 %) on the tilted device against the
    default device, same population, same run: the ratio is the speed target's measure.
+   The iterative convex method inside it solves its cover programs by a working set: it is
+   run again with the whole program at every step (the reference), same run, and both runs'
+   designs are compared (the cheapest continuous design, the notch design chosen).
 3. A device with a rotary adjustment axis (``tests/data/lucy_tilt``, right shoulder tilt in
    2.5 degree notches): accommodation by the rotary grid (``exodesign.redesign.rotary_grid``)
    against adjust's per-group notch search it replaced (same answers checked), and
-   ``run_study`` on 300 right shoulders against the default device (the issue's case).
+   ``run_study`` on 300 right shoulders against the default device (the issue's case), and
+   on all of ANSUR II (both shoulders; not with ``--quick``).
 """
 
 from __future__ import annotations
@@ -33,6 +37,11 @@ from exodesign import Device
 from exodesign._resources import urdf_dir
 from exodesign.population import ansur_population
 from exodesign.redesign import Accommodator
+from exodesign.redesign.accommodation import TIE
+from exodesign.redesign.notches import notch_repair
+from exodesign.redesign.optimise import ROUNDED, _peel_all
+from exodesign.redesign.ranges import snap
+from exodesign.redesign.stops import unbounded
 from exodesign.redesign.study import run_study
 
 TOL = 0.010   # m
@@ -70,6 +79,28 @@ def plain_enumeration(acc: Accommodator) -> np.ndarray:
     return out
 
 
+def iterative_convex(acc: Accommodator, target: float, whole: bool
+                     ) -> tuple[float, float, float, float]:
+    """The redesign's iterative convex method by a working set or the whole programs.
+
+    Returns the seconds, the cheapest continuous design's added travel (m), and the notch
+    design chosen from the last ``ROUNDED``: its accommodation and added travel (m).
+    """
+    base = snap(acc.kcf, acc.ranges())
+    now = acc.evaluate(base).accommodated
+    cand = np.flatnonzero(~now & acc.evaluate(unbounded(acc, base)).accommodated)
+    total = float(acc.weight.sum())
+    need = target * total - float(acc.weight[now].sum()) - TIE * total
+    w = np.ones(acc.kcf.n_axes)
+    groups = np.arange(2 * acc.kcf.n_axes)
+    t0 = time.perf_counter()
+    designs = _peel_all(acc, base, cand, need, w, groups, None, lambda _f, _m: None, whole)
+    rounded = [notch_repair(acc, base, r, target, w, groups) for r in designs[-ROUNDED:]]
+    best = min(rounded, key=lambda r: (round(r.added_travel(base, w), 12), -acc.fraction(r)))
+    seconds = time.perf_counter() - t0
+    return seconds, designs[-1].added_travel(base), acc.fraction(best), best.added_travel(base)
+
+
 def main(quick: bool) -> None:
     pop = ansur_population(n=1000, seed=1) if quick else ansur_population()
     with tempfile.TemporaryDirectory() as folder:
@@ -101,6 +132,11 @@ def main(quick: bool) -> None:
         print(f"tilted sliders:  {t_gen:7.2f} s  (now {gen.current.fraction:.4f}, redesign "
               f"{gen.redesign.fraction:.4f}, {gen.design.method})")
         print(f"ratio tilted / default: {t_gen / t_ref:.1f} x")
+        print("iterative convex method (95 %), working-set cover vs the whole program each step:")
+        for label, whole in (("working set", False), ("whole", True)):
+            sec, cont, frac, added = iterative_convex(acc, 0.95, whole)
+            print(f"  {label:12s} {sec:6.2f} s  cheapest continuous design +{cont * 1e3:.4f} mm, "
+                  f"on notches {frac:.4f} with +{added * 1e3:.1f} mm")
     print()
     rot = Device.load(Path(__file__).resolve().parents[1] / "tests" / "data" / "lucy_tilt.toml")
     sub = ansur_population(n=300 if quick else 1000, seed=2)
@@ -130,6 +166,16 @@ def main(quick: bool) -> None:
     t_rot = time.perf_counter() - t0
     print(f"run_study, 300 right shoulders: default {t_ref:.2f} s, rotary {t_rot:.2f} s "
           f"({st.design.method}), ratio {t_rot / t_ref:.1f} x")
+    if not quick:
+        t0 = time.perf_counter()
+        run_study(Device.default(), pop, TOL, 0.95)
+        t_ref = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        st = run_study(rot, pop, TOL, 0.95)
+        t_rot = time.perf_counter() - t0
+        print(f"run_study, all of ANSUR II ({pop.subjects.n} people): default {t_ref:.2f} s, "
+              f"rotary {t_rot:.2f} s (redesign {st.redesign.fraction:.4f}), "
+              f"ratio {t_rot / t_ref:.1f} x")
 
 
 if __name__ == "__main__":

@@ -213,12 +213,14 @@ class WorkingCover:
         acc: the population against the device.
         check: every subject any call may ask for (indices); each call's rows are among them.
         base, axis_weights, groups, max_extension: as for :func:`build_cover_problem`.
+        whole: solve the whole program every time instead (the reference the working set is
+            measured against: same answers, see ``benchmarks/bench_general_study.py``).
     """
 
     def __init__(self, acc: Accommodator, check: IntArray, base: Ranges,
                  axis_weights: FloatArray | None = None, groups: IntArray | None = None,
-                 max_extension: float | None = None) -> None:
-        self.acc, self.base = acc, base
+                 max_extension: float | None = None, *, whole: bool = False) -> None:
+        self.acc, self.base, self.whole = acc, base, whole
         self.check = np.asarray(check, dtype=np.int64)
         self.options = (axis_weights, groups, max_extension)
         n = acc.kcf.n_axes
@@ -268,11 +270,18 @@ class WorkingCover:
             raise ValueError("WorkingCover.solve: rows must be among check, in its order")
         asked = np.zeros(self.check.size, dtype=bool)
         asked[pos] = True
-        work = self.work[asked[self.work]]
+        work = pos if self.whole else self.work[asked[self.work]]
         if work.size == 0:
             work = pos[:1]
         limit = acc.tolerance - MARGIN
         while True:
+            if self.whole:
+                prob = build_cover_problem(self.acc, self.check[work], self.base, *self.options)
+                ranges = solve_cover_problem(prob, self.base)
+                ub = self._witnessed(work, prob, ranges)
+                at_edge = ub[work] > limit - NEAR
+                self._last = (ranges, ub)
+                return ranges, np.where(at_edge, pushes(prob)[:work.size], 0.0)
             program = self._program(work.size)
             prob = program.fill(self.check[work])
             ranges = solve_cover_problem(prob, self.base)

@@ -377,14 +377,18 @@ def _peel(acc: Accommodator, base: Ranges, cand: IntArray, need: float, w: Float
 
 
 def _peel_all(acc: Accommodator, base: Ranges, cand: IntArray, need: float, w: FloatArray,
-              groups: IntArray, max_extension: float | None, note: Progress) -> list[Ranges]:
-    """The iterative convex method's designs reaching the target, each cheaper, best last."""
+              groups: IntArray, max_extension: float | None, note: Progress,
+              whole: bool = False) -> list[Ranges]:
+    """The iterative convex method's designs reaching the target, each cheaper, best last.
+
+    ``whole``: every cover program over all of its people (the working set's reference).
+    """
     keep = cand.copy()
     best: Ranges | None = None
     best_cost = math.inf
     found: list[Ranges] = []
     start = float(acc.weight[keep].sum()) - need
-    cover = cover_mod.WorkingCover(acc, cand, base, w, groups, max_extension)
+    cover = cover_mod.WorkingCover(acc, cand, base, w, groups, max_extension, whole=whole)
     while True:
         # who of the candidates the cover fits continuously (on notches it is rounded later)
         ranges, push = cover.solve(keep)
