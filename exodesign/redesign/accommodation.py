@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,7 +40,8 @@ from exodesign.typing import BoolArray, FloatArray
 
 TIE = 1e-12   # m: a misalignment this close above the tolerance still counts as within it
 EVALUATIONS_KEPT = 8
-"""Accommodations by the last ranges evaluated that :meth:`Accommodator.evaluate` keeps."""
+"""Accommodations by the last ranges evaluated that :meth:`Accommodator.evaluate` keeps
+within :meth:`Accommodator.remembering`."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -172,23 +175,35 @@ class Accommodator:
     def evaluate(self, ranges: Ranges | None = None) -> Accommodation:
         """Accommodation of every subject by ``ranges`` (default: the device's).
 
-        The last few answers are kept (a study asks for the device's ranges several times);
-        their arrays are read-only.
+        Within :meth:`remembering`, the last few answers are kept (their arrays read-only).
         """
         r = snap(self.kcf, ranges or self.ranges())
+        cache: dict[tuple[bytes, bytes], Accommodation] | None = self.__dict__.get("_cache")
         key = (r.lower.tobytes(), r.upper.tobytes())
-        cache: dict[tuple[bytes, bytes], Accommodation] = self.__dict__.setdefault("_cache", {})
-        if key in cache:
+        if cache is not None and key in cache:
             return cache[key]
         mis, q = self.best(r.lower, r.upper)
         out = Accommodation(ranges=r, tolerance=self.tolerance, misalignment=mis, setting=q,
                             accommodated=mis <= self.tolerance + TIE, weight=self.weight)
-        for a in (mis, q, out.accommodated):
-            a.setflags(write=False)
-        if len(cache) >= EVALUATIONS_KEPT:
-            cache.pop(next(iter(cache)))
-        cache[key] = out
+        if cache is not None:
+            for a in (mis, q, out.accommodated):
+                a.setflags(write=False)
+            if len(cache) >= EVALUATIONS_KEPT:
+                cache.pop(next(iter(cache)))
+            cache[key] = out
         return out
+
+    @contextmanager
+    def remembering(self) -> Iterator[None]:
+        """Within: :meth:`evaluate` keeps its last :data:`EVALUATIONS_KEPT` answers.
+
+        A study asks for the device's ranges (and the unlimited ones) several times over.
+        """
+        self.__dict__["_cache"] = {}
+        try:
+            yield
+        finally:
+            self.__dict__.pop("_cache", None)
 
     def fraction(self, ranges: Ranges | None = None) -> float:
         """Weighted fraction of subjects accommodated by ``ranges``."""

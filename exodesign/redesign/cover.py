@@ -183,31 +183,34 @@ def pushes(cover: CoverProblem) -> FloatArray:
 
 
 NEAR = 1e-6
-"""m: people within this of the cover's tolerance join the working set with the violators."""
+"""m: people this close to the cover's tolerance are at the edge (their duals are pushes)."""
 VIOLATED = 1e-9
 """m: a person beyond the cover's tolerance by more than this is violated (the solver's ~1e-9)."""
 START_PER_BOUND = 8
+"""People per bound in the first working set: those whose ideal setting lies farthest out."""
 ADD_PER_ROUND = 32
 """Most violated people added to the working set per round (the most violated first)."""
 MIN_SLOTS = 32
 """Fewest people a compiled working-set program holds (then 64, 128, ...)."""
 KEEP_WITHIN = 2e-3
 """m: working-set people this close to the tolerance stay for the next call (the next edge)."""
-"""People per bound in the first working set: those whose ideal setting lies farthest out."""
 
 
 class WorkingCover:
     """The cover program by a working set: the same optimum, a much smaller program.
 
-    Only the few people at the ranges' edges shape the cover's optimum (about a dozen of the
-    1,400 candidates of ANSUR II on the default geometry). :meth:`solve` solves the program
-    for a working set, checks every person of the set asked for (certified vectorised
-    continuous accommodation), adds the violated ones with those within :data:`NEAR` of the
-    tolerance and solves again, until none is violated: the answer is then feasible for the
-    whole set and optimal for a relaxation, so it is the whole set's optimum. Checks are
-    cheap: each person keeps a witness setting (the last one found), clipped to the new
-    ranges it bounds their misalignment from above, and only people it does not clear are
-    solved again. The working set carries over between calls (a shrinking set of people).
+    Only the few people at the ranges' edges shape the cover's optimum (about 6 of the 1,400
+    candidates of ANSUR II with tilted width sliders). :meth:`solve` solves the program for a
+    working set, checks every other person asked for, adds the most violated
+    (:data:`ADD_PER_ROUND`) and solves again, until none is violated: the answer is then
+    feasible for the whole set and optimal for a relaxation, so it is the whole set's
+    optimum. Checks are cheap: each person keeps a witness setting (the last one found);
+    clipped to the new ranges it bounds their misalignment from above, and only when many
+    are not cleared that way are they solved exactly (certified vectorised continuous
+    accommodation; a person found beyond the tolerance by ranges containing the new ones is
+    so again). The people at or near the edge (:data:`KEEP_WITHIN`) start the next call (a
+    shrinking set of people). The programs are compiled once per capacity
+    (:class:`_SlotProgram`).
 
     Args:
         acc: the population against the device.

@@ -217,6 +217,16 @@ def run_study(device: Device, population: Population, tolerance: float = 0.010,
                             f"row(s) of the other side left out")
         population = kept
     acc = Accommodator(device, population, tolerance)
+    with acc.remembering():
+        return _study(acc, device, population, target, symmetric, axis_weights,
+                      max_extension, time_limit, explore, setting, note, warnings)
+
+
+def _study(acc: Accommodator, device: Device, population: Population, target: float,
+           symmetric: bool, axis_weights: npt.ArrayLike | None, max_extension: float | None,
+           time_limit: float, explore: bool, setting: Mapping[str, float] | None,
+           note: Progress, warnings: list[str]) -> Study:
+    """:func:`run_study` after its checks (``acc`` remembering its evaluations)."""
     note(0.02, "accommodation")
     current = acc.evaluate()
     stops = bound_stops(acc)
