@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +39,9 @@ from exodesign.redesign.rotary import RotarySolver
 from exodesign.typing import BoolArray, FloatArray
 
 TIE = 1e-12   # m: a misalignment this close above the tolerance still counts as within it
+EVALUATIONS_KEPT = 8
+"""Accommodations by the last ranges evaluated that :meth:`Accommodator.evaluate` keeps
+within :meth:`Accommodator.remembering`."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -156,6 +161,7 @@ class Accommodator:
         if c.shape != self.target.shape:
             raise PopulationError(f"with_cors: expected shape {self.target.shape}, got {c.shape}")
         other = copy.copy(self)
+        other.__dict__.pop("_cache", None)              # answers for the other CORs differ
         other.target = np.where(self.present[..., None], np.nan_to_num(c) - self.kcf.origin0,
                                 0.0)
         other._general = None if self.kcf.separable is not None or self._rotary is not None \
@@ -167,11 +173,37 @@ class Accommodator:
         return Ranges.of(self.kcf)
 
     def evaluate(self, ranges: Ranges | None = None) -> Accommodation:
-        """Accommodation of every subject by ``ranges`` (default: the device's)."""
+        """Accommodation of every subject by ``ranges`` (default: the device's).
+
+        Within :meth:`remembering`, the last few answers are kept (their arrays read-only).
+        """
         r = snap(self.kcf, ranges or self.ranges())
+        cache: dict[tuple[bytes, bytes], Accommodation] | None = self.__dict__.get("_cache")
+        key = (r.lower.tobytes(), r.upper.tobytes())
+        if cache is not None and key in cache:
+            return cache[key]
         mis, q = self.best(r.lower, r.upper)
-        return Accommodation(ranges=r, tolerance=self.tolerance, misalignment=mis, setting=q,
-                             accommodated=mis <= self.tolerance + TIE, weight=self.weight)
+        out = Accommodation(ranges=r, tolerance=self.tolerance, misalignment=mis, setting=q,
+                            accommodated=mis <= self.tolerance + TIE, weight=self.weight)
+        if cache is not None:
+            for a in (mis, q, out.accommodated):
+                a.setflags(write=False)
+            if len(cache) >= EVALUATIONS_KEPT:
+                cache.pop(next(iter(cache)))
+            cache[key] = out
+        return out
+
+    @contextmanager
+    def remembering(self) -> Iterator[None]:
+        """Within: :meth:`evaluate` keeps its last :data:`EVALUATIONS_KEPT` answers.
+
+        A study asks for the device's ranges (and the unlimited ones) several times over.
+        """
+        self.__dict__["_cache"] = {}
+        try:
+            yield
+        finally:
+            self.__dict__.pop("_cache", None)
 
     def fraction(self, ranges: Ranges | None = None) -> float:
         """Weighted fraction of subjects accommodated by ``ranges``."""
@@ -180,12 +212,17 @@ class Accommodator:
     def accommodated(self, lower: npt.ArrayLike, upper: npt.ArrayLike,
                      rows: npt.ArrayLike | None = None) -> BoolArray:
         """Accommodated flags for bounds (n,) or per subject (m', n) on notches, of ``rows``."""
-        mis, _ = self.best(lower, upper, rows)
+        mis, _ = self.best(lower, upper, rows, within=self.within)
         return mis <= self.tolerance + TIE
 
+    @property
+    def within(self) -> float:
+        """The misalignment, m, up to which :meth:`accommodated` needs exact answers."""
+        return self.tolerance + 2 * TIE
+
     def best(self, lower: npt.ArrayLike, upper: npt.ArrayLike,
-             rows: npt.ArrayLike | None = None, continuous: bool = False
-             ) -> tuple[FloatArray, FloatArray]:
+             rows: npt.ArrayLike | None = None, continuous: bool = False,
+             within: float | None = None) -> tuple[FloatArray, FloatArray]:
         """Best worst-side misalignment (m',) and a setting achieving it (m', n).
 
         Args:
@@ -194,6 +231,10 @@ class Accommodator:
             rows: indices (or mask) of the subjects to evaluate; all by default.
             continuous: ignore the notches (every axis continuous); a device with rotary axes
                 is always solved on its notches.
+            within: only misalignments up to this matter, m: the notch searches of general
+                and rotary devices skip every notch worse, and a subject with none gets a
+                value above it (``inf`` or ``within`` itself) and an arbitrary setting.
+                Exact at and below ``within``.
         """
         idx = np.arange(self.n) if rows is None else np.arange(self.n)[np.asarray(rows)]
         lo = np.asarray(lower, dtype=float)
@@ -202,9 +243,9 @@ class Accommodator:
             n = self.kcf.n_axes
             return self._rotary(self.target[idx] + self.kcf.origin0, self.present[idx],
                                 np.broadcast_to(lo, (idx.size, n)),
-                                np.broadcast_to(hi, (idx.size, n)))
+                                np.broadcast_to(hi, (idx.size, n)), within)
         if self._general is not None:
-            return self._general(idx, lo, hi, continuous)
+            return self._general(idx, lo, hi, continuous, within)
         assert self.kcf.separable is not None
         step = np.zeros(self.kcf.n_axes) if continuous else self.kcf.step
         return _best_separable(self.target[idx], self.present[idx], lo, hi,
