@@ -5,26 +5,30 @@ stretched arm circling through markers on a 100° spherical sector, fitted the C
 sliders as recommended (without taking the device off) and measured again: the mean
 misalignment fell from 73.1 mm to 42.7 mm, limited by the adjustment range. Here the same
 procedure runs on wearers drawn from the ANSUR II shoulder model, both arms, with the `field`
-error model (sensor and mechanism errors, zero offsets, l_init error, soft tissue, COR
-migration):
+error model (sensor and mechanism errors, zero offsets, l_init error, soft tissue, and a
+shoulder that moves with the arm: a scapulohumeral rhythm drawn per trial,
+:class:`~exodesign.simulate.rhythm.ShoulderRhythm`):
 
 1. trial 1 at the centred setting (both arms, `paper-circle`, 1000 samples = 10 s at 100 Hz);
-2. fit each arm (the tool's default estimator; Kasa, the paper's, for comparison);
+2. fit each arm (the tool's default estimator: the literature's nominal migration taken out,
+   the person's spread in the covariance; Kasa, the paper's, for comparison);
 3. one bilateral recommendation: the on-body plan (what the paper did: no doffing between the
-   trials) and the full plan (the device taken off to move the back height);
+   trials) and the full plan (the device taken off to move the back height). The tool gives
+   none from an ``unusable`` fit: such wearers are counted with the reason, not adjusted;
 4. trial 2 at each plan's setting, fitted again.
 
-Because the truth is known, the remaining misalignment splits into what the notches and the
-fixed height leave even with unlimited ranges, what the range limits add, and what the COR
-estimate's error adds. Scenarios add a per-shoulder normal scatter to the ANSUR model (posture,
-how the back frame sits: what body dimensions cannot know); the largest one is chosen so that
-the initial misalignment is near the paper's 73.1 mm. When the slide's ±40 mm travel cannot
-follow the 100° circle, the wearer is asked for a smaller circle (half-angle 40°, 30°, ...).
-With COR migration the true COR moves during a trial: a fit's error is measured against the
-trial's time-averaged true COR (what the default fit estimates, and the alignment target).
+The same procedure runs a second time with the tool's recommended motion, a spiral out to a
+50° cap (`spiral`), on the same wearers. Because the truth is known, the remaining
+misalignment splits into what the notches and the fixed height leave even with unlimited
+ranges, what the range limits add, and what the COR estimate's error adds. Scenarios add a
+per-shoulder normal scatter to the ANSUR model (posture, how the back frame sits: what body
+dimensions cannot know). When the slide's ±40 mm travel cannot follow the cap, the wearer is
+asked for a smaller one (half-angle 40°, 30°, ...). The true COR moves during a trial: a fit's
+error is measured against the trial's time-averaged true COR (what the default fit estimates,
+and the alignment target).
 
 Run:
-    python studies/field_study.py            # 3 scenarios x 200 wearers, a few minutes
+    python studies/field_study.py            # 3 scenarios x 200 wearers x 2 motions, ~6 min
     python studies/field_study.py --quick    # a few wearers (what the test runs)
 
 Writes field_study.md, field_study_misalignment.png and field_study_adjustment_space.png into
@@ -37,7 +41,8 @@ import argparse
 import math
 import sys
 import time
-from dataclasses import dataclass
+from collections import Counter
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import matplotlib
@@ -45,6 +50,7 @@ import matplotlib
 matplotlib.use("Agg")
 
 import numpy as np
+from field_report import report
 from matplotlib.figure import Figure
 
 from exodesign import Device
@@ -56,6 +62,7 @@ from exodesign.exceptions import AdjustmentError, FitError, SimulationError
 from exodesign.files import write_text_atomic
 from exodesign.population import ansur_population
 from exodesign.simulate import ERROR_PRESETS, ErrorModel, Migration, simulate_trial
+from exodesign.simulate.rhythm import ShoulderRhythm
 from exodesign.viz import adjustment_space_figure, save_figure
 from exodesign.viz.figures.paper import TrialCors
 
@@ -67,6 +74,8 @@ HALF_ANGLES_DEG = (50.0, 40.0, 30.0, 20.0, 15.0)   # the paper's 100° sector fi
 SIDES = ("right", "left")
 N_SAMPLES = 1000            # 10 s at 100 Hz
 TRIALS = ("first", "on_body", "full")
+PROTOCOLS = ("paper-circle", "spiral")   # the paper's motion; the tool's recommended one
+CHI2_3_95 = 7.814727903251178            # 95 % quantile of chi-square with 3 dof
 
 
 @dataclass(frozen=True)
@@ -80,7 +89,7 @@ class Scenario:
 
 @dataclass
 class Shoulder:
-    """Everything measured for one shoulder (mm unless named otherwise)."""
+    """Everything measured for one adjusted shoulder (mm unless named otherwise)."""
 
     wearer: int
     side: str
@@ -95,16 +104,63 @@ class Shoulder:
     kasa_mm: dict[str, float]           # plan -> true residual when recommending from Kasa
 
 
+@dataclass
+class FirstFit:
+    """Trial 1 of one measured shoulder, adjusted or not (mm)."""
+
+    true_mm: float                      # true misalignment at the centred setting
+    err_mm: float                       # |default fit - time-averaged truth|
+    kasa_err_mm: float
+    sd_mm: float                        # the fit's largest SD (NaN: not determined)
+    covered: float                      # 1 inside its 95 % ellipsoid, 0 outside, NaN no cov.
+    verdict: str
+    reason: str                         # the verdict's reason, shortened (reason_key)
+    half_angle: float
+    drift_mm: float                     # |time-averaged true COR - true COR at the start pose|
+    determined: bool                    # the whole COR determined (else err_mm: its determined
+                                        # part only, CorFit.error)
+
+
+@dataclass
+class Notes:
+    """What a scenario run saw besides the adjusted shoulders."""
+
+    unmeasurable: int = 0               # wearers: the slide cannot follow even the 15° cap
+    refused: Counter = field(default_factory=Counter)   # why a wearer got no recommendation
+    refused_true_mm: list = field(default_factory=list)  # their initial true misalignment
+    first: list = field(default_factory=list)           # FirstFit of every measured shoulder
+    kasa_failed: int = 0                # wearers whose Kasa recommendation failed
+    limits: dict = field(default_factory=dict)
+
+    @property
+    def no_recommendation(self) -> int:
+        return sum(self.refused.values())
+
+
 def log(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
-def measure(device, side, cor_torso, setting, seed, errors="field", n_samples=N_SAMPLES):
-    """One trial with the paper's circle, shrunk until the slide can follow it; and its fits."""
+def reason_key(reason: str) -> str:
+    """A verdict's reason in a few words (the numbers left out, so that reasons can be counted)."""
+    if reason.startswith("part of the COR"):
+        return "part of the COR not determined by the motion"
+    if reason.startswith("SD ") and "exceeds" in reason:
+        return "SD above 20 mm"
+    if "migration" in reason and "cannot be told" in reason:
+        return "migration not told from the centre"
+    if "converge" in reason:
+        return "solver did not converge"
+    return reason.split(":")[0].split(" (")[0]
+
+
+def measure(device, side, cor_torso, setting, seed, protocol, errors="field",
+            n_samples=N_SAMPLES):
+    """One trial of ``protocol``, its cap shrunk until the slide can follow it."""
     for half in HALF_ANGLES_DEG:
         try:
             trial = simulate_trial(device, side, cor_torso=cor_torso, setting=setting,
-                                   protocol="paper-circle", errors=errors, seed=seed,
+                                   protocol=protocol, errors=errors, seed=seed,
                                    n_samples=n_samples, half_angle_deg=half)
         except SimulationError:
             continue
@@ -112,13 +168,36 @@ def measure(device, side, cor_torso, setting, seed, errors="field", n_samples=N_
     return None, math.nan
 
 
-def run_scenario(device, sc: Scenario, seed: int, n_samples: int):
+def first_fit(trial, half, fit, kasa) -> FirstFit:
+    """The trial-1 record of one shoulder: error, SD, ellipsoid coverage and verdict."""
+    c_mean = mean_path(trial)
+    word, why = fit.quality.verdict()
+    cov = np.asarray(fit.covariance, dtype=float)
+    e = np.asarray(fit.centre, dtype=float) - c_mean
+    covered = math.nan
+    if fit.observable_basis.shape[1] == 3 and np.all(np.isfinite(cov)) \
+            and np.all(np.isfinite(e)):
+        try:
+            covered = float(e @ np.linalg.solve(cov, e) <= CHI2_3_95)
+        except np.linalg.LinAlgError:
+            pass
+    sd = fit.quality.max_sd
+    return FirstFit(true_mm=float(np.linalg.norm(np.array(trial.truth["cor_kcf_mm"]))),
+                    err_mm=fit.error(c_mean) * 1e3, kasa_err_mm=kasa.error(c_mean) * 1e3,
+                    sd_mm=sd * 1e3 if math.isfinite(sd) else math.nan, covered=covered,
+                    verdict=word, reason=reason_key(why), half_angle=half,
+                    drift_mm=float(np.linalg.norm(c_mean * 1e3
+                                                  - np.array(trial.truth["cor_kcf_mm"]))),
+                    determined=fit.observable_basis.shape[1] == 3)
+
+
+def run_scenario(device, sc: Scenario, seed: int, n_samples: int, protocol: str):
     """The two-trial procedure on every wearer of a scenario; returns (shoulders, notes)."""
     people = ansur_population(n=sc.n_people, seed=seed, scatter_mm=sc.scatter_mm)
     cor = people.subjects.cor                                   # (m, 2, 3) torso, m
     centred = device.check_setting(None)
     o0 = device.kcf_origin(centred)
-    notes = {"unmeasurable": 0, "no_recommendation": 0, "limits": {}, "reasons": []}
+    notes = Notes()
     shoulders: list[Shoulder] = []
     # Oracles: the best setting for the TRUE CORs, on the notches, mean over both sides. The
     # paper reports mean misalignment, so this study recommends with objective='mean' too
@@ -136,38 +215,45 @@ def run_scenario(device, sc: Scenario, seed: int, n_samples: int):
         base = seed * 1_000_003 + 8 * i          # trial k, side j: base + 2k + j
         first = {}
         for j, side in enumerate(SIDES):
-            trial, half = measure(device, side, cor[i, j], centred, base + j, n_samples=n_samples)
+            trial, half = measure(device, side, cor[i, j], centred, base + j, protocol,
+                                  n_samples=n_samples)
             if trial is None:
                 break
             fit = fit_trial(trial, device)
             kasa = fit_trial(trial, device, method="kasa")
             c_true = np.array(trial.truth["cor_kcf_mm"]) * 1e-3
-            c_mean = mean_path(trial)
-            first[side] = (trial, half, fit, kasa, c_true, c_mean)
+            first[side] = (trial, half, fit, kasa, c_true, first_fit(trial, half, fit, kasa))
         if len(first) < 2:
-            notes["unmeasurable"] += 1
+            notes.unmeasurable += 1
             continue
+        notes.first += [first[s][5] for s in SIDES]
         try:
             adj = recommend(device, {s: first[s][2] for s in SIDES}, centred, objective="mean")
-            adj_kasa = recommend(device, {s: first[s][3] for s in SIDES}, centred,
-                                 objective="mean")
         except (AdjustmentError, FitError) as exc:
-            notes["no_recommendation"] += 1
-            notes["reasons"].append(str(exc).split(":")[0])
+            bad = [f"{s}: {first[s][5].reason}" for s in SIDES
+                   if first[s][5].verdict == "unusable"]
+            notes.refused["; ".join(bad) if bad else str(exc).split(";")[0]] += 1
+            notes.refused_true_mm += [first[s][5].true_mm for s in SIDES]
             continue
+        try:   # the paper's pipeline has no verdict: its recommendation is taken as it is
+            adj_kasa = recommend(device, {s: first[s][3] for s in SIDES}, centred,
+                                 objective="mean", accept_unusable=True)
+        except (AdjustmentError, FitError):
+            adj_kasa = None
+            notes.kasa_failed += 1
         second = {}
         for k, plan_name in enumerate(("on_body", "full"), start=1):
             plan = adj.on_body if plan_name == "on_body" else adj.full
             o = device.kcf_origin(plan.setting)
             for j, side in enumerate(SIDES):
                 trial, half = measure(device, side, cor[i, j], plan.setting, base + 2 * k + j,
-                                      n_samples=n_samples)
+                                      protocol, n_samples=n_samples)
                 meas = math.nan if trial is None else \
                     float(np.linalg.norm(fit_trial(trial, device).centre)) * 1e3
                 second[plan_name, side] = (half, meas, float(np.linalg.norm(o[side] - cor[i, j]))
                                            * 1e3, plan.residual[side] * 1e3)
         for j, side in enumerate(SIDES):
-            trial, half, fit, kasa, c_true, c_mean = first[side]
+            trial, half, fit, kasa, c_true, ff = first[side]
             shoulders.append(Shoulder(
                 wearer=i, side=side,
                 half_angle={"first": half, **{p: second[p, side][0] for p in TRIALS[1:]}},
@@ -175,33 +261,25 @@ def run_scenario(device, sc: Scenario, seed: int, n_samples: int):
                          **{p: second[p, side][2] for p in TRIALS[1:]}},
                 meas_mm={"first": float(np.linalg.norm(fit.centre)) * 1e3,
                          **{p: second[p, side][1] for p in TRIALS[1:]}},
-                fit_err_mm=fit.error(c_mean) * 1e3, kasa_err_mm=kasa.error(c_mean) * 1e3,
+                fit_err_mm=ff.err_mm, kasa_err_mm=ff.kasa_err_mm,
                 predicted_mm={p: second[p, side][3] for p in TRIALS[1:]},
                 oracle_mm={p: float(oracle[p].residual[side][i]) * 1e3 for p in TRIALS[1:]},
                 floor_mm={p: float(floor[p].residual[side][i]) * 1e3 for p in TRIALS[1:]},
-                kasa_mm={p: float(np.linalg.norm(device.kcf_origin(
-                    (adj_kasa.on_body if p == "on_body" else adj_kasa.full).setting)[side]
-                    - cor[i, j])) * 1e3 for p in TRIALS[1:]}))
-        limits = [lim for lim in adj.on_body.limits]
-        notes["limits"][i] = (cor[i], limits, adj.full.limits)
+                kasa_mm={p: math.nan if adj_kasa is None else float(np.linalg.norm(
+                    device.kcf_origin((adj_kasa.on_body if p == "on_body" else adj_kasa.full)
+                                      .setting)[side] - cor[i, j])) * 1e3
+                         for p in TRIALS[1:]}))
+        notes.limits[i] = (cor[i], list(adj.on_body.limits), adj.full.limits)
     return shoulders, notes
 
 
 def mean_path(trial) -> np.ndarray:
     """The trial's time-averaged true COR (KCF, m): what a fit is judged against.
 
-    With COR migration the centre moves during the trial; a single COR estimate (and the
-    alignment target) is its mean over the samples. Without migration it is the fixed COR.
+    The shoulder moves during the trial; a single COR estimate (and the alignment target) is
+    its mean over the samples. Without migration it is the fixed COR.
     """
     return np.asarray(trial.truth["cor_path_m"], dtype=float).mean(axis=0)
-
-
-def mean_sd(values, digits: int = 1) -> str:
-    v = np.asarray([x for x in values if math.isfinite(x)], dtype=float)
-    if v.size == 0:
-        return "–"
-    sd = v.std(ddof=1) if v.size > 1 else 0.0
-    return f"{v.mean():.{digits}f} ± {sd:.{digits}f}"
 
 
 def mean(values) -> float:
@@ -209,60 +287,91 @@ def mean(values) -> float:
     return float(v.mean()) if v.size else math.nan
 
 
-def migration_ablation(device, scenario: Scenario, seed: int, n_people: int, n_samples: int):
-    """Trial-1 fit error of the right arm with and without COR migration (same noise draws).
+ABLATION = (
+    # label, errors ("field" or "still": the field errors without the moving shoulder), fit
+    ("field, default fit (nominal migration held, spread in the covariance)", "field", {}),
+    ("field, fitted linear rate (migration=\"fit\")", "field", {"migration": "fit"}),
+    ("field, no migration model (rigid shoulder, sphere-only calibration)", "field",
+     {"shoulder": "rigid", "calibrate": "sphere"}),
+    ("field without migration, no migration model", "still",
+     {"shoulder": "rigid", "calibrate": "sphere"}),
+    ("field without migration, default fit as for a human shoulder", "still",
+     {"shoulder": "human"}),
+)
 
-    A third row fits the ``field`` trials without the migration model (the self-calibration
-    candidates other than ``migration_*``): what the migration costs a sphere fit.
+
+def migration_ablation(device, scenario: Scenario, seed: int, n_people: int, n_samples: int,
+                       protocol: str):
+    """Trial-1 fit of the right arm: how the migration handling does (same wearers and seeds).
+
+    Rows (:data:`ABLATION`): the default fit of a human shoulder; the fitted linear rate; no
+    migration model at all (a rigid shoulder: no nominal, no ``migration_*`` candidates); and
+    the same errors without the moving shoulder (its ``ShoulderRhythm`` and any linear
+    ``Migration`` removed), fitted without and with the human shoulder's nominal. Returns
+    label -> (errors mm, along the arm mm, SD mm, covered 0/1, verdicts).
     """
-    field = ERROR_PRESETS["field"]
-    no_mig = ErrorModel("field-no-migration",
-                        tuple(s for s in field.sources if not isinstance(s, Migration)),
-                        "field without COR migration")
+    fld = ERROR_PRESETS["field"]
+    still = ErrorModel("field-no-migration",
+                       tuple(s for s in fld.sources
+                             if not isinstance(s, (Migration, ShoulderRhythm))),
+                       "field without COR migration")
+    models = {"field": fld, "still": still}
     people = ansur_population(n=n_people, seed=seed, scatter_mm=scenario.scatter_mm)
     cor = people.subjects.cor
     centred = device.check_setting(None)
-    out = {}
     sphere_only = tuple(n for n in DEFAULT_CANDIDATES if n not in MIGRATION)
-    for label, model, calibrate in (
-            ("field", field, "auto"), ("field without migration", no_mig, "auto"),
-            ("field, fit without the migration model", field, sphere_only)):
-        errs, along = [], []
-        for i in range(cor.shape[0]):
-            trial, _ = measure(device, "right", cor[i, 0], centred, seed * 7919 + i,
-                               errors=model, n_samples=n_samples)
+    trials = {k: [measure(device, "right", cor[i, 0], centred, seed * 7919 + i, protocol,
+                          errors=m, n_samples=n_samples)[0] for i in range(cor.shape[0])]
+              for k, m in models.items()}
+    out = {}
+    for label, key, opts in ABLATION:
+        opts = {k: (sphere_only if v == "sphere" else v) for k, v in opts.items()}
+        errs, along, sds, cover, verdicts = [], [], [], [], Counter()
+        for trial in trials[key]:
             if trial is None:
                 continue
-            fit = fit_trial(trial, device, calibrate=calibrate)
+            fit = fit_trial(trial, device, **opts)
             c_true = np.array(trial.truth["cor_kcf_mm"]) * 1e-3
             c_mean = mean_path(trial)
             w0 = trial.truth["contact_true_m"][0] - c_true      # start arm direction
-            errs.append(fit.error(c_mean) * 1e3)
-            along.append(float((fit.centre - c_mean) @ (w0 / np.linalg.norm(w0))) * 1e3)
-        out[label] = (errs, along)
+            ff = first_fit(trial, math.nan, fit, fit)
+            errs.append(ff.err_mm)
+            along.append(float((fit.centre - c_mean) @ (w0 / np.linalg.norm(w0))) * 1e3
+                         if ff.determined else math.nan)
+            sds.append(ff.sd_mm)
+            cover.append(ff.covered)
+            verdicts[ff.verdict] += 1
+            verdicts["undetermined"] += not ff.determined
+        out[label] = (errs, along, sds, cover, verdicts)
     return out
 
 
 def misalignment_figure(results) -> Figure:
     """Initial against final misalignment per shoulder, a column per scenario.
 
-    Top row: measured (the fitted |COR|, what the paper reports); bottom row: true.
+    Rows: the paper's circle, measured (the fitted |COR|, what the paper reports) and true;
+    the recommended spiral, true. A scenario without adjusted shoulders leaves its panels
+    empty, saying so.
     """
-    fig = Figure(figsize=(4.2 * len(results) + 0.6, 8.4), layout="constrained")
-    grid = fig.subplots(2, len(results), sharex=True, sharey=True, squeeze=False)
-    top = max(max(max(getattr(s, k)[t] for k in ("meas_mm", "true_mm") for t in TRIALS
-                      if math.isfinite(getattr(s, k)[t])) for s in sh) for _, sh, _ in results)
-    lim = top * 1.04 + 1.0
-    for c, (sc, shoulders, _) in enumerate(results):
-        for r, (key, what) in enumerate((("meas_mm", "measured"), ("true_mm", "true"))):
+    rows = [("paper-circle", "meas_mm", "measured"), ("paper-circle", "true_mm", "true"),
+            ("spiral", "true_mm", "true")]
+    rows = [r for r in rows if r[0] in results]
+    n_col = len(results["paper-circle"])
+    fig = Figure(figsize=(4.2 * n_col + 0.6, 4.2 * len(rows)), layout="constrained")
+    grid = fig.subplots(len(rows), n_col, sharex=True, sharey=True, squeeze=False)
+    values = [getattr(s, k)[t] for p, k, _ in rows for _, sh, _ in results[p] for s in sh
+              for t in TRIALS if math.isfinite(getattr(s, k)[t])]
+    lim = max([PAPER_INITIAL_MM, *values]) * 1.04 + 1.0
+    for r, (protocol, key, what) in enumerate(rows):
+        for c, (sc, shoulders, notes) in enumerate(results[protocol]):
             ax = grid[r, c]
             x = np.array([getattr(s, key)["first"] for s in shoulders])
             for plan, marker, colour in (("on_body", "o", "#1b9e77"), ("full", "^", "#7570b3")):
                 y = np.array([getattr(s, key)[plan] for s in shoulders])
-                ok = np.isfinite(x) & np.isfinite(y)
+                ok = np.isfinite(x) & np.isfinite(y) if x.size else np.zeros(0, bool)
                 ax.scatter(x[ok], y[ok], s=8, marker=marker, color=colour, alpha=0.45,
                            linewidths=0, label=f"{plan.replace('_', '-')} plan "
-                                               f"(mean {y[ok].mean():.1f} mm)")
+                                               f"(mean {mean(y[ok]):.1f} mm)")
             ax.scatter([PAPER_INITIAL_MM], [PAPER_FINAL_MM], marker="*", s=150, color="black",
                        zorder=5, label="paper: 73.1 → 42.7 mm (3 participants)")
             ax.plot([0, lim], [0, lim], color="0.6", lw=0.8, ls="--", zorder=0)
@@ -271,19 +380,21 @@ def misalignment_figure(results) -> Figure:
             ax.set_aspect("equal", adjustable="box")
             ax.grid(True, color="0.9")
             ax.set_axisbelow(True)
-            ax.set_title(f"{sc.name}: {what} (initial mean {x[np.isfinite(x)].mean():.1f} mm)",
-                         fontsize=9)
+            ax.set_title(f"{sc.name}, {protocol}: {what}\n({len(shoulders)} shoulders adjusted, "
+                         f"{notes.no_recommendation} wearers refused; initial mean "
+                         f"{mean(x):.1f} mm)", fontsize=8)
             ax.legend(fontsize=7, loc="upper left")
-            if r == 1:
+            if r == len(rows) - 1:
                 ax.set_xlabel("initial misalignment, centred setting (mm)")
             if c == 0:
-                ax.set_ylabel(f"{what} misalignment after the adjustment (mm)")
+                ax.set_ylabel(f"{what} after the adjustment (mm)")
     fig.suptitle("Field study on simulated ANSUR II wearers: before and after the recommended "
-                 "adjustment (one point per shoulder)", fontsize=11)
+                 "adjustment (one point per adjusted shoulder)", fontsize=11)
     return fig
 
 
-def example_figure(device, sc: Scenario, seed: int, wearer: int, n_samples: int) -> Figure:
+def example_figure(device, sc: Scenario, seed: int, wearer: int, n_samples: int,
+                   protocol: str) -> Figure:
     """The paper's figure 8 for one wearer's right arm: segment CORs of both trials."""
     people = ansur_population(n=sc.n_people, seed=seed, scatter_mm=sc.scatter_mm)
     cor = people.subjects.cor[wearer]
@@ -291,11 +402,13 @@ def example_figure(device, sc: Scenario, seed: int, wearer: int, n_samples: int)
     base = seed * 1_000_003 + 8 * wearer
     fits = {}
     for j, side in enumerate(SIDES):
-        trial, _ = measure(device, side, cor[j], centred, base + j, n_samples=n_samples)
+        trial, _ = measure(device, side, cor[j], centred, base + j, protocol,
+                           n_samples=n_samples)
         fits[side] = (trial, fit_trial(trial, device))
     adj = recommend(device, {s: fits[s][1] for s in SIDES}, centred, objective="mean")
     plan = adj.on_body
-    second, _ = measure(device, "right", cor[0], plan.setting, base + 2, n_samples=n_samples)
+    second, _ = measure(device, "right", cor[0], plan.setting, base + 2, protocol,
+                        n_samples=n_samples)
     seg1 = fit_segments(fits["right"][0], device)
     seg2 = fit_segments(second, device)
     return adjustment_space_figure(
@@ -306,135 +419,17 @@ def example_figure(device, sc: Scenario, seed: int, wearer: int, n_samples: int)
         title=f"Simulated wearer #{wearer} ({sc.name}), right arm: segment CORs (45° windows)")
 
 
-def report(device, results, ablation, args, example) -> str:
-    ranges = ", ".join(f"{a.name} ±{a.to_display(a.upper):g} mm ({a.to_display(a.step):g} mm "
-                       f"notches{'' if a.on_body else ', off-body'})" for a in device.axes
-                       if a.scope != "left")
-    lines = [
-        "# Field study: the paper's two-trial procedure on simulated wearers",
-        "",
-        f"`python studies/field_study.py{' --quick' if args.quick else ''}` (seed {args.seed}). "
-        f"Wearers resampled from the ANSUR II shoulder model (6,068 people, both sexes), "
-        f"both arms, `field` errors, protocol `paper-circle` (100° sector, {args.n_samples} "
-        f"samples at 100 Hz), default (ML) fit, one bilateral recommendation per wearer "
-        f"(stepped, mean over both shoulders), trial 2 at the plan's setting. Device: the "
-        f"default Lucy-like model, {ranges}; right and left alike. Statistics per shoulder "
-        f"(mean ± SD, mm).",
-        "",
-        "Paper (Ott et al. 2025, Sect. 6.2, 3 male participants): **73.1 mm initial → 42.7 mm "
-        "after** the (on-body) adjustment, limited by the range.",
-        "",
-        "## 1. Misalignment before and after (measured = the fitted |COR|, as the paper "
-        "reports; true = known in simulation)",
-        "",
-        "| scenario | shoulders | initial measured | initial true | on-body: measured | "
-        "on-body: true | full: measured | full: true |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for sc, sh, _ in results:
-        cells = [mean_sd(getattr(s, k)[t] for s in sh)
-                 for t, k in (("first", "meas_mm"), ("first", "true_mm"),
-                              ("on_body", "meas_mm"), ("on_body", "true_mm"),
-                              ("full", "meas_mm"), ("full", "true_mm"))]
-        lines.append(f"| {sc.name} | {len(sh)} | " + " | ".join(cells) + " |")
-    lines.append(f"| paper | 3 participants | {PAPER_INITIAL_MM} | – | {PAPER_FINAL_MM} | – | "
-                 f"– | – |")
-    lines += [
-        "",
-        "## 2. What the remaining (true) misalignment is made of",
-        "",
-        "Mean over shoulders, mm. *Floor*: the best setting for the true COR with unlimited "
-        "ranges (only the notches and, on-body, the fixed back height remain). *Range "
-        "limits*: the best setting for the true COR within the device's ranges. *Tool*: the "
-        "setting recommended from the fitted COR (default ML fit; *Kasa*: recommended from the "
-        "paper's fit instead). The differences are what the range limits and the COR estimate "
-        "each add.",
-        "",
-        "| scenario | plan | floor | range limits | tool (true) | tool predicts | added by the "
-        "limits | added by the estimate | share of the remaining caused by the limits | "
-        "Kasa (true) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for sc, sh, _ in results:
-        for plan in ("on_body", "full"):
-            f0 = mean(s.floor_mm[plan] for s in sh)
-            f1 = mean(s.oracle_mm[plan] for s in sh)
-            f2 = mean(s.true_mm[plan] for s in sh)
-            pr = mean(s.predicted_mm[plan] for s in sh)
-            limits = max(f1 - f0, 0.0)               # >= 0 up to float rounding
-            share = limits / f2 if f2 > 0 else math.nan
-            lines.append(f"| {sc.name} | {plan.replace('_', '-')} | {f0:.1f} | {f1:.1f} | "
-                         f"{f2:.1f} | {pr:.1f} | {limits:+.1f} | {f2 - f1:+.1f} | "
-                         f"{100 * share:.0f} % | {mean(s.kasa_mm[plan] for s in sh):.1f} |")
-    lines += [
-        "",
-        "## 3. Active bounds of the on-body plan (the redesign signal)",
-        "",
-        "Fraction of wearers whose recommended on-body setting sits on a bound that the "
-        "unconstrained optimum lies beyond, and the median extra travel it would need.",
-        "",
-        "| scenario | wearers | any bound | " + " | ".join(
-            f"{a.name}" for a in device.axes if a.on_body) + " |",
-        "|---|---|---|" + "---|" * sum(a.on_body for a in device.axes),
-    ]
-    for sc, _, notes in results:
-        ex = notes["limits"]
-        n = len(ex)
-        cells = []
-        for a in device.axes:
-            if not a.on_body:
-                continue
-            needs = [lim.needs * 1e3 for _, lims, _ in ex.values() for lim in lims
-                     if lim.axis == a.name]
-            cells.append(f"{100 * len(needs) / max(n, 1):.0f} % (+{np.median(needs):.0f} mm)"
-                         if needs else "0 %")
-        anyb = sum(1 for _, lims, _ in ex.values() if lims)
-        lines.append(f"| {sc.name} | {n} | {100 * anyb / max(n, 1):.0f} % | "
-                     + " | ".join(cells) + " |")
-    lines += [
-        "",
-        "## 4. The COR estimate at trial 1",
-        "",
-        "Error of the fitted COR against the trial's time-averaged true COR (the mean of the "
-        "migrating COR over the samples; the fixed COR when there is no migration), mm.",
-        "",
-        "| scenario | default (ML) error | Kasa (the paper's fit) error | half-angle < 50° "
-        "needed (trial 1) | wearers not measurable | no recommendation |",
-        "|---|---|---|---|---|---|",
-    ]
-    for sc, sh, notes in results:
-        small = sum(1 for s in sh if s.half_angle["first"] < 50.0)
-        lines.append(f"| {sc.name} | {mean_sd(s.fit_err_mm for s in sh)} | "
-                     f"{mean_sd(s.kasa_err_mm for s in sh)} | {small} of {len(sh)} shoulders | "
-                     f"{notes['unmeasurable']} | {notes['no_recommendation']} |")
-    reasons = sorted({r for _, _, notes in results for r in notes["reasons"]})
-    if reasons:
-        lines.append(f"\nNo recommendation: {'; '.join(reasons)} (a fit that leaves part of "
-                     f"the COR unobservable is not adjusted on).")
-    lines += [
-        "",
-        f"Where the error comes from (right arm, {len(ablation['field'][0])} wearers of the "
-        f"first scenario, same noise draws, default fit unless stated; *along the arm*: the "
-        f"error's component along the start arm direction, mm; errors against the "
-        f"time-averaged true COR):",
-        "",
-        "| errors | COR error | along the arm |",
-        "|---|---|---|",
-    ]
-    for label, (errs, along) in ablation.items():
-        lines.append(f"| {label} | {mean_sd(errs, 2)} | {mean_sd(along, 2)} |")
-    lines += [
-        "",
-        "## Figures",
-        "",
-        "- `field_study_misalignment.png`: initial against final misalignment per shoulder, "
-        "measured and true, with the paper's mean.",
-        f"- `field_study_adjustment_space.png`: the paper's figure 8 for simulated wearer "
-        f"#{example[1]} ({example[0].name}): segment CORs of both trials in the adjustment "
-        f"space of the right arm.",
-        "",
-    ]
-    return "\n".join(lines)
+def pick_example(results):
+    """``(scenario, its index, wearer)``: in the last scenario with an adjusted right shoulder,
+    the one whose initial fit is nearest the paper's initial misalignment; None if none."""
+    for k in range(len(results) - 1, -1, -1):
+        sc, sh, _ = results[k]
+        right = [s for s in sh if s.side == "right"]
+        if right:
+            pick = min(right, key=lambda s: (abs(s.meas_mm["first"] - PAPER_INITIAL_MM),
+                                             s.wearer))
+            return sc, k, pick.wearer
+    return None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -454,25 +449,28 @@ def main(argv: list[str] | None = None) -> int:
     device = Device.default()
     args.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    results = []
-    for k, sc in enumerate(scenarios):
-        shoulders, notes = run_scenario(device, sc, args.seed + k, args.n_samples)
-        results.append((sc, shoulders, notes))
-        log(f"{sc.name}: {len(shoulders)} shoulders, initial "
-            f"{mean(s.meas_mm['first'] for s in shoulders):.1f} mm -> on-body "
-            f"{mean(s.meas_mm['on_body'] for s in shoulders):.1f} mm measured "
-            f"({time.perf_counter() - t0:.0f} s)")
-    ablation = migration_ablation(device, scenarios[0], args.seed, 2 if args.quick else 20,
-                                  args.n_samples)
-    # example wearer: the one in the last scenario whose initial fit is nearest the paper's
-    sc, sh, _ = results[-1]
-    right = [s for s in sh if s.side == "right"]
-    pick = min(right, key=lambda s: (abs(s.meas_mm["first"] - PAPER_INITIAL_MM), s.wearer))
-    example = (sc, pick.wearer)
+    results: dict[str, list] = {}
+    for protocol in PROTOCOLS:
+        results[protocol] = []
+        for k, sc in enumerate(scenarios):
+            shoulders, notes = run_scenario(device, sc, args.seed + k, args.n_samples, protocol)
+            results[protocol].append((sc, shoulders, notes))
+            log(f"{protocol}, {sc.name}: {len(shoulders)} shoulders adjusted, "
+                f"{notes.no_recommendation} wearers refused, initial "
+                f"{mean(s.meas_mm['first'] for s in shoulders):.1f} mm -> on-body "
+                f"{mean(s.meas_mm['on_body'] for s in shoulders):.1f} mm measured "
+                f"({time.perf_counter() - t0:.0f} s)")
+    ablation = {p: migration_ablation(device, scenarios[0], args.seed, 2 if args.quick else 20,
+                                      args.n_samples, p) for p in PROTOCOLS}
+    example = pick_example(results["paper-circle"])
     save_figure(misalignment_figure(results), args.out / "field_study_misalignment.png", dpi=DPI)
-    save_figure(example_figure(device, sc, args.seed + len(scenarios) - 1, pick.wearer,
-                            args.n_samples), args.out / "field_study_adjustment_space.png", dpi=DPI)
-    write_text_atomic(args.out / "field_study.md", report(device, results, ablation, args, example))
+    if example is not None:
+        sc, k, wearer = example
+        save_figure(example_figure(device, sc, args.seed + k, wearer, args.n_samples,
+                                   "paper-circle"),
+                    args.out / "field_study_adjustment_space.png", dpi=DPI)
+    write_text_atomic(args.out / "field_study.md", report(device, results, ablation, args,
+                                                          example))
     log(f"done in {time.perf_counter() - t0:.0f} s -> {args.out}")
     return 0
 
