@@ -76,7 +76,7 @@ def refusal_text(results) -> list[str]:
         for text, count in notes.refused.items():
             for part in text.split("; "):
                 why[part.split(": ", 1)[-1]] += count
-        reasons = ", ".join(f"{reason} ({c} shoulders)" for reason, c in
+        reasons = ", ".join(f"{reason} ({c} shoulder{'s' if c != 1 else ''})" for reason, c in
                             sorted(why.items(), key=lambda kv: (-kv[1], kv[0])))
         out.append(f"- {sc.name}: {n_ref} of {sc.n_people} wearers got no recommendation "
                    f"(an `unusable` trial-1 fit of at least one arm: {reasons or 'none'}); "
@@ -146,6 +146,24 @@ def estimate_table(results) -> list[str]:
                 f"{pct(cov.sum(), cov.size)} | {mean_sd(f.kasa_err_mm for f in ff)} | "
                 f"{mean_sd(f.drift_mm for f in ff)} | {sum(not f.determined for f in ff)} | "
                 f"{small} of {len(ff)} | {notes.unmeasurable} | {notes.no_recommendation} |")
+    return lines
+
+
+def cap_table(results) -> list[str]:
+    """Trial-1 fits by the cap the slide could follow, over every scenario of a motion."""
+    lines = ["| motion | half-angle | shoulders | unusable | part of the COR undetermined | "
+             "median error | median SD | in its 95 % ellipsoid |",
+             "|---|---|---|---|---|---|---|---|"]
+    for protocol, res in results.items():
+        ff = [f for _, _, notes in res for f in notes.first]
+        for half in sorted({f.half_angle for f in ff}, reverse=True):
+            group = [f for f in ff if f.half_angle == half]
+            cov = finite(f.covered for f in group)
+            lines.append(f"| {protocol} | {half:g}° | {len(group)} | "
+                         f"{pct(sum(f.verdict == 'unusable' for f in group), len(group))} | "
+                         f"{sum(not f.determined for f in group)} | "
+                         f"{fmt(median(f.err_mm for f in group))} | "
+                         f"{fmt(median(f.sd_mm for f in group))} | {pct(cov.sum(), cov.size)} |")
     return lines
 
 
@@ -231,6 +249,12 @@ def report(device, results, ablation, args, example) -> str:
         "COR at the start pose, the one the true misalignments of §1–3 are measured to.",
         "",
         *estimate_table(results),
+        "",
+        "By the cap the slide could follow at the centred setting (all three scenarios; the "
+        "paper's circle and the spiral both start at 50° and shrink where the ±40 mm slide "
+        "cannot follow):",
+        "",
+        *cap_table(results),
         "",
         f"What the migration handling buys (right arm, {n_abl} wearers of the first scenario, "
         f"same trials within a motion; *along the arm*: the error's component along the start "

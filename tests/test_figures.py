@@ -178,9 +178,9 @@ def test_a_drifted_figure_in_running_text_fails() -> None:
 
 def test_a_drifted_figure_fails() -> None:
     table = ("| what | exodesign | paper | source |\n|---|---|---|---|\n"
-             "| field | {} → 46.0 mm | 73.1 mm | `field_study.md` §1 |\n")
-    assert disagreements(table.format("61.3")) == []
-    assert len(disagreements(table.format("73.3"))) == 1       # the figure before issue 20
-    assert len(disagreements(table.format("61.2"))) == 1       # not a rounding of 61.3
-    wrong_section = table.format("61.3").replace("§1", "§4")
+             "| field | {} → 56.1 mm | 73.1 mm | `field_study.md` §1 |\n")
+    assert disagreements(table.format("64.4")) == []
+    assert len(disagreements(table.format("61.3"))) == 1       # the figure before the moving
+    assert len(disagreements(table.format("64.3"))) == 1       # shoulder; not a rounding of 64.4
+    wrong_section = table.format("64.4").replace("§1", "§4")
     assert len(disagreements(wrong_section)) == 2

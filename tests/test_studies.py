@@ -130,28 +130,49 @@ def test_two_quick_runs_give_the_same_bytes(quick, name):
         assert (a / f).read_bytes() == (b / f).read_bytes(), f"{name}: {f} differs"
 
 
-def test_field_study_reduces_the_misalignment_and_splits_what_remains(quick):
+def test_field_study_accounts_for_every_wearer_and_splits_what_remains(quick):
     out = quick("field_study")
     md = (out / "field_study.md").read_text(encoding="utf-8")
-    table = {r[0]: r for r in rows(section(md, 1))}
-    assert set(table) == {"ANSUR model", "+ 40 mm scatter", "paper"}
-    for name in ("ANSUR model", "+ 40 mm scatter"):
-        initial, on_body, full = (num(table[name][i]) for i in (2, 4, 6))
-        assert 0 < on_body < initial and 0 < full < initial
-        assert all(math.isfinite(num(c)) and 0 < num(c) < 300 for c in table[name][2:])
+    first, spiral = section(md, 1), section(md, 5)
+    for text in (first, spiral):
+        table = {r[0]: r for r in rows(next(b for b in text.split("\n\n")
+                                             if b.startswith("| scenario | shoulders |")))}
+        assert set(table) == {"ANSUR model", "+ 40 mm scatter", "paper"}
+        for name in ("ANSUR model", "+ 40 mm scatter"):
+            r = table[name]
+            refused, wearers = (int(x) for x in r[8].split(" of "))
+            # every wearer is adjusted (two shoulders) or counted as refused / not measurable
+            said = re.search(rf"^- {re.escape(name)}: .*?(\d+) not measurable", text, re.M)
+            unmeasurable = int(said.group(1)) if said else 0
+            assert int(r[1]) + 2 * refused + 2 * unmeasurable == 2 * wearers
+            if int(r[1]):
+                assert all(math.isfinite(num(c)) and 0 < num(c) < 300 for c in r[2:8])
+                # the full plan (height too) leaves less true misalignment than the centred one
+                assert num(r[7]) < num(r[3])
+    table = {r[0]: r for r in rows(first.split("Wearers without")[0])}
     assert num(table["+ 40 mm scatter"][3]) > num(table["ANSUR model"][3])
-    for r in rows(section(md, 2)):
-        floor, limits, tool = num(r[2]), num(r[3]), num(r[4])
-        # the oracles: the best setting for the true COR can only get worse with limits, and
-        # no setting the tool picks beats the best one within the limits
-        assert floor <= limits + 1e-9 and limits <= tool + 0.05
-        assert 0 <= num(r[8]) <= 100
-    ablation = [r for r in rows(section(md, 4).split("Where the error")[1])]
-    # the migration model is what makes the fit work under migration: without it the COR
-    # error is several times larger (the migration itself costs the default fit little)
-    with_mig, sphere_only = num(ablation[0][1]), num(ablation[2][1])
-    assert ablation[0][0] == "field" and ablation[2][0].startswith("field, fit without")
-    assert sphere_only > 2 * with_mig
+    assert "got no recommendation (an `unusable` trial-1 fit" in md
+    breakdowns = [b for b in (section(md, 2) + spiral).split("\n\n")
+                  if b.startswith("| scenario | plan |")]
+    assert len(breakdowns) == 2
+    for text in breakdowns:
+        for r in rows(text):
+            floor, limits, tool = num(r[2]), num(r[3]), num(r[4])
+            # the oracles: the best setting for the true COR can only get worse with limits,
+            # and no setting the tool picks beats the best one within the limits
+            assert floor <= limits + 1e-9 and limits <= tool + 0.05
+            assert 0 <= num(r[8]) <= 100
+    ablation = {(r[0], r[1].split(" (")[0]): r
+                for r in rows(section(md, 4).split("What the migration handling buys")[1])}
+    for motion in ("paper-circle", "spiral"):
+        default = ablation[motion, "field, default fit"]
+        none = ablation[motion, "field, no migration model"]
+        still = ablation[motion, "field without migration, no migration model"]
+        # ignoring the moving shoulder costs more than the default handling, and the truth
+        # falls outside the ignorant fit's ellipsoid more often; without the moving shoulder
+        # the other errors cost less than the migration does
+        assert num(none[2]) > num(default[2]) > num(still[2])
+        assert num(none[5]) < num(default[5])
     check_pngs(out, ["field_study_misalignment.png", "field_study_adjustment_space.png"])
 
 
