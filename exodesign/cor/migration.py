@@ -84,6 +84,24 @@ RATE_PRIOR_MM_PER_DEG = (0.17, 0.14, 0.12)
 (anterior–posterior), y (superior) and z (medial–lateral) axes where a trial cannot determine
 it: the SDs of uniform ranges ±0.3, 0.3–0.8 and 0–0.4 mm/deg (width / √12), the person-to-person
 spread of the same ranges."""
+FORM_PRIOR_NOMINAL = {"quadratic": (0.1, 0.12, 0.07), "plane": (0.22, 0.2, 0.2),
+                      "plane2": (0.22, 0.2, 0.2)}
+"""The form terms' prior SDs about the nominal (as :data:`FORM_PRIOR`, shares of
+:data:`NOMINAL_RATE_MM_PER_DEG`): what the person-to-person spread leaves once the nominal's
+steepening and plane dependence are taken out. ``quadratic``: half the spread of each axis's
+slope growth per 100° (the steepening 0.3–0.9 times the axis's nominal slope, and the slope's
+own spread times the nominal steepening: 0.1, 0.12, 0.07 of 0.55 for x, y, z); ``plane``,
+``plane2`` on x: the spread of the difference between the frontal and sagittal posterior
+slopes, 0.12 mm/deg per 90° (0.22 of 0.55); on y and z, which the literature gives no plane
+dependence for, 0.2 as before."""
+AZIMUTH_PRIOR_MM_PER_DEG = 0.12
+"""Prior SD (mm per degree of azimuth) of the anterior–posterior centre shift as the arm swings
+between the planes, about the nominal's: the person-to-person spread of the difference between
+the frontal and the sagittal posterior slopes (uniform 0–0.3 and −0.3–0 mm/deg: SD
+√2 · 0.3/√12 = 0.12 mm/deg per 90° of plane) at 90° of rise from rest, scaled by the nominal
+rise ``S(ē)/90°`` at the trial's mean elevation. A shift linear in the arm's direction is, to
+first order, a centre shift (module docstring): this one moves the centre across the arm,
+where the sphere's curvature says nothing about it."""
 RATE_RMS_MM_PER_DEG = tuple(math.hypot(m, sd) for m, sd in
                             zip(NOMINAL_MM_PER_DEG, RATE_PRIOR_MM_PER_DEG, strict=True))
 """Prior SD (RMS about zero, mm/deg) of a rate a fit with ``migration="fit"`` could not
@@ -147,10 +165,11 @@ def azimuth(points: FloatArray, centre: FloatArray | None = None) -> FloatArray:
 
 
 def form_regressor(points: FloatArray, centre: FloatArray | None, form: str) -> FloatArray:
-    """The centred regressor (n,) of a migration form term (``quadratic`` or ``plane``).
+    """The centred regressor (n,) of a migration form term (:data:`FORM_PRIOR`'s, ``azimuth``).
 
     ``quadratic``: ``g² − mean(g²)`` with ``g = e − ē`` (rad²); ``plane``:
-    ``(a − ā) g − mean``; ``plane2``: ``(a − ā)² − mean`` (rad²), ``a`` the :func:`azimuth`.
+    ``(a − ā) g − mean``; ``plane2``: ``(a − ā)² − mean`` (rad²); ``azimuth``: ``a − ā``
+    (rad), ``a`` the :func:`azimuth`.
     """
     g = migration_regressor(points, centre)
     if form == "quadratic":
@@ -161,6 +180,9 @@ def form_regressor(points: FloatArray, centre: FloatArray | None, form: str) -> 
     elif form == "plane2":
         a = azimuth(points, centre)
         h = (a - a.mean()) ** 2
+    elif form == "azimuth":
+        a = azimuth(points, centre)
+        h = a - a.mean()
     else:
         raise ValueError(f"unknown migration form {form!r}")
     return h - h.mean() if h.size else h
@@ -216,8 +238,7 @@ def nominal_path(points: FloatArray, centre: FloatArray, side: str) -> FloatArra
     ``centre`` (3,) m.
     """
     e = elevation(points, centre)
-    right = math.radians(90.0)
-    s = e + NOMINAL_STEEPENING * ((e - right) ** 2 - right**2) / (2.0 * math.radians(100.0))
+    s = nominal_shape(e)
     posterior = NOMINAL_POSTERIOR_MM_PER_DEG * 1e-3 * 180.0 / math.pi * np.cos(
         2.0 * plane_of_elevation(points, centre, side))
     return np.outer(s, nominal_rate(side)) + np.outer(-posterior * s, [1.0, 0.0, 0.0])
@@ -264,9 +285,20 @@ HELD_AT_NOMINAL = "a human shoulder's rate is held at the literature's nominal"
 """Why a human shoulder's migration rates are not fitted (:func:`migration_considered`)."""
 
 
+def nominal_shape(e: FloatArray | float) -> FloatArray:
+    """The nominal migration's rise from rest ``S(e)`` (rad) at elevation ``e`` (rad).
+
+    ``S(e) = e + β ((e − 90°)² − 90²) / (2 · 100°)``: slopes that grow linearly with the
+    elevation (β :data:`NOMINAL_STEEPENING`); ``S(90°)`` is 0.73 of 90°.
+    """
+    e = np.asarray(e, dtype=float)
+    right = math.radians(90.0)
+    return e + NOMINAL_STEEPENING * ((e - right) ** 2 - right**2) / (2.0 * math.radians(100.0))
+
+
 def migration_considered(kept_rate: FloatArray, dropped: dict[str, str],
-                         centre_observable: bool, about_nominal: bool = True
-                         ) -> list[tuple[str, float]]:
+                         centre_observable: bool, about_nominal: bool = True,
+                         mean_elevation: float = math.pi / 2) -> list[tuple[str, float]]:
     """The migration terms a fit of a human shoulder takes into its covariance, with SDs (SI).
 
     - For each axis whose rate the fit did not keep because the motion could not determine it
@@ -276,7 +308,9 @@ def migration_considered(kept_rate: FloatArray, dropped: dict[str, str],
       the elevation, for one, is to first order a vertical shift of the centre on a motion
       about the horizontal (one contact point cannot tell them apart).
     - Always, the form terms the linear model leaves out, ``migration2_<axis>``,
-      ``migration_plane_<axis>`` and ``migration_plane2_<axis>``, with :data:`FORM_PRIOR`.
+      ``migration_plane_<axis>`` and ``migration_plane2_<axis>``, with :data:`FORM_PRIOR`;
+      and, about the nominal, the plane-dependent anterior–posterior shift's spread,
+      ``migration_azimuth_x`` with :data:`AZIMUTH_PRIOR_MM_PER_DEG`.
 
     ``kept_rate`` (3,) m/rad is the fitted rate (zero on the axes not kept). Returns
     ``(name, sd)`` pairs (names of :data:`~exodesign.cor.selfcal.CATALOGUE`).
@@ -289,10 +323,15 @@ def migration_considered(kept_rate: FloatArray, dropped: dict[str, str],
         why = dropped.get(f"migration_{name}", "")
         if kept_rate[axis] == 0 and why and not why.startswith("not significant"):
             out.append((f"migration_{name}", sd * 1e-3 * 180.0 / math.pi))
+    if about_nominal:  # the plane's effect grows with the rise from rest, S(ē) / 90°
+        share = float(nominal_shape(mean_elevation)) / (math.pi / 2)
+        out.append(("migration_azimuth_x",
+                    AZIMUTH_PRIOR_MM_PER_DEG * 1e-3 * 180.0 / math.pi * max(share, 0.0)))
     rate = NOMINAL_RATE_MM_PER_DEG * 1e-3 * 180.0 / math.pi
     for form, tag, span in (("quadratic", "2", math.radians(100.0)),
                             ("plane", "_plane", math.radians(90.0)),
                             ("plane2", "_plane2", math.radians(90.0))):
-        for name, share in zip(AXIS_NAMES, FORM_PRIOR[form], strict=True):
+        shares = (FORM_PRIOR_NOMINAL if about_nominal else FORM_PRIOR)[form]
+        for name, share in zip(AXIS_NAMES, shares, strict=True):
             out.append((f"migration{tag}_{name}", share * rate / span))
     return out

@@ -82,7 +82,8 @@ class CalParam:
             raw information) for the parameter to count as distinguishable from the COR,
             the radius and the others.
         form: for a migration, the regressor it multiplies (``linear``: ``e − ē``; the
-            ``quadratic``, ``plane`` and ``plane2`` form terms are only ever considered,
+            ``quadratic``, ``plane``, ``plane2`` and ``azimuth`` form terms are only ever
+            considered,
             never fitted: :func:`~exodesign.cor.migration.migration_considered`).
     """
 
@@ -94,7 +95,7 @@ class CalParam:
     axis: int = -1
     z_factor: float = 1.0
     min_separation: float = CONFOUNDED
-    form: Literal["linear", "quadratic", "plane", "plane2"] = "linear"
+    form: Literal["linear", "quadratic", "plane", "plane2", "azimuth"] = "linear"
 
     @property
     def display_scale(self) -> float:
@@ -124,6 +125,8 @@ CATALOGUE: dict[str, CalParam] = {p.name: p for p in (
                form=form)  # type: ignore[arg-type]
       for tag, form in (("2", "quadratic"), ("_plane", "plane"), ("_plane2", "plane2"))
       for i, a in enumerate(("x", "y", "z"))),
+    CalParam("migration_azimuth_x", -1, "migration", math.inf, "mm_per_deg", 0,
+             form="azimuth"),
 )}
 MIGRATION = ("migration_x", "migration_y", "migration_z")
 """The migration rate's components (KCF axes), in the catalogue's order."""

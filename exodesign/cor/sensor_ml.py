@@ -27,6 +27,7 @@ from exodesign.cor.extended import consider_shifts
 from exodesign.cor.losses import LINEAR, Loss, robust_noise
 from exodesign.cor.migration import (
     HELD_AT_NOMINAL,
+    elevation,
     migration_considered,
     migration_unsupported,
     nominal_shift,
@@ -227,9 +228,10 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
     for j, p in enumerate(model.params):
         if p.kind == "migration":
             kept_rate[p.axis] = sol.layout.kappa(sol.x)[j]
-    migration_terms = migration_considered(kept_rate, dropped, obs.full,
-                                           about_nominal=use_nominal) \
-        if human and not fixed_calibration and calibrate != "none" else []
+    migration_terms = migration_considered(
+        kept_rate, dropped, obs.full, about_nominal=use_nominal,
+        mean_elevation=float(np.mean(elevation(raw.p0, sol.layout.centre(sol.x))))) \
+        if human and not fixed_calibration and calibrate != "none" and obs.full else []
     consider += [(CATALOGUE[name], sd) for name, sd in migration_terms]
     if lag_sd > 0:
         if t is None:
