@@ -144,13 +144,17 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
     # and moves the COR by centimetres (docs/cor.md, "A moving shoulder").
     use_nominal = (human and migration == "nominal" and obs.full and not fixed_calibration
                    and calibrate != "none")
-    for _ in range(_NOMINAL_ROUNDS if use_nominal else 0):
-        centre = sphere_of(sol).centre
-        base = raw.shifted(nominal_shift(raw.p0, centre, side))
+    if use_nominal:
+        # Warm-started rounds in the plain fit's gauge (the points move by millimetres, the
+        # observable directions do not change); observability is judged once, at the end.
+        for _ in range(_NOMINAL_ROUNDS):
+            centre = sphere_of(sol).centre
+            base = raw.shifted(nominal_shift(raw.p0, centre, side))
+            sol = solve(base, sol.layout, sol.x, loss=loss, noise=noise, max_iter=_PATH_ITER)
+            if float(np.linalg.norm(sphere_of(sol).centre - centre)) < _PATH_TOL:
+                break
         sol, obs = fit_model(base, sphere_of(sol), fixed_radius=fixed_radius, max_sd=max_sd,
                              loss=loss, noise=noise)
-        if float(np.linalg.norm(sphere_of(sol).centre - centre)) < _PATH_TOL:
-            break
     sol_base, obs_base, begin_base = sol, obs, sphere_of(sol)
     base = base.with_params((), base.predicted_slide(begin_base.centre, begin_base.radius),
                             migration_centre=begin_base.centre)
