@@ -47,8 +47,8 @@ MIN_DOFF_GAIN = 1e-3
 MIN_GAIN = 1e-3
 """Default expected gain (m) of a shoulder, under its COR's covariance, that justifies moving
 its own scales: a fifth of the default device's 5 mm notch. Below it the true change is a
-coin toss (the demo's wearers sized from body measurements: one-notch moves expected to gain
-0.2–0.8 mm left them 0.2–1.1 mm worse by the truth)."""
+coin toss: on the sized trials of ``benchmarks/results/adjust_robust.md`` (with the sizing
+prior) it halves the shoulders left worse than not moving, 22 → 11 %, at the same mean."""
 _AT_BOUND = 1e-9
 _NEEDS_MIN = 1e-6
 _NOTCH_TOL = 1e-6

@@ -141,7 +141,7 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
     # A human shoulder: the literature's middle migration is taken out of the points, and the
     # person's departure from it enters the covariance (migration_considered), not the fit:
     # with one contact point a rate fitted to the sphere's curvature takes up the form's error
-    # and moves the COR by centimetres (docs/cor.md, "A moving shoulder").
+    # and moves the COR by centimetres (docs/cor.md, "A shoulder that moves").
     use_nominal = (human and migration == "nominal" and obs.full and not fixed_calibration
                    and calibrate != "none")
     if use_nominal:
