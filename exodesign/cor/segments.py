@@ -16,6 +16,7 @@ centre (``N`` its points' normals, ``r`` their radial residuals).
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from dataclasses import dataclass
@@ -182,6 +183,18 @@ def fit_segments(trial: Trial, device: Device | None = None, *, window_deg: floa
                        tuple(windows), tuple(fits), tuple(skipped), overall)
 
 
+def _kept(part: Trial, fit: CorFit) -> Trial:
+    """The samples of ``part`` its fit kept (without the time blocks it left out as outlying)."""
+    spans = fit.quality.rejected_spans if fit.quality is not None else ()
+    if not spans:
+        return part
+    keep = np.ones(part.n_samples, dtype=bool)
+    for a, b in spans:
+        keep &= ~((part.time >= a) & (part.time <= b))
+    return dataclasses.replace(part, time=part.time[keep], phi=part.phi[keep],
+                               theta=part.theta[keep], d_l=part.d_l[keep], truth={})
+
+
 def shared_covariance(fit: CorFit, part: Trial, device: Device, overall: CorFit,
                       seg_opts: dict[str, Any]) -> FloatArray:
     """Covariance (3, 3), m², a window's centre gets from the shared radius and calibration.
@@ -203,7 +216,8 @@ def shared_covariance(fit: CorFit, part: Trial, device: Device, overall: CorFit,
         from exodesign.cor.sensor_ml import ReadingModel, sensor_sigma
 
         params = candidates(tuple(fixed))
-        model = ReadingModel(device, part.side, part.readings, part.l_init, sensor_sigma(),
+        kept = _kept(part, fit)
+        model = ReadingModel(device, kept.side, kept.readings, kept.l_init, sensor_sigma(),
                              params)
         for j, p in enumerate(params):
             sd = overall.calibration_sd.get(p.name, math.nan)
