@@ -10,11 +10,15 @@ tuned on:
   device first set from body measurements to within 5 mm.
 
 On each trial the default fit is handed to ``recommend`` once per plan, stepped:
-``nominal`` (the baseline; every plan with ``min_gain=0`` unless named), ``expected``
-(minimises the expected true misalignment under the fit's covariance), ``robust`` (its 95th
-percentile), ``nominal, 1 mm least gain`` (the default ``min_gain``), and, with the prior the
+``nominal`` (the baseline; every plan with ``min_gain=0`` and ``min_confidence=0`` unless
+named), ``expected`` (minimises the expected true misalignment under the fit's covariance),
+``robust, pure percentile`` (minimises its 95th percentile, ``robust_margin=0``), ``robust
+(1 mm margin)`` (the default: the percentile's plan only where it lowers the percentile by
+1 mm against the expected plan), ``nominal, 1 mm least gain`` (the default ``min_gain``),
+``nominal, defaults`` (also the default 75 % ``min_confidence``), and, with the prior the
 trials are drawn from (``CorPrior``: 14.4 mm, the SD of the uniform ±25 mm, for A; 5 mm for
-B), ``prior`` and ``prior, 1 mm least gain`` (the default ``adjust --prior-sd-mm``).
+B), ``prior``, ``prior, 1 mm least gain`` and ``prior, defaults`` (the default ``adjust
+--prior-sd-mm``).
 Each plan is followed in simulation and judged by the truth: the true misalignment after the
 move (the true time-averaged COR against the KCF origin moved by the plan) — mean, median,
 90th and 95th percentile — and how often it is worse than not moving ("stay" is the row of
@@ -50,13 +54,18 @@ from exodesign.simulate import simulate_trial
 from exodesign.trial import Trial
 from exodesign.typing import FloatArray
 
+_EAGER: dict[str, Any] = {"min_gain": 0.0, "min_confidence": 0.0}
 PLANS: tuple[tuple[str, dict[str, Any], bool], ...] = (
-    ("nominal", {"uncertainty": "nominal", "min_gain": 0.0}, False),
-    ("expected", {"uncertainty": "expected", "min_gain": 0.0}, False),
-    ("robust", {"uncertainty": "robust", "min_gain": 0.0}, False),
-    ("nominal, 1 mm least gain", {"uncertainty": "nominal"}, False),
-    ("prior", {"uncertainty": "nominal", "min_gain": 0.0}, True),
-    ("prior, 1 mm least gain", {"uncertainty": "nominal"}, True),
+    ("nominal", {"uncertainty": "nominal", **_EAGER}, False),
+    ("expected", {"uncertainty": "expected", **_EAGER}, False),
+    ("robust, pure percentile", {"uncertainty": "robust", "robust_margin": 0.0, **_EAGER},
+     False),
+    ("robust (1 mm margin)", {"uncertainty": "robust", **_EAGER}, False),
+    ("nominal, 1 mm least gain", {"uncertainty": "nominal", "min_confidence": 0.0}, False),
+    ("nominal, defaults", {"uncertainty": "nominal"}, False),
+    ("prior", {"uncertainty": "nominal", **_EAGER}, True),
+    ("prior, 1 mm least gain", {"uncertainty": "nominal", "min_confidence": 0.0}, True),
+    ("prior, defaults", {"uncertainty": "nominal"}, True),
 )
 """Label, ``recommend`` options, whether the trials' own prior is given."""
 SIZED_SD = 0.005

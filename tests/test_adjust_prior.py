@@ -76,12 +76,12 @@ def test_a_side_is_not_moved_for_less_than_the_least_gain(device):
     cov = np.eye(3) * 6.4e-5                        # SD 8 mm per axis
     cor = Cor(np.array([0.0, 0.0, 0.003]), covariance=cov, label="right COR",
               verdict="doubtful", verdict_reason="test")
-    eager = recommend(device, {"right": cor}, min_gain=0.0)
+    eager = recommend(device, {"right": cor}, min_gain=0.0, min_confidence=0.0)
     assert eager.recommended != "none"              # a notch towards the fitted 3 mm
     gain = (eager.prediction_before["right"].decisive
             - eager.plan.prediction["right"].decisive)
     assert 0 < gain < 1e-3
-    careful = recommend(device, {"right": cor})
+    careful = recommend(device, {"right": cor}, min_confidence=0.0)
     assert careful.setting == careful.current
     assert "less than the 1 mm worth a move" in careful.instructions[0]
     assert any("less than the 1 mm worth a move" in d for d in careful.declined)
@@ -90,6 +90,49 @@ def test_a_side_is_not_moved_for_less_than_the_least_gain(device):
     assert exact.recommended != "none"
     with pytest.raises(AdjustmentError, match="min_gain"):
         recommend(device, {"right": cor}, min_gain=-1.0)
+
+
+def test_a_side_is_not_moved_on_poor_odds(device):
+    # A move straight onto a COR 10 mm away, SD 8 mm per axis: it helps when the error's
+    # component along the move exceeds -5 mm, P = Phi(10 / (2 * 8)) = 0.734, and it gains
+    # millimetres in expectation. Below the default 75 % the side stays; at 70 % it moves.
+    from scipy.stats import norm
+
+    cor = Cor(np.array([0.0, 0.0, 0.010]), covariance=np.eye(3) * 6.4e-5, label="right COR",
+              verdict="doubtful", verdict_reason="test")
+    bold = recommend(device, {"right": cor}, min_confidence=0.70)
+    after = bold.plan.prediction["right"]
+    assert after.nominal < 1e-9                     # the move reaches the COR exactly
+    assert after.better == pytest.approx(norm.cdf(10 / 16), abs=0.02)
+    assert bold.prediction_before["right"].decisive - after.decisive > 2e-3
+    assert bold.to_json()["prediction"]["p_better"] == pytest.approx(after.better, abs=1e-4)
+    careful = recommend(device, {"right": cor})
+    assert careful.setting == careful.current
+    assert "chance of ending better than not moving" in careful.instructions[0]
+    assert "below the 75 % worth a move" in careful.instructions[0]
+    with pytest.raises(AdjustmentError, match="min_confidence"):
+        recommend(device, {"right": cor}, min_confidence=1.0)
+
+
+def test_cli_min_confidence_flag(tmp_path, capsys):
+    f = tmp_path / "t.csv"
+    assert main(["simulate", "--cor-mm=4,-3,5", "--side", "right", "--protocol", "spiral",
+                 "--errors", "field", "--seed", "3", "--out", str(f)]) == 0
+    capsys.readouterr()
+    for bad in ("1", "-0.1", "x"):
+        assert main(["adjust", "--trial", str(f), "--min-confidence", bad]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "--min-confidence" in err
+    assert main(["adjust", "--trial", str(f), "--min-confidence", "0", "--min-gain-mm", "0",
+                 "--json"]) == 0
+    eager = json.loads(capsys.readouterr().out)
+    assert main(["adjust", "--trial", str(f), "--min-confidence", "0.99", "--json"]) == 0
+    careful = json.loads(capsys.readouterr().out)
+    assert careful["setting_mm"] == careful["setting_before_mm"]
+    p = eager["prediction"]["p_better"]
+    assert eager["setting_mm"] != eager["setting_before_mm"] and 0.5 < p < 0.99
+    assert main(["adjust", "--trial", str(f), "--min-confidence", "0"]) == 0
+    assert f"{100 * p:.0f} % chance better than not moving" in capsys.readouterr().out
 
 
 def test_cli_prior_flag(tmp_path, capsys):

@@ -86,7 +86,7 @@ def test_robust_continuous_plan_minimises_the_tail(device: Device) -> None:
     rng = np.random.default_rng(2)
     cors = _cors(rng, 2)
     adj = recommend(device, {"right": cors}, stepped=False, objective="mean",
-                    uncertainty="robust", confidence=0.9)
+                    uncertainty="robust", confidence=0.9, robust_margin=0.0)
     A = device.kcf_jacobian()["right"]
     cols = [0, 1, 2]
     lo, hi = device.lower[cols], device.upper[cols]
@@ -111,7 +111,8 @@ def test_robust_continuous_plan_minimises_the_tail(device: Device) -> None:
 def test_stepped_uncertainty_equals_exhaustive(device: Device, uncertainty: str) -> None:
     rng = np.random.default_rng(7)
     cors = _cors(rng, 3)
-    adj = recommend(device, {"right": cors}, objective="worst", uncertainty=uncertainty)  # type: ignore[arg-type]
+    adj = recommend(device, {"right": cors}, objective="worst", uncertainty=uncertainty,  # type: ignore[arg-type]
+                    robust_margin=0.0)
     grids = [np.arange(-0.03, 0.0301, 0.01), np.arange(-0.02, 0.0201, 0.005),
              np.arange(-0.02, 0.0201, 0.005)]
     dq = np.array(list(itertools.product(*grids)))  # 567 notch combinations
@@ -177,8 +178,40 @@ def test_robust_is_more_cautious_near_a_bound(device: Device) -> None:
     cov = np.diag([1e-6, 1e-6, 16e-6])
     cor = Cor(np.array([0.0, 0.0, 0.025]), covariance=cov)
     nominal = recommend(device, {"right": [cor]}, stepped=False)
-    robust = recommend(device, {"right": [cor]}, stepped=False, uncertainty="robust")
+    robust = recommend(device, {"right": [cor]}, stepped=False, uncertainty="robust",
+                       robust_margin=0.0)
     assert nominal.full.objective == pytest.approx(0.005, abs=1e-9)
     delta = np.random.default_rng(0).multivariate_normal(np.zeros(3), cov, size=200_000)
     p95 = np.quantile(np.linalg.norm(np.array([0.0, 0.0, 0.005]) - delta, axis=1), 0.95)
     assert robust.full.objective == pytest.approx(p95, rel=0.02)
+
+
+def test_robust_plan_must_buy_its_margin(device: Device) -> None:
+    """``robust`` is recommended only where it lowers the percentile by the margin."""
+    from exodesign.adjust.objective import Objective, evaluate
+    from exodesign.adjust.recommend import ROBUST_MARGIN
+    from exodesign.adjust.targets import side_targets
+    from exodesign.device.kinematics import kinematics
+
+    kin = kinematics(device)
+    seen = set()
+    for seed in range(12):
+        cors = _cors(np.random.default_rng(seed), 2)
+        pure = recommend(device, {"right": cors}, uncertainty="robust", robust_margin=0.0)
+        exp = recommend(device, {"right": cors}, uncertainty="expected")
+        got = recommend(device, {"right": cors}, uncertainty="robust")
+        t = {"right": side_targets(device, "right", pure.cors["right"], pure.current)}
+
+        p95 = [evaluate(Objective("rms", "robust", 0.95),
+                        kin.origins(np.array([a.setting[x.name] for x in device.axes])), t)[0]
+               for a in (exp, pure)]
+        lowered = p95[0] - p95[1]
+        assert lowered >= -1e-12                      # the percentile's plan is its optimum
+        if lowered >= ROBUST_MARGIN or pure.setting == exp.setting:
+            assert got.setting == pure.setting and got.objective.uncertainty == "robust"
+            seen.add("robust")
+        else:
+            assert got.setting == exp.setting and got.objective.uncertainty == "expected"
+            assert any("the expected plan is recommended" in w for w in got.warnings)
+            seen.add("expected")
+    assert seen == {"robust", "expected"}

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from exodesign import Device
-from exodesign.adjust import MIN_DOFF_GAIN
+from exodesign.adjust.recommend import MIN_CONFIDENCE, MIN_DOFF_GAIN
 from exodesign.cli import build_parser, cmd_adjust, main
 from exodesign.simulate import simulate_trial
 from exodesign.trial import write_trial_csv
@@ -113,6 +113,7 @@ def test_negative_values_after_other_flags(capsys: pytest.CaptureFixture[str],
 
 def test_min_doff_gain_help_default_is_the_librarys() -> None:
     assert cmd_adjust._MIN_DOFF_GAIN_MM == pytest.approx(MIN_DOFF_GAIN * 1e3)
+    assert cmd_adjust._MIN_CONFIDENCE == pytest.approx(MIN_CONFIDENCE)
 
 
 def test_every_command_takes_json() -> None:

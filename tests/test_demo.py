@@ -113,12 +113,14 @@ def test_no_shoulder_ends_truly_worse_and_the_report_says_so(demo_run, device):
         assert "no shoulder ends the session worse than it was measured" in report
 
 
-def test_every_move_the_demo_asks_for_is_expected_to_gain_a_fifth_of_a_notch(demo_run, device):
+def test_every_move_the_demo_asks_for_is_worth_it(demo_run, device):
     # On a moving shoulder a fit is uncertain by about 10 mm along the arm: a side's own scales
-    # move only for an expected gain of at least MIN_GAIN under the COR's covariance (with the
-    # sizing prior); the rest is declined in words.
-    from exodesign.adjust.recommend import MIN_GAIN
+    # move only for an expected gain of at least MIN_GAIN and a chance of at least
+    # MIN_CONFIDENCE of ending better, under the COR's covariance (with the sizing prior); the
+    # rest is declined in words.
+    from exodesign.adjust.recommend import MIN_CONFIDENCE, MIN_GAIN
     _, results, _ = demo_run
+    assert results["min_confidence"] == MIN_CONFIDENCE
     for w in results["wearers"]:
         for adj in (w["adjustment"], w["final_adjustment"]):
             assert adj["prior"]["sd_mm"] == [5.0, 5.0, 5.0]
@@ -128,8 +130,10 @@ def test_every_move_the_demo_asks_for_is_expected_to_gain_a_fifth_of_a_notch(dem
                 gain = (adj["prediction_before"][side]["expected_mm"]
                         - adj["prediction"][side]["expected_mm"])
                 assert gain >= MIN_GAIN * 1e3 - 1e-9, (w["subject"], side, gain)
+                assert adj["prediction"][side]["p_better"] >= MIN_CONFIDENCE
             for note in adj["declined"]:
-                assert "less than the 1 mm worth a move" in note
+                assert ("less than the 1 mm worth a move" in note
+                        or "a chance below the 75 % worth a move" in note), note
 
 
 def test_report_has_a_verdict_column_and_sds_per_axis(demo_run):

@@ -7,7 +7,9 @@ form (a generalised noncentral chi), so it is sampled: :data:`DRAWS` standard no
 ``numpy.random.default_rng(SEED)`` give the expected value and the central :data:`LEVEL` range
 (2.5 % and 97.5 % points). A side with several CORs combines them per draw by the objective's
 rule (independent draws per COR). The same draws serve every setting, so the difference between
-"before" and "after" is not blurred by sampling noise (common random numbers).
+"before" and "after" is not blurred by sampling noise (common random numbers): the share of
+draws in which a plan's true misalignment is below not moving's is the probability that the
+plan helps (``better``).
 """
 
 from __future__ import annotations
@@ -45,12 +47,15 @@ class Prediction:
         expected: its expected true value under the covariance (``None``: no covariance).
         low: the 2.5 % point of the true value (``None``: no covariance).
         high: the 97.5 % point (``None``: no covariance).
+        better: the probability that the true misalignment is below not moving's (``None``:
+            no covariance, or the prediction of not moving itself).
     """
 
     nominal: float
     expected: float | None = None
     low: float | None = None
     high: float | None = None
+    better: float | None = None
 
     @property
     def decisive(self) -> float:
@@ -58,9 +63,13 @@ class Prediction:
         return self.nominal if self.expected is None else self.expected
 
     def to_json(self) -> dict[str, Any]:
-        """``{nominal_mm, expected_mm, low_95_mm, high_95_mm}`` (``null`` without covariance)."""
+        """The JSON object (``null`` without covariance; ``p_better`` also for not moving).
+
+        Keys: ``nominal_mm``, ``expected_mm``, ``low_95_mm``, ``high_95_mm``, ``p_better``.
+        """
         return {"nominal_mm": _mm(self.nominal), "expected_mm": _mm(self.expected),
-                "low_95_mm": _mm(self.low), "high_95_mm": _mm(self.high)}
+                "low_95_mm": _mm(self.low), "high_95_mm": _mm(self.high),
+                "p_better": None if self.better is None else round(self.better, 4)}
 
     def text(self) -> str:
         """``expected 6.1 mm, 95 % range 2.0–11.3 mm`` (empty without covariance)."""
@@ -99,8 +108,13 @@ def side_draws(objective: Objective, origin: npt.ArrayLike, t: SideTargets) -> F
 
 
 def predict(objective: Objective, origins: Mapping[Side, npt.ArrayLike],
-            targets: Mapping[Side, SideTargets]) -> dict[Side, Prediction]:
-    """Each side's :class:`Prediction` with the KCF origins ``origins`` (torso frame, m)."""
+            targets: Mapping[Side, SideTargets],
+            before: Mapping[Side, npt.ArrayLike] | None = None) -> dict[Side, Prediction]:
+    """Each side's :class:`Prediction` with the KCF origins ``origins`` (torso frame, m).
+
+    ``before``: the origins of not moving, against which ``better`` is judged (``None``: not
+    judged).
+    """
     nominal = Objective(objective.aggregate, "nominal")
     out: dict[Side, Prediction] = {}
     for s, t in targets.items():
@@ -111,5 +125,10 @@ def predict(objective: Objective, origins: Mapping[Side, npt.ArrayLike],
             out[s] = Prediction(value)
             continue
         lo, hi = np.quantile(draws, [(1 - LEVEL) / 2, (1 + LEVEL) / 2])
-        out[s] = Prediction(value, float(draws.mean()), float(lo), float(hi))
+        better = None
+        if before is not None:
+            stay = side_draws(objective, before[s], t)
+            assert stay is not None
+            better = float(np.mean(draws < stay))
+        out[s] = Prediction(value, float(draws.mean()), float(lo), float(hi), better)
     return out

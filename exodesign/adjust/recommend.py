@@ -19,6 +19,7 @@ import dataclasses
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -49,6 +50,17 @@ MIN_GAIN = 1e-3
 its own scales: a fifth of the default device's 5 mm notch. Below it the true change is a
 coin toss: on the sized trials of ``benchmarks/results/adjust_robust.md`` (with the sizing
 prior) it halves the shoulders left worse than not moving, 22 → 11 %, at the same mean."""
+ROBUST_MARGIN = 1e-3
+"""Least lowering (m) of its percentile for which the ``robust`` plan is preferred to the
+``expected`` one: the least gain's fifth of a notch. Under a Gaussian COR error the two differ
+only where notches or ranges bind, and there the percentile's plan buys a few tenths of a
+millimetre of tail with millimetres of typical error (``benchmarks/results/adjust_robust.md``)."""
+MIN_CONFIDENCE = 0.75
+"""Default least probability, under the COR's covariance, that moving a shoulder's own scales
+leaves it better than not moving (three chances in four). Chosen on tuning trials of its own
+(``benchmarks/results/min_confidence_tuning.md``: sized wearers, not the reported ones): with
+the least gain alone 11.3 % of the shoulders ended worse than not moving, with this 4.0 %, for
+0.04 mm more mean misalignment; on the report set (``adjust_robust.md``) 11.0 → 5.0 %."""
 _AT_BOUND = 1e-9
 _NEEDS_MIN = 1e-6
 _NOTCH_TOL = 1e-6
@@ -202,7 +214,8 @@ def _plan(ctx: _Context, name: PlanName, movable: list[bool]) -> Plan:
         limits=_limits(ctx, q, movable) if name != "none" else (),
         movable=tuple(a.name for a, m in zip(dev.axes, movable, strict=True) if m),
         method=method, iterations=iterations,
-        prediction=predict(ctx.objective, kinematics(dev).origins(q), ctx.targets))
+        prediction=predict(ctx.objective, kinematics(dev).origins(q), ctx.targets,
+                           None if name == "none" else kinematics(dev).origins(ctx.q0)))
 
 
 def _stay(ctx: _Context) -> Plan:
@@ -221,7 +234,9 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
               lock: Iterable[str] = (), min_doff_gain: float = MIN_DOFF_GAIN,
               unobservable: str = "error", accept_unusable: bool = False,
               working_range: WorkingRange | None = None,
-              prior: CorPrior | None = None, min_gain: float = MIN_GAIN) -> Adjustment:
+              prior: CorPrior | None = None, min_gain: float = MIN_GAIN,
+              min_confidence: float = MIN_CONFIDENCE,
+              robust_margin: float = ROBUST_MARGIN) -> Adjustment:
     """The best reachable settings for the measured COR(s), on-body plan first.
 
     Args:
@@ -259,6 +274,13 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
         min_gain: a shoulder whose expected gain under its COR's covariance is below this (m)
             keeps its own scales where they are, and the plan is made again without them
             (a COR without a covariance is taken as exact: no such rule). 0 turns it off.
+        min_confidence: likewise, a shoulder whose probability of ending better than not
+            moving (under its COR's covariance: ``Prediction.better``) is below this keeps its
+            own scales where they are. 0 turns it off.
+        robust_margin: ``robust`` only: the plan minimising the percentile is recommended
+            when it lowers the percentile by at least this much (m) against the ``expected``
+            plan; otherwise the expected plan is, and a warning says why. 0: always the
+            percentile's plan.
 
     Returns:
         The :class:`~exodesign.adjust.result.Adjustment`. A plan expected to leave a shoulder
@@ -273,11 +295,63 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
             between notches, bad option, a working range for a COR without a trial.
         SolverError: the convex solver fails.
     """
+    options: dict[str, Any] = dict(
+        stepped=stepped, objective=objective, confidence=confidence, lock=lock,
+        min_doff_gain=min_doff_gain, unobservable=unobservable, accept_unusable=accept_unusable,
+        working_range=working_range, prior=prior, min_gain=min_gain,
+        min_confidence=min_confidence)
+    if not (isinstance(robust_margin, int | float) and math.isfinite(robust_margin)
+            and robust_margin >= 0):
+        raise AdjustmentError(f"robust_margin must be a length >= 0, got {robust_margin!r}")
+    adj = _recommend_once(device, cors, setting, uncertainty=uncertainty, **options)
+    if uncertainty != "robust" or robust_margin == 0:
+        return adj
+    return _robust_or_expected(device, adj, _recommend_once(
+        device, cors, setting, uncertainty="expected", **options), robust_margin)
+
+
+def _robust_or_expected(device: Device, robust: Adjustment, expected: Adjustment,
+                        margin: float) -> Adjustment:
+    """The robust plan if it lowers its percentile by ``margin`` (m), else the expected one.
+
+    Both are judged by the robust objective (the percentile, aggregated over the sides) at
+    their recommended settings; when the two settings agree the robust result is returned.
+    The expected one says so in ``uncertainty`` (``expected``) and in a warning.
+    """
+    targets = {s: side_targets(device, s, cs, robust.current) for s, cs in robust.cors.items()}
+    kin = kinematics(device)
+
+    def tail(adj: Adjustment) -> float:
+        q = np.array([adj.setting[a.name] for a in device.axes])
+        return evaluate(robust.objective, kin.origins(q), targets)[0]
+
+    lowered = tail(expected) - tail(robust)
+    if lowered >= margin or expected.setting == robust.setting:
+        return robust
+    pct = f"{100 * robust.objective.confidence:g}th percentile"
+    note = (f"the robust plan would lower the {pct} of the misalignment by "
+            f"{max(lowered, 0.0) * 1e3:.1f} mm, less than the {margin * 1e3:g} mm "
+            f"worth its cost in the expected misalignment: the expected plan is recommended")
+    return dataclasses.replace(expected, warnings=(*expected.warnings, note))
+
+
+def _recommend_once(device: Device, cors: CorsInput, setting: Mapping[str, float] | None = None, *,
+                    stepped: bool = True, objective: Aggregate = "rms",
+                    uncertainty: Uncertainty = "nominal", confidence: float = 0.95,
+                    lock: Iterable[str] = (), min_doff_gain: float = MIN_DOFF_GAIN,
+                    unobservable: str = "error", accept_unusable: bool = False,
+                    working_range: WorkingRange | None = None,
+                    prior: CorPrior | None = None, min_gain: float = MIN_GAIN,
+                    min_confidence: float = MIN_CONFIDENCE) -> Adjustment:
+    """:func:`recommend` for one objective (``robust`` not compared with ``expected``)."""
     if unobservable not in ("error", "hold"):
         raise AdjustmentError(f"unobservable must be 'error' or 'hold', got {unobservable!r}")
     for name, value in (("min_doff_gain", min_doff_gain), ("min_gain", min_gain)):
         if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
             raise AdjustmentError(f"{name} must be a length >= 0, got {value!r}")
+    if not (isinstance(min_confidence, int | float) and 0 <= min_confidence < 1):
+        raise AdjustmentError(f"min_confidence must be a probability in [0, 1), got "
+                              f"{min_confidence!r}")
     obj = Objective(objective, uncertainty, confidence)
     cor_sets = as_cors(cors)
     current = current_setting(device, measured_setting(device, cor_sets, setting), stepped)
@@ -357,14 +431,15 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
         if declined:  # the full plan was declined: it is not "not worth it", it is worse
             lines = [x for x in lines if not x.startswith("(taking the device off")]
             lines += [f"note: {w}; the on-body plan is recommended instead" for w in declined]
-    small = _small_gains(device, chosen, stay, locked, min_gain)
+    small = _small_gains(device, chosen, stay, locked, min_gain, min_confidence)
     if small:
-        again = recommend(device, cors, setting, stepped=stepped, objective=objective,
+        again = _recommend_once(device, cors, setting, stepped=stepped, objective=objective,
                           uncertainty=uncertainty, confidence=confidence,
                           lock=[*locked, *small], min_doff_gain=min_doff_gain,
                           unobservable=unobservable, accept_unusable=accept_unusable,
-                          working_range=working_range, prior=prior, min_gain=min_gain)
-        notes = [_small_gain_note(s, chosen, stay, min_gain)
+                          working_range=working_range, prior=prior, min_gain=min_gain,
+                          min_confidence=min_confidence)
+        notes = [_small_gain_note(s, chosen, stay, min_gain, min_confidence)
                  for s in chosen.prediction if any(device.axis(a).scope == s for a in small)]
         steps = again.instructions
         if again.recommended == "none" or all(
@@ -378,23 +453,40 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
                                warnings=tuple(warnings + declined), declined=tuple(declined))
 
 
+def _worth_it(before: Prediction, after: Prediction, min_gain: float,
+              min_confidence: float) -> bool:
+    """Whether a shoulder's move gains enough and helps with enough probability."""
+    if after.expected is None:
+        return True
+    gain_ok = before.decisive - after.decisive >= min_gain
+    sure = after.better is None or after.better >= min_confidence
+    return gain_ok and sure
+
+
 def _small_gains(device: Device, chosen: Plan, stay: Plan, locked: set[str],
-                 min_gain: float) -> list[str]:
-    """The own axes of the shoulders the plan moves for less than ``min_gain`` expected."""
-    if chosen is stay or min_gain <= 0:
+                 min_gain: float, min_confidence: float) -> list[str]:
+    """The own axes of the shoulders the plan moves for too little gain or confidence."""
+    if chosen is stay or (min_gain <= 0 and min_confidence <= 0):
         return []
     out = []
     for side, p in chosen.prediction.items():
-        before = stay.prediction[side]
-        if p.expected is None or before.decisive - p.decisive >= min_gain:
+        if _worth_it(stay.prediction[side], p, min_gain, min_confidence):
             continue
         out += [a.name for a in device.axes if a.scope == side and a.name not in locked
                 and abs(chosen.setting[a.name] - stay.setting[a.name]) > _AT_BOUND]
     return out
 
 
-def _small_gain_note(side: Side, chosen: Plan, stay: Plan, min_gain: float) -> str:
-    gain = stay.prediction[side].decisive - chosen.prediction[side].decisive
-    return (f"{side}: moving its scales would gain {gain * 1e3:.1f} mm expected (now "
-            f"{stay.prediction[side].text()}), less than the {min_gain * 1e3:g} mm worth a "
-            f"move on this COR's uncertainty: its own scales stay where they are")
+def _small_gain_note(side: Side, chosen: Plan, stay: Plan, min_gain: float,
+                     min_confidence: float) -> str:
+    after = chosen.prediction[side]
+    gain = stay.prediction[side].decisive - after.decisive
+    if gain < min_gain:
+        why = f"less than the {min_gain * 1e3:g} mm worth a move"
+    else:
+        why = f"a chance below the {100 * min_confidence:.0f} % worth a move"
+    chance = "" if after.better is None else \
+        f", a {100 * after.better:.0f} % chance of ending better than not moving"
+    return (f"{side}: moving its scales would gain {gain * 1e3:.1f} mm expected{chance} (now "
+            f"{stay.prediction[side].text()}), {why} on this COR's uncertainty: its own "
+            f"scales stay where they are")

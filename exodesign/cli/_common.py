@@ -388,6 +388,8 @@ non_negative_ms = number(float, low=0, high=1000, what="milliseconds in [0, 1000
 probability = number(float, low=0, high=1, low_open=True, high_open=True,
                      what="a number in (0, 1)")
 """A probability in (0, 1)."""
+chance = number(float, low=0, high=1, high_open=True, what="a probability in [0, 1)")
+"""A probability in [0, 1) (0: no requirement)."""
 n_samples = number(int, low=5)
 """``--n-samples``: a whole number >= 5 (the fewest samples a trial may have)."""
 port = number(int, low=0, high=65535, what="a port number 0..65535")

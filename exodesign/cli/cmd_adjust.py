@@ -25,6 +25,7 @@ from exodesign.cli._common import (
     add_side_flag,
     add_trial_fit_flags,
     add_trial_source_flags,
+    chance,
     elevation_range_deg,
     emit_json,
     load_device,
@@ -45,6 +46,8 @@ if TYPE_CHECKING:
 # The library's default, ``exodesign.adjust.MIN_DOFF_GAIN`` (1 mm), is not imported here so
 # that building the parser does not load the solvers; tests/test_cli.py checks that they agree.
 _MIN_DOFF_GAIN_MM = 1.0
+_MIN_CONFIDENCE = 0.75
+"""``exodesign.adjust.recommend.MIN_CONFIDENCE``, likewise (the same test)."""
 
 
 def _names(text: str) -> list[str]:
@@ -116,6 +119,10 @@ def register(sub: Any) -> None:
                    help="a side's own scales move only when that gains at least this much "
                    "expected misalignment under its COR's covariance (default 1 mm, a fifth "
                    "of a notch; 0: any gain; CORs without a covariance are taken as exact)")
+    p.add_argument("--min-confidence", type=chance, default=_MIN_CONFIDENCE, metavar="P",
+                   help="likewise, a side's own scales move only when the move leaves it "
+                   f"better than not moving with at least this probability under its COR's "
+                   f"covariance (default {_MIN_CONFIDENCE:g}; 0: any)")
     add_method_flag(p, flag="--fit-method", help="COR estimator for trials")
     add_trial_fit_flags(p, prefix="trials (the covariance --uncertainty uses): ")
     add_trial_source_flags(p)
@@ -252,7 +259,7 @@ def run(args: argparse.Namespace) -> int:
                     unobservable="hold" if args.hold_unobservable else "error",
                     accept_unusable=args.accept_unusable, working_range=working,
                     prior=None if args.prior_sd_mm is None else CorPrior(args.prior_sd_mm),
-                    min_gain=args.min_gain_mm * 1e-3)
+                    min_gain=args.min_gain_mm * 1e-3, min_confidence=args.min_confidence)
     out = adj.to_json()
     out["warnings"] = notes + out["warnings"]
     out["cors_mm"] = {s: [[round(float(v) * 1e3, 6) + 0.0 for v in c.position] for c in cs]
@@ -286,11 +293,17 @@ def _prior_sd(text: str) -> Any:
 
 
 def _range(p: Mapping[str, Any]) -> str:
-    """``expected 6.1 mm, 95 % range 2.0–11.3 mm`` of a prediction (empty without one)."""
+    """A prediction's expected value, 95 % range and chance of helping (empty without one).
+
+    ``expected 6.1 mm, 95 % range 2.0–11.3 mm, 82 % chance better than not moving`` (the
+    chance only where the plan moves).
+    """
     if p.get("expected_mm") is None:
         return ""
+    chance = "" if p.get("p_better") in (None, 0.0) else \
+        f", {100 * p['p_better']:.0f} % chance better than not moving"
     return (f"expected {p['expected_mm']:.1f} mm, 95 % range {p['low_95_mm']:.1f}–"
-            f"{p['high_95_mm']:.1f} mm")
+            f"{p['high_95_mm']:.1f} mm{chance}")
 
 
 def _fit_line(q: Mapping[str, Any]) -> str:

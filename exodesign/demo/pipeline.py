@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from exodesign.adjust.recommend import MIN_GAIN
+from exodesign.adjust.recommend import MIN_CONFIDENCE, MIN_GAIN
 from exodesign.demo.examples import example_wearers_path
 from exodesign.demo.session import (
     ERRORS,
@@ -164,6 +164,7 @@ def _run_into(dev: Device, out: Path, seed: int, say: Progress) -> dict[str, Any
         "errors": ERRORS,
         "sizing_sd_mm": SIZING_SD_MM,
         "min_gain_mm": MIN_GAIN * 1e3,
+        "min_confidence": MIN_CONFIDENCE,
         "seed": seed,
         "wearers": [wearer_json(dev, w, out) for w in wearers],
         "population": study.to_json(),

@@ -119,7 +119,8 @@ def report_markdown(results: dict[str, Any]) -> str:
         f"ranges from each fit combined with what the sizing knew (the centre within "
         f"{results['sizing_sd_mm']:g} mm per axis of the model's; refused from an `unusable` "
         f"fit; a side's own scales move only for an expected gain of at least "
-        f"{results['min_gain_mm']:g} mm); a check trial at the recommended setting; the final "
+        f"{results['min_gain_mm']:g} mm and a {100 * results['min_confidence']:g} % chance of "
+        f"ending better than not moving); a check trial at the recommended setting; the final "
         f"plan from every trial of the arm combined (seed {results['seed']}).", "",
         truth_summary(results), "",
         "## Fits and recommendations", "",

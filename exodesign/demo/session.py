@@ -12,7 +12,8 @@ Per wearer (both arms at once, as the shared height axis asks):
 3. **The first plan** (:func:`~exodesign.adjust.recommend`, bilateral; refused from an
    ``unusable`` fit), from each fit combined with what the sizing knew
    (:func:`sizing_prior`: the model's centre ± :data:`SIZING_SD_MM`); a side's own scales move
-   only for an expected gain of at least :data:`~exodesign.adjust.recommend.MIN_GAIN`.
+   only for an expected gain of at least :data:`~exodesign.adjust.recommend.MIN_GAIN` and
+   a chance of at least :data:`~exodesign.adjust.recommend.MIN_CONFIDENCE` of ending better.
 4. **The check**: a second trial of each arm at the recommended setting.
 5. **The final plan** from every trial of the arm combined, starting at the recommended
    setting.
