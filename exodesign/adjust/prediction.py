@@ -32,6 +32,8 @@ SEED = 0
 """Seed of those draws (every prediction uses the same ones)."""
 LEVEL = 0.95
 """Probability content of the reported range."""
+_MOVED = 1e-12
+"""Least KCF displacement (m) that counts as moving a side (``better`` is judged)."""
 
 
 def _mm(v: float | None) -> float | None:
@@ -48,7 +50,7 @@ class Prediction:
         low: the 2.5 % point of the true value (``None``: no covariance).
         high: the 97.5 % point (``None``: no covariance).
         better: the probability that the true misalignment is below not moving's (``None``:
-            no covariance, or the prediction of not moving itself).
+            no covariance, or a side the setting does not move).
     """
 
     nominal: float
@@ -126,7 +128,7 @@ def predict(objective: Objective, origins: Mapping[Side, npt.ArrayLike],
             continue
         lo, hi = np.quantile(draws, [(1 - LEVEL) / 2, (1 + LEVEL) / 2])
         better = None
-        if before is not None:
+        if before is not None and np.linalg.norm(o - np.asarray(before[s])) > _MOVED:
             stay = side_draws(objective, before[s], t)
             assert stay is not None
             better = float(np.mean(draws < stay))

@@ -335,8 +335,9 @@ def _robust_or_expected(device: Device, robust: Adjustment, expected: Adjustment
     return dataclasses.replace(expected, warnings=(*expected.warnings, note))
 
 
-def _recommend_once(device: Device, cors: CorsInput, setting: Mapping[str, float] | None = None, *,
-                    stepped: bool = True, objective: Aggregate = "rms",
+def _recommend_once(device: Device, cors: CorsInput,
+                    setting: Mapping[str, float] | None = None, *, stepped: bool = True,
+                    objective: Aggregate = "rms",
                     uncertainty: Uncertainty = "nominal", confidence: float = 0.95,
                     lock: Iterable[str] = (), min_doff_gain: float = MIN_DOFF_GAIN,
                     unobservable: str = "error", accept_unusable: bool = False,
@@ -433,12 +434,12 @@ def _recommend_once(device: Device, cors: CorsInput, setting: Mapping[str, float
             lines += [f"note: {w}; the on-body plan is recommended instead" for w in declined]
     small = _small_gains(device, chosen, stay, locked, min_gain, min_confidence)
     if small:
-        again = _recommend_once(device, cors, setting, stepped=stepped, objective=objective,
-                          uncertainty=uncertainty, confidence=confidence,
-                          lock=[*locked, *small], min_doff_gain=min_doff_gain,
-                          unobservable=unobservable, accept_unusable=accept_unusable,
-                          working_range=working_range, prior=prior, min_gain=min_gain,
-                          min_confidence=min_confidence)
+        again = _recommend_once(
+            device, cors, setting, stepped=stepped, objective=objective,
+            uncertainty=uncertainty, confidence=confidence, lock=[*locked, *small],
+            min_doff_gain=min_doff_gain, unobservable=unobservable,
+            accept_unusable=accept_unusable, working_range=working_range, prior=prior,
+            min_gain=min_gain, min_confidence=min_confidence)
         notes = [_small_gain_note(s, chosen, stay, min_gain, min_confidence)
                  for s in chosen.prediction if any(device.axis(a).scope == s for a in small)]
         steps = again.instructions
