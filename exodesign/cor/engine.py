@@ -253,8 +253,18 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
     if vague:
         limit = "the adjustment cannot act on it" if max_sd > UNUSABLE_SD else \
             f"more than the {DOUBTFUL_SD * 1e3:.0f} mm an adjustment notch moves"
-        notes.append(f"COR SD {', '.join(vague)}: {limit}; repeat the trial or use a wider "
-                     f"motion")
+        mig = sum((np.outer(g, g) for name, g in shifts.items() if name.startswith("migration")),
+                  np.zeros((3, 3)))
+        with np.errstate(invalid="ignore"):
+            rest = np.sqrt(np.clip(np.diag(cov - mig), 0.0, None))
+        if np.any(mig) and np.all(rest[np.isfinite(rest)] <= DOUBTFUL_SD):
+            notes.append(f"COR SD {', '.join(vague)}: {limit}, mostly the shoulder's migration "
+                         f"(± {math.sqrt(np.trace(mig)) * 1e3:.1f} mm), which a repeat shares "
+                         f"and a wider motion narrows little: adjust with what the sizing "
+                         f"knew (adjust --prior-sd-mm)")
+        else:
+            notes.append(f"COR SD {', '.join(vague)}: {limit}; repeat the trial or use a wider "
+                         f"motion")
     tr_f = float(np.nansum(np.diag(fisher)))
     outlier = None
     if is_trial and jackknife.block_scores is not None:

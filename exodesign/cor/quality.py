@@ -100,8 +100,12 @@ class FitQuality:
     def _migration_reason(self) -> str:
         what = ("the shoulder's migration is not linear in the elevation, and on this motion "
                 "its form" if self.migration_fitted else "the shoulder's migration")
-        return (f"{what} cannot be told from its centre: ± {self.migration_sd * 1e3:.1f} mm; "
-                f"use a motion that covers more elevation in more planes (a wider spiral)")
+        return (f"{what} cannot be told from its centre: ± {self.migration_sd * 1e3:.1f} mm")
+
+    # The median migration SDs of studies/results/migration_motions.md (spirals 30/50/70°).
+    _MIGRATION_ADVICE = ("a wider spiral narrows the migration's part a little (median 12.5 / "
+                         "11.8 / 10.6 mm at 30 / 50 / 70°), a repeat not at all (it shares the "
+                         "migration); adjust with what the sizing knew (adjust --prior-sd-mm)")
 
     def verdict(self) -> tuple[str, str]:
         """``(word, reason)``: ``good``, ``doubtful`` or ``unusable`` and why."""
@@ -110,7 +114,8 @@ class FitQuality:
         if not self.converged:
             return "unusable", "the solver did not converge"
         if self.migration_sd > UNUSABLE_SD:
-            return "unusable", self._migration_reason()
+            return "unusable", (f"{self._migration_reason()}; use a motion that covers more "
+                                f"elevation in more planes (a wider spiral)")
         if math.isfinite(self.max_sd) and self.max_sd > UNUSABLE_SD:
             return "unusable", (f"SD {self.max_sd * 1e3:.1f} mm exceeds "
                                 f"{UNUSABLE_SD * 1e3:.0f} mm: too uncertain to adjust on")
@@ -134,9 +139,8 @@ class FitQuality:
                        f"terms")
         if math.isfinite(self.noise_scale) and self.noise_scale > NOISE_FACTOR:
             why.append(f"residuals {self.noise_scale:.1f}x the assumed noise")
-        if self.migration_sd > DOUBTFUL_SD:
-            why.append(self._migration_reason())
-        elif math.isfinite(self.max_sd) and self.max_sd > DOUBTFUL_SD:
+        migration = self.migration_sd > DOUBTFUL_SD
+        if not migration and math.isfinite(self.max_sd) and self.max_sd > DOUBTFUL_SD:
             why.append(f"SD up to {self.max_sd * 1e3:.1f} mm")
         if self.outlying_block >= 0:
             why.append(f"time block {self.outlying_block + 1} of {self.n_blocks} disagrees "
@@ -144,6 +148,12 @@ class FitQuality:
         if self.rejected_spans:
             spans = ", ".join(f"{a:.2f}–{b:.2f} s" for a, b in self.rejected_spans)
             why.append(f"samples left out as outlying ({spans})")
+        if migration and why:
+            return "doubtful", "; ".join([*why, self._migration_reason()]) + \
+                ": a second trial checks the measurement (not the migration); " + \
+                self._MIGRATION_ADVICE
+        if migration:
+            return "doubtful", self._migration_reason() + ": " + self._MIGRATION_ADVICE
         if why:
             return "doubtful", "; ".join(why) + ": repeat the trial (a second trial's COR "\
                 "checks this one) or use a motion that revisits poses"
