@@ -114,6 +114,7 @@ def run_set(device: Device, trials: Iterator[tuple[Trial, FloatArray]], prior_sd
     after: dict[str, list[float]] = {p: [] for p in names}
     extra: dict[str, dict[str, list[float]]] = {p: {"inside": [], "p95": [], "none": []}
                                                 for p in names}
+    as_expected: dict[str, list[bool]] = {p: [] for p in names}
     percentile = Objective("rms", "robust", 0.95)
     prior = CorPrior(prior_sd)
     before: list[float] = []
@@ -133,6 +134,7 @@ def run_set(device: Device, trials: Iterator[tuple[Trial, FloatArray]], prior_sd
             continue
         before.append(float(np.linalg.norm(truth)))
         for p, a in adj.items():
+            as_expected[p].append(a.plan.setting == adj["expected"].plan.setting)
             moved = device.kcf_origin(a.plan.setting)["right"] - o0
             true_after = float(np.linalg.norm(truth - moved))
             after[p].append(true_after)
@@ -154,6 +156,9 @@ def run_set(device: Device, trials: Iterator[tuple[Trial, FloatArray]], prior_sd
         f"{p} mean {d.mean():+.3f} ± {d.std(ddof=1) / np.sqrt(d.size):.3f}, better in "
         f"{100 * np.mean(d < -1e-6):.1f} %, worse in {100 * np.mean(d > 1e-6):.1f} %"
         for p, d in diff.items()) + "."]
+    rows += ["", "Same setting as the expected plan: " + "; ".join(
+        f"{p} {100 * np.mean(as_expected[p]):.1f} %" for p in names
+        if p.startswith("robust")) + "."]
     return rows, refused
 
 

@@ -15,6 +15,7 @@ default); results in ``benchmarks/results/min_confidence_tuning.md``.
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -49,7 +50,7 @@ def run(mc: int) -> str:
         after, before = adj.plan.prediction["right"], adj.prediction_before["right"]
         moved = device.kcf_origin(adj.plan.setting)["right"] - o0
         rows.append((float(np.linalg.norm(truth)), float(np.linalg.norm(truth - moved)),
-                     0.0 if after.better is None else after.better,
+                     math.nan if after.better is None else after.better,
                      before.decisive - after.decisive))
     b, a, chance, gain = np.array(rows).T
     lines = [f"# Tuning the least chance worth a move ({mc} sized trials, seed {TUNING_SEED})",
@@ -61,7 +62,7 @@ def run(mc: int) -> str:
              "moves worse |", "|---|---|---|---|---|---|---|"]
     for p in THRESHOLDS:
         for g in (0.0, 1e-3):
-            move = (chance >= p) & (gain >= g)
+            move = (chance >= p) & (gain >= g)  # a plan that does not move has NaN
             res = np.where(move, a, b)
             bad = float(np.mean(a[move] > b[move])) if move.any() else 0.0
             lines.append(f"| {p:.2f} | {g * 1e3:g} | {res.mean() * 1e3:.2f} | "

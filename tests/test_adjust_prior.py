@@ -153,3 +153,35 @@ def test_cli_prior_flag(tmp_path, capsys):
     assert main(["adjust", "--cor-mm=1,2,3", "--side", "right", "--prior-sd-mm", "5"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "needs the COR's covariance" in err
+
+
+def test_a_side_moved_only_by_a_shared_axis_is_named_not_held(device):
+    # The right shoulder needs the shared height; the left, uncertain, is moved by it with a
+    # coin toss's chance. Shared axes serve both sides: the move stays and the left is named.
+    right = Cor(np.array([0.0, 0.020, 0.0]), covariance=np.eye(3) * 1e-6, label="right COR")
+    left = Cor(np.array([0.0, 0.005, 0.0]), covariance=np.eye(3) * 3.6e-5, label="left COR")
+    adj = recommend(device, {"right": right, "left": left})
+    assert adj.setting["height"] != adj.current["height"]
+    chance = adj.plan.prediction["left"].better
+    assert chance is not None and chance < 0.75
+    assert any(w.startswith("left: moved only by the shared height") and
+               f"{100 * chance:.0f} % chance" in w for w in adj.warnings)
+    out = adj.to_json()
+    assert out["min_gain_mm"] == 1.0 and out["min_confidence"] == 0.75
+
+
+def test_robust_that_gives_way_says_so_in_json(device):
+    from exodesign.adjust.recommend import ROBUST_MARGIN
+    for seed in range(12):
+        rng = np.random.default_rng(seed)
+        a = rng.normal(size=(3, 3))
+        cov = a @ a.T * 4e-6
+        cor = Cor(rng.normal(size=3) * 0.02 + np.array([0.0, 0.0, 0.03]), covariance=cov)
+        got = recommend(device, {"right": [cor, cor]}, uncertainty="robust")
+        out = got.to_json()
+        assert out["uncertainty_requested"] == "robust"
+        if out["uncertainty"] == "expected":
+            note = next(w for w in got.warnings if "the expected plan is recommended" in w)
+            assert f"less than the {ROBUST_MARGIN * 1e3:g} mm worth its cost of" in note
+            return
+    pytest.fail("no case where robust gave way to expected")

@@ -62,6 +62,7 @@ leaves it better than not moving (three chances in four). Chosen on tuning trial
 the least gain alone 11.3 % of the shoulders ended worse than not moving, with this 4.0 %, for
 0.04 mm more mean misalignment; on the report set (``adjust_robust.md``) 11.0 → 5.0 %."""
 _AT_BOUND = 1e-9
+_GAIN_TOL = 1e-9
 _NEEDS_MIN = 1e-6
 _NOTCH_TOL = 1e-6
 _UNBOUNDED = 10.0
@@ -328,11 +329,17 @@ def _robust_or_expected(device: Device, robust: Adjustment, expected: Adjustment
     lowered = tail(expected) - tail(robust)
     if lowered >= margin or expected.setting == robust.setting:
         return robust
+    mean = Objective(robust.objective.aggregate, "expected")
+    cost = evaluate(mean, kin.origins(np.array([robust.setting[a.name] for a in device.axes])),
+                    targets)[0] - evaluate(mean, kin.origins(np.array(
+                        [expected.setting[a.name] for a in device.axes])), targets)[0]
     pct = f"{100 * robust.objective.confidence:g}th percentile"
     note = (f"the robust plan would lower the {pct} of the misalignment by "
-            f"{max(lowered, 0.0) * 1e3:.1f} mm, less than the {margin * 1e3:g} mm "
-            f"worth its cost in the expected misalignment: the expected plan is recommended")
-    return dataclasses.replace(expected, warnings=(*expected.warnings, note))
+            f"{max(lowered, 0.0) * 1e3:.1f} mm, less than the {margin * 1e3:g} mm worth its "
+            f"cost of {max(cost, 0.0) * 1e3:.1f} mm in the expected misalignment: the expected "
+            f"plan is recommended")
+    return dataclasses.replace(expected, warnings=(*expected.warnings, note),
+                               uncertainty_requested="robust")
 
 
 def _recommend_once(device: Device, cors: CorsInput,
@@ -418,7 +425,8 @@ def _recommend_once(device: Device, cors: CorsInput,
         stepped=stepped, residual_before=before, on_body=on_body, full=full,
         recommended=chosen.name, min_doff_gain=float(min_doff_gain), instructions=(),
         cors=cor_sets, prediction_before=stay.prediction, stay=stay, working_range=aligned,
-        prior=prior)
+        prior=prior, min_gain=float(min_gain), min_confidence=float(min_confidence),
+        uncertainty_requested=uncertainty)
     rejected = order if chosen is stay else order[:order.index(chosen)]
     declined = [w for p in rejected for w in result.worse_notes(p, p.name.replace("_", "-"))]
     if chosen is stay:
@@ -450,23 +458,29 @@ def _recommend_once(device: Device, cors: CorsInput,
         return dataclasses.replace(again, instructions=steps,
                                    warnings=(*again.warnings, *notes),
                                    declined=(*again.declined, *notes))
+    shared = _shared_notes(device, chosen, stay, min_gain, min_confidence) \
+        if chosen is not stay else []
     return dataclasses.replace(result, instructions=tuple(lines),
-                               warnings=tuple(warnings + declined), declined=tuple(declined))
+                               warnings=tuple(warnings + declined + shared),
+                               declined=tuple(declined))
 
 
 def _worth_it(before: Prediction, after: Prediction, min_gain: float,
               min_confidence: float) -> bool:
     """Whether a shoulder's move gains enough and helps with enough probability."""
-    if after.expected is None:
-        return True
-    gain_ok = before.decisive - after.decisive >= min_gain
-    sure = after.better is None or after.better >= min_confidence
-    return gain_ok and sure
+    if after.expected is None or after.better is None:
+        return True  # exact COR, or the side is not moved
+    gain_ok = before.decisive - after.decisive >= min_gain - _GAIN_TOL
+    return gain_ok and after.better >= min_confidence
 
 
 def _small_gains(device: Device, chosen: Plan, stay: Plan, locked: set[str],
                  min_gain: float, min_confidence: float) -> list[str]:
-    """The own axes of the shoulders the plan moves for too little gain or confidence."""
+    """The own axes of the shoulders the plan moves for too little gain or confidence.
+
+    Shared axes serve both sides and are not held for one (a side they would leave expected
+    worse is the rule of ``_worse``); :func:`_shared_notes` names such a side.
+    """
     if chosen is stay or (min_gain <= 0 and min_confidence <= 0):
         return []
     out = []
@@ -478,16 +492,37 @@ def _small_gains(device: Device, chosen: Plan, stay: Plan, locked: set[str],
     return out
 
 
+def _shared_notes(device: Device, chosen: Plan, stay: Plan, min_gain: float,
+                  min_confidence: float) -> list[str]:
+    """A line for each side moved only by shared axes for too little gain or confidence."""
+    out = []
+    for side, p in chosen.prediction.items():
+        if _worth_it(stay.prediction[side], p, min_gain, min_confidence):
+            continue
+        moved = [a for a in device.axes
+                 if abs(chosen.setting[a.name] - stay.setting[a.name]) > _AT_BOUND]
+        if moved and all(a.scope == "shared" for a in moved if a.scope in (side, "shared")):
+            names = ", ".join(a.name for a in moved if a.scope == "shared")
+            gain = stay.prediction[side].decisive - p.decisive
+            chance = 1.0 if p.better is None else p.better
+            out.append(f"{side}: moved only by the shared {names}, which the other side needs: "
+                       f"{gain * 1e3:.1f} mm expected gain, {100 * chance:.0f} % chance of "
+                       f"ending better than not moving (less than a move of its own scales "
+                       f"would need)")
+    return out
+
+
 def _small_gain_note(side: Side, chosen: Plan, stay: Plan, min_gain: float,
                      min_confidence: float) -> str:
     after = chosen.prediction[side]
     gain = stay.prediction[side].decisive - after.decisive
-    if gain < min_gain:
-        why = f"less than the {min_gain * 1e3:g} mm worth a move"
-    else:
-        why = f"a chance below the {100 * min_confidence:.0f} % worth a move"
-    chance = "" if after.better is None else \
-        f", a {100 * after.better:.0f} % chance of ending better than not moving"
-    return (f"{side}: moving its scales would gain {gain * 1e3:.1f} mm expected{chance} (now "
-            f"{stay.prediction[side].text()}), {why} on this COR's uncertainty: its own "
-            f"scales stay where they are")
+    chance = after.better if after.better is not None else 1.0
+    why = []
+    if gain < min_gain - _GAIN_TOL:
+        why.append(f"less than the {min_gain * 1e3:g} mm")
+    if chance < min_confidence:
+        why.append(f"a chance below the {100 * min_confidence:.0f} %")
+    return (f"{side}: moving its scales would gain {gain * 1e3:.1f} mm expected (chance of "
+            f"ending better than not moving: {100 * chance:.0f} %; now "
+            f"{stay.prediction[side].text()}), {' and '.join(why)} worth a move on this COR's "
+            f"uncertainty: its own scales stay where they are")

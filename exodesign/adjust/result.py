@@ -119,6 +119,10 @@ class Adjustment:
             or ``None`` when aligned for the trial.
         prior: the prior the CORs were combined with (:mod:`~exodesign.adjust.prior`), or
             ``None``.
+        min_gain: the least expected gain (m) for which a shoulder was moved.
+        min_confidence: the least chance of ending better for which a shoulder was moved.
+        uncertainty_requested: the ``uncertainty`` asked for (``robust`` may have given way
+            to ``expected``: :func:`~exodesign.adjust.recommend.recommend`'s ``robust_margin``).
     """
 
     axes: tuple[AdjustmentAxis, ...]
@@ -139,6 +143,9 @@ class Adjustment:
     declined: tuple[str, ...] = ()
     working_range: WorkingRangeResult | None = None
     prior: CorPrior | None = None
+    min_gain: float = 0.0
+    min_confidence: float = 0.0
+    uncertainty_requested: str | None = None
 
     @property
     def plan(self) -> Plan:
@@ -246,12 +253,15 @@ class Adjustment:
             "recommended": self.recommended,
             "doffing_gain_mm": _mm(self.doffing_gain),
             "min_doffing_gain_mm": _mm(self.min_doff_gain),
+            "min_gain_mm": _mm(self.min_gain),
+            "min_confidence": self.min_confidence,
             "on_body": body,
             "full": full,
             "units": {a.name: a.unit for a in self.axes},
             "sides": list(self.sides),
             "objective": self.objective.aggregate,
             "uncertainty": self.objective.uncertainty,
+            "uncertainty_requested": self.uncertainty_requested or self.objective.uncertainty,
             "stepped": self.stepped,
             "warnings": list(self.warnings),
             "declined": list(self.declined),

@@ -44,7 +44,8 @@ if TYPE_CHECKING:
     from exodesign.device import Device
 
 # The library's default, ``exodesign.adjust.MIN_DOFF_GAIN`` (1 mm), is not imported here so
-# that building the parser does not load the solvers; tests/test_cli.py checks that they agree.
+# that building the parser does not load the solvers; tests/test_cli_conventions.py checks that
+# they agree.
 _MIN_DOFF_GAIN_MM = 1.0
 _MIN_CONFIDENCE = 0.75
 """``exodesign.adjust.recommend.MIN_CONFIDENCE``, likewise (the same test)."""
@@ -88,7 +89,8 @@ def register(sub: Any) -> None:
     p.add_argument("--uncertainty", choices=("nominal", "expected", "robust"),
                    default="nominal", help="use the fitted COR covariance (trials and saved "
                    "fits): expected (least expected true misalignment) or robust (least "
-                   "--confidence percentile of it)")
+                   "--confidence percentile of it, kept only where it lowers that percentile "
+                   "by 1 mm against the expected plan; otherwise the expected plan)")
     p.add_argument("--confidence", type=probability, default=0.95,
                    help="the percentile --uncertainty robust minimises (default 0.95)")
     p.add_argument("--lock", type=_names, default=[], metavar="NAME,...",
@@ -300,7 +302,7 @@ def _range(p: Mapping[str, Any]) -> str:
     """
     if p.get("expected_mm") is None:
         return ""
-    chance = "" if p.get("p_better") in (None, 0.0) else \
+    chance = "" if p.get("p_better") is None else \
         f", {100 * p['p_better']:.0f} % chance better than not moving"
     return (f"expected {p['expected_mm']:.1f} mm, 95 % range {p['low_95_mm']:.1f}–"
             f"{p['high_95_mm']:.1f} mm{chance}")
@@ -350,7 +352,9 @@ def _text(out: Mapping[str, Any]) -> str:
                      else f"misalignment: {before:.1f} → {res:.1f} mm "
                      f"({plan[out['recommended']]})")
         if _range(pred):
-            lines.append(f"  true misalignment after: {_range(pred)} (the fit's covariance)")
+            basis = "the fits combined with the prior" if "prior" in out else \
+                "the fit's covariance alone; what the sizing knew would enter with --prior-sd-mm"
+            lines.append(f"  true misalignment after: {_range(pred)} ({basis})")
     if out["uncertainty"] != "nominal":
         key = f"{out['uncertainty']}_mm"
         body = out[out["recommended"]] if out["recommended"] in ("on_body", "full") else None

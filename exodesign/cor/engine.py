@@ -257,11 +257,15 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
                   np.zeros((3, 3)))
         with np.errstate(invalid="ignore"):
             rest = np.sqrt(np.clip(np.diag(cov - mig), 0.0, None))
-        if np.any(mig) and np.all(rest[np.isfinite(rest)] <= DOUBTFUL_SD):
+        if np.any(mig) and max_sd <= UNUSABLE_SD and \
+                np.all(rest[np.isfinite(rest)] <= DOUBTFUL_SD):
+            part = ", ".join(f"{a} {math.sqrt(max(m, 0.0)) * 1e3:.1f} mm"
+                             for a, m, v, ok in zip(AXES, np.diag(mig), sds, obs.axes,
+                                                    strict=True)
+                             if ok and math.isfinite(v) and v > DOUBTFUL_SD)
             notes.append(f"COR SD {', '.join(vague)}: {limit}, mostly the shoulder's migration "
-                         f"(± {math.sqrt(np.trace(mig)) * 1e3:.1f} mm), which a repeat shares "
-                         f"and a wider motion narrows little: adjust with what the sizing "
-                         f"knew (adjust --prior-sd-mm)")
+                         f"(its part: {part}), which a repeat shares and a wider motion narrows "
+                         f"little: adjust with the sizing as a prior (adjust --prior-sd-mm)")
         else:
             notes.append(f"COR SD {', '.join(vague)}: {limit}; repeat the trial or use a wider "
                          f"motion")

@@ -103,9 +103,8 @@ class FitQuality:
         return (f"{what} cannot be told from its centre: ± {self.migration_sd * 1e3:.1f} mm")
 
     # The median migration SDs of studies/results/migration_motions.md (spirals 30/50/70°).
-    _MIGRATION_ADVICE = ("a wider spiral narrows the migration's part a little (median 12.5 / "
-                         "11.8 / 10.6 mm at 30 / 50 / 70°), a repeat not at all (it shares the "
-                         "migration); adjust with what the sizing knew (adjust --prior-sd-mm)")
+    _WIDER = "a wider spiral narrows it a little (median 12.5 / 11.8 / 10.6 mm at 30 / 50 / 70°)"
+    _PRIOR = "or adjust with the sizing as a prior (adjust --prior-sd-mm)"
 
     def verdict(self) -> tuple[str, str]:
         """``(word, reason)``: ``good``, ``doubtful`` or ``unusable`` and why."""
@@ -114,8 +113,8 @@ class FitQuality:
         if not self.converged:
             return "unusable", "the solver did not converge"
         if self.migration_sd > UNUSABLE_SD:
-            return "unusable", (f"{self._migration_reason()}; use a motion that covers more "
-                                f"elevation in more planes (a wider spiral)")
+            return "unusable", (f"{self._migration_reason()}: use a motion that covers more "
+                                f"elevation in more planes; {self._WIDER}")
         if math.isfinite(self.max_sd) and self.max_sd > UNUSABLE_SD:
             return "unusable", (f"SD {self.max_sd * 1e3:.1f} mm exceeds "
                                 f"{UNUSABLE_SD * 1e3:.0f} mm: too uncertain to adjust on")
@@ -150,10 +149,11 @@ class FitQuality:
             why.append(f"samples left out as outlying ({spans})")
         if migration and why:
             return "doubtful", "; ".join([*why, self._migration_reason()]) + \
-                ": a second trial checks the measurement (not the migration); " + \
-                self._MIGRATION_ADVICE
+                ". A repeat checks the other findings but does not narrow the migration; " + \
+                f"{self._WIDER}; {self._PRIOR}"
         if migration:
-            return "doubtful", self._migration_reason() + ": " + self._MIGRATION_ADVICE
+            return "doubtful", (f"{self._migration_reason()}: {self._WIDER}, a repeat does not "
+                                f"(it shares the migration); {self._PRIOR}")
         if why:
             return "doubtful", "; ".join(why) + ": repeat the trial (a second trial's COR "\
                 "checks this one) or use a motion that revisits poses"

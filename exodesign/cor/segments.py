@@ -191,8 +191,13 @@ def _kept(part: Trial, fit: CorFit) -> Trial:
     keep = np.ones(part.n_samples, dtype=bool)
     for a, b in spans:
         keep &= ~((part.time >= a) & (part.time <= b))
-    return dataclasses.replace(part, time=part.time[keep], phi=part.phi[keep],
+    kept = dataclasses.replace(part, time=part.time[keep], phi=part.phi[keep],
                                theta=part.theta[keep], d_l=part.d_l[keep], truth={})
+    if kept.n_samples != fit.points.shape[0]:
+        raise FitError(f"a window's fit kept {fit.points.shape[0]} samples but its left-out "
+                       f"spans leave {kept.n_samples}: sample times are not unique and "
+                       f"increasing")
+    return kept
 
 
 def shared_covariance(fit: CorFit, part: Trial, device: Device, overall: CorFit,
