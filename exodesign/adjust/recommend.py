@@ -53,8 +53,9 @@ prior) it halves the shoulders left worse than not moving, 22 → 11 %, at the s
 ROBUST_MARGIN = 1e-3
 """Least lowering (m) of its percentile for which the ``robust`` plan is preferred to the
 ``expected`` one: the least gain's fifth of a notch. Under a Gaussian COR error the two differ
-only where notches or ranges bind, and there the percentile's plan buys a few tenths of a
-millimetre of tail with millimetres of typical error (``benchmarks/results/adjust_robust.md``)."""
+only where notches or ranges bind, and there the percentile's plan bought about a tenth of a
+millimetre of stated tail for +0.77 mm of mean true misalignment against nominal (the unsized
+set of ``benchmarks/results/adjust_robust.md``; with the margin +0.11 mm)."""
 MIN_CONFIDENCE = 0.75
 """Default least probability, under the COR's covariance, that moving a shoulder's own scales
 leaves it better than not moving (three chances in four). Chosen on tuning trials of its own
