@@ -157,7 +157,14 @@ class FitQuality:
         if why:
             return "doubtful", "; ".join(why) + ": repeat the trial (a second trial's COR "\
                 "checks this one) or use a motion that revisits poses"
-        return "good", "residuals consistent with the sensor noise, COR well determined"
+        good = "residuals consistent with the sensor noise, COR well determined"
+        if math.isfinite(self.max_sd) and self.unseen_lag_shift > self.max_sd:
+            # A claim with its condition: on a one-way motion a slide lag is a centre shift
+            # (larger than the SD here), which the residuals cannot show.
+            good += (f", if the slide does not lag the arm (this motion cannot show a lag: "
+                     f"10 ms would move the COR by {self.unseen_lag_shift * 1e3:.2f} mm; a "
+                     f"motion that turns back, such as spiral-return, measures it)")
+        return "good", good
 
     def to_json(self) -> dict[str, Any]:
         """The JSON ``quality`` object (mm where a length)."""
