@@ -185,3 +185,17 @@ def test_robust_that_gives_way_says_so_in_json(device):
             assert f"less than the {ROBUST_MARGIN * 1e3:g} mm worth its cost of" in note
             return
     pytest.fail("no case where robust gave way to expected")
+
+
+def test_the_prior_advice_is_dropped_when_a_prior_is_given(tmp_path, capsys):
+    f = tmp_path / "t.csv"
+    assert main(["simulate", "--cor-mm=4,-3,5", "--side", "right", "--protocol", "spiral",
+                 "--errors", "field", "--seed", "3", "--out", str(f)]) == 0
+    capsys.readouterr()
+    assert main(["adjust", "--trial", str(f)]) == 0
+    plain = capsys.readouterr()
+    assert "adjust with the sizing as a prior (adjust --prior-sd-mm)" in plain.out + plain.err
+    assert main(["adjust", "--trial", str(f), "--prior-sd-mm", "5"]) == 0
+    sized = capsys.readouterr()
+    assert "adjust with the sizing as a prior" not in sized.out + sized.err
+    assert "the shoulder's migration cannot be told from its centre" in sized.out

@@ -264,6 +264,8 @@ def run(args: argparse.Namespace) -> int:
                     min_gain=args.min_gain_mm * 1e-3, min_confidence=args.min_confidence)
     out = adj.to_json()
     out["warnings"] = notes + out["warnings"]
+    if "prior" in out:
+        _drop_prior_advice(out)
     out["cors_mm"] = {s: [[round(float(v) * 1e3, 6) + 0.0 for v in c.position] for c in cs]
                       for s, cs in cors.items()}
     if fits:
@@ -306,6 +308,20 @@ def _range(p: Mapping[str, Any]) -> str:
         f", {100 * p['p_better']:.0f} % chance better than not moving"
     return (f"expected {p['expected_mm']:.1f} mm, 95 % range {p['low_95_mm']:.1f}–"
             f"{p['high_95_mm']:.1f} mm{chance}")
+
+
+def _drop_prior_advice(out: dict[str, Any]) -> None:
+    """Take "adjust with the sizing as a prior" out of the fits' words: it is being done."""
+    from exodesign.cor.quality import PRIOR_ADVICE
+
+    def drop(text: str) -> str:
+        return text.replace(f"; or {PRIOR_ADVICE}", "").replace(f": {PRIOR_ADVICE}", "")
+
+    out["warnings"] = [drop(w) for w in out["warnings"]]
+    for qs in out["cor_quality"].values():
+        for q in qs:
+            if q.get("reason"):
+                q["reason"] = drop(q["reason"])
 
 
 def _fit_line(q: Mapping[str, Any]) -> str:

@@ -36,7 +36,13 @@ from exodesign.cor.observability import (
     restricted_covariance,
 )
 from exodesign.cor.problem import Evaluation, FixedPoints, Layout, PointModel, evaluate
-from exodesign.cor.quality import DOUBTFUL_SD, NOISE_FACTOR, UNUSABLE_SD, FitQuality
+from exodesign.cor.quality import (
+    DOUBTFUL_SD,
+    NOISE_FACTOR,
+    PRIOR_ADVICE,
+    UNUSABLE_SD,
+    FitQuality,
+)
 from exodesign.cor.result import CorFit
 from exodesign.cor.solver import Solution, solve
 from exodesign.exceptions import FitError
@@ -265,7 +271,7 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
                              if ok and math.isfinite(v) and v > DOUBTFUL_SD)
             notes.append(f"COR SD {', '.join(vague)}: {limit}, mostly the shoulder's migration "
                          f"(its part: {part}), which a repeat shares and a wider motion narrows "
-                         f"little: adjust with the sizing as a prior (adjust --prior-sd-mm)")
+                         f"little: {PRIOR_ADVICE}")
         else:
             notes.append(f"COR SD {', '.join(vague)}: {limit}; repeat the trial or use a wider "
                          f"motion")

@@ -31,6 +31,9 @@ MIN_EFFECTIVE = 30.0
 """Fewer effective samples than this: residuals too correlated to trust the fit blindly."""
 NOISE_FACTOR = 3.0
 """Residuals this many times the assumed sensor noise: errors the model does not describe."""
+PRIOR_ADVICE = "adjust with the sizing as a prior (adjust --prior-sd-mm)"
+"""The advice for a fit limited by the shoulder's migration (``adjust`` drops it when a prior
+is already given)."""
 INFLATION_FACTOR = 3.0
 """Reported SDs this many times the white-noise ones: structured residuals (time-correlated
 errors, soft tissue) the model does not describe; the SDs cover them, the estimate may not."""
@@ -104,7 +107,7 @@ class FitQuality:
 
     # The median migration SDs of studies/results/migration_motions.md (spirals 30/50/70°).
     _WIDER = "a wider spiral narrows it a little (median 12.5 / 11.8 / 10.6 mm at 30 / 50 / 70°)"
-    _PRIOR = "or adjust with the sizing as a prior (adjust --prior-sd-mm)"
+    _PRIOR = f"or {PRIOR_ADVICE}"
 
     def verdict(self) -> tuple[str, str]:
         """``(word, reason)``: ``good``, ``doubtful`` or ``unusable`` and why."""
