@@ -172,7 +172,7 @@ def test_a_side_moved_only_by_a_shared_axis_is_named_not_held(device):
 
 def test_robust_that_gives_way_says_so_in_json(device):
     from exodesign.adjust.recommend import ROBUST_MARGIN
-    for seed in range(12):
+    for seed in (3, 4):  # 3 keeps the percentile's plan, 4 gives way
         rng = np.random.default_rng(seed)
         a = rng.normal(size=(3, 3))
         cov = a @ a.T * 4e-6
@@ -180,11 +180,11 @@ def test_robust_that_gives_way_says_so_in_json(device):
         got = recommend(device, {"right": [cor, cor]}, uncertainty="robust")
         out = got.to_json()
         assert out["uncertainty_requested"] == "robust"
-        if out["uncertainty"] == "expected":
-            note = next(w for w in got.warnings if "the expected plan is recommended" in w)
-            assert f"less than the {ROBUST_MARGIN * 1e3:g} mm worth its cost of" in note
-            return
-    pytest.fail("no case where robust gave way to expected")
+        assert out["uncertainty"] == ("robust" if seed == 3 else "expected")
+        notes = [w for w in got.warnings if "the expected plan is recommended" in w]
+        assert len(notes) == (seed == 4)
+        assert all(f"less than the {ROBUST_MARGIN * 1e3:g} mm worth its cost of" in n
+                   for n in notes)
 
 
 def test_the_prior_advice_is_dropped_when_a_prior_is_given(tmp_path, capsys):
