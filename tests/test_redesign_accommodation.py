@@ -57,14 +57,18 @@ def random_ranges(rng: np.random.Generator, kcf: AffineKcf) -> Ranges:
     return Ranges.of(kcf).extended(down, up)
 
 
-def brute_notches(kcf: AffineKcf, acc: Accommodator, r: Ranges) -> np.ndarray:
-    """Per subject: the best worst-side misalignment over EVERY notch combination."""
+def brute_notches(kcf: AffineKcf, acc: Accommodator, r: Ranges,
+                  only: int | None = None) -> np.ndarray:
+    """Per subject: the best worst-side misalignment over EVERY notch combination.
+
+    ``only``: that subject alone (the others NaN).
+    """
     values = [np.arange(lo, hi + 0.5 * a.step, a.step)
               for a, lo, hi in zip(kcf.axes, r.lower, r.upper, strict=True)]
     grid = np.array(list(itertools.product(*values)))
     origins = kcf.origin(grid)                                   # (K, 2, 3)
-    out = np.empty(acc.n)
-    for i in range(acc.n):
+    out = np.full(acc.n, np.nan)
+    for i in range(acc.n) if only is None else (only,):
         dist = np.linalg.norm(origins - acc.subjects.cor[i], axis=2)
         dist = np.where(acc.subjects.present[i], dist, -np.inf).max(axis=1)
         out[i] = dist.min()

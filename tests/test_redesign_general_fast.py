@@ -54,7 +54,7 @@ def test_notch_search_with_per_subject_bounds() -> None:
     mis, _, ok = grid.solve(np.arange(acc.n), lo, hi)
     assert ok.all()
     for i, r in enumerate(ranges):
-        assert mis[i] == pytest.approx(brute_notches(tk, acc, r)[i], abs=1e-12)
+        assert mis[i] == pytest.approx(brute_notches(tk, acc, r, only=i)[i], abs=1e-12)
 
 
 def test_certified_minimax_matches_the_socp() -> None:
