@@ -27,8 +27,10 @@ import math
 import re
 import tempfile
 import time
+from collections.abc import Callable
 from contextlib import redirect_stdout
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 from environment import environment_lines
@@ -46,6 +48,16 @@ from exodesign.redesign.study import run_study
 
 TOL = 0.010   # m
 TILT_DEG = 20.0
+
+
+T = TypeVar("T")
+
+
+def timed(fn: Callable[[], T]) -> tuple[T, float]:
+    """``fn()`` and the seconds it took (one run: these are seconds-long calls)."""
+    t0 = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - t0
 
 
 def tilted_device(folder: Path) -> Device:
@@ -107,12 +119,8 @@ def main(quick: bool) -> None:
         dev = tilted_device(Path(folder))
         acc = Accommodator(dev, pop, TOL)
         print(f"== accommodation on the notches, tilted device: {acc.n} people ==")
-        t0 = time.perf_counter()
-        fast = acc.evaluate()
-        t_fast = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        plain = plain_enumeration(acc)
-        t_plain = time.perf_counter() - t0
+        fast, t_fast = timed(acc.evaluate)
+        plain, t_plain = timed(lambda: plain_enumeration(acc))
         n_grid = int(np.prod([a.n_notches for a in dev.axes]))
         print(f"exact vectorised notch search:      {t_fast * 1e3:8.1f} ms")
         print(f"plain enumeration ({n_grid} notches): {t_plain * 1e3:8.1f} ms")
@@ -121,12 +129,8 @@ def main(quick: bool) -> None:
               f"accommodated {fast.fraction:.4f}")
         print()
         print(f"== run_study for 95 %: {acc.n} people ==")
-        t0 = time.perf_counter()
-        ref = run_study(Device.default(), pop, TOL, 0.95)
-        t_ref = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        gen = run_study(dev, pop, TOL, 0.95)
-        t_gen = time.perf_counter() - t0
+        ref, t_ref = timed(lambda: run_study(Device.default(), pop, TOL, 0.95))
+        gen, t_gen = timed(lambda: run_study(dev, pop, TOL, 0.95))
         print(f"default device:  {t_ref:7.2f} s  (now {ref.current.fraction:.4f}, redesign "
               f"{ref.redesign.fraction:.4f}, {ref.design.method})")
         print(f"tilted sliders:  {t_gen:7.2f} s  (now {gen.current.fraction:.4f}, redesign "
@@ -147,32 +151,21 @@ def main(quick: bool) -> None:
     lo = np.broadcast_to(acc_r.kcf.lower, (acc_r.n, n))
     hi = np.broadcast_to(acc_r.kcf.upper, (acc_r.n, n))
     print(f"== rotary tilt: accommodation of {acc_r.n} people ==")
-    t0 = time.perf_counter()
-    fast_r, _ = solver(acc_r.subjects.cor, acc_r.present, lo, hi)
-    t_fast = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    slow_r, _ = solver._by_groups(acc_r.subjects.cor, acc_r.present, lo, hi)
-    t_slow = time.perf_counter() - t0
+    cor, present = acc_r.subjects.cor, acc_r.present
+    (fast_r, _), t_fast = timed(lambda: solver(cor, present, lo, hi))
+    (slow_r, _), t_slow = timed(lambda: solver._by_groups(cor, present, lo, hi))
     print(f"rotary grid (vectorised):        {t_fast * 1e3:8.1f} ms")
     print(f"adjust's search per group:       {t_slow * 1e3:8.1f} ms")
     print(f"ratio group search / grid:       {t_slow / t_fast:8.1f} x; max |difference| "
           f"{np.abs(fast_r - slow_r).max() * 1e3:.2e} mm")
     right = ansur_population(n=300, seed=1).select_sides(("right",))
-    t0 = time.perf_counter()
-    run_study(Device.default(), right, TOL, 0.95)
-    t_ref = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    st = run_study(rot, right, TOL, 0.95)
-    t_rot = time.perf_counter() - t0
+    _, t_ref = timed(lambda: run_study(Device.default(), right, TOL, 0.95))
+    st, t_rot = timed(lambda: run_study(rot, right, TOL, 0.95))
     print(f"run_study, 300 right shoulders: default {t_ref:.2f} s, rotary {t_rot:.2f} s "
           f"({st.design.method}), ratio {t_rot / t_ref:.1f} x")
     if not quick:
-        t0 = time.perf_counter()
-        run_study(Device.default(), pop, TOL, 0.95)
-        t_ref = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        st = run_study(rot, pop, TOL, 0.95)
-        t_rot = time.perf_counter() - t0
+        _, t_ref = timed(lambda: run_study(Device.default(), pop, TOL, 0.95))
+        st, t_rot = timed(lambda: run_study(rot, pop, TOL, 0.95))
         print(f"run_study, all of ANSUR II ({pop.subjects.n} people): default {t_ref:.2f} s, "
               f"rotary {t_rot:.2f} s (redesign {st.redesign.fraction:.4f}), "
               f"ratio {t_rot / t_ref:.1f} x")
