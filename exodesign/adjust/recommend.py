@@ -321,19 +321,19 @@ def _robust_or_expected(device: Device, robust: Adjustment, expected: Adjustment
     The expected one says so in ``uncertainty`` (``expected``) and in a warning.
     """
     targets = {s: side_targets(device, s, cs, robust.current) for s, cs in robust.cors.items()}
-    kin = kinematics(device)
+    origins = kinematics(device).origins
 
-    def tail(adj: Adjustment) -> float:
+    def value(objective: Objective, adj: Adjustment) -> float:
+        """The objective at the adjustment's recommended setting (each plan holds its own)."""
+        if adj.objective == objective:
+            return adj.plan.objective
         q = np.array([adj.setting[a.name] for a in device.axes])
-        return evaluate(robust.objective, kin.origins(q), targets)[0]
+        return evaluate(objective, origins(q), targets)[0]
 
-    lowered = tail(expected) - tail(robust)
+    lowered = value(robust.objective, expected) - value(robust.objective, robust)
     if lowered >= margin or expected.setting == robust.setting:
         return robust
-    mean = Objective(robust.objective.aggregate, "expected")
-    cost = evaluate(mean, kin.origins(np.array([robust.setting[a.name] for a in device.axes])),
-                    targets)[0] - evaluate(mean, kin.origins(np.array(
-                        [expected.setting[a.name] for a in device.axes])), targets)[0]
+    cost = value(expected.objective, robust) - value(expected.objective, expected)
     pct = f"{100 * robust.objective.confidence:g}th percentile"
     note = (f"the robust plan would lower the {pct} of the misalignment by "
             f"{max(lowered, 0.0) * 1e3:.1f} mm, less than the {margin * 1e3:g} mm worth its "
