@@ -24,7 +24,6 @@ combined and is refused.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -102,8 +101,3 @@ def apply_prior(cors: Mapping[Side, Sequence[Cor]], prior: CorPrior
                 ) -> dict[Side, tuple[Cor, ...]]:
     """Every COR of every side combined with the prior (:func:`with_prior`)."""
     return {s: tuple(with_prior(c, prior, s) for c in cs) for s, cs in cors.items()}
-
-
-def shrinkage(before: Cor, after: Cor) -> float:
-    """How far the prior moved the COR, m (for the text output)."""
-    return float(math.dist(tuple(before.position), tuple(after.position)))
