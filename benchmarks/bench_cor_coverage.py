@@ -24,8 +24,12 @@ Per row, over the fits the tool does not refuse (verdict ``unusable``): coverage
 ellipsoid ± its Monte-Carlo SE (target 90–98 %), the error/SD scale ``√(mean eᵀC⁻¹e / 3)``
 (target 0.85–1.2; coverage alone rewards inflation), median error and SD (``√trace C``), the
 median and largest SD over the white-noise SD, and the share of fits judged ``doubtful`` and
-refused (``unusable``), with a warning, and in which the discrepancy test fired (its nominal
-size is 10 %). A plain geometric fit's coverage and median error are beside them.
+refused (``unusable``), the share of the covered and of the missed fits judged ``doubtful``
+(the verdict's false alarms and its detections), the median error of the ``good`` and of the
+``doubtful`` fits, with a warning, and in which the discrepancy
+test fired (its nominal size is 10 %). A plain geometric fit's coverage and median error are
+beside them. A second table says, per finding of the verdict, how often it is found and how
+often the fits it is found in miss their ellipsoid against those it is not found in.
 
 Run: ``python benchmarks/bench_cor_coverage.py [--mc N] [--set report|tuning] [--out FILE]``.
 """
@@ -80,9 +84,18 @@ def independent(first_seed: int, spec: dict[str, object]) -> Iterator[tuple[Tria
                          **kw)  # type: ignore[arg-type]
 
 
+FINDINGS = ("few-samples", "time-correlated", "structured", "noise", "discrepancy", "sd",
+            "outlying-block", "rejected", "migration")
+"""The verdict's findings (:meth:`~exodesign.cor.quality.FitQuality.findings`) tabled."""
+
+
 def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device: Device,
-        migration: str = "nominal") -> tuple[str, dict[str, float]]:
+        migration: str = "nominal") -> tuple[str, str]:
+    """The row of the calibration table and of the findings table."""
     q, q_geo, err, err_geo, sd, ratio = [], [], [], [], [], []
+    found: list[set[str]] = []
+    doubtful: list[bool] = []
+    by_word: dict[str, list[float]] = {}
     verdicts: dict[str, int] = {"good": 0, "doubtful": 0, "unusable": 0}
     warned = fired = failed = 0
     n = 0
@@ -107,31 +120,67 @@ def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device:
             sd.append(math.sqrt(float(np.trace(fit.covariance))) * 1e3)
             ratio.append(math.sqrt(float(np.trace(fit.covariance))
                                    / float(np.trace(fit.covariance_fisher))))
+            found.append({key for key, _ in fit.quality.findings()})
+            doubtful.append(word == "doubtful")
+            by_word.setdefault(word, []).append(err[-1])
         g = geo.centre - truth
         if np.all(np.isfinite(geo.covariance)):
             q_geo.append(float(g @ np.linalg.solve(geo.covariance, g)))
         err_geo.append(float(np.linalg.norm(g)) * 1e3)
     qa = np.asarray(q)
-    cover = float(np.mean(qa <= CHI2_95_3)) if qa.size else math.nan
+    inside = qa <= CHI2_95_3
+    cover = float(np.mean(inside)) if qa.size else math.nan
     se = math.sqrt(cover * (1 - cover) / qa.size) if qa.size else math.nan
     scale = math.sqrt(float(np.mean(qa)) / 3) if qa.size else math.nan
     pct = {k: 100 * v / mc for k, v in verdicts.items()}
+    doubt = np.asarray(doubtful, bool)
 
     def med(x: list[float]) -> float:
         return float(np.median(x)) if x else math.nan
 
+    def share(flags: FloatArray, where: FloatArray) -> str:
+        return f"{100 * float(np.mean(flags[where])):.0f}" if np.any(where) else "–"
+
+    errors_by_word = " / ".join(f"{med(by_word[w]):.3g}" if w in by_word else "–"
+                                for w in ("good", "doubtful"))
     line = (f"| {label} | {100 * cover:.1f} % ± {100 * se:.1f} | {scale:.2f} | {med(err):.3f} | "
             f"{med(sd):.3f} | {med(ratio):.2f} / {max(ratio, default=math.nan):.1f} | "
             f"{pct['good']:.1f} / {pct['doubtful']:.1f} / {pct['unusable']:.1f} % | "
+            f"{share(doubt, inside)} / {share(doubt, ~inside)} % | "
+            f"{errors_by_word} | "
             f"{100 * warned / mc:.1f} % | {100 * fired / mc:.1f} % | "
             f"{100 * float(np.mean(np.asarray(q_geo) <= CHI2_95_3)):.1f} % | "
             f"{med(err_geo):.3f} | {qa.size} of {mc}{f' ({failed} failed)' if failed else ''} |")
-    return line, {"cover": cover, "scale": scale}
+    cells = []
+    for key in FINDINGS:
+        flag = np.array([key in f for f in found], bool)
+        miss = ~inside
+        cells.append(f"{100 * float(np.mean(flag)):.0f} ({share(miss, flag)} / "
+                     f"{share(miss, ~flag)})" if flag.any() else "–")
+    return line, f"| {label} | {100 * (1 - cover):.1f} % | " + " | ".join(cells) + " |"
+
+
+Source = tuple[str, Callable[[], Iterator[tuple[Trial, FloatArray]]], str]
+
+
+def sources(device: Device, which: str) -> list[Source]:
+    """Each row's ``(label, trials, migration mode)`` on the seed set ``which``."""
+    spiral_seed, first = SEED_SETS[which]
+    out: list[Source] = []
+    for model, protocol, *how in MOCKUP:
+        mode = how[0] if how else "nominal"
+        out.append((f"mock-up `{model}`, {protocol}"
+                    + (f", `--migration {mode}`" if how else ""),
+                    lambda m=model, p=protocol: spiral_trials(device, m, spiral_seed, p),
+                    mode))
+    for k, (name, spec) in enumerate(INDEPENDENT.items()):
+        out.append((f"independent: {name}",
+                    lambda s=spec, k=k: independent(first + 10_000 * k, s), "nominal"))
+    return out
 
 
 def run(mc: int, which: str) -> str:
     device = Device.default()
-    spiral_seed, first = SEED_SETS[which]
     about = ("never looked at before this file was written" if which == "report"
              else "the draws the constants were chosen on")
     lines = [f"# COR uncertainty calibration: the {which} seeds ({mc} trials per row)", "",
@@ -140,26 +189,28 @@ def run(mc: int, which: str) -> str:
              "the error/SD scale √(mean eᵀC⁻¹e / 3) (target 0.85–1.2) over the fits the tool "
              "does not refuse; errors against the time-averaged true COR.", "",
              "| trials | coverage | error/SD scale | median error mm | median SD mm | SD / "
-             "white-noise SD (median / max) | good / doubtful / unusable | warned | "
+             "white-noise SD (median / max) | good / doubtful / unusable | doubtful: of the "
+             "covered / of the missed | median error mm: good / doubtful | warned | "
              "discrepancy fired | geometric: coverage | geometric: median error mm | "
              "fits judged |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    findings = ["", "## What the verdict's findings tell", "",
+                "Per finding (`FitQuality.findings`), over the fits not refused: how often it "
+                "is found, and the share of fits outside their 95 % ellipsoid when it is found "
+                "/ when it is not. A finding whose first share is no larger than its second "
+                "does not tell a fit whose error exceeds its covariance; the verdict counts "
+                "only `few-samples`, `sd` (the SD a repeat averages down), `outlying-block` "
+                "and `rejected` (`exodesign/cor/quality.py`).", "",
+                "| trials | outside the ellipsoid | " + " | ".join(FINDINGS) + " |",
+                "|---|---|" + "---|" * len(FINDINGS)]
     t0 = time.perf_counter()
-    sources: list[tuple[str, Callable[[], Iterator[tuple[Trial, FloatArray]]], str]] = []
-    for model, protocol, *how in MOCKUP:
-        mode = how[0] if how else "nominal"
-        sources.append((f"mock-up `{model}`, {protocol}"
-                        + (f", `--migration {mode}`" if how else ""),
-                        lambda m=model, p=protocol: spiral_trials(device, m, spiral_seed, p),
-                        mode))
-    for k, (name, spec) in enumerate(INDEPENDENT.items()):
-        sources.append((f"independent: {name}",
-                        lambda s=spec, k=k: independent(first + 10_000 * k, s), "nominal"))
-    for label, make, mode in sources:
-        text, _ = row(label, make(), mc, device, mode)
+    for label, make, mode in sources(device, which):
+        text, told = row(label, make(), mc, device, mode)
         lines.append(text)
+        findings.append(told)
         print(f"{label}: done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
-    lines += ["", f"Run time {time.perf_counter() - t0:.0f} s.", "", *environment_lines()]
+    lines += [*findings, "", f"Run time {time.perf_counter() - t0:.0f} s.", "",
+              *environment_lines()]
     return "\n".join(lines) + "\n"
 
 

@@ -94,9 +94,12 @@ def test_correlated_errors_inflate_and_are_reported():
     assert fit.quality.lag1 > 0.8
     assert fit.quality.effective_samples < 200
     assert fit.quality.sd_inflation > 3
-    assert fit.quality.verdict()[0] == "doubtful"
+    # the covariance holds the correlation (not a doubt, issue 20): the reason names it
+    word, reason = fit.quality.verdict()
+    assert word == "good" and "the SDs hold what the residuals show" in reason
+    assert "structured residuals" in reason or "time-correlated" in reason
     out = fit.to_json()
-    assert out["quality"]["verdict"] == "doubtful"
+    assert out["quality"]["verdict"] == "good" and out["quality"]["reason"] == reason
     assert out["cor_cov_fisher_mm2"][0][0] < out["cor_cov_mm2"][0][0]
 
 
@@ -192,13 +195,14 @@ def test_fit_trial_refuses_non_positive_sigma(device, key, value):
         fit_trial(trial, device, **{key: value})
 
 
-def test_field_trial_is_doubtful_and_its_ellipsoid_is_honest(device):
+def test_field_trial_names_the_migration_and_its_ellipsoid_is_honest(device):
     trial = simulate_trial(device, "right", np.array([0.01, 0.005, -0.008]), errors="field",
                            seed=3, n_samples=2000, half_angle_deg=50)
     fit = fit_trial(trial, device)
     truth = trial.truth["cor_path_m"].mean(axis=0)
     assert fit.quality is not None
-    assert fit.quality.verdict()[0] == "doubtful"
+    word, reason = fit.quality.verdict()
+    assert word != "unusable" and "the shoulder's migration cannot be told" in reason
     assert fit.covariance_fisher is not None
     # the white-noise ellipsoid misses the truth by far; the reported one does not
     e = fit.centre - truth
@@ -272,16 +276,45 @@ def test_fit_quality_figure(device, tmp_path):
         fit_quality_figure(planar)
 
 
-def test_structured_residuals_make_a_fit_doubtful():
-    from exodesign.cor.quality import FitQuality
+def test_the_verdict_doubts_what_a_repeat_checks_not_what_the_covariance_holds():
+    from exodesign.adjust.recommend import MIN_GAIN
+    from exodesign.cor.quality import REPEAT_GAIN, FitQuality
+
+    assert REPEAT_GAIN == MIN_GAIN  # a repeat is asked for when it buys adjust's least gain
 
     good = dict(lag1=0.1, correlation_time=1.2, effective_samples=1500.0, n_blocks=24,
                 hotelling_scale=1.29, block_scatter=1e-5, sd_inflation=1.2,
                 discrepancy_shift=0.0, discrepancy_significant=False, noise_scale=1.0,
                 max_sd=5e-4, fully_observable=True, converged=True)
-    assert FitQuality(**good).verdict()[0] == "good"
-    word, reason = FitQuality(**{**good, "sd_inflation": 8.0}).verdict()
-    assert word == "doubtful" and "8.0x the white-noise" in reason
+    word, reason = FitQuality(**good).verdict()
+    assert word == "good" and "well determined" in reason
+    # structured residuals, residuals above the assumed noise and a model discrepancy (whose
+    # shift the covariance includes) are held, and named
+    word, reason = FitQuality(**{**good, "sd_inflation": 8.0, "noise_scale": 4.0,
+                                 "discrepancy_significant": True,
+                                 "discrepancy_shift": 0.002}).verdict()
+    assert word == "good" and "8.0x the white-noise" in reason and "4.0x the assumed" in reason
+    assert "COR moves 2.00 mm with more error terms" in reason
+    # an SD above the notch pitch that is the migration's: named, not doubted
+    moving = {**good, "max_sd": 0.012, "random_max_sd": 0.003, "migration_sd": 0.011}
+    word, reason = FitQuality(**moving).verdict()
+    assert word == "good" and "± 11.0 mm" in reason and "well determined" not in reason
+    # the part a repeat averages down above the pitch, and a repeat would narrow the SD by
+    # at least adjust's least gain: doubtful, with the remedy
+    word, reason = FitQuality(**{**moving, "random_max_sd": 0.008}).verdict()
+    assert FitQuality(**{**moving, "random_max_sd": 0.008}).repeat_gain > 1e-3
+    assert word == "doubtful" and "SD up to 8.0 mm in the part a repeat averages" in reason
+    assert "repeat the trial" in reason and "which a repeat shares" in reason
+    # above the pitch, but a repeat would narrow the largest SD by less than 1 mm (12 mm, most
+    # of it the migration a repeat shares): not worth asking for
+    assert FitQuality(**{**moving, "random_max_sd": 0.006}).repeat_gain < 1e-3
+    assert FitQuality(**{**moving, "random_max_sd": 0.006}).verdict()[0] == "good"
+    # without the split (a point fit) the whole SD counts
+    word, reason = FitQuality(**{**good, "max_sd": 0.006}).verdict()
+    assert word == "doubtful" and "SD up to 6.0 mm:" in reason
+    for event in ({"outlying_block": 3}, {"rejected_spans": ((1.0, 2.0),)},
+                  {"effective_samples": 12.0, "correlation_time": 1.0}, {"noise_scale": 0.0}):
+        assert FitQuality(**{**good, **event}).verdict()[0] == "doubtful", event
 
 
 def test_outlying_block_test_is_calibrated_and_finds_a_bad_block():

@@ -215,7 +215,8 @@ def test_a_human_shoulders_unknown_migration_form_enters_the_covariance(device):
     assert any(k.startswith("migration_plane2") for k in human.systematic)
     assert human.to_json()["quality"]["migration_sd_mm"] > 1.0
     word, why = human.quality.verdict()
-    assert word in ("doubtful", "unusable") and "migration" in why
+    assert word != "unusable" and "the shoulder's migration cannot be told" in why
+    assert "a repeat shares" in why and "adjust --prior-sd-mm" in why
 
 
 def test_a_migration_the_motion_cannot_show_is_considered_at_its_literature_spread():

@@ -55,7 +55,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy import stats
 
-from exodesign.cor.quality import DOUBTFUL_SD, UNUSABLE_SD
+from exodesign.cor.quality import DOUBTFUL_SD, REPEAT_GAIN, UNUSABLE_SD, repeat_gain
 from exodesign.cor.result import CorFit
 from exodesign.exceptions import FitError
 from exodesign.typing import FloatArray
@@ -254,24 +254,34 @@ def combined_verdict(fit: CorFit, consistency: Consistency, trial_verdicts: Sequ
     """``(verdict, reason)`` of a combined fit, by the thresholds of :mod:`~.quality`.
 
     ``unusable`` when a combined SD exceeds :data:`~.quality.UNUSABLE_SD`; ``doubtful`` when
-    the trials disagree, a combined SD exceeds :data:`~.quality.DOUBTFUL_SD` or a trial was not
-    ``good``; ``good`` otherwise.
+    the trials disagree, a trial was ``unusable``, or the combined SD of the part more trials
+    average down (without what they share: the shoulder migration's, stated tolerances')
+    exceeds :data:`~.quality.DOUBTFUL_SD` and one more trial would narrow the largest SD by
+    :data:`~.quality.REPEAT_GAIN` (:func:`~.quality.repeat_gain`);
+    ``good`` otherwise. A ``doubtful`` trial does not make the combination doubtful: a second
+    trial that agrees with it is the check its verdict asked for.
     """
     max_sd = float(np.sqrt(np.max(np.diag(fit.covariance))))
     if max_sd > UNUSABLE_SD:
         return "unusable", (f"SD {max_sd * 1e3:.1f} mm exceeds {UNUSABLE_SD * 1e3:.0f} mm: too "
                             f"uncertain to adjust on")
+    repeatable = float(np.sqrt(max(float(np.max(np.diag(_random_part(fit)))), 0.0)))
+    migration = any(name.startswith("migration") for name in fit.systematic)
     why = []
     if not consistency.consistent:
         why.append(f"the trials disagree (chi-squared {consistency.chi2:.1f} on "
                    f"{consistency.dof} degrees of freedom)")
-    if max_sd > DOUBTFUL_SD:
-        why.append(f"SD up to {max_sd * 1e3:.1f} mm")
-    bad = [f"trial {j + 1} {v}" for j, v in enumerate(trial_verdicts) if v != "good"]
+    if repeatable > DOUBTFUL_SD and repeat_gain(max_sd, repeatable) >= REPEAT_GAIN:
+        why.append(f"SD up to {repeatable * 1e3:.1f} mm"
+                   + (" in the part more trials average down" if repeatable < max_sd else ""))
+    bad = [f"trial {j + 1} {v}" for j, v in enumerate(trial_verdicts) if v == "unusable"]
     if bad:
         why.append(", ".join(bad))
     if why:
         return "doubtful", "; ".join(why)
+    if migration and max_sd > DOUBTFUL_SD:
+        return "good", (f"the trials agree; SD up to {max_sd * 1e3:.1f} mm, most of it the "
+                        f"shoulder's migration, which more trials share")
     return "good", "the trials agree and the combined COR is well determined"
 
 

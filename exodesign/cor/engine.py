@@ -256,13 +256,18 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
     max_sd = float(np.nanmax(sds)) if np.any(np.isfinite(sds)) else math.nan
     vague = [f"{a} {v * 1e3:.1f} mm" for a, v, ok in zip(AXES, sds, obs.axes, strict=True)
              if ok and math.isfinite(v) and v > DOUBTFUL_SD]
+    mig = sum((np.outer(g, g) for name, g in shifts.items() if name.startswith("migration")),
+              np.zeros((3, 3)))
+    with np.errstate(invalid="ignore"):
+        rest = np.sqrt(np.clip(np.diag(cov - mig), 0.0, None))
+        # What a repeated trial averages down: without any part repeats share (migration,
+        # stated tolerances; exodesign.cor.combine).
+        own = np.sqrt(np.clip(np.diag(cov - sum((np.outer(g, g) for g in shifts.values()),
+                                                 np.zeros((3, 3)))), 0.0, None))[np.isfinite(sds)]
+    random_max_sd = float(np.nanmax(own)) if np.any(np.isfinite(own)) else math.nan
     if vague:
         limit = "the adjustment cannot act on it" if max_sd > UNUSABLE_SD else \
             f"more than the {DOUBTFUL_SD * 1e3:.0f} mm an adjustment notch moves"
-        mig = sum((np.outer(g, g) for name, g in shifts.items() if name.startswith("migration")),
-                  np.zeros((3, 3)))
-        with np.errstate(invalid="ignore"):
-            rest = np.sqrt(np.clip(np.diag(cov - mig), 0.0, None))
         if np.any(mig) and max_sd <= UNUSABLE_SD and \
                 np.all(rest[np.isfinite(rest)] <= DOUBTFUL_SD):
             part = ", ".join(f"{a} {math.sqrt(max(m, 0.0)) * 1e3:.1f} mm"
@@ -292,7 +297,8 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
         discrepancy_shift=float(np.linalg.norm(discrepancy.shift)) if discrepancy else 0.0,
         discrepancy_significant=bool(discrepancy is not None and discrepancy.significant),
         discrepancy_detected=bool(discrepancy is not None and discrepancy.detected),
-        noise_scale=math.sqrt(s2), max_sd=max_sd, fully_observable=bool(obs.full),
+        noise_scale=math.sqrt(s2), max_sd=max_sd, random_max_sd=random_max_sd,
+        fully_observable=bool(obs.full),
         converged=bool(sol.converged), residual_dof=residual_dof,
         outlying_block=-1 if outlier is None else outlier.block)
     # Radius and calibration SDs: the same block jackknife, one parameter at a time, with the

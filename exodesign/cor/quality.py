@@ -1,16 +1,24 @@
 """Fit quality a person can read: residual structure, effective samples, and a verdict.
 
-The verdict is one word with its reason:
+The verdict is one word with its reason, and it answers what a person should do with the fit:
 
-- ``unusable``: part of the COR is not determined, the solver did not converge, or the
-  reported SD of some component exceeds :data:`UNUSABLE_SD` (20 mm, the default device's
-  whole width/depth slider half-range: an adjustment cannot act on it);
-- ``doubtful``: the residuals are strongly time-correlated (fewer than
-  :data:`MIN_EFFECTIVE` effective samples) or structured (reported SDs above
-  :data:`INFLATION_FACTOR` times the white-noise ones), the COR moved when the model was allowed
-  more errors (:mod:`exodesign.cor.discrepancy`), the residuals are far above the assumed sensor
-  noise, or some SD exceeds :data:`DOUBTFUL_SD`;
-- ``good`` otherwise.
+- ``unusable`` (do not adjust on it): part of the COR is not determined, the solver did not
+  converge, or the reported SD of some component exceeds :data:`UNUSABLE_SD` (20 mm, the
+  default device's whole width/depth slider half-range: an adjustment cannot act on it);
+- ``doubtful`` (check it first: a second trial, or a better motion): something happened in the
+  trial that a second one checks (a time block that disagrees with the rest or was left out),
+  the data cannot show their own noise (exact data, too few samples, zero residual degrees of
+  freedom), or the part of the SD a repeat averages down exceeds :data:`DOUBTFUL_SD` and one
+  repeat would narrow the largest SD by at least :data:`REPEAT_GAIN`;
+- ``good`` otherwise: adjust on it, with its SDs.
+
+What the covariance already holds does not make a fit doubtful: time-correlated or structured
+residuals, residuals above the assumed sensor noise (the long-run covariance is built from the
+residuals themselves), a model discrepancy (its shift is in the covariance,
+:mod:`exodesign.cor.discrepancy`) and a human shoulder's migration (its consider covariance). On the
+tuning seeds none of them predicted an error outside the 95 % ellipsoid (they fired in
+35–100 % of the worn-device fits, whose ellipsoids cover 93 %), so as doubts they were false
+alarms; a ``good`` reason names them (``benchmarks/bench_verdict.py``).
 """
 
 from __future__ import annotations
@@ -22,7 +30,8 @@ from typing import Any
 UNUSABLE_SD = 0.020
 """SD (m) above which a COR component is of no use for adjusting the device."""
 DOUBTFUL_SD = 0.005
-"""SD (m) above which the fit is doubtful (the default device's notch pitch)."""
+"""SD (m), of the part a repeat averages down, above which the fit is doubtful (the default
+device's notch pitch)."""
 ACTIONABLE_SHIFT = DOUBTFUL_SD / 10
 """Least COR shift (m) worth a warning or a doubt: a tenth of the notch pitch, below which a
 shift changes the nearest notch of a recommendation in fewer than one case in ten; smaller
@@ -34,9 +43,30 @@ NOISE_FACTOR = 3.0
 PRIOR_ADVICE = "adjust with the sizing as a prior (adjust --prior-sd-mm)"
 """The advice for a fit limited by the shoulder's migration (``adjust`` drops it when a prior
 is already given)."""
+REPEAT_GAIN = 0.001
+"""Least narrowing, m, of the largest SD by one repeat that makes an SD above
+:data:`DOUBTFUL_SD` a doubt: ``adjust``'s least gain (1 mm). On a human shoulder most of the SD
+is the migration a repeat shares: a repeat that buys less is not worth asking for."""
+DOUBTS = frozenset({"exact", "few-samples", "sd", "outlying-block", "rejected"})
+"""Findings that make a fit doubtful: what a second trial or a better motion checks."""
+HELD = frozenset({"time-correlated", "structured", "noise", "discrepancy"})
+"""Findings the covariance holds (named in a ``good`` reason; the migration is named apart)."""
 INFLATION_FACTOR = 3.0
 """Reported SDs this many times the white-noise ones: structured residuals (time-correlated
 errors, soft tissue) the model does not describe; the SDs cover them, the estimate may not."""
+
+
+def repeat_gain(max_sd: float, random_sd: float) -> float:
+    """How much one more trial would narrow the largest SD ``max_sd``, m (an upper bound).
+
+    A repeat halves the variance of the part it averages down (largest SD ``random_sd``); that
+    part is taken on the largest SD's axis, which can only overstate the gain. NaN if
+    ``max_sd`` is not finite.
+    """
+    if not math.isfinite(max_sd):
+        return math.nan
+    r = min(random_sd, max_sd)
+    return max_sd - math.sqrt(max_sd**2 - r**2 / 2)
 
 
 @dataclass(frozen=True)
@@ -59,6 +89,9 @@ class FitQuality:
         noise_scale: RMS normalised residual (1 when the assumed noise is right; for point
             fits, against the assumed isotropic point noise; NaN for combined fits).
         max_sd: largest reported SD of a determined component, m (NaN if none).
+        random_max_sd: the same for the part a repeated trial averages down (without the
+            migration's and the stated tolerances' shares, which repeats share), m (NaN: not
+            known, ``max_sd`` stands for it).
         fully_observable: whether all three components are determined.
         converged: whether the solver converged.
         residual_dof: residual degrees of freedom (samples minus parameters).
@@ -99,6 +132,7 @@ class FitQuality:
     migration_fitted: bool = False
     unseen_lag_shift: float = 0.0
     discrepancy_detected: bool = False
+    random_max_sd: float = math.nan
 
     def _migration_reason(self) -> str:
         what = ("the shoulder's migration is not linear in the elevation, and on this motion "
@@ -108,6 +142,56 @@ class FitQuality:
     # The median migration SDs of studies/results/migration_motions.md (spirals 30/50/70°).
     _WIDER = "a wider spiral narrows it a little (median 12.5 / 11.8 / 10.6 mm at 30 / 50 / 70°)"
     _PRIOR = f"or {PRIOR_ADVICE}"
+
+    @property
+    def repeatable_sd(self) -> float:
+        """Largest SD, m, of the part a repeated trial averages down (``max_sd`` if unknown)."""
+        return self.max_sd if math.isnan(self.random_max_sd) else self.random_max_sd
+
+    @property
+    def repeat_gain(self) -> float:
+        """How much one repeated trial would narrow the largest SD, m (:func:`repeat_gain`)."""
+        return repeat_gain(self.max_sd, self.repeatable_sd)
+
+    def findings(self) -> list[tuple[str, str]]:
+        """``(key, text)`` of what the residuals and the covariance show, in the verdict's order.
+
+        Keys in :data:`DOUBTS` make a fit doubtful; the others (``time-correlated``,
+        ``structured``, ``noise``, ``migration``) are held by the covariance and only named.
+        """
+        why = []
+        if math.isfinite(self.noise_scale) and self.noise_scale < 1e-6:
+            why.append(("exact", "residuals are zero (exact data): the SDs rest on no measured "
+                                 "noise"))
+        if self.effective_samples < MIN_EFFECTIVE and self.correlation_time < 1.5:
+            why.append(("few-samples", f"only {self.effective_samples:.0f} samples"))
+        elif self.effective_samples < MIN_EFFECTIVE:
+            why.append(("time-correlated", f"residuals time-correlated (lag-1 {self.lag1:.2f}, "
+                        f"{self.effective_samples:.0f} effective samples)"))
+        if math.isfinite(self.sd_inflation) and self.sd_inflation > INFLATION_FACTOR and \
+                self.effective_samples >= MIN_EFFECTIVE:
+            why.append(("structured", f"structured residuals: SDs {self.sd_inflation:.1f}x the "
+                                      f"white-noise ones"))
+        if self.discrepancy_significant:
+            why.append(("discrepancy", f"COR moves {self.discrepancy_shift * 1e3:.2f} mm with "
+                                       f"more error terms"))
+        if math.isfinite(self.noise_scale) and self.noise_scale > NOISE_FACTOR:
+            why.append(("noise", f"residuals {self.noise_scale:.1f}x the assumed noise"))
+        migration = self.migration_sd > DOUBTFUL_SD
+        sd = self.repeatable_sd
+        if math.isfinite(sd) and sd > DOUBTFUL_SD and self.repeat_gain >= REPEAT_GAIN:
+            shared = math.isfinite(self.max_sd) and self.max_sd > sd
+            why.append(("sd", f"SD up to {sd * 1e3:.1f} mm"
+                        + (" in the part a repeat averages down" if shared else "")))
+        if self.outlying_block >= 0:
+            why.append(("outlying-block", f"time block {self.outlying_block + 1} of "
+                                          f"{self.n_blocks} disagrees with the rest"))
+        if self.rejected_spans:
+            spans = ", ".join(f"{a:.2f}–{b:.2f} s" for a, b in self.rejected_spans)
+            why.append(("rejected", f"samples left out as outlying ({spans})"))
+        if migration:
+            why.append(("migration", self._migration_reason()))
+        return why
 
     def verdict(self) -> tuple[str, str]:
         """``(word, reason)``: ``good``, ``doubtful`` or ``unusable`` and why."""
@@ -124,43 +208,26 @@ class FitQuality:
         if self.residual_dof <= 0:
             return "doubtful", ("exactly determined (zero residual degrees of freedom): the "
                                 "data cannot show their own noise; measure more points")
-        why = []
-        if math.isfinite(self.noise_scale) and self.noise_scale < 1e-6:
-            why.append("residuals are zero (exact data): the SDs rest on no measured noise")
-        if self.effective_samples < MIN_EFFECTIVE and self.correlation_time < 1.5:
-            why.append(f"only {self.effective_samples:.0f} samples")
-        elif self.effective_samples < MIN_EFFECTIVE:
-            why.append(f"residuals time-correlated (lag-1 {self.lag1:.2f}, "
-                       f"{self.effective_samples:.0f} effective samples)")
-        if math.isfinite(self.sd_inflation) and self.sd_inflation > INFLATION_FACTOR and \
-                self.effective_samples >= MIN_EFFECTIVE:
-            why.append(f"structured residuals: SDs {self.sd_inflation:.1f}x the white-noise "
-                       f"ones")
-        if self.discrepancy_significant:
-            why.append(f"COR moves {self.discrepancy_shift * 1e3:.2f} mm with more error "
-                       f"terms")
-        if math.isfinite(self.noise_scale) and self.noise_scale > NOISE_FACTOR:
-            why.append(f"residuals {self.noise_scale:.1f}x the assumed noise")
+        found = self.findings()
+        doubts = [text for key, text in found if key in DOUBTS]
+        held = [text for key, text in found if key in HELD]
         migration = self.migration_sd > DOUBTFUL_SD
-        if not migration and math.isfinite(self.max_sd) and self.max_sd > DOUBTFUL_SD:
-            why.append(f"SD up to {self.max_sd * 1e3:.1f} mm")
-        if self.outlying_block >= 0:
-            why.append(f"time block {self.outlying_block + 1} of {self.n_blocks} disagrees "
-                       f"with the rest")
-        if self.rejected_spans:
-            spans = ", ".join(f"{a:.2f}–{b:.2f} s" for a, b in self.rejected_spans)
-            why.append(f"samples left out as outlying ({spans})")
-        if migration and why:
-            return "doubtful", "; ".join([*why, self._migration_reason()]) + \
-                ". A repeat checks the other findings but does not narrow the migration; " + \
-                f"{self._WIDER}; {self._PRIOR}"
+        if doubts:
+            reason = "; ".join(doubts) + ": repeat the trial (a second trial's COR checks " \
+                "this one) or use a motion that revisits poses"
+            if migration:
+                reason += (f"; {self._migration_reason()}, which a repeat shares: "
+                           f"{self._WIDER}; {self._PRIOR}")
+            return "doubtful", reason
+        if held:
+            good = f"the SDs hold what the residuals show ({', '.join(held)})"
+        else:
+            good = "residuals consistent with the sensor noise"
         if migration:
-            return "doubtful", (f"{self._migration_reason()}: {self._WIDER}, a repeat does not "
-                                f"(it shares the migration); {self._PRIOR}")
-        if why:
-            return "doubtful", "; ".join(why) + ": repeat the trial (a second trial's COR "\
-                "checks this one) or use a motion that revisits poses"
-        good = "residuals consistent with the sensor noise, COR well determined"
+            good += (f"; {self._migration_reason()}, which a repeat shares and adjust weighs; "
+                     f"{self._WIDER}; {self._PRIOR}")
+        elif math.isfinite(self.max_sd) and self.max_sd <= DOUBTFUL_SD:
+            good += ", COR well determined"
         if math.isfinite(self.max_sd) and self.unseen_lag_shift > self.max_sd:
             # A claim with its condition: on a one-way motion a slide lag is a centre shift
             # (larger than the SD here), which the residuals cannot show.
@@ -189,6 +256,7 @@ class FitQuality:
             "discrepancy_detected": bool(self.discrepancy_detected),
             "noise_scale": num(self.noise_scale),
             "max_sd_mm": num(self.max_sd * 1e3),
+            "random_max_sd_mm": num(self.repeatable_sd * 1e3),
             "residual_dof": int(self.residual_dof),
             "outlying_block": None if self.outlying_block < 0 else int(self.outlying_block),
             "rejected_spans_s": [[round(float(a), 6), round(float(b), 6)]

@@ -1,15 +1,15 @@
 """The demo's check trial put to use: both trials' CORs combined, and the final plan from them.
 
-The fit's verdict on a worn device is ``doubtful`` and its advice is to repeat the trial (a
-second trial's COR checks the first). The demo's second trial is recorded at the recommended
-setting, so its COR is in another KCF; for the default device (a KCF that only translates) and
-in general, the first trial's COR is moved into the KCF at the second setting through the
-torso frame (``c' = R₂ᵀ (o₁ + R₁ c − o₂)``, ``Σ' = M Σ Mᵀ`` with ``M = R₂ᵀ R₁``), and the two
-fits are combined as ``exodesign fit A --repeat B`` does (:func:`exodesign.cor.combine.combine`:
-inverse-covariance weights, and the spread between the trials in the covariance when they
-disagree). The final plan starts from the second setting. A first fit the tool calls
-``unusable`` (it refuses to instruct from it) is repeated at the same setting and the two are
-combined the same way before the first plan.
+A ``doubtful`` fit's advice is to repeat the trial (a second trial's COR checks the first, and
+averages down the part of the SD repeats do not share). The demo's second trial is recorded at
+the recommended setting, so its COR is in another KCF; for the default device (a KCF that only
+translates) and in general, the first trial's COR is moved into the KCF at the second setting
+through the torso frame (``c' = R₂ᵀ (o₁ + R₁ c − o₂)``, ``Σ' = M Σ Mᵀ`` with ``M = R₂ᵀ R₁``),
+and the two fits are combined as ``exodesign fit A --repeat B`` does
+(:func:`exodesign.cor.combine.combine`: inverse-covariance weights, and the spread between the
+trials in the covariance when they disagree). The final plan starts from the second setting.
+A first fit the tool calls ``unusable`` (it refuses to instruct from it) is repeated at the
+same setting and the two are combined the same way before the first plan.
 """
 
 from __future__ import annotations

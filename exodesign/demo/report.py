@@ -75,7 +75,9 @@ def _wearer_section(w: dict[str, Any]) -> list[str]:
         t = arm["true_misalignment_mm"]
         word = ("**worse** after the final plan" if arm["truly_worse_after_final"] else
                 "not worse after the final plan")
-        if arm["truly_worse_after_first_plan"]:
+        if arm["truly_worse_after_first_plan"] and arm["truly_worse_after_final"]:
+            word += "; the first plan left it worse, and the check trial did not show it"
+        elif arm["truly_worse_after_first_plan"]:
             word += "; the first plan alone left it worse, the check trial caught it"
         lines.append(f"| {side} | {t['centred']:.1f} | {t['measured']:.1f} | "
                      f"{t['recommended']:.1f} | {t['final']:.1f} | {word} |")
@@ -127,13 +129,14 @@ def report_markdown(results: dict[str, Any]) -> str:
         "True values are the simulated COR averaged over the trial (the COR migrates with arm "
         "elevation in the `field` model); a fit's error is measured against it. SDs are the "
         "fit's per-axis standard deviations in the KCF (whose axes are the torso's: x "
-        "anterior, y superior, z to the right). A fit of a worn device (`field`) is usually "
-        "`doubtful`: soft tissue makes the residuals time-correlated, and with one contact "
-        "point the person's departure from the literature's shoulder migration cannot be told "
-        "from the centre (about ±10 mm along the arm), which the fit takes into its SDs (each "
-        "verdict's reason is in `results.json`). The tool's advice for a doubtful fit, a second "
-        "trial, is what the check trial gives; a second trial of the same shoulder shares its "
-        "migration, so it checks the measurement, not the migration.", "",
+        "anterior, y superior, z to the right). On a worn device (`field`) the SDs are "
+        "about ±10 mm along the arm: with one contact point the person's departure from the "
+        "literature's shoulder migration cannot be told from the centre, and a second trial "
+        "of the same shoulder shares it. The verdict counts only what a second trial checks "
+        "or narrows: `doubtful` when the soft tissue's part of an SD (what a repeat averages "
+        "down) exceeds the 5 mm notch pitch or a time block disagrees or was left out; "
+        "each verdict's reason is in `results.json`. The check trial is the second trial a "
+        "doubtful verdict asks for.", "",
     ]
     for w in results["wearers"]:
         lines += _wearer_section(w)

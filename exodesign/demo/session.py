@@ -42,6 +42,7 @@ from exodesign.exceptions import SimulationError
 from exodesign.simulate import csv_truth, simulate_trial
 from exodesign.simulate.presets import ERROR_PRESETS
 from exodesign.simulate.rhythm import ShoulderRhythm
+from exodesign.simulate.simulator import DEFAULT_RATE_HZ
 from exodesign.simulate.sources import ErrorModel
 from exodesign.trial import Trial, write_trial_csv
 
@@ -49,6 +50,10 @@ PROTOCOL = "spiral"
 HALF_ANGLES_DEG = (50.0, 45.0, 40.0, 35.0, 30.0)
 """The spiral's cap: 50° (recommended, docs/cor.md); smaller only where the slide cannot follow."""
 ERRORS = "field"
+DURATION_S = 30.0
+"""Each trial's length, s, at the simulator's 100 Hz: on a worn device soft tissue (a 1 s
+correlation time) leaves the COR an SD that falls as 1/√duration; at 10 s it exceeded the
+notch pitch in most fits (``doubtful``: repeat), at 30 s in few (docs/cor.md)."""
 SIZING_SD_MM = 5.0
 """How well sizing from body measurements places each shoulder centre, SD per axis, mm: the
 example wearers' stated scatter about the ANSUR model (``wearers.csv``'s header). The plans
@@ -154,7 +159,8 @@ def record(device: Device, side: Side, cor_torso: np.ndarray, setting: dict[str,
         try:
             simulated = simulate_trial(device, side, cor_torso=cor_torso, protocol=PROTOCOL,
                                        errors=errors, seed=seed, setting=setting,
-                                       half_angle_deg=half_angle)
+                                       half_angle_deg=half_angle,
+                                       n_samples=round(DURATION_S * DEFAULT_RATE_HZ))
             break
         except SimulationError:
             if half_angle == half_angles[-1]:
