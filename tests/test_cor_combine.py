@@ -110,3 +110,27 @@ def test_refuse_raises_in_python(template):
                                covariance=np.eye(3) * 1e-8) for x in (0.0, 0.02)]
     with pytest.raises(FitError, match="disagree"):
         combine(far, on_disagreement="refuse")
+
+
+def test_a_combination_is_doubtful_for_what_more_trials_narrow_not_for_a_shared_migration(
+        template):
+    from exodesign.cor.combine import Consistency, combined_verdict
+
+    agree = Consistency(chi2=1.0, dof=3, p_value=0.8, consistent=True,
+                        between=np.zeros((3, 3)), scale=1.0, trial_centres=np.zeros((2, 3)))
+    mm2 = 1e-6
+    # 8 mm along x that more trials average down: doubtful, though each trial was too
+    random = dataclasses.replace(template, covariance=np.diag([64.0, 1.0, 1.0]) * mm2,
+                                 systematic={})
+    word, why = combined_verdict(random, agree, ["doubtful", "doubtful"])
+    assert word == "doubtful" and "SD up to 8.0 mm" in why and "trial" not in why
+    # the same 8 mm, most of it a migration the trials share: good, and it says why
+    g = np.array([7.4e-3, 0.0, 0.0])
+    shared = dataclasses.replace(random, systematic={"migration_quadratic_x": g})
+    word, why = combined_verdict(shared, agree, ["doubtful", "doubtful"])
+    assert word == "good" and "shoulder's migration" in why
+    # an unusable trial in the combination, or trials that disagree: doubtful
+    assert combined_verdict(shared, agree, ["good", "unusable"])[0] == "doubtful"
+    apart = dataclasses.replace(agree, chi2=40.0, p_value=1e-8, consistent=False)
+    word, why = combined_verdict(shared, apart, ["good", "good"])
+    assert word == "doubtful" and "disagree" in why

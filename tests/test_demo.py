@@ -65,6 +65,10 @@ def test_demo_writes_every_output(demo_run):
 def test_demo_uses_the_recommended_spiral_and_no_fit_is_unusable(demo_run):
     _, results, _ = demo_run
     assert results["protocol"] == "spiral" and results["protocol_half_angles_deg"][0] == 50.0
+    verdicts = [t["verdict"] for w in results["wearers"] for a in w["arms"].values()
+                for t in a["trials"]]
+    # issue 21: fits mostly good (the verdict doubts only what a repeat checks or narrows)
+    assert verdicts.count("good") > len(verdicts) / 2, verdicts
     for w in results["wearers"]:
         for arm in w["arms"].values():
             for t in arm["trials"]:

@@ -38,10 +38,10 @@ from exodesign.cor.observability import (
 from exodesign.cor.problem import Evaluation, FixedPoints, Layout, PointModel, evaluate
 from exodesign.cor.quality import (
     DOUBTFUL_SD,
-    NOISE_FACTOR,
-    PRIOR_ADVICE,
+    REPEAT_GAIN,
     UNUSABLE_SD,
     FitQuality,
+    repeat_gain,
 )
 from exodesign.cor.result import CorFit
 from exodesign.cor.solver import Solution, solve
@@ -248,38 +248,28 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
     if residual_dof <= 0:
         notes.append(f"{ev.e.size} points determine the sphere exactly (zero residual degrees "
                      f"of freedom): the covariance is the assumed noise's, not measured")
-    if is_trial and math.sqrt(s2) > NOISE_FACTOR:
-        notes.append(f"residuals are {math.sqrt(s2):.1f}x the assumed sensor noise: systematic "
-                     f"errors the model does not describe, or a wrong noise assumption")
+    # Residuals above the assumed sensor noise (quality.NOISE_FACTOR) are no warning: the long-run
+    # covariance is estimated from the residuals, and the verdict's reason names them.
     with np.errstate(invalid="ignore"):
         sds = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     max_sd = float(np.nanmax(sds)) if np.any(np.isfinite(sds)) else math.nan
     vague = [f"{a} {v * 1e3:.1f} mm" for a, v, ok in zip(AXES, sds, obs.axes, strict=True)
              if ok and math.isfinite(v) and v > DOUBTFUL_SD]
-    mig = sum((np.outer(g, g) for name, g in shifts.items() if name.startswith("migration")),
-              np.zeros((3, 3)))
     with np.errstate(invalid="ignore"):
-        rest = np.sqrt(np.clip(np.diag(cov - mig), 0.0, None))
         # What a repeated trial averages down: without any part repeats share (migration,
         # stated tolerances; exodesign.cor.combine).
         own = np.sqrt(np.clip(np.diag(cov - sum((np.outer(g, g) for g in shifts.values()),
                                                  np.zeros((3, 3)))), 0.0, None))[np.isfinite(sds)]
     random_max_sd = float(np.nanmax(own)) if np.any(np.isfinite(own)) else math.nan
-    if vague:
+    # An SD above the notch pitch is worth a warning when the adjustment cannot act on it, or
+    # when a repeat would narrow it (the verdict's doubt); a shoulder migration's share, which
+    # every human fit carries and a repeat shares, is named in the verdict's reason instead.
+    if vague and (max_sd > UNUSABLE_SD or (
+            random_max_sd > DOUBTFUL_SD and repeat_gain(max_sd, random_max_sd) >= REPEAT_GAIN)):
         limit = "the adjustment cannot act on it" if max_sd > UNUSABLE_SD else \
             f"more than the {DOUBTFUL_SD * 1e3:.0f} mm an adjustment notch moves"
-        if np.any(mig) and max_sd <= UNUSABLE_SD and \
-                np.all(rest[np.isfinite(rest)] <= DOUBTFUL_SD):
-            part = ", ".join(f"{a} {math.sqrt(max(m, 0.0)) * 1e3:.1f} mm"
-                             for a, m, v, ok in zip(AXES, np.diag(mig), sds, obs.axes,
-                                                    strict=True)
-                             if ok and math.isfinite(v) and v > DOUBTFUL_SD)
-            notes.append(f"COR SD {', '.join(vague)}: {limit}, mostly the shoulder's migration "
-                         f"(its part: {part}), which a repeat shares and a wider motion narrows "
-                         f"little: {PRIOR_ADVICE}")
-        else:
-            notes.append(f"COR SD {', '.join(vague)}: {limit}; repeat the trial or use a wider "
-                         f"motion")
+        notes.append(f"COR SD {', '.join(vague)}: {limit}; repeat the trial or use a wider "
+                     f"motion")
     tr_f = float(np.nansum(np.diag(fisher)))
     outlier = None
     if is_trial and jackknife.block_scores is not None:
