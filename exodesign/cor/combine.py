@@ -280,8 +280,9 @@ def combined_verdict(fit: CorFit, consistency: Consistency, trial_verdicts: Sequ
     if why:
         return "doubtful", "; ".join(why)
     if migration and max_sd > DOUBTFUL_SD:
-        return "good", (f"the trials agree; SD up to {max_sd * 1e3:.1f} mm, most of it the "
-                        f"shoulder's migration, which more trials share")
+        return "good", (f"the trials agree; SD up to {max_sd * 1e3:.1f} mm, of it up to "
+                        f"{repeatable * 1e3:.1f} mm what more trials average down, the rest the "
+                        f"shoulder's migration, which they share")
     return "good", "the trials agree and the combined COR is well determined"
 
 

@@ -16,9 +16,10 @@ What the covariance already holds does not make a fit doubtful: time-correlated 
 residuals, residuals above the assumed sensor noise (the long-run covariance is built from the
 residuals themselves), a model discrepancy (its shift is in the covariance,
 :mod:`exodesign.cor.discrepancy`) and a human shoulder's migration (its consider covariance). On the
-tuning seeds none of them predicted an error outside the 95 % ellipsoid (they fired in
-35–100 % of the worn-device fits, whose ellipsoids cover 93 %), so as doubts they were false
-alarms; a ``good`` reason names them (``benchmarks/bench_verdict.py``).
+tuning seeds none of them told a fit whose error lies outside its 95 % ellipsoid (they were
+found in 16–100 % of the worn-device fits, whose ellipsoids cover 93 %), so as doubts they were
+false alarms; a ``good`` reason names them (``benchmarks/bench_cor_coverage.py``, the findings
+table of ``benchmarks/results/cor_coverage_tuning.md``).
 """
 
 from __future__ import annotations
@@ -156,8 +157,8 @@ class FitQuality:
     def findings(self) -> list[tuple[str, str]]:
         """``(key, text)`` of what the residuals and the covariance show, in the verdict's order.
 
-        Keys in :data:`DOUBTS` make a fit doubtful; the others (``time-correlated``,
-        ``structured``, ``noise``, ``migration``) are held by the covariance and only named.
+        Keys in :data:`DOUBTS` make a fit doubtful; the others (:data:`HELD` and
+        ``migration``) are held by the covariance and only named.
         """
         why = []
         if math.isfinite(self.noise_scale) and self.noise_scale < 1e-6:
