@@ -129,6 +129,15 @@ def test_a_combination_is_doubtful_for_what_more_trials_narrow_not_for_a_shared_
     shared = dataclasses.replace(random, systematic={"migration_quadratic_x": g})
     word, why = combined_verdict(shared, agree, ["doubtful", "doubtful"])
     assert word == "good" and "shoulder's migration" in why
+    # one more trial on three narrows an 8 mm random part less than one more on one: with a
+    # shared 4.4 mm beside 6.7 mm of random part, doubtful for one trial, not for three
+    from exodesign.cor.quality import repeat_gain
+
+    assert repeat_gain(8e-3, 8e-3, 3) < repeat_gain(8e-3, 8e-3, 1)
+    part = dataclasses.replace(random, systematic={"migration_quadratic_x": np.array(
+        [4.4e-3, 0.0, 0.0])})
+    assert combined_verdict(part, agree, ["good"])[0] == "doubtful"
+    assert combined_verdict(part, agree, ["good", "good", "good"])[0] == "good"
     # an unusable trial in the combination, or trials that disagree: doubtful
     assert combined_verdict(shared, agree, ["good", "unusable"])[0] == "doubtful"
     apart = dataclasses.replace(agree, chi2=40.0, p_value=1e-8, consistent=False)

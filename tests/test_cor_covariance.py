@@ -301,8 +301,9 @@ def test_the_verdict_doubts_what_a_repeat_checks_not_what_the_covariance_holds()
     assert word == "good" and "± 11.0 mm" in reason and "well determined" not in reason
     # the part a repeat averages down above the pitch, and a repeat would narrow the SD by
     # at least adjust's least gain: doubtful, with the remedy
-    word, reason = FitQuality(**{**moving, "random_max_sd": 0.008}).verdict()
-    assert FitQuality(**{**moving, "random_max_sd": 0.008}).repeat_gain > 1e-3
+    noisy = FitQuality(**{**moving, "random_max_sd": 0.008})
+    word, reason = noisy.verdict()
+    assert noisy.repeat_gain > 1e-3
     assert word == "doubtful" and "SD up to 8.0 mm in the part a repeat averages" in reason
     assert "repeat the trial" in reason and "which a repeat shares" in reason
     # above the pitch, but a repeat would narrow the largest SD by less than 1 mm (12 mm, most
@@ -312,6 +313,9 @@ def test_the_verdict_doubts_what_a_repeat_checks_not_what_the_covariance_holds()
     # without the split (a point fit) the whole SD counts
     word, reason = FitQuality(**{**good, "max_sd": 0.006}).verdict()
     assert word == "doubtful" and "SD up to 6.0 mm:" in reason
+    # an SD above the pitch that is mostly a stated tolerance repeats share: named, not doubted
+    word, reason = FitQuality(**{**good, "max_sd": 0.006, "random_max_sd": 0.002}).verdict()
+    assert word == "good" and "SD up to 6.0 mm, which one repeat would narrow by 0.2" in reason
     for event in ({"outlying_block": 3}, {"rejected_spans": ((1.0, 2.0),)},
                   {"effective_samples": 12.0, "correlation_time": 1.0}, {"noise_scale": 0.0}):
         assert FitQuality(**{**good, **event}).verdict()[0] == "doubtful", event

@@ -217,6 +217,14 @@ def test_a_human_shoulders_unknown_migration_form_enters_the_covariance(device):
     word, why = human.quality.verdict()
     assert word != "unusable" and "the shoulder's migration cannot be told" in why
     assert "a repeat shares" in why and "adjust --prior-sd-mm" in why
+    # the part a repeat averages down (white noise and the residual structure the migration's
+    # form leaves) is well below the migration's: no SD warning (the reason names the
+    # migration), no doubt about the SD
+    q = human.quality
+    assert q.random_max_sd < 0.5 * q.max_sd and q.max_sd > 5e-3
+    assert q.to_json()["random_max_sd_mm"] == pytest.approx(q.random_max_sd * 1e3, abs=1e-6)
+    assert not any(w.startswith("COR SD") for w in human.warnings)
+    assert "sd" not in {key for key, _ in q.findings()}
 
 
 def test_a_migration_the_motion_cannot_show_is_considered_at_its_literature_spread():

@@ -257,7 +257,8 @@ def combined_verdict(fit: CorFit, consistency: Consistency, trial_verdicts: Sequ
     the trials disagree, a trial was ``unusable``, or the combined SD of the part more trials
     average down (without what they share: the shoulder migration's, stated tolerances')
     exceeds :data:`~.quality.DOUBTFUL_SD` and one more trial would narrow the largest SD by
-    :data:`~.quality.REPEAT_GAIN` (:func:`~.quality.repeat_gain`);
+    :data:`~.quality.REPEAT_GAIN` (:func:`~.quality.repeat_gain` of as many trials as
+    ``trial_verdicts``);
     ``good`` otherwise. A ``doubtful`` trial does not make the combination doubtful: a second
     trial that agrees with it is the check its verdict asked for.
     """
@@ -271,7 +272,8 @@ def combined_verdict(fit: CorFit, consistency: Consistency, trial_verdicts: Sequ
     if not consistency.consistent:
         why.append(f"the trials disagree (chi-squared {consistency.chi2:.1f} on "
                    f"{consistency.dof} degrees of freedom)")
-    if repeatable > DOUBTFUL_SD and repeat_gain(max_sd, repeatable) >= REPEAT_GAIN:
+    more = repeat_gain(max_sd, repeatable, len(trial_verdicts))
+    if repeatable > DOUBTFUL_SD and more >= REPEAT_GAIN:
         why.append(f"SD up to {repeatable * 1e3:.1f} mm"
                    + (" in the part more trials average down" if repeatable < max_sd else ""))
     bad = [f"trial {j + 1} {v}" for j, v in enumerate(trial_verdicts) if v == "unusable"]
@@ -279,10 +281,11 @@ def combined_verdict(fit: CorFit, consistency: Consistency, trial_verdicts: Sequ
         why.append(", ".join(bad))
     if why:
         return "doubtful", "; ".join(why)
-    if migration and max_sd > DOUBTFUL_SD:
-        return "good", (f"the trials agree; SD up to {max_sd * 1e3:.1f} mm, of it up to "
-                        f"{repeatable * 1e3:.1f} mm what more trials average down, the rest the "
-                        f"shoulder's migration, which they share")
+    if max_sd > DOUBTFUL_SD:
+        return "good", (f"the trials agree; SD up to {max_sd * 1e3:.1f} mm, which one more trial "
+                        f"would narrow by {more * 1e3:.1f} mm at most"
+                        + (" (the shoulder's migration, which the trials share, is part of it)"
+                           if migration else ""))
     return "good", "the trials agree and the combined COR is well determined"
 
 

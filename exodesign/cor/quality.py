@@ -16,10 +16,10 @@ What the covariance already holds does not make a fit doubtful: time-correlated 
 residuals, residuals above the assumed sensor noise (the long-run covariance is built from the
 residuals themselves), a model discrepancy (its shift is in the covariance,
 :mod:`exodesign.cor.discrepancy`) and a human shoulder's migration (its consider covariance). On the
-tuning seeds none of them told a fit whose error lies outside its 95 % ellipsoid (they were
-found in 16–100 % of the worn-device fits, whose ellipsoids cover 93 %), so as doubts they were
-false alarms; a ``good`` reason names them (``benchmarks/bench_cor_coverage.py``, the findings
-table of ``benchmarks/results/cor_coverage_tuning.md``).
+tuning seeds the fits they were found in were still covered in at least 88 % (they were found
+in 16–100 % of the worn-device fits, whose ellipsoids cover 93 %), so as doubts they were
+mostly false alarms; a ``good`` reason names them (``benchmarks/bench_cor_coverage.py``, the
+findings table of ``benchmarks/results/cor_coverage_tuning.md``).
 """
 
 from __future__ import annotations
@@ -57,17 +57,18 @@ INFLATION_FACTOR = 3.0
 errors, soft tissue) the model does not describe; the SDs cover them, the estimate may not."""
 
 
-def repeat_gain(max_sd: float, random_sd: float) -> float:
+def repeat_gain(max_sd: float, random_sd: float, n_trials: int = 1) -> float:
     """How much one more trial would narrow the largest SD ``max_sd``, m (an upper bound).
 
-    A repeat halves the variance of the part it averages down (largest SD ``random_sd``); that
-    part is taken on the largest SD's axis, which can only overstate the gain. NaN if
-    ``max_sd`` is not finite.
+    ``max_sd`` and ``random_sd`` (the largest SD of the part trials average down) are those of
+    ``n_trials`` trials combined; one more takes that part's variance from ``r²`` to
+    ``r² n / (n + 1)``. The part is taken on the largest SD's axis, which can only overstate
+    the gain. NaN if either SD is not finite.
     """
-    if not math.isfinite(max_sd):
+    if not (math.isfinite(max_sd) and math.isfinite(random_sd)):
         return math.nan
     r = min(random_sd, max_sd)
-    return max_sd - math.sqrt(max_sd**2 - r**2 / 2)
+    return max_sd - math.sqrt(max_sd**2 - r**2 / (n_trials + 1))
 
 
 @dataclass(frozen=True)
@@ -92,7 +93,9 @@ class FitQuality:
         max_sd: largest reported SD of a determined component, m (NaN if none).
         random_max_sd: the same for the part a repeated trial averages down (without the
             migration's and the stated tolerances' shares, which repeats share), m (NaN: not
-            known, ``max_sd`` stands for it).
+            known, ``max_sd`` stands for it). It keeps what the residuals show, including the
+            structure a shoulder's migration or a model discrepancy leaves, which a repeat of
+            the same shoulder may share: an upper bound on what a repeat narrows.
         fully_observable: whether all three components are determined.
         converged: whether the solver converged.
         residual_dof: residual degrees of freedom (samples minus parameters).
@@ -229,6 +232,9 @@ class FitQuality:
                      f"{self._WIDER}; {self._PRIOR}")
         elif math.isfinite(self.max_sd) and self.max_sd <= DOUBTFUL_SD:
             good += ", COR well determined"
+        elif math.isfinite(self.max_sd):
+            good += (f"; SD up to {self.max_sd * 1e3:.1f} mm, which one repeat would narrow "
+                     f"by {self.repeat_gain * 1e3:.1f} mm at most and adjust weighs")
         if math.isfinite(self.max_sd) and self.unseen_lag_shift > self.max_sd:
             # A claim with its condition: on a one-way motion a slide lag is a centre shift
             # (larger than the SD here), which the residuals cannot show.

@@ -134,7 +134,8 @@ def report_markdown(results: dict[str, Any]) -> str:
         "literature's shoulder migration cannot be told from the centre, and a second trial "
         "of the same shoulder shares it. The verdict counts only what a second trial checks "
         "or narrows: `doubtful` when the soft tissue's part of an SD (what a repeat averages "
-        "down) exceeds the 5 mm notch pitch or a time block disagrees or was left out; "
+        "down) exceeds the 5 mm notch pitch and a repeat would narrow the SD by at least "
+        "1 mm, or when a time block disagrees or was left out; "
         "each verdict's reason is in `results.json`. The check trial is the second trial a "
         "doubtful verdict asks for.", "",
     ]

@@ -52,8 +52,9 @@ HALF_ANGLES_DEG = (50.0, 45.0, 40.0, 35.0, 30.0)
 ERRORS = "field"
 DURATION_S = 30.0
 """Each trial's length, s, at the simulator's 100 Hz: on a worn device soft tissue (a 1 s
-correlation time) leaves the COR an SD that falls as 1/√duration; at 10 s it exceeded the
-notch pitch in most fits (``doubtful``: repeat), at 30 s in few (docs/cor.md)."""
+correlation time) leaves the COR an SD that falls as 1/√duration: over the seeds of
+docs/cli.md, 10 s trials left 16 of 103 fits ``unusable`` and 30 s trials 5 of 98, with 30 of
+them ``doubtful`` (the part a repeat narrows above the notch pitch)."""
 SIZING_SD_MM = 5.0
 """How well sizing from body measurements places each shoulder centre, SD per axis, mm: the
 example wearers' stated scatter about the ANSUR model (``wearers.csv``'s header). The plans
