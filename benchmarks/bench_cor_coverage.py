@@ -15,7 +15,9 @@ Rows:
   ``migration-linear`` (the earlier mock-up's linear 0.28 mm/deg migration: outside the
   literature's range the fit's prior is built on, to show what a shoulder off it does; and
   fitted with ``--migration fit``, the linear model that is right there),
-  ``cuff-lag`` (one-way and out and back) and ``cuff-slip``;
+  ``cuff-lag`` (one-way and out and back) and ``cuff-slip``; and ``noise``, ``field`` and
+  ``migration-real`` on the spiral out and back (``spiral-return``, which measures a slide lag),
+  to show what that motion costs where there is no lag;
 - trials made without the simulator (:mod:`independent_trials`): white noise and AR(1) noise
   on Lissajous and sweep motions of ±40°, and an independent scapulohumeral-rhythm migration
   on ±40° and ±25° motions.
@@ -62,7 +64,9 @@ MOCKUP = (("noise", "spiral"), ("paper-3d", "spiral"), ("correlated", "spiral"),
           ("field", "spiral"), ("migration-real", "spiral"), ("field-linear", "spiral"),
           ("migration-linear", "spiral"), ("field-linear", "spiral", "fit"),
           ("migration-linear", "spiral", "fit"),
-          ("cuff-lag", "spiral"), ("cuff-lag", "spiral-return"), ("cuff-slip", "spiral"))
+          ("cuff-lag", "spiral"), ("cuff-lag", "spiral-return"), ("cuff-slip", "spiral"),
+          ("noise", "spiral-return"), ("field", "spiral-return"),
+          ("migration-real", "spiral-return"))
 INDEPENDENT: dict[str, dict[str, object]] = {
     "white, Lissajous ±40°": {"noise": Noise()},
     "white, sweep ±40°": {"noise": Noise(), "kind": "sweep"},
