@@ -227,9 +227,10 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
         cov = restricted_covariance(F, obs.basis, 1.0)
     P = obs.basis @ obs.basis.T
     shifts = {name: P @ np.asarray(g, dtype=float) for name, g in (systematic or {}).items()}
-    for g in shifts.values():
-        cov += np.outer(g, g)
-    tr_consider = float(sum(g @ g for g in shifts.values()))
+    # What repeated trials share (stated tolerances, a migration's form): not averaged down.
+    shared = sum((np.outer(g, g) for g in shifts.values()), np.zeros((3, 3)))
+    cov = cov + shared
+    tr_consider = float(np.trace(shared))
     tr_stated = float(sum(g @ g for name, g in shifts.items() if not name.startswith("migration")))
     if discrepancy is not None and discrepancy.detected:
         cov += P @ np.outer(discrepancy.shift, discrepancy.shift) @ P
@@ -256,10 +257,8 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
     vague = [f"{a} {v * 1e3:.1f} mm" for a, v, ok in zip(AXES, sds, obs.axes, strict=True)
              if ok and math.isfinite(v) and v > DOUBTFUL_SD]
     with np.errstate(invalid="ignore"):
-        # What a repeated trial averages down: without any part repeats share (migration,
-        # stated tolerances; exodesign.cor.combine).
-        own = np.sqrt(np.clip(np.diag(cov - sum((np.outer(g, g) for g in shifts.values()),
-                                                 np.zeros((3, 3)))), 0.0, None))[np.isfinite(sds)]
+        # What a repeated trial averages down (as exodesign.cor.combine counts it).
+        own = np.sqrt(np.clip(np.diag(cov - shared), 0.0, None))[np.isfinite(sds)]
     random_max_sd = float(np.nanmax(own)) if np.any(np.isfinite(own)) else math.nan
     # An SD above the notch pitch is worth a warning when the adjustment cannot act on it, or
     # when a repeat would narrow it (the verdict's doubt); a shoulder migration's share, which

@@ -148,6 +148,11 @@ class FitQuality:
     _PRIOR = f"or {PRIOR_ADVICE}"
 
     @property
+    def migration_limited(self) -> bool:
+        """Whether the shoulder's migration adds more than :data:`DOUBTFUL_SD` to the SD."""
+        return self.migration_sd > DOUBTFUL_SD
+
+    @property
     def repeatable_sd(self) -> float:
         """Largest SD, m, of the part a repeated trial averages down (``max_sd`` if unknown)."""
         return self.max_sd if math.isnan(self.random_max_sd) else self.random_max_sd
@@ -181,7 +186,6 @@ class FitQuality:
                                        f"more error terms"))
         if math.isfinite(self.noise_scale) and self.noise_scale > NOISE_FACTOR:
             why.append(("noise", f"residuals {self.noise_scale:.1f}x the assumed noise"))
-        migration = self.migration_sd > DOUBTFUL_SD
         sd = self.repeatable_sd
         if math.isfinite(sd) and sd > DOUBTFUL_SD and self.repeat_gain >= REPEAT_GAIN:
             shared = math.isfinite(self.max_sd) and self.max_sd > sd
@@ -193,7 +197,7 @@ class FitQuality:
         if self.rejected_spans:
             spans = ", ".join(f"{a:.2f}–{b:.2f} s" for a, b in self.rejected_spans)
             why.append(("rejected", f"samples left out as outlying ({spans})"))
-        if migration:
+        if self.migration_limited:
             why.append(("migration", self._migration_reason()))
         return why
 
@@ -215,11 +219,10 @@ class FitQuality:
         found = self.findings()
         doubts = [text for key, text in found if key in DOUBTS]
         held = [text for key, text in found if key in HELD]
-        migration = self.migration_sd > DOUBTFUL_SD
         if doubts:
             reason = "; ".join(doubts) + ": repeat the trial (a second trial's COR checks " \
                 "this one) or use a motion that revisits poses"
-            if migration:
+            if self.migration_limited:
                 reason += (f"; {self._migration_reason()}, which a repeat shares: "
                            f"{self._WIDER}; {self._PRIOR}")
             return "doubtful", reason
@@ -227,7 +230,7 @@ class FitQuality:
             good = f"the SDs hold what the residuals show ({', '.join(held)})"
         else:
             good = "residuals consistent with the sensor noise"
-        if migration:
+        if self.migration_limited:
             good += (f"; {self._migration_reason()}, which a repeat shares and adjust weighs; "
                      f"{self._WIDER}; {self._PRIOR}")
         elif math.isfinite(self.max_sd) and self.max_sd <= DOUBTFUL_SD:
