@@ -12,6 +12,16 @@
    tell from the COR on a small circle): coverage, mean and median error, median SD and how
    many fits the tool refuses (``unusable``, still judged here); beside it, a plain geometric
    fit of the same trials. A fit that determines no COR component is counted apart.
+3. The moving shoulder's double count: on the coverage benchmark's tuning draws
+   (:mod:`bench_cor_coverage`), the same trials fitted with the block jackknife reading the
+   residuals as they are (the default) and with the part the considered migration terms would
+   explain taken out (``sensor_ml.JACKKNIFE_SEES_CONSIDERED = False``): coverage, error/SD
+   scale, median SD and refusals.
+4. A cuff lag on the worn device: ``field`` errors with the ``cuff-lag`` preset's 50 ms slide
+   lag added, on the one-way spiral (which cannot show a lag) and on ``spiral-return`` (which
+   measures it), against ``field`` alone and the clean ``cuff-lag`` preset: coverage,
+   error/SD scale, median error and SD, how many fits carry the unseen-lag warning or the
+   condition ("if the slide does not lag the arm") in their verdict.
 
 Run: ``python benchmarks/bench_cor_ablations.py [--mc N] [--out FILE]`` (N = 100 by default);
 results in ``benchmarks/results/cor_ablations.md``.
@@ -24,14 +34,16 @@ import sys
 import time
 
 import numpy as np
+from bench_cor_coverage import CHI2_95_3, sources
 from environment import environment_lines
 from monte_carlo_cli import main_mc
 from spiral_trials import spiral_trials
 
 from exodesign import Device
-from exodesign.cor import fit_trial
+from exodesign.cor import fit_trial, sensor_ml
 from exodesign.exceptions import FitError, SimulationError
 from exodesign.simulate import ERROR_PRESETS, ErrorModel, simulate_trial
+from exodesign.simulate.errors import SlideLag
 
 CHI2_95 = {1: 3.841, 2: 5.991, 3: 7.815}
 ABLATIONS = (("field", ()), ("without zero offsets", ("zero-offset",)),
@@ -126,11 +138,101 @@ def circles(device: Device, mc: int) -> list[str]:
     return lines
 
 
+DOUBLE_COUNT_ROWS = ("mock-up `field`, spiral", "mock-up `migration-real`, spiral",
+                     "mock-up `migration-real`, spiral-return",
+                     "independent: rhythm, Lissajous ±40°",
+                     "independent: rhythm, Lissajous ±25°", "mock-up `correlated`, spiral")
+"""The coverage benchmark's rows :func:`double_count` fits both ways."""
+
+
+def double_count(device: Device, mc: int) -> list[str]:
+    lines = ["", "## 3. The jackknife and the considered migration terms (tuning draws)", "",
+             "| trials | jackknife reads | coverage | error/SD scale | median SD mm | "
+             "refused (unusable) |", "|---|---|---|---|---|---|"]
+    for label, make, mode in sources(device, "tuning"):
+        if label not in DOUBLE_COUNT_ROWS:
+            continue
+        trials = make()
+        pairs = [next(trials) for _ in range(mc)]
+        for sees, name in ((True, "the residuals (default)"),
+                           (False, "the residuals less the considered terms' part")):
+            sensor_ml.JACKKNIFE_SEES_CONSIDERED = sees
+            q, sd, refused = [], [], 0
+            try:
+                for trial, truth in pairs:
+                    try:
+                        fit = fit_trial(trial, device, migration=mode)
+                    except FitError:
+                        refused += 1
+                        continue
+                    assert fit.quality is not None
+                    if fit.quality.verdict()[0] == "unusable" or \
+                            not np.all(np.isfinite(fit.covariance)):
+                        refused += 1
+                        continue
+                    e = fit.centre - truth
+                    q.append(float(e @ np.linalg.solve(fit.covariance, e)))
+                    sd.append(_sd(fit))
+            finally:
+                sensor_ml.JACKKNIFE_SEES_CONSIDERED = True
+            qa = np.asarray(q)
+            lines.append(f"| {label} | {name} | {100 * np.mean(qa <= CHI2_95_3):.1f} % | "
+                         f"{math.sqrt(float(np.mean(qa)) / 3):.2f} | {np.median(sd):.2f} | "
+                         f"{refused} of {mc} |")
+    return lines
+
+
+LAG_ROWS = (("field", "spiral"), ("field + 50 ms lag", "spiral"), ("cuff-lag", "spiral"),
+            ("field", "spiral-return"), ("field + 50 ms lag", "spiral-return"),
+            ("cuff-lag", "spiral-return"))
+"""``(errors, motion)`` of :func:`worn_lag`."""
+
+
+def worn_lag(device: Device, mc: int) -> list[str]:
+    lines = ["", "## 4. A cuff lag on the worn device (50° spirals, 2000 samples)", "",
+             "| errors | motion | coverage | error/SD scale | median error mm | median SD mm | "
+             "unseen-lag warning | verdict states the condition | refused (unusable) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    lag = next(iter(ERROR_PRESETS["cuff-lag"].of_kind("slide-lag")))
+    assert isinstance(lag, SlideLag)
+    models = {"field": ERROR_PRESETS["field"], "field + 50 ms lag": ERROR_PRESETS["field"] + lag,
+              "cuff-lag": ERROR_PRESETS["cuff-lag"]}
+    for name, protocol in LAG_ROWS:
+        trials = spiral_trials(device, models[name], 11, protocol)  # type: ignore[arg-type]
+        q, err, sd = [], [], []
+        warned = stated = refused = 0
+        for _ in range(mc):
+            trial, truth = next(trials)
+            try:
+                fit = fit_trial(trial, device)
+            except FitError:
+                refused += 1
+                continue
+            assert fit.quality is not None
+            word, why = fit.quality.verdict()
+            warned += any("lag" in w for w in fit.warnings)
+            stated += "does not lag" in why
+            if word == "unusable" or not np.all(np.isfinite(fit.covariance)):
+                refused += 1
+                continue
+            e = fit.centre - truth
+            q.append(float(e @ np.linalg.solve(fit.covariance, e)))
+            err.append(float(np.linalg.norm(e)) * 1e3)
+            sd.append(_sd(fit))
+        qa = np.asarray(q)
+        lines.append(f"| {name} | {protocol} | {100 * np.mean(qa <= CHI2_95_3):.1f} % | "
+                     f"{math.sqrt(float(np.mean(qa)) / 3):.2f} | {np.median(err):.3f} | "
+                     f"{np.median(sd):.3f} | {warned} of {mc} | {stated} of {mc} | "
+                     f"{refused} of {mc} |")
+    return lines
+
+
 def run(mc: int) -> str:
     device = Device.default()
     t0 = time.perf_counter()
     lines = [f"# What limits the COR coverage ({mc} trials per row)", "",
-             *ablations(device, mc), *circles(device, mc), "",
+             *ablations(device, mc), *circles(device, mc), *double_count(device, mc),
+             *worn_lag(device, mc), "",
              f"Run time {time.perf_counter() - t0:.0f} s.", "", *environment_lines()]
     print(f"done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
     return "\n".join(lines) + "\n"

@@ -275,3 +275,30 @@ def test_a_moving_shoulder_is_calibrated_on_the_error_sd_scale(device):
     half = PIT_Z * math.sqrt(2.0 / 3.0 / q_arr.size)      # SD of mean(chi2_3 / 3)
     for factor, right in ((1.0, True), (0.5, False), (2.0, False)):
         assert (abs(np.mean(q_arr / factor) / 3.0 - 1.0) <= half) == right, factor
+
+
+
+def test_without_the_considered_terms_footprint_only_the_jackknifes_part_shrinks(device):
+    # The ablation of benchmarks/bench_cor_ablations.py §3: with the part of the residuals the
+    # considered migration terms would explain taken out of the jackknife's residuals, the
+    # centre and the considered shifts are the same, and the part the jackknife reads (the
+    # covariance less the shared part) is a fraction of the default's, which counts the
+    # person's departure from the nominal migration there as well as in the shifts.
+    from exodesign.cor import sensor_ml
+
+    trial = simulate_trial(device, "right", COR, errors="migration-real", seed=5,
+                           n_samples=1500, half_angle_deg=50.0)
+    assert sensor_ml.JACKKNIFE_SEES_CONSIDERED
+    default = fit_trial(trial, device)
+    try:
+        sensor_ml.JACKKNIFE_SEES_CONSIDERED = False
+        ablated = fit_trial(trial, device)
+    finally:
+        sensor_ml.JACKKNIFE_SEES_CONSIDERED = True
+    assert np.array_equal(ablated.centre, default.centre)
+    assert ablated.systematic.keys() == default.systematic.keys()
+    for name, g in default.systematic.items():
+        np.testing.assert_allclose(ablated.systematic[name], g, rtol=1e-12, atol=1e-15)
+    shared = sum(np.outer(g, g) for g in default.systematic.values())
+    assert np.trace(ablated.covariance - shared) < 0.5 * np.trace(default.covariance - shared)
+    assert np.trace(ablated.covariance - shared) > 0

@@ -222,3 +222,18 @@ def test_the_demo_never_plans_from_an_unusable_cor(device):
     assert adj.setting["width_right"] != centred["width_right"]  # the usable arm is planned
     stay = _plan(device, {"left": bad}, centred, [], "first plan", prior)
     assert stay.setting == centred and stay.recommended in ("none", "on_body")
+
+
+def test_a_session_records_the_motion_it_is_given(device, tmp_path):
+    # bench_demo_sessions.py runs the sessions with spiral-return too: the motion reaches the
+    # recorded trials. With a lagging cuff the returning spiral measures the lag (50 ms);
+    # the one-way spiral cannot show it and the fit drops the term.
+    from exodesign.demo.session import record
+
+    centred = device.centred_setting()
+    cor = device.kcf_origin(centred)["right"] + np.array([0.01, -0.005, 0.008])
+    fits = {p: record(device, "right", cor, centred, 3, tmp_path / f"{p}.csv", [],
+                      errors="cuff-lag", protocol=p).fit
+            for p in ("spiral", "spiral-return")}
+    assert "lag_dl" in fits["spiral"].calibration_dropped
+    assert fits["spiral-return"].calibration["lag_dl"] == pytest.approx(0.05, abs=0.01)

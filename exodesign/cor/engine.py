@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 
@@ -190,7 +191,8 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
              cal_dropped: Mapping[str, str] | None = None, n_iter: int | None = None,
              discrepancy: Discrepancy | None = None,
              centre_covariance: FloatArray | None = None,
-             systematic: Mapping[str, FloatArray] | None = None) -> CorFit:
+             systematic: Mapping[str, FloatArray] | None = None,
+             jackknife_residuals: FloatArray | None = None) -> CorFit:
     """The :class:`CorFit` of a solution: NaN for unobservable components, covariance, notes.
 
     The covariance is :mod:`exodesign.cor.covariance`'s (time-series aware) unless an
@@ -213,7 +215,8 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
     if fixed_radius:
         F = known_radius(F)
     fisher = restricted_covariance(F, obs.basis, s2)
-    jackknife = jackknife_covariance(ev, w, obs.basis, fixed_radius)
+    ev_j = ev if jackknife_residuals is None else dataclasses.replace(ev, e=jackknife_residuals)
+    jackknife = jackknife_covariance(ev_j, w, obs.basis, fixed_radius)
     residual_dof = int(ev.e.size) - layout.size
     cov = jackknife.centre.copy() if centre_covariance is None else centre_covariance.copy()
     if centre_covariance is None and discrepancy is not None and discrepancy.detected and \

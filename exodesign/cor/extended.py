@@ -51,3 +51,24 @@ def consider_shifts(sol: Solution, extended_model: object, terms: tuple[CalParam
     S = -np.linalg.lstsq(0.5 * (H + H.T), J.T @ Jk, rcond=1e-12)[0][:k]
     G = lay.B @ (S * np.asarray(sds, dtype=float))
     return {t.name: G[:, j].copy() for j, t in enumerate(terms)}
+
+
+def without_footprint(sol: Solution, extended_model: object, terms: tuple[CalParam, ...]
+                      ) -> FloatArray:
+    """The residuals (n,) with what the considered terms would leave in them taken out.
+
+    A considered term ``κ_j`` leaves in the residuals the part of its column ``J_κ`` that the
+    fitted parameters cannot absorb, ``Z = J_κ − J H⁻¹ Jᵀ J_κ``; the block jackknife reads that
+    part as scatter between blocks, and the consider covariance counts the same term again.
+    Returns ``e − Z γ`` with ``γ`` the least-squares coefficients (``Jᵀ`` of it is still zero).
+    """
+    ev, ext = extended_evaluation(sol, extended_model, len(terms))
+    Jall = ev.jac(ext)
+    p = sol.layout.size
+    J, Jk = Jall[:, :p], Jall[:, p:]
+    H = J.T @ J
+    Z = Jk - J @ np.linalg.lstsq(0.5 * (H + H.T), J.T @ Jk, rcond=1e-12)[0]
+    e = sol.evaluation.e
+    gamma = np.linalg.lstsq(Z, e, rcond=1e-10)[0]
+    return e - Z @ gamma
+

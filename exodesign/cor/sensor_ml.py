@@ -23,7 +23,7 @@ from exodesign.cor.algebraic import SphereEstimate
 from exodesign.cor.covariance import block_jackknife
 from exodesign.cor.discrepancy import hausman_shift, probe_terms
 from exodesign.cor.engine import MAX_SD, assemble, fit_model, initial_estimate, judge
-from exodesign.cor.extended import consider_shifts
+from exodesign.cor.extended import consider_shifts, without_footprint
 from exodesign.cor.losses import LINEAR, Loss, robust_noise
 from exodesign.cor.migration import (
     HELD_AT_NOMINAL,
@@ -63,6 +63,15 @@ _PATH_ITER = 4
 _PATH_TOL = 1e-5
 _NOMINAL_ROUNDS = 4
 """Rounds of re-measuring the elevation the nominal migration is taken out with."""
+JACKKNIFE_SEES_CONSIDERED = True
+"""Whether the block jackknife reads the residuals as they are, with the part of them a
+considered term (a migration form, a stated tolerance) would explain (``True``, the default),
+or with that part taken out (:func:`~exodesign.cor.extended.without_footprint`), so that the
+consider covariance alone carries those terms. Taking it out removes a double count where the
+priors describe the shoulder (the independent ±40° rhythm: error/SD scale 0.78 → 0.99 on the
+tuning seeds) and loses the cover the jackknife gives a form the priors leave out (the
+mock-up's moving shoulder 92 → 87–89 %, the ±25° rhythm 0.87 → 1.32):
+``benchmarks/results/cor_ablations.md`` §3, where the ablation sets it to ``False``."""
 
 
 def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | None = None,
@@ -242,14 +251,18 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
             raise FitError("a slide lag tolerance needs the trial's sample times")
         consider += [(p, lag_sd) for p in candidates(("lag_dl",)) if p not in model.params]
     systematic: dict[str, FloatArray] = {}
+    e_jack = None
     if consider and sol.layout.k:
         terms = tuple(p for p, _ in consider)
-        systematic = consider_shifts(sol, model.with_params(model.params + terms), terms,
+        extended = model.with_params(model.params + terms)
+        systematic = consider_shifts(sol, extended, terms,
                                      np.array([sd for _, sd in consider]))
+        if not JACKKNIFE_SEES_CONSIDERED and loss.name == "linear":
+            e_jack = without_footprint(sol, extended, terms)
     fit = assemble(sol, obs, method=method, is_trial=True, warnings=notes,
                    systematic=systematic,
                    cal_names=tuple(p.name for p in model.params), cal_dropped=dropped,
-                   discrepancy=disc)
+                   discrepancy=disc, jackknife_residuals=e_jack)
     if t is not None and lag_sd == 0 and "lag_dl" in dropped and sol.layout.k:
         fit = _unseen_lag_warning(fit, sol, model)
     if fit.quality is None or not systematic:

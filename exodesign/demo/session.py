@@ -53,8 +53,9 @@ ERRORS = "field"
 DURATION_S = 30.0
 """Each trial's length, s, at the simulator's 100 Hz: on a worn device soft tissue (a 1 s
 correlation time) leaves the COR an SD that falls as 1/√duration: over the seeds of
-docs/cli.md, 10 s trials left 16 of 103 fits ``unusable`` and 30 s trials 5 of 98, with 30 of
-them ``doubtful`` (the part a repeat narrows above the notch pitch)."""
+docs/cli.md (``benchmarks/bench_demo_sessions.py``), 10 s trials left 16 of 103 fits
+``unusable`` and 30 s trials 5 of 98, with 30 of them ``doubtful`` (the part a repeat narrows
+above the notch pitch)."""
 SIZING_SD_MM = 5.0
 """How well sizing from body measurements places each shoulder centre, SD per axis, mm: the
 example wearers' stated scatter about the ANSUR model (``wearers.csv``'s header). The plans
@@ -147,18 +148,18 @@ def wearer_errors(seed: int) -> ErrorModel:
 def record(device: Device, side: Side, cor_torso: np.ndarray, setting: dict[str, float],
            seed: int, path: Path, notes: list[str],
            half_angles: tuple[float, ...] = HALF_ANGLES_DEG,
-           errors: ErrorModel | str = ERRORS) -> Recorded:
+           errors: ErrorModel | str = ERRORS, protocol: str = PROTOCOL) -> Recorded:
     """Simulate a trial, write it, read it back and fit it (as ``exodesign fit`` does).
 
     The spiral's cap is the largest of ``half_angles`` the slide can follow; ``errors`` the
-    error model (a wearer's: :func:`wearer_errors`).
+    error model (a wearer's: :func:`wearer_errors`); ``protocol`` the motion (a spiral).
 
     Raises:
         SimulationError: the slide cannot follow even the smallest cap.
     """
     for half_angle in half_angles:
         try:
-            simulated = simulate_trial(device, side, cor_torso=cor_torso, protocol=PROTOCOL,
+            simulated = simulate_trial(device, side, cor_torso=cor_torso, protocol=protocol,
                                        errors=errors, seed=seed, setting=setting,
                                        half_angle_deg=half_angle,
                                        n_samples=round(DURATION_S * DEFAULT_RATE_HZ))
@@ -219,12 +220,13 @@ def _true_misalignment(device: Device, side: Side, trial: Recorded,
 
 def _first_trials(device: Device, subject: str, ansur_subject: str,
                   cors: dict[Side, np.ndarray], seeds: dict[Side, int], folder: Path,
-                  notes: list[str], errors: ErrorModel
+                  notes: list[str], errors: ErrorModel, protocol: str
                   ) -> tuple[dict[str, float], dict[Side, Recorded]]:
     """The first trials, at the setting sized from the body measurements, on the 50° spiral."""
     start = sizing_setting(device, ansur_subject)
     return start, {s: record(device, s, c, start, seeds[s], folder / f"{subject}_{s}_1.csv",
-                             notes, errors=errors) for s, c in cors.items()}
+                             notes, errors=errors, protocol=protocol)
+                   for s, c in cors.items()}
 
 
 def sizing_prior(device: Device, ansur_subject: str, setting: dict[str, float]) -> CorPrior:
@@ -240,8 +242,8 @@ def sizing_prior(device: Device, ansur_subject: str, setting: dict[str, float]) 
 
 
 def run_session(device: Device, k: int, subj: Any, folder: Path, seed: int,
-                progress: Any) -> WearerResult:
-    """The fitting session of example wearer ``k`` (see the module)."""
+                progress: Any, protocol: str = PROTOCOL) -> WearerResult:
+    """The fitting session of example wearer ``k`` (see the module), with ``protocol``."""
     subject = str(subj.ids[k])
     cors = {s: subj.cor[k, j] for j, s in enumerate(SIDES) if subj.present[k, j]}
     seeds = {s: seed + 10 * k + j for j, s in enumerate(SIDES)}
@@ -250,14 +252,15 @@ def run_session(device: Device, k: int, subj: Any, folder: Path, seed: int,
     progress(f"wearer {subject}: first trials, fits")
     ansur_subject = str(subj.attrs["ansur_subject"][k])
     start, first = _first_trials(device, subject, ansur_subject, cors, seeds, folder, notes,
-                                 errors)
+                                 errors, protocol)
     sized = True
     repeats: dict[Side, Recorded] = {}
     planned: dict[Side, Combined] = {}
     for side, t in first.items():
         if _verdict(t.fit) == "unusable":  # no instructions from it: repeat and combine
             repeats[side] = record(device, side, cors[side], start, seeds[side] + 3,
-                                   folder / f"{subject}_{side}_1b.csv", notes, errors=errors)
+                                   folder / f"{subject}_{side}_1b.csv", notes, errors=errors,
+                                   protocol=protocol)
             planned[side] = combine_trials(device, side, [(t.fit, start),
                                                           (repeats[side].fit, start)],
                                            start, "trial 1 and its repeat")
@@ -268,7 +271,8 @@ def run_session(device: Device, k: int, subj: Any, folder: Path, seed: int,
                        sizing_prior(device, ansur_subject, start))
     progress(f"wearer {subject}: check trials at the recommended setting, final plan")
     second = {s: record(device, s, c, adjustment.setting, seeds[s] + 5,
-                        folder / f"{subject}_{s}_2.csv", notes, errors=errors)
+                        folder / f"{subject}_{s}_2.csv", notes, errors=errors,
+                        protocol=protocol)
               for s, c in cors.items()}
     combined = {}
     for side in cors:
@@ -288,9 +292,14 @@ def run_session(device: Device, k: int, subj: Any, folder: Path, seed: int,
                         final=final, notes=tuple(notes))
 
 
-def run_wearers(device: Device, out: Path, seed: int, progress: Any) -> list[WearerResult]:
-    """The fitting session of every example wearer; trial CSVs into ``out/trials``."""
+def run_wearers(device: Device, out: Path, seed: int, progress: Any,
+                protocol: str = PROTOCOL) -> list[WearerResult]:
+    """The fitting session of every example wearer with ``protocol``; CSVs into ``out/trials``.
+
+    ``benchmarks/bench_demo_sessions.py`` runs it over seeds and motions against the truth.
+    """
     subj = example_wearers().subjects
     folder = out / "trials"
     folder.mkdir(parents=True, exist_ok=True)
-    return [run_session(device, k, subj, folder, seed, progress) for k in range(subj.n)]
+    return [run_session(device, k, subj, folder, seed, progress, protocol)
+            for k in range(subj.n)]
