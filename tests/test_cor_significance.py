@@ -155,26 +155,25 @@ def test_slide_lag_on_a_one_way_spiral_is_not_told_from_the_cor(device):
     assert without_times.calibration_dropped["lag_dl"] == "no sample times"
 
 
-def test_a_lag_the_motion_cannot_show_is_named_with_its_effect(device):
-    # No lag at all: on a one-way spiral the fit still says what 10 ms of lag would do to the
-    # COR, unseen; out and back, or with a stated timing tolerance, there is nothing to say.
+def test_a_lag_the_motion_cannot_show_is_kept_with_its_effect_and_not_warned_of(device):
+    # No lag at all: on a one-way spiral the fit keeps in quality what 10 ms of lag would do
+    # to the COR, unseen (a few tenths of a mm here), and warns of nothing: whether it matters
+    # is the plan's question (exodesign.adjust.unseen_lag; issue 20: a warning a clean fit
+    # carries is never read). Out and back the legs cancel it (by a factor of over 100); with
+    # a stated timing tolerance it is in the covariance instead and not assessed.
     rng = np.random.default_rng(15)
 
-    def lag_notes(back: bool, lag_sd: float = 0.0) -> list[str]:
+    def fit(back: bool, lag_sd: float = 0.0):  # type: ignore[no-untyped-def]
         r, t, _ = delayed_slide_readings(rng, 2000, 0.0, back=back)
-        fit = fit_ml(device, "right", r, l_init=L_INIT, time=t, lag_sd=lag_sd)
-        return [w for w in fit.warnings if w.startswith("a slide lag is hard to tell")]
+        return fit_ml(device, "right", r, l_init=L_INIT, time=t, lag_sd=lag_sd)
 
-    # The default spiral at this speed: 10 ms would move the COR by a few tenths of a mm,
-    # below the tenth of a notch that could change a recommendation: kept in quality, not
-    # warned of (issue 20: a warning every clean fit carries is never read).
-    r, t, _ = delayed_slide_readings(rng, 2000, 0.0, back=False)
-    quiet = fit_ml(device, "right", r, l_init=L_INIT, time=t)
-    assert 0 < quiet.quality.unseen_lag_shift < ACTIONABLE_SHIFT
-    assert not any(w.startswith("a slide lag is hard to tell") for w in quiet.warnings)
-    assert quiet.to_json()["quality"]["unseen_lag_shift_mm"] > 0
-    assert lag_notes(back=True) == []
-    assert lag_notes(back=False, lag_sd=0.01) == []
+    one_way, back, declared = fit(False), fit(True), fit(False, 0.01)
+    assert 0.1e-3 < one_way.quality.unseen_lag_shift < ACTIONABLE_SHIFT
+    assert one_way.to_json()["quality"]["unseen_lag_shift_mm"] > 0
+    assert back.quality.unseen_lag_shift < one_way.quality.unseen_lag_shift / 100
+    assert declared.quality.unseen_lag_shift == 0 and declared.quality.lag_sd == 0.01
+    for f in (one_way, back, declared):
+        assert not any("lag" in w for w in f.warnings)
 
 
 def _squared_distances(device, errors: str, calibrate: str, seed: int

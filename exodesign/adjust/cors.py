@@ -8,6 +8,7 @@ orthonormal ``observable`` basis are known, and the others must not be guessed.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, TypeAlias
@@ -64,6 +65,10 @@ class Cor:
             keep, or ``None`` when it kept none (:mod:`exodesign.cor.migration`).
         migration_sd: the rate's SDs (3,) m/rad (zero on the axes not kept), or ``None``.
         shoulder: what the trial says turned the arm (``human``, ``rigid``) or ``None``.
+        unseen_lag: the COR's first-order shift (3,) m for 10 ms of slide lag the trial's
+            motion cannot show (``quality.unseen_lag_vector`` of its fit), when it exceeds the
+            COR's SD along it; else ``None``. :mod:`exodesign.adjust.unseen_lag` makes the plan
+            again with the COR moved by it, both ways.
     """
 
     position: FloatArray
@@ -77,6 +82,7 @@ class Cor:
     migration: FloatArray | None = None
     migration_sd: FloatArray | None = None
     shoulder: str | None = None
+    unseen_lag: FloatArray | None = None
 
     def __post_init__(self) -> None:
         if self.verdict not in (None, *VERDICTS):
@@ -124,6 +130,12 @@ class Cor:
             if np.linalg.eigvalsh(c)[0] < -_PSD_TOL - 1e-9 * float(np.trace(np.abs(c))):
                 raise AdjustmentError(f"{self.label}: covariance is not positive semidefinite")
             object.__setattr__(self, "covariance", c)
+        if self.unseen_lag is not None:
+            g = np.asarray(self.unseen_lag, dtype=float)
+            if g.shape != (3,) or not np.all(np.isfinite(g)):
+                raise AdjustmentError(f"{self.label}: unseen_lag must be 3 finite numbers (m), "
+                                      f"got {self.unseen_lag!r}"[:160])
+            object.__setattr__(self, "unseen_lag", g)
 
     @property
     def fully_observable(self) -> bool:
@@ -191,11 +203,12 @@ class Cor:
         if quality is not None and callable(getattr(quality, "verdict", None)):
             verdict, reason = quality.verdict()
         elevation_mean, rate, rate_sd = _trial_migration(fit, centre)
+        lag = getattr(quality, "unseen_lag_vector", None)
         return cls(position=centre, covariance=cov,
                    observable=None if basis is None else np.asarray(basis, float), label=label,
                    setting=setting, verdict=verdict, verdict_reason=reason,
                    elevation_mean=elevation_mean, migration=rate, migration_sd=rate_sd,
-                   shoulder=shoulder)
+                   shoulder=shoulder, unseen_lag=beyond_sd(lag, cov))
 
     def axis_sd(self) -> list[float | None]:
         """SD of each KCF component (x, y, z), m; ``None`` where unobservable or unknown."""
@@ -207,6 +220,23 @@ class Cor:
         inside = np.einsum("ij,ij->i", self.observable, self.observable)
         return [float(v) if abs(w - 1.0) < _ORTHO_TOL else None
                 for v, w in zip(sd, inside, strict=True)]
+
+
+def beyond_sd(shift: Any, covariance: FloatArray | None) -> FloatArray | None:
+    """``shift`` (3,) m when it is non-zero and longer than the SD along it, else ``None``.
+
+    A COR without a covariance is taken as exact: any non-zero shift exceeds its SD.
+    """
+    if shift is None:
+        return None
+    g = np.asarray(shift, dtype=float)
+    size = float(np.linalg.norm(g)) if g.shape == (3,) and np.all(np.isfinite(g)) else 0.0
+    if size == 0.0:
+        return None
+    if covariance is None:
+        return g
+    var = float(g @ np.asarray(covariance, dtype=float) @ g) / size**2
+    return g if math.isfinite(var) and size > math.sqrt(max(var, 0.0)) else None
 
 
 def _trial_migration(fit: Any, centre: FloatArray

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from exodesign.adjust.cors import VERDICTS, Cor
+from exodesign.adjust.cors import VERDICTS, Cor, beyond_sd
 from exodesign.exceptions import AdjustmentError
 from exodesign.limits import MAX_LENGTH_MM
 from exodesign.reading import MAX_DOCUMENT_BYTES, loads_json, read_input_text
@@ -137,8 +137,20 @@ def parse_fit_json(text: str, *, source: str = "<fit.json>") -> FitFile:
     except AdjustmentError as exc:
         raise AdjustmentError(f"{source}: {exc}") from None
     cor = dataclasses.replace(cor, verdict=verdict, verdict_reason=reason,
+                              unseen_lag=beyond_sd(_unseen_lag(data, source), cor.covariance),
                               **_migration_fields(data, source))
     return FitFile(cor, side, setting, data)
+
+
+def _unseen_lag(data: dict[str, Any], source: str) -> np.ndarray | None:
+    """``quality.unseen_lag_shift_vector_mm`` of a fit file, m (``None``: absent or zero)."""
+    quality = data.get("quality")
+    if not isinstance(quality, dict) or quality.get("unseen_lag_shift_vector_mm") is None:
+        return None
+    field = "quality.unseen_lag_shift_vector_mm"
+    g = _vector(quality[field.split(".")[1]], source, field, nullable=False,
+                limit=MAX_LENGTH_MM, unit="mm")
+    return g * 1e-3
 
 
 def _migration_fields(data: dict[str, Any], source: str) -> dict[str, Any]:

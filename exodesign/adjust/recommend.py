@@ -36,6 +36,7 @@ from exodesign.adjust.result import Adjustment, Limit, Plan, PlanName
 from exodesign.adjust.sequential import solve_sequential
 from exodesign.adjust.targets import SideTargets, side_targets
 from exodesign.adjust.unconstrained import unconstrained_optimum
+from exodesign.adjust.unseen_lag import lag_warning
 from exodesign.adjust.verdict import verdict_warnings
 from exodesign.adjust.working_range import WorkingRange, retarget_all
 from exodesign.device import Device, Side
@@ -285,7 +286,9 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
             percentile's plan.
 
     Returns:
-        The :class:`~exodesign.adjust.result.Adjustment`. A plan expected to leave a shoulder
+        The :class:`~exodesign.adjust.result.Adjustment`; a warning when a slide lag the
+        trials' motion cannot show would change its recommended setting
+        (:mod:`~exodesign.adjust.unseen_lag`). A plan expected to leave a shoulder
         worse than not moving (the expected true misalignment under the COR covariance, or the
         nominal one without a covariance) is never recommended: the on-body plan replaces a
         full plan that is, and ``none`` (no change) an on-body plan that is; ``declined`` says
@@ -305,11 +308,17 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
     if not (isinstance(robust_margin, int | float) and math.isfinite(robust_margin)
             and robust_margin >= 0):
         raise AdjustmentError(f"robust_margin must be a length >= 0, got {robust_margin!r}")
-    adj = _recommend_once(device, cors, setting, uncertainty=uncertainty, **options)
-    if uncertainty != "robust" or robust_margin == 0:
-        return adj
-    return _robust_or_expected(device, adj, _recommend_once(
-        device, cors, setting, uncertainty="expected", **options), robust_margin)
+
+    def plan(given: CorsInput) -> Adjustment:
+        adj = _recommend_once(device, given, setting, uncertainty=uncertainty, **options)
+        if uncertainty != "robust" or robust_margin == 0:
+            return adj
+        return _robust_or_expected(device, adj, _recommend_once(
+            device, given, setting, uncertainty="expected", **options), robust_margin)
+
+    adj = plan(cors)
+    note = lag_warning(device, adj, as_cors(cors), plan)
+    return adj if note is None else dataclasses.replace(adj, warnings=(*adj.warnings, note))
 
 
 def _robust_or_expected(device: Device, robust: Adjustment, expected: Adjustment,

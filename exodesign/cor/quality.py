@@ -110,7 +110,9 @@ class FitQuality:
             (or unknown rate) added, m (:func:`~exodesign.cor.migration.migration_considered`).
         migration_fitted: whether the fit estimated a migration rate.
         unseen_lag_shift: how far 10 ms of slide lag the motion cannot show would move the
-            COR, m (0: not assessed; ``exodesign.cor.sensor_ml._unseen_lag_warning``).
+            COR, m (0: not assessed; ``exodesign.cor.sensor_ml._unseen_lag``).
+        unseen_lag_vector: that shift (3,), m, in the fit's frame (zeros: not assessed);
+            :mod:`exodesign.adjust.unseen_lag` plans with it.
     """
 
     lag1: float
@@ -135,6 +137,7 @@ class FitQuality:
     migration_sd: float = 0.0
     migration_fitted: bool = False
     unseen_lag_shift: float = 0.0
+    unseen_lag_vector: tuple[float, float, float] = (0.0, 0.0, 0.0)
     discrepancy_detected: bool = False
     random_max_sd: float = math.nan
 
@@ -276,4 +279,5 @@ class FitQuality:
             "tolerance_sd_mm": num(self.tolerance_sd * 1e3),
             "migration_sd_mm": num(self.migration_sd * 1e3),
             "unseen_lag_shift_mm": num(self.unseen_lag_shift * 1e3),
+            "unseen_lag_shift_vector_mm": [num(v * 1e3) for v in self.unseen_lag_vector],
         }

@@ -68,9 +68,9 @@ JACKKNIFE_SEES_CONSIDERED = True
 considered term (a migration form, a stated tolerance) would explain (``True``, the default),
 or with that part taken out (:func:`~exodesign.cor.extended.without_footprint`), so that the
 consider covariance alone carries those terms. Taking it out removes a double count where the
-priors describe the shoulder (the independent ±40° rhythm: error/SD scale 0.78 → 0.99 on the
-tuning seeds) and loses the cover the jackknife gives a form the priors leave out (the
-mock-up's moving shoulder 92 → 87–89 %, the ±25° rhythm 0.87 → 1.32):
+priors describe the shoulder (the independent ±40° rhythm: error/SD scale 0.83 → 1.01 on the
+tuning draws) and loses the cover the jackknife gives a form the priors leave out (the
+mock-up's moving shoulder 91.5–92 → 87–89 % covered, the ±25° rhythm 0.89 → 1.33):
 ``benchmarks/results/cor_ablations.md`` §3, where the ablation sets it to ``False``."""
 
 
@@ -264,7 +264,7 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
                    cal_names=tuple(p.name for p in model.params), cal_dropped=dropped,
                    discrepancy=disc, jackknife_residuals=e_jack)
     if t is not None and lag_sd == 0 and "lag_dl" in dropped and sol.layout.k:
-        fit = _unseen_lag_warning(fit, sol, model)
+        fit = _unseen_lag(fit, sol, model)
     if fit.quality is None or not systematic:
         return fit
     # The tolerances that did enter (not the zeros or the lag the fit estimated itself).
@@ -278,42 +278,30 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
 
 
 LAG_PROBE = 0.01
-"""Slide lag, s, whose unseen effect on the COR :func:`_unseen_lag_warning` reports."""
+"""Slide lag, s, whose unseen effect on the COR :func:`_unseen_lag` reports."""
 
 
-def _unseen_lag_warning(fit: CorFit, sol: Solution, model: ReadingModel) -> CorFit:
-    """``fit`` with a warning when a small slide lag would move its COR by more than its SD.
-
-    The shift is always kept in ``quality.unseen_lag_shift``; the warning is given only when
-    it exceeds both the reported SD along it and
-    :data:`~exodesign.cor.quality.ACTIONABLE_SHIFT` (a shift that could change a
-    recommendation): on the default spiral a 10 ms lag moves the COR by about 0.2 mm, which
-    no notch would show, and a warning every clean fit carries is never read.
+def _unseen_lag(fit: CorFit, sol: Solution, model: ReadingModel) -> CorFit:
+    """``fit`` with the COR's shift for a small slide lag its motion cannot show, in ``quality``.
 
     On a motion that circles one way a slide lag is, to first order, a rotation of the COR
     (:mod:`exodesign.cor.selfcal`): the fit finds no lag to keep, and a lag there would still
     be there, unseen. The first-order shift of the centre for :data:`LAG_PROBE` of lag
-    (:func:`~exodesign.cor.extended.consider_shifts`) is compared with the reported SD
-    along it; on a motion that turns back, the out and back legs cancel it.
+    (:func:`~exodesign.cor.extended.consider_shifts`) is kept as ``quality.unseen_lag_shift``
+    and ``unseen_lag_vector``; on a motion that turns back, the out and back legs cancel it.
+    The fit gives no warning for it: where it exceeds the COR's SD the verdict's reason states
+    the condition ("if the slide does not lag the arm"), and ``adjust`` warns when such a lag
+    would change the plan (:mod:`exodesign.adjust.unseen_lag`), the one place it is actionable.
     """
     lag = candidates(("lag_dl",))
     g = consider_shifts(sol, model.with_params(model.params + lag), lag,
                         np.array([LAG_PROBE]))["lag_dl"]
     size = float(np.linalg.norm(g))
-    ok = np.isfinite(np.diag(fit.covariance))
-    if size == 0 or not np.all(ok):
+    if size == 0 or fit.quality is None or not np.all(np.isfinite(np.diag(fit.covariance))):
         return fit
-    sd = math.sqrt(max(float(g @ fit.covariance @ g) / size**2, 0.0))
-    if fit.quality is not None:
-        fit = dataclasses.replace(fit, quality=dataclasses.replace(fit.quality,
-                                                                   unseen_lag_shift=size))
-    if size <= sd or size < ACTIONABLE_SHIFT:
-        return fit  # in quality only: it could not change a recommendation
-    note = (f"a slide lag is hard to tell from the COR on this motion: {LAG_PROBE * 1e3:g} ms "
-            f"of lag would move the COR by {size * 1e3:.2f} mm unseen ({size / sd:.1f}x its SD "
-            f"that way); if the cuff or the channel may lag, turn back at the end of the motion "
-            f"(spiral-return) or state --lag-sd-ms")
-    return dataclasses.replace(fit, warnings=(*fit.warnings, note))
+    vector = (float(g[0]), float(g[1]), float(g[2]))
+    return dataclasses.replace(fit, quality=dataclasses.replace(
+        fit.quality, unseen_lag_shift=size, unseen_lag_vector=vector))
 
 
 def _refine_regressors(model: ReadingModel, sol: Solution, obs: Observability, loss: Loss,

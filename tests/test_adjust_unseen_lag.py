@@ -1,0 +1,91 @@
+"""A slide lag the motion cannot show: kept by the fit, warned of by the plan it would change."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from exodesign.adjust import Cor, recommend
+from exodesign.adjust.cors import beyond_sd
+from exodesign.adjust.fit_json import parse_fit_json
+from exodesign.cor import fit_trial
+from exodesign.exceptions import AdjustmentError
+from exodesign.simulate import simulate_trial
+
+LAG = np.array([0.6e-3, 0.0, 0.0])   # the COR's shift for 10 ms of lag, m (along depth)
+
+
+def _warned(adj) -> bool:
+    return any(w.startswith("a slide lag the trials' motion cannot show") for w in adj.warnings)
+
+
+def test_the_plan_warns_exactly_when_the_lag_would_change_it(device):
+    # CORs along the depth direction, each with an unseen-lag shift of 0.6 mm that way: the
+    # warning is there exactly when the plan for the COR moved by the shift, one way or the
+    # other, recommends another setting; near a notch's rounding boundary it is, between
+    # boundaries it is not (both happen on this line).
+    seen = set()
+    for x_mm in np.arange(0.0, 10.0, 0.5):
+        p = np.array([x_mm, -4.0, 6.0]) * 1e-3
+        cov = np.eye(3) * 1e-8
+        adj = recommend(device, {"right": Cor(p, covariance=cov, unseen_lag=LAG)})
+        plain = recommend(device, {"right": Cor(p, covariance=cov)})
+        assert adj.setting == plain.setting   # the plan itself is the same
+        moved = any(recommend(device, {"right": Cor(p + s * LAG, covariance=cov)}).setting
+                    != plain.setting for s in (1.0, -1.0))
+        assert _warned(adj) == moved, x_mm
+        assert not _warned(plain)
+        seen.add(moved)
+        if moved:
+            note = next(w for w in adj.warnings if "slide lag" in w)
+            assert "0.60 mm" in note and "depth_right" in note and "spiral-return" in note
+    assert seen == {True, False}
+
+
+def test_a_lag_within_the_cors_sd_is_not_carried():
+    assert beyond_sd(LAG, np.eye(3) * (1e-3) ** 2) is None          # 0.6 mm < 1 mm SD
+    assert np.array_equal(beyond_sd(LAG, np.eye(3) * (0.1e-3) ** 2), LAG)
+    assert np.array_equal(beyond_sd(LAG, None), LAG)                # an exact COR
+    assert beyond_sd(np.zeros(3), None) is None                     # not assessed
+    with pytest.raises(AdjustmentError, match="unseen_lag must be 3 finite numbers"):
+        Cor(np.zeros(3), unseen_lag=np.array([np.nan, 0.0, 0.0]))
+
+
+def test_a_clean_one_way_spiral_carries_no_warning_and_hands_its_lag_to_adjust(device):
+    # White noise on the recommended one-way spiral: the fit warns of nothing; its quality
+    # keeps the shift 10 ms of lag would make (norm = unseen_lag_shift); the COR adjust plans
+    # with carries it (above the fit's SD along it), from the fit and from its JSON alike.
+    trial = simulate_trial(device, "right", np.array([0.01, -0.005, 0.02]), protocol="spiral",
+                           errors="noise", seed=11, n_samples=1500)
+    fit = fit_trial(trial, device)
+    assert fit.warnings == ()
+    q = fit.quality
+    g = np.array(q.unseen_lag_vector)
+    assert np.linalg.norm(g) == pytest.approx(q.unseen_lag_shift, rel=1e-12)
+    assert q.unseen_lag_shift > np.sqrt(g @ fit.covariance @ g) / q.unseen_lag_shift  # > SD
+    cor = Cor.from_fit(fit)
+    np.testing.assert_allclose(cor.unseen_lag, g)
+    data = fit.to_json()
+    np.testing.assert_allclose(np.array(data["quality"]["unseen_lag_shift_vector_mm"]) * 1e-3,
+                               g, atol=1e-9)
+    saved = parse_fit_json(json.dumps(data))
+    np.testing.assert_allclose(saved.cor.unseen_lag, g, atol=1e-9)
+    # Out and back the lag is measured: nothing to hand on.
+    back = fit_trial(simulate_trial(device, "right", np.array([0.01, -0.005, 0.02]),
+                                    protocol="spiral-return", errors="noise", seed=11,
+                                    n_samples=1500), device)
+    assert Cor.from_fit(back).unseen_lag is None
+
+
+def test_a_fit_file_with_a_bad_lag_shift_is_refused_naming_the_field(device):
+    trial = simulate_trial(device, "right", np.array([0.01, -0.005, 0.02]), protocol="spiral",
+                           errors="noise", seed=11, n_samples=600)
+    data = fit_trial(trial, device).to_json()
+    for bad, words in ((["a", 0, 0], "expected a number"), ([1, 2], "a list of 3 numbers"),
+                       ([1e9, 0, 0], "beyond")):
+        data["quality"]["unseen_lag_shift_vector_mm"] = bad
+        with pytest.raises(AdjustmentError, match=r"quality\.unseen_lag_shift_vector_mm") as exc:
+            parse_fit_json(json.dumps(data), source="fit.json")
+        assert words in str(exc.value) and "fit.json" in str(exc.value)
