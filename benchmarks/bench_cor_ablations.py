@@ -19,9 +19,12 @@
    scale, median SD and refusals.
 4. A cuff lag on the worn device: ``field`` errors with the ``cuff-lag`` preset's 50 ms slide
    lag added, on the one-way spiral (which cannot show a lag) and on ``spiral-return`` (which
-   measures it), against ``field`` alone and the clean ``cuff-lag`` preset: coverage,
-   error/SD scale, median error and SD, how many fits carry the unseen-lag warning or the
-   condition ("if the slide does not lag the arm") in their verdict.
+   measures it), against ``field`` alone, the clean ``cuff-lag`` preset and white noise:
+   coverage, error/SD scale, median error and SD, how many fits state the condition ("if the
+   slide does not lag the arm") in their verdict, how often ``adjust`` from the fit warns
+   that 10 ms of lag could cost its plan a move's worth (:mod:`exodesign.adjust.unseen_lag`),
+   and how often that plan ends more than 0.5 mm worse than the plan for the true COR (what
+   the errors, the lag among them, cost the wearer).
 
 Run: ``python benchmarks/bench_cor_ablations.py [--mc N] [--out FILE]`` (N = 100 by default);
 results in ``benchmarks/results/cor_ablations.md``.
@@ -29,6 +32,7 @@ results in ``benchmarks/results/cor_ablations.md``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -40,6 +44,7 @@ from monte_carlo_cli import main_mc
 from spiral_trials import spiral_trials
 
 from exodesign import Device
+from exodesign.adjust import Cor, recommend
 from exodesign.cor import fit_trial, sensor_ml
 from exodesign.exceptions import FitError, SimulationError
 from exodesign.simulate import ERROR_PRESETS, ErrorModel, simulate_trial
@@ -182,25 +187,34 @@ def double_count(device: Device, mc: int) -> list[str]:
     return lines
 
 
-LAG_ROWS = (("field", "spiral"), ("field + 50 ms lag", "spiral"), ("cuff-lag", "spiral"),
-            ("field", "spiral-return"), ("field + 50 ms lag", "spiral-return"),
-            ("cuff-lag", "spiral-return"))
+def _true_misalignment(device: Device, trial, cor_kcf, setting) -> float:  # type: ignore[no-untyped-def]
+    """The distance (m) from the right KCF origin at ``setting`` to a COR given in the KCF of
+    the trial's setting."""
+    pose = device.kcf_pose(trial.setting)["right"]
+    c = np.asarray(pose.translation) + np.asarray(pose.rotation) @ cor_kcf
+    return float(np.linalg.norm(c - device.kcf_origin(setting)["right"]))
+
+
+LAG_ROWS = (("noise", "spiral"), ("field", "spiral"), ("field + 50 ms lag", "spiral"),
+            ("cuff-lag", "spiral"), ("noise", "spiral-return"), ("field", "spiral-return"),
+            ("field + 50 ms lag", "spiral-return"), ("cuff-lag", "spiral-return"))
 """``(errors, motion)`` of :func:`worn_lag`."""
 
 
 def worn_lag(device: Device, mc: int) -> list[str]:
     lines = ["", "## 4. A cuff lag on the worn device (50° spirals, 2000 samples)", "",
              "| errors | motion | coverage | error/SD scale | median error mm | median SD mm | "
-             "unseen-lag warning | verdict states the condition | refused (unusable) |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "verdict states the condition | `adjust` warns of the lag | plan > 0.5 mm worse "
+             "than the truth's | refused (unusable) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     lag = next(iter(ERROR_PRESETS["cuff-lag"].of_kind("slide-lag")))
     assert isinstance(lag, SlideLag)
     models = {"field": ERROR_PRESETS["field"], "field + 50 ms lag": ERROR_PRESETS["field"] + lag,
-              "cuff-lag": ERROR_PRESETS["cuff-lag"]}
+              "cuff-lag": ERROR_PRESETS["cuff-lag"], "noise": ERROR_PRESETS["noise"]}
     for name, protocol in LAG_ROWS:
         trials = spiral_trials(device, models[name], 11, protocol)  # type: ignore[arg-type]
         q, err, sd = [], [], []
-        warned = stated = refused = 0
+        warned = stated = refused = worse = 0
         for _ in range(mc):
             trial, truth = next(trials)
             try:
@@ -210,11 +224,17 @@ def worn_lag(device: Device, mc: int) -> list[str]:
                 continue
             assert fit.quality is not None
             word, why = fit.quality.verdict()
-            warned += any("lag" in w for w in fit.warnings)
             stated += "does not lag" in why
             if word == "unusable" or not np.all(np.isfinite(fit.covariance)):
                 refused += 1
                 continue
+            measured = Cor.from_fit(fit, setting=trial.setting)
+            adj = recommend(device, {"right": measured})
+            warned += any(w.startswith("a slide lag the trials'") for w in adj.warnings)
+            best = recommend(device, {"right": dataclasses.replace(
+                measured, position=truth, unseen_lag=None)})
+            worse += _true_misalignment(device, trial, truth, adj.setting) > \
+                _true_misalignment(device, trial, truth, best.setting) + 0.5e-3
             e = fit.centre - truth
             q.append(float(e @ np.linalg.solve(fit.covariance, e)))
             err.append(float(np.linalg.norm(e)) * 1e3)
@@ -222,8 +242,8 @@ def worn_lag(device: Device, mc: int) -> list[str]:
         qa = np.asarray(q)
         lines.append(f"| {name} | {protocol} | {100 * np.mean(qa <= CHI2_95_3):.1f} % | "
                      f"{math.sqrt(float(np.mean(qa)) / 3):.2f} | {np.median(err):.3f} | "
-                     f"{np.median(sd):.3f} | {warned} of {mc} | {stated} of {mc} | "
-                     f"{refused} of {mc} |")
+                     f"{np.median(sd):.3f} | {stated} of {mc} | {warned} of {len(q)} | "
+                     f"{worse} of {len(q)} | {refused} of {mc} |")
     return lines
 
 

@@ -14,39 +14,56 @@ from exodesign.cor import fit_trial
 from exodesign.exceptions import AdjustmentError
 from exodesign.simulate import simulate_trial
 
-LAG = np.array([0.6e-3, 0.0, 0.0])   # the COR's shift for 10 ms of lag, m (along depth)
+LAG = np.array([2.0e-3, 0.0, 0.0])   # the COR's shift for 10 ms of lag, m (along depth)
 
 
 def _warned(adj) -> bool:
     return any(w.startswith("a slide lag the trials' motion cannot show") for w in adj.warnings)
 
 
-def test_the_plan_warns_exactly_when_the_lag_would_change_it(device):
-    # CORs along the depth direction, each with an unseen-lag shift of 0.6 mm that way: the
-    # warning is there exactly when the plan for the COR moved by the shift, one way or the
-    # other, recommends another setting; near a notch's rounding boundary it is, between
-    # boundaries it is not (both happen on this line).
+def _misalignment(device, p_kcf, setting) -> float:
+    """The nominal misalignment (m) of a right COR given in the centred KCF, at ``setting``."""
+    pose = device.kcf_pose(device.centred_setting())["right"]
+    c = np.asarray(pose.translation) + np.asarray(pose.rotation) @ p_kcf
+    return float(np.linalg.norm(c - device.kcf_origin(setting)["right"]))
+
+
+def test_the_plan_warns_when_the_lag_would_cost_it_a_moves_worth(device):
+    # CORs along the depth direction, each with an unseen-lag shift of 2 mm that way: the plan
+    # made for the measured COR, judged at the COR moved by the shift against the plan made
+    # for that COR (the regret, computed here by hand: the plan of the same kind, on-body or
+    # full), costs at least the 1 mm worth a move exactly when the warning is given; with
+    # min_gain 0, whenever it costs anything. Both outcomes happen along the line.
+    cov = np.eye(3) * 1e-8
     seen = set()
     for x_mm in np.arange(0.0, 10.0, 0.5):
         p = np.array([x_mm, -4.0, 6.0]) * 1e-3
-        cov = np.eye(3) * 1e-8
         adj = recommend(device, {"right": Cor(p, covariance=cov, unseen_lag=LAG)})
         plain = recommend(device, {"right": Cor(p, covariance=cov)})
-        assert adj.setting == plain.setting   # the plan itself is the same
-        moved = any(recommend(device, {"right": Cor(p + s * LAG, covariance=cov)}).setting
-                    != plain.setting for s in (1.0, -1.0))
-        assert _warned(adj) == moved, x_mm
-        assert not _warned(plain)
-        seen.add(moved)
-        if moved:
+        assert adj.setting == plain.setting and not _warned(plain)
+        cost = 0.0
+        kind = adj.recommended   # like for like: on-body against on-body, full against full
+        assert kind in ("on_body", "full")
+        for s in (1.0, -1.0):
+            alt = recommend(device, {"right": Cor(p + s * LAG, covariance=cov)})
+            cost = max(cost, _misalignment(device, p + s * LAG, getattr(adj, kind).setting)
+                       - _misalignment(device, p + s * LAG, getattr(alt, kind).setting))
+        assert _warned(adj) == (cost >= 1e-3 - 1e-9), x_mm
+        any_gain = recommend(device, {"right": Cor(p, covariance=cov, unseen_lag=LAG)},
+                             min_gain=0.0)
+        assert _warned(any_gain) == (cost > 1e-9), x_mm
+        seen.add(_warned(adj))
+        if _warned(adj):
             note = next(w for w in adj.warnings if "slide lag" in w)
-            assert "0.60 mm" in note and "depth_right" in note and "spiral-return" in note
+            assert f"{cost * 1e3:.1f} mm" in note and "2.00 mm" in note
+            assert "depth_right" in note and "spiral-return" in note
     assert seen == {True, False}
 
 
 def test_a_lag_within_the_cors_sd_is_not_carried():
-    assert beyond_sd(LAG, np.eye(3) * (1e-3) ** 2) is None          # 0.6 mm < 1 mm SD
-    assert np.array_equal(beyond_sd(LAG, np.eye(3) * (0.1e-3) ** 2), LAG)
+    assert beyond_sd(LAG, np.eye(3) * (3e-3) ** 2) is None          # 2 mm < 3 mm SD
+    assert beyond_sd(LAG, np.diag([3e-3, 0.1e-3, 0.1e-3]) ** 2) is None  # the SD along it
+    assert np.array_equal(beyond_sd(LAG, np.diag([1e-3, 9e-3, 9e-3]) ** 2), LAG)
     assert np.array_equal(beyond_sd(LAG, None), LAG)                # an exact COR
     assert beyond_sd(np.zeros(3), None) is None                     # not assessed
     with pytest.raises(AdjustmentError, match="unseen_lag must be 3 finite numbers"):

@@ -287,7 +287,7 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
 
     Returns:
         The :class:`~exodesign.adjust.result.Adjustment`; a warning when a slide lag the
-        trials' motion cannot show would change its recommended setting
+        trials' motion cannot show would cost its plan at least ``min_gain``
         (:mod:`~exodesign.adjust.unseen_lag`). A plan expected to leave a shoulder
         worse than not moving (the expected true misalignment under the COR covariance, or the
         nominal one without a covariance) is never recommended: the on-body plan replaces a
@@ -317,7 +317,7 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
             device, given, setting, uncertainty="expected", **options), robust_margin)
 
     adj = plan(cors)
-    note = lag_warning(device, adj, as_cors(cors), plan)
+    note = lag_warning(device, adj, as_cors(cors), plan, min_gain)
     return adj if note is None else dataclasses.replace(adj, warnings=(*adj.warnings, note))
 
 
