@@ -7,8 +7,17 @@ trial's own error ``ε_i ~ N(0, C_i)``, ``C_i`` diagonal with SDs uniform in 0.5
 the mean of ``e' C⁻¹ e`` (3 when calibrated), and how often the trials were found to disagree,
 for 2, 3 and 5 trials. ``numpy.random.default_rng(seed)`` per cell.
 
+Then repeats of one moving shoulder, simulated (:data:`REPEATS`): one person's shoulder
+rhythm (:func:`exodesign.demo.session.wearer_errors`) measured two or three times with the
+recommended 50° spiral at one setting, each trial fitted, the fits combined; against the
+mean of the trials' time-averaged true centres: coverage and the error/SD scale of the first
+trial alone and of the combination, their median SDs, and how often the trials were found to
+disagree. The person's migration is the same in every repeat, so the combination must keep
+what the trials share (the migration's considered terms) and average down only the rest.
+
 Run: ``python benchmarks/bench_combine_coverage.py [--mc N] [--out FILE]`` (N = 1000 per cell
-by default); results in ``benchmarks/results/combine_coverage.md``.
+by default, a fifth of it shoulders per repeat row); results in
+``benchmarks/results/combine_coverage.md``.
 """
 
 from __future__ import annotations
@@ -23,6 +32,8 @@ from monte_carlo_cli import main_mc
 from exodesign import Device
 from exodesign.cor import fit_trial
 from exodesign.cor.combine import combine
+from exodesign.demo.session import wearer_errors
+from exodesign.exceptions import FitError, SimulationError
 from exodesign.simulate import simulate_trial
 
 CHI2_3_95 = 7.814727903251178
@@ -60,8 +71,60 @@ def run(mc: int) -> str:
                 disagree += not test.consistent
             lines.append(f"| {name} | {m} | {100 * hits / mc:.1f} % | {np.mean(d2s):.2f} | "
                          f"{100 * disagree / mc:.1f} % |")
+    lines += repeats(device, max(mc // 5, 20))
     lines += ["", f"Run time {time.perf_counter() - t0:.0f} s.", "", *environment_lines()]
     return "\n".join(lines) + "\n"
+
+
+REPEATS = (("migration-real", 2), ("field", 2), ("field", 3))
+"""``(errors, trials)`` of the simulated repeats of one moving shoulder."""
+
+
+def _d2(fit, truth) -> float:  # type: ignore[no-untyped-def]
+    e = fit.centre - truth
+    return float(e @ np.linalg.solve(fit.covariance, e))
+
+
+def repeats(device: Device, shoulders: int) -> list[str]:
+    lines = ["", f"## Repeats of one moving shoulder ({shoulders} shoulders per row, 50° "
+             f"spirals of 2000 samples)", "",
+             "| errors | trials | one trial: coverage, scale | combined: coverage, scale | "
+             "median SD mm: one / combined | found to disagree | shoulders with an "
+             "unusable trial (left out) |", "|---|---|---|---|---|---|---|"]
+    for errors, m in REPEATS:
+        one, both, sd_one, sd_both = [], [], [], []
+        disagree = refused = 0
+        seed = 30_000
+        while len(both) < shoulders:
+            seed += 1
+            cor = np.random.default_rng(seed).uniform(-0.012, 0.012, 3)
+            person = wearer_errors(seed, errors)
+            try:
+                trials = [simulate_trial(device, "right", cor, protocol="spiral", errors=person,
+                                         seed=10 * seed + j, n_samples=2000,
+                                         half_angle_deg=50.0) for j in range(m)]
+                fits = [fit_trial(t, device) for t in trials]
+            except (SimulationError, FitError):
+                continue
+            if any(f.quality is None or f.quality.verdict()[0] == "unusable" for f in fits):
+                refused += 1
+                continue
+            truths = [np.asarray(t.truth["cor_path_m"]).mean(axis=0) for t in trials]
+            fit, test = combine(fits)
+            one.append(_d2(fits[0], truths[0]))
+            both.append(_d2(fit, np.mean(truths, axis=0)))
+            sd_one.append(float(np.sqrt(np.trace(fits[0].covariance))) * 1e3)
+            sd_both.append(float(np.sqrt(np.trace(fit.covariance))) * 1e3)
+            disagree += not test.consistent
+
+        def cell(d2: list[float]) -> str:
+            a = np.asarray(d2)
+            return f"{100 * np.mean(a <= CHI2_3_95):.1f} %, {np.sqrt(np.mean(a) / 3):.2f}"
+
+        lines.append(f"| {errors} | {m} | {cell(one)} | {cell(both)} | "
+                     f"{np.median(sd_one):.2f} / {np.median(sd_both):.2f} | "
+                     f"{100 * disagree / shoulders:.1f} % | {refused} |")
+    return lines
 
 
 def main() -> None:

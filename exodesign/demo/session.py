@@ -130,14 +130,14 @@ class WearerResult:
     notes: tuple[str, ...] = ()
 
 
-def wearer_errors(seed: int) -> ErrorModel:
-    """:data:`ERRORS` with one person's shoulder, drawn once from ``seed``.
+def wearer_errors(seed: int, errors: str = ERRORS) -> ErrorModel:
+    """The preset ``errors`` (default :data:`ERRORS`) with one person's shoulder, from ``seed``.
 
     The preset draws a new person's scapulohumeral rhythm per trial; a wearer's trials must
     share theirs (the same shoulder measured twice), so the rhythm is drawn here, per wearer,
     from the preset's ranges (:data:`~exodesign.simulate.rhythm.SPREAD`).
     """
-    model = ERROR_PRESETS[ERRORS]
+    model = ERROR_PRESETS[errors]
     rng = np.random.default_rng(seed)
     sources = tuple(dataclasses.replace(s, random=False, **s.person(rng))
                     if isinstance(s, ShoulderRhythm) and s.random else s
