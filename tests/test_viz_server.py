@@ -92,8 +92,11 @@ def test_view_command_serves_on_127_0_0_1_until_ctrl_c(tmp_path, device):
     csv = tmp_path / "points.csv"
     csv.write_text("x_mm,y_mm,z_mm\n" + "\n".join(",".join(f"{v:.4f}" for v in p)
                                                    for p in points))
+    # Ctrl-C as at a terminal: a suite started in the background (a non-interactive shell's
+    # `&`) hands its children SIGINT ignored, and Python then installs no KeyboardInterrupt.
     proc = subprocess.Popen([sys.executable, "-m", "exodesign", "view", str(csv), "--port", "0"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         url = proc.stdout.readline().strip()
         assert url.startswith("http://127.0.0.1:") and url.endswith("/static/"), url
