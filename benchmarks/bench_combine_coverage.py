@@ -97,7 +97,8 @@ def repeats(device: Device, shoulders: int) -> list[str]:
         seed = 30_000
         while len(both) < shoulders:
             seed += 1
-            cor = np.random.default_rng(seed).uniform(-0.012, 0.012, 3)
+            # The COR and the person from separate streams (wearer_errors draws from seed).
+            cor = np.random.default_rng([seed, 1]).uniform(-0.012, 0.012, 3)
             person = wearer_errors(seed, errors)
             try:
                 trials = [simulate_trial(device, "right", cor, protocol="spiral", errors=person,

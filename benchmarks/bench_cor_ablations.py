@@ -159,6 +159,7 @@ def double_count(device: Device, mc: int) -> list[str]:
             continue
         trials = make()
         pairs = [next(trials) for _ in range(mc)]
+        before = sensor_ml.JACKKNIFE_SEES_CONSIDERED
         for sees, name in ((True, "the residuals (default)"),
                            (False, "the residuals less the considered terms' part")):
             sensor_ml.JACKKNIFE_SEES_CONSIDERED = sees
@@ -179,7 +180,7 @@ def double_count(device: Device, mc: int) -> list[str]:
                     q.append(float(e @ np.linalg.solve(fit.covariance, e)))
                     sd.append(_sd(fit))
             finally:
-                sensor_ml.JACKKNIFE_SEES_CONSIDERED = True
+                sensor_ml.JACKKNIFE_SEES_CONSIDERED = before
             qa = np.asarray(q)
             lines.append(f"| {label} | {name} | {100 * np.mean(qa <= CHI2_95_3):.1f} % | "
                          f"{math.sqrt(float(np.mean(qa)) / 3):.2f} | {np.median(sd):.2f} | "

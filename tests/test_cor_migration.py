@@ -277,7 +277,6 @@ def test_a_moving_shoulder_is_calibrated_on_the_error_sd_scale(device):
         assert (abs(np.mean(q_arr / factor) / 3.0 - 1.0) <= half) == right, factor
 
 
-
 def test_without_the_considered_terms_footprint_only_the_jackknifes_part_shrinks(device):
     # The ablation of benchmarks/bench_cor_ablations.py §3: with the part of the residuals the
     # considered migration terms would explain taken out of the jackknife's residuals, the

@@ -164,7 +164,8 @@ class Cor:
         ``shoulder`` the trial's ``shoulder``. The fit's quality verdict and its reason
         (``fit.quality.verdict()``) are carried when the fit has them; for a trial fit also
         the trial's mean arm elevation and the fitted migration rate (for
-        :mod:`exodesign.adjust.working_range`).
+        :mod:`exodesign.adjust.working_range`), and the shift an unseen slide lag would make
+        (``quality.unseen_lag_vector``, kept when beyond the SD along it: :func:`beyond_sd`).
 
         The fit's ``centre`` (3,) m (NaN where undetermined) and ``covariance`` (3, 3) m² are
         read; its observable directions from ``observable_basis`` (3, r), or from the boolean

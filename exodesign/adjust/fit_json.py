@@ -143,13 +143,17 @@ def parse_fit_json(text: str, *, source: str = "<fit.json>") -> FitFile:
 
 
 def _unseen_lag(data: dict[str, Any], source: str) -> np.ndarray | None:
-    """``quality.unseen_lag_shift_vector_mm`` of a fit file, m (``None``: absent or zero)."""
+    """``quality.unseen_lag_shift_vector_mm`` of a fit file, m (``None``: absent).
+
+    Zeros (not assessed) are returned as they are; :func:`~exodesign.adjust.cors.beyond_sd`
+    drops them.
+    """
     quality = data.get("quality")
     if not isinstance(quality, dict) or quality.get("unseen_lag_shift_vector_mm") is None:
         return None
-    field = "quality.unseen_lag_shift_vector_mm"
-    g = _vector(quality[field.split(".")[1]], source, field, nullable=False,
-                limit=MAX_LENGTH_MM, unit="mm")
+    g = _vector(quality["unseen_lag_shift_vector_mm"], source,
+                "quality.unseen_lag_shift_vector_mm", nullable=False, limit=MAX_LENGTH_MM,
+                unit="mm")
     return g * 1e-3
 
 

@@ -287,7 +287,7 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
 
     Returns:
         The :class:`~exodesign.adjust.result.Adjustment`; a warning when a slide lag the
-        trials' motion cannot show would cost its plan at least ``min_gain``
+        trials' motion cannot show would cost a shoulder at least ``min_gain`` with its plan
         (:mod:`~exodesign.adjust.unseen_lag`). A plan expected to leave a shoulder
         worse than not moving (the expected true misalignment under the COR covariance, or the
         nominal one without a covariance) is never recommended: the on-body plan replaces a

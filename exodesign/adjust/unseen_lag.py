@@ -1,16 +1,21 @@
-"""Whether a slide lag the trials' motion cannot show would change the plan.
+"""Whether a slide lag the trials' motion cannot show would cost the plan a move's worth.
 
 On a motion that circles one way a lag of the slide behind the arm (a compliant cuff, a
 filtered channel) is, to first order, a shift of the fitted COR, and the fit cannot see it
-(:mod:`exodesign.cor.selfcal`). Each such fit keeps how far 10 ms of lag would move its COR
+(:mod:`exodesign.cor.selfcal`). Each such fit keeps how far 10 ms of lag
+(:data:`~exodesign.cor.quality.UNSEEN_LAG_PROBE`) would move its COR
 (``quality.unseen_lag_vector``; :attr:`~exodesign.adjust.cors.Cor.unseen_lag` when that is
 more than the COR's SD along it). Whether it matters is a question about the plan, not the
 fit: the plan is made again with every such COR moved by its shift, one way and the other (a
-lag, or a channel that leads), the plan made for the measured COR is judged there against
-it (:func:`regret`), and :func:`lag_warning` speaks only when it would then do worse by at
-least the gain worth a move (``recommend``'s ``min_gain``, 1 mm by default). A lag that
-changes no instruction, or flips one between two notches equally near the target, is not
-worth a word.
+lag, or a channel that leads), and the plan made for the measured CORs is judged there against
+the plan of the same kind made for the moved ones (:func:`side_regret`, per shoulder, by the
+plan's own objective). :func:`lag_warning` speaks only when a shoulder would do worse by at
+least the gain worth a move (``recommend``'s ``min_gain``, 1 mm by default; 0: any cost). A
+lag that changes no instruction, or flips one between two notches about equally near the
+target, is not worth a word.
+
+Trials combined into one COR (``fit --repeat``, the demo's final plans) carry no shift: the
+combination does not keep it.
 """
 
 from __future__ import annotations
@@ -25,12 +30,13 @@ from exodesign.adjust.cors import Cor
 from exodesign.adjust.objective import evaluate
 from exodesign.adjust.result import Adjustment
 from exodesign.adjust.targets import side_targets
+from exodesign.cor.quality import UNSEEN_LAG_PROBE
 from exodesign.device import Device, Side
 from exodesign.device.kinematics import kinematics
 from exodesign.exceptions import AdjustmentError, SolverError
 
-LAG_PROBE_MS = 10.0
-"""The slide lag, ms, whose shift the fits keep (``exodesign.cor.sensor_ml.LAG_PROBE``)."""
+TOLERANCE = 1e-9
+"""Slack (m) on the comparison with ``min_gain``, as ``recommend``'s own gain rules."""
 
 Cors = Mapping[Side, tuple[Cor, ...]]
 
@@ -64,36 +70,34 @@ def like_for_like(adj: Adjustment, other: Adjustment) -> tuple[dict[str, float],
     return adj.setting, other.setting
 
 
-def regret(device: Device, adj: Adjustment, other: Adjustment) -> float:
-    """How much worse ``adj``'s plan is than ``other``'s like plan under ``other``'s CORs, m.
+def side_regret(device: Device, adj: Adjustment, other: Adjustment) -> dict[Side, float]:
+    """Per shoulder, how much worse ``adj``'s plan is than ``other``'s like plan, m.
 
-    Both settings (:func:`like_for_like`) are judged by ``other``'s objective on its own CORs
-    (the shifted ones).
+    Both settings (:func:`like_for_like`) are judged on ``other``'s CORs (the shifted ones) by
+    ``adj``'s objective (with ``robust`` the two plans may have been chosen by different ones).
     """
     targets = {s: side_targets(device, s, cs, other.current) for s, cs in other.cors.items()}
     origins = kinematics(device).origins
 
-    def value(setting: Mapping[str, float]) -> float:
+    def values(setting: Mapping[str, float]) -> dict[Side, float]:
         q = np.array([setting[a.name] for a in device.axes])
-        return evaluate(other.objective, origins(q), targets)[0]
+        return evaluate(adj.objective, origins(q), targets)[1]
 
-    ours, theirs = like_for_like(adj, other)
-    return value(ours) - value(theirs)
+    ours, theirs = (values(s) for s in like_for_like(adj, other))
+    return {side: ours[side] - theirs[side] for side in ours}
 
 
 def lag_warning(device: Device, adj: Adjustment, cors: Cors,
                 replan: Callable[[Any], Adjustment], worth: float) -> str | None:
-    """A warning when an unseen slide lag would cost ``adj`` at least ``worth`` (m).
+    """A warning when an unseen slide lag would cost a shoulder of ``adj`` ``worth`` (m).
 
     ``replan`` makes the same plan (same options) for other CORs (side → CORs). For each
     sign of the lag, the plan for the shifted CORs is made and ``adj``'s plan judged against
-    its like there (:func:`regret`); the warning names the axes of the plan that would do
-    better by at least ``worth`` (the least gain worth a move, ``recommend``'s ``min_gain``).
-    A plan that only flips between two notches the target straddles costs nothing and says
-    nothing. ``None`` when no COR has an unseen-lag shift beyond its SD, or no shift costs
-    that much.
+    its like there (:func:`side_regret`); the warning names the costliest shoulder, the lag's
+    sign and the axes the other plan moves otherwise. ``None`` when no COR has an unseen-lag
+    shift beyond its SD, or no shoulder would lose at least ``worth`` (any cost when 0).
     """
-    worst, moved = 0.0, []
+    worst: tuple[float, float, Side, list[str]] | None = None
     for sign in (1.0, -1.0):
         other = shifted(cors, sign)
         if other is None:
@@ -102,15 +106,20 @@ def lag_warning(device: Device, adj: Adjustment, cors: Cors,
             plan = replan(other)
         except (AdjustmentError, SolverError):
             continue  # no plan for the shifted CORs: nothing to compare
-        cost = regret(device, adj, plan)
-        if cost > worst and cost >= worth and cost > 0:
-            worst, moved = cost, changed_axes(device, *like_for_like(adj, plan))
-    if not moved:
+        for side, cost in side_regret(device, adj, plan).items():
+            if cost > TOLERANCE and cost >= worth - TOLERANCE and (
+                    worst is None or cost > worst[0]):
+                worst = (cost, sign, side, changed_axes(device, *like_for_like(adj, plan)))
+    if worst is None:
         return None
+    cost, sign, side, moved = worst
     size = max(float(np.linalg.norm(c.unseen_lag)) for cs in cors.values() for c in cs
                if c.unseen_lag is not None)
-    return (f"a slide lag the trials' motion cannot show could cost this plan "
-            f"{worst * 1e3:.1f} mm: with {LAG_PROBE_MS:g} ms of lag (the COR {size * 1e3:.2f} mm "
-            f"away) a plan that moves {', '.join(moved)} otherwise would do better; if the cuff "
-            f"or the channel may lag, record with a motion that turns back (spiral-return), "
-            f"which measures the lag, or state --lag-sd-ms")
+    what = "lag" if sign > 0 else "lead (a channel ahead of the arm)"
+    moved_text = ", ".join(moved) if moved else "the same scales"
+    return (f"a slide lag the trials' motion cannot show could cost the {side} shoulder "
+            f"{cost * 1e3:.1f} mm with this plan: with {UNSEEN_LAG_PROBE * 1e3:g} ms of {what} "
+            f"(the COR moved by up to {size * 1e3:.2f} mm) a plan that moves {moved_text} "
+            f"otherwise would "
+            f"do better; if the cuff or the channel may lag, record with a motion that turns "
+            f"back (spiral-return), which measures the lag, or state --lag-sd-ms")

@@ -71,4 +71,3 @@ def without_footprint(sol: Solution, extended_model: object, terms: tuple[CalPar
     e = sol.evaluation.e
     gamma = np.linalg.lstsq(Z, e, rcond=1e-10)[0]
     return e - Z @ gamma
-

@@ -37,6 +37,10 @@ ACTIONABLE_SHIFT = DOUBTFUL_SD / 10
 """Least COR shift (m) worth a warning or a doubt: a tenth of the notch pitch, below which a
 shift changes the nearest notch of a recommendation in fewer than one case in ten; smaller
 effects stay in the covariance and in ``quality``, not in the verdict (issue 20)."""
+UNSEEN_LAG_PROBE = 0.01
+"""Slide lag, s, whose unseen effect on the COR a fit keeps (``unseen_lag_shift``): a lag a
+DAQ or a stiff cuff could have (``exodesign.cor.sensor_ml._unseen_lag``,
+:mod:`exodesign.adjust.unseen_lag`)."""
 MIN_EFFECTIVE = 30.0
 """Fewer effective samples than this: residuals too correlated to trust the fit blindly."""
 NOISE_FACTOR = 3.0

@@ -34,7 +34,7 @@ from exodesign.cor.migration import (
 )
 from exodesign.cor.observability import Observability
 from exodesign.cor.problem import FixedPoints
-from exodesign.cor.quality import ACTIONABLE_SHIFT
+from exodesign.cor.quality import ACTIONABLE_SHIFT, UNSEEN_LAG_PROBE
 from exodesign.cor.reading_model import (
     DEFAULT_SIGMA_DEG,
     DEFAULT_SIGMA_MM,
@@ -66,8 +66,9 @@ _NOMINAL_ROUNDS = 4
 JACKKNIFE_SEES_CONSIDERED = True
 """Whether the block jackknife reads the residuals as they are, with the part of them a
 considered term (a migration form, a stated tolerance) would explain (``True``, the default),
-or with that part taken out (:func:`~exodesign.cor.extended.without_footprint`), so that the
-consider covariance alone carries those terms. Taking it out removes a double count where the
+or with that part taken out (:func:`~exodesign.cor.extended.without_footprint`; least-squares
+fits only, a robust loss keeps its residuals), so that the consider covariance alone carries
+those terms. Taking it out removes a double count where the
 priors describe the shoulder (the independent ±40° rhythm: error/SD scale 0.83 → 1.01 on the
 tuning draws) and loses the cover the jackknife gives a form the priors leave out (the
 mock-up's moving shoulder 91.5–92 → 87–89 % covered, the ±25° rhythm 0.89 → 1.33):
@@ -277,7 +278,7 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         migration_fitted=bool(np.any(kept_rate))))
 
 
-LAG_PROBE = 0.01
+LAG_PROBE = UNSEEN_LAG_PROBE
 """Slide lag, s, whose unseen effect on the COR :func:`_unseen_lag` reports."""
 
 
@@ -289,9 +290,10 @@ def _unseen_lag(fit: CorFit, sol: Solution, model: ReadingModel) -> CorFit:
     be there, unseen. The first-order shift of the centre for :data:`LAG_PROBE` of lag
     (:func:`~exodesign.cor.extended.consider_shifts`) is kept as ``quality.unseen_lag_shift``
     and ``unseen_lag_vector``; on a motion that turns back, the out and back legs cancel it.
-    The fit gives no warning for it: where it exceeds the COR's SD the verdict's reason states
-    the condition ("if the slide does not lag the arm"), and ``adjust`` warns when such a lag
-    would change the plan (:mod:`exodesign.adjust.unseen_lag`), the one place it is actionable.
+    The fit gives no warning for it: where it exceeds the COR's largest SD the verdict's reason
+    states the condition ("if the slide does not lag the arm"), and ``adjust`` warns when such
+    a lag would cost the plan a move's worth (:mod:`exodesign.adjust.unseen_lag`), the one
+    place it is actionable.
     """
     lag = candidates(("lag_dl",))
     g = consider_shifts(sol, model.with_params(model.params + lag), lag,

@@ -222,7 +222,7 @@ def _first_trials(device: Device, subject: str, ansur_subject: str,
                   cors: dict[Side, np.ndarray], seeds: dict[Side, int], folder: Path,
                   notes: list[str], errors: ErrorModel, protocol: str
                   ) -> tuple[dict[str, float], dict[Side, Recorded]]:
-    """The first trials, at the setting sized from the body measurements, on the 50° spiral."""
+    """The first trials, at the setting sized from the body measurements, with ``protocol``."""
     start = sizing_setting(device, ansur_subject)
     return start, {s: record(device, s, c, start, seeds[s], folder / f"{subject}_{s}_1.csv",
                              notes, errors=errors, protocol=protocol)
