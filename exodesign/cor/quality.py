@@ -113,10 +113,10 @@ class FitQuality:
         migration_sd: ``sqrt(trace)`` of the covariance the shoulder migration's unknown form
             (or unknown rate) added, m (:func:`~exodesign.cor.migration.migration_considered`).
         migration_fitted: whether the fit estimated a migration rate.
-        unseen_lag_shift: how far 10 ms of slide lag the motion cannot show would move the
-            COR, m (0: not assessed; ``exodesign.cor.sensor_ml._unseen_lag``).
-        unseen_lag_vector: that shift (3,), m, in the fit's frame (zeros: not assessed);
-            :mod:`exodesign.adjust.unseen_lag` plans with it.
+        unseen_lag_vector: how far 10 ms of slide lag the motion cannot show would move the
+            COR (3,), m, in the fit's frame (zeros: not assessed;
+            ``exodesign.cor.sensor_ml._unseen_lag``); :mod:`exodesign.adjust.unseen_lag`
+            plans with it, and :attr:`unseen_lag_shift` is its length.
     """
 
     lag1: float
@@ -140,7 +140,6 @@ class FitQuality:
     tolerance_sd: float = 0.0
     migration_sd: float = 0.0
     migration_fitted: bool = False
-    unseen_lag_shift: float = 0.0
     unseen_lag_vector: tuple[float, float, float] = (0.0, 0.0, 0.0)
     discrepancy_detected: bool = False
     random_max_sd: float = math.nan
@@ -153,6 +152,11 @@ class FitQuality:
     # The median migration SDs of studies/results/migration_motions.md (spirals 30/50/70°).
     _WIDER = "a wider spiral narrows it a little (median 12.5 / 11.8 / 10.6 mm at 30 / 50 / 70°)"
     _PRIOR = f"or {PRIOR_ADVICE}"
+
+    @property
+    def unseen_lag_shift(self) -> float:
+        """How far 10 ms of unseen slide lag would move the COR, m (0: not assessed)."""
+        return math.hypot(*self.unseen_lag_vector)
 
     @property
     def migration_limited(self) -> bool:

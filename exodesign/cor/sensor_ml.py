@@ -288,8 +288,8 @@ def _unseen_lag(fit: CorFit, sol: Solution, model: ReadingModel) -> CorFit:
     On a motion that circles one way a slide lag is, to first order, a rotation of the COR
     (:mod:`exodesign.cor.selfcal`): the fit finds no lag to keep, and a lag there would still
     be there, unseen. The first-order shift of the centre for :data:`LAG_PROBE` of lag
-    (:func:`~exodesign.cor.extended.consider_shifts`) is kept as ``quality.unseen_lag_shift``
-    and ``unseen_lag_vector``; on a motion that turns back, the out and back legs cancel it.
+    (:func:`~exodesign.cor.extended.consider_shifts`) is kept as ``quality.unseen_lag_vector``;
+    on a motion that turns back, the out and back legs cancel it.
     The fit gives no warning for it: where it exceeds the COR's largest SD the verdict's reason
     states the condition ("if the slide does not lag the arm"), and ``adjust`` warns when such
     a lag would cost the plan a move's worth (:mod:`exodesign.adjust.unseen_lag`), the one
@@ -298,12 +298,11 @@ def _unseen_lag(fit: CorFit, sol: Solution, model: ReadingModel) -> CorFit:
     lag = candidates(("lag_dl",))
     g = consider_shifts(sol, model.with_params(model.params + lag), lag,
                         np.array([LAG_PROBE]))["lag_dl"]
-    size = float(np.linalg.norm(g))
-    if size == 0 or fit.quality is None or not np.all(np.isfinite(np.diag(fit.covariance))):
+    if not np.any(g) or fit.quality is None or not np.all(np.isfinite(np.diag(fit.covariance))):
         return fit
     vector = (float(g[0]), float(g[1]), float(g[2]))
-    return dataclasses.replace(fit, quality=dataclasses.replace(
-        fit.quality, unseen_lag_shift=size, unseen_lag_vector=vector))
+    return dataclasses.replace(fit, quality=dataclasses.replace(fit.quality,
+                                                                unseen_lag_vector=vector))
 
 
 def _refine_regressors(model: ReadingModel, sol: Solution, obs: Observability, loss: Loss,
