@@ -55,7 +55,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy import stats
 
-from exodesign.cor.quality import DOUBTFUL_SD, REPEAT_GAIN, UNUSABLE_SD, repeat_gain
+from exodesign.cor.quality import DOUBTFUL_SD, UNUSABLE_SD, repeat_gain, repeat_would_narrow
 from exodesign.cor.result import CorFit
 from exodesign.exceptions import FitError
 from exodesign.typing import FloatArray
@@ -273,7 +273,7 @@ def combined_verdict(fit: CorFit, consistency: Consistency, trial_verdicts: Sequ
         why.append(f"the trials disagree (chi-squared {consistency.chi2:.1f} on "
                    f"{consistency.dof} degrees of freedom)")
     more = repeat_gain(max_sd, repeatable, len(trial_verdicts))
-    if repeatable > DOUBTFUL_SD and more >= REPEAT_GAIN:
+    if repeat_would_narrow(max_sd, repeatable, len(trial_verdicts)):
         why.append(f"SD up to {repeatable * 1e3:.1f} mm"
                    + (" in the part more trials average down" if repeatable < max_sd else ""))
     bad = [f"trial {j + 1} {v}" for j, v in enumerate(trial_verdicts) if v == "unusable"]

@@ -39,10 +39,9 @@ from exodesign.cor.observability import (
 from exodesign.cor.problem import Evaluation, FixedPoints, Layout, PointModel, evaluate
 from exodesign.cor.quality import (
     DOUBTFUL_SD,
-    REPEAT_GAIN,
     UNUSABLE_SD,
     FitQuality,
-    repeat_gain,
+    repeat_would_narrow,
 )
 from exodesign.cor.result import CorFit
 from exodesign.cor.solver import Solution, solve
@@ -266,8 +265,7 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
     # An SD above the notch pitch is worth a warning when the adjustment cannot act on it, or
     # when a repeat would narrow it (the verdict's doubt); a shoulder migration's share, which
     # every human fit carries and a repeat shares, is named in the verdict's reason instead.
-    if vague and (max_sd > UNUSABLE_SD or (
-            random_max_sd > DOUBTFUL_SD and repeat_gain(max_sd, random_max_sd) >= REPEAT_GAIN)):
+    if vague and (max_sd > UNUSABLE_SD or repeat_would_narrow(max_sd, random_max_sd)):
         limit = "the adjustment cannot act on it" if max_sd > UNUSABLE_SD else \
             f"more than the {DOUBTFUL_SD * 1e3:.0f} mm an adjustment notch moves"
         notes.append(f"COR SD {', '.join(vague)}: {limit}; repeat the trial or use a wider "

@@ -75,6 +75,18 @@ def repeat_gain(max_sd: float, random_sd: float, n_trials: int = 1) -> float:
     return max_sd - math.sqrt(max_sd**2 - r**2 / (n_trials + 1))
 
 
+def repeat_would_narrow(max_sd: float, random_sd: float, n_trials: int = 1) -> bool:
+    """Whether an SD is a doubt: one more trial would narrow it enough to ask for.
+
+    True when the part ``n_trials`` trials average down, ``random_sd`` (m), exceeds
+    :data:`DOUBTFUL_SD` and one more trial would narrow the largest SD ``max_sd`` by at least
+    :data:`REPEAT_GAIN` (:func:`repeat_gain`). The rule of a trial's verdict, of its SD
+    warning and of a combination's verdict.
+    """
+    return math.isfinite(random_sd) and random_sd > DOUBTFUL_SD and \
+        repeat_gain(max_sd, random_sd, n_trials) >= REPEAT_GAIN
+
+
 @dataclass(frozen=True)
 class FitQuality:
     """How far to trust a fit (SI).
@@ -198,7 +210,7 @@ class FitQuality:
         if math.isfinite(self.noise_scale) and self.noise_scale > NOISE_FACTOR:
             why.append(("noise", f"residuals {self.noise_scale:.1f}x the assumed noise"))
         sd = self.repeatable_sd
-        if math.isfinite(sd) and sd > DOUBTFUL_SD and self.repeat_gain >= REPEAT_GAIN:
+        if repeat_would_narrow(self.max_sd, sd):
             shared = math.isfinite(self.max_sd) and self.max_sd > sd
             why.append(("sd", f"SD up to {sd * 1e3:.1f} mm"
                         + (" in the part a repeat averages down" if shared else "")))
