@@ -41,7 +41,8 @@ from exodesign.adjust.uncertainty import (
     normal_sample,
     sampled_distances,
 )
-from exodesign.device import Side
+from exodesign.device import Device, Side
+from exodesign.device.kinematics import kinematics
 from exodesign.exceptions import AdjustmentError
 from exodesign.typing import FloatArray
 
@@ -163,3 +164,11 @@ def evaluate(objective: Objective, origins: Mapping[Side, npt.ArrayLike],
     side = {s: float(objective.side_value(v[:, None])[0]) for s, v in per_cor.items()}
     value = float(objective.combine([np.asarray(v) for v in side.values()]))
     return value, side, per_cor
+
+
+def evaluate_setting(device: Device, objective: Objective, setting: Mapping[str, float],
+                     targets: Mapping[Side, SideTargets]
+                     ) -> tuple[float, dict[Side, float], dict[Side, FloatArray]]:
+    """:func:`evaluate` at a setting (axis → SI value; the device's KCF origins by FK)."""
+    q = np.array([setting[a.name] for a in device.axes])
+    return evaluate(objective, kinematics(device).origins(q), targets)

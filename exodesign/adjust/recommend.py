@@ -29,7 +29,13 @@ from exodesign.adjust.cors import CorsInput, as_cors, measured_setting
 from exodesign.adjust.discrete import solve_mixed, solve_stepped
 from exodesign.adjust.instructions import WORSE_TOL, plan_instructions
 from exodesign.adjust.instructions import moves as _moves
-from exodesign.adjust.objective import Aggregate, Objective, Uncertainty, evaluate
+from exodesign.adjust.objective import (
+    Aggregate,
+    Objective,
+    Uncertainty,
+    evaluate,
+    evaluate_setting,
+)
 from exodesign.adjust.prediction import Prediction, predict
 from exodesign.adjust.prior import CorPrior, apply_prior
 from exodesign.adjust.result import Adjustment, Limit, Plan, PlanName
@@ -309,15 +315,16 @@ def recommend(device: Device, cors: CorsInput, setting: Mapping[str, float] | No
             and robust_margin >= 0):
         raise AdjustmentError(f"robust_margin must be a length >= 0, got {robust_margin!r}")
 
-    def plan(given: CorsInput) -> Adjustment:
+    def plan(given: Any) -> Adjustment:  # side → CORs, as lag_warning passes them
         adj = _recommend_once(device, given, setting, uncertainty=uncertainty, **options)
         if uncertainty != "robust" or robust_margin == 0:
             return adj
         return _robust_or_expected(device, adj, _recommend_once(
             device, given, setting, uncertainty="expected", **options), robust_margin)
 
-    adj = plan(cors)
-    note = lag_warning(device, adj, as_cors(cors), plan, min_gain)
+    given = as_cors(cors)
+    adj = plan(given)
+    note = lag_warning(device, adj, given, plan, min_gain)
     return adj if note is None else dataclasses.replace(adj, warnings=(*adj.warnings, note))
 
 
@@ -330,14 +337,12 @@ def _robust_or_expected(device: Device, robust: Adjustment, expected: Adjustment
     The expected one says so in ``uncertainty`` (``expected``) and in a warning.
     """
     targets = {s: side_targets(device, s, cs, robust.current) for s, cs in robust.cors.items()}
-    origins = kinematics(device).origins
 
     def value(objective: Objective, adj: Adjustment) -> float:
         """The objective at the adjustment's recommended setting (each plan holds its own)."""
         if adj.objective == objective:
             return adj.plan.objective
-        q = np.array([adj.setting[a.name] for a in device.axes])
-        return evaluate(objective, origins(q), targets)[0]
+        return evaluate_setting(device, objective, adj.setting, targets)[0]
 
     lowered = value(robust.objective, expected) - value(robust.objective, robust)
     if lowered >= margin or expected.setting == robust.setting:

@@ -27,12 +27,11 @@ from typing import Any
 import numpy as np
 
 from exodesign.adjust.cors import Cor
-from exodesign.adjust.objective import evaluate
+from exodesign.adjust.objective import evaluate_setting
 from exodesign.adjust.result import Adjustment
 from exodesign.adjust.targets import side_targets
 from exodesign.cor.quality import UNSEEN_LAG_PROBE
 from exodesign.device import Device, Side
-from exodesign.device.kinematics import kinematics
 from exodesign.exceptions import AdjustmentError, SolverError
 
 TOLERANCE = 1e-9
@@ -77,13 +76,8 @@ def side_regret(device: Device, adj: Adjustment, other: Adjustment) -> dict[Side
     ``adj``'s objective (with ``robust`` the two plans may have been chosen by different ones).
     """
     targets = {s: side_targets(device, s, cs, other.current) for s, cs in other.cors.items()}
-    origins = kinematics(device).origins
-
-    def values(setting: Mapping[str, float]) -> dict[Side, float]:
-        q = np.array([setting[a.name] for a in device.axes])
-        return evaluate(adj.objective, origins(q), targets)[1]
-
-    ours, theirs = (values(s) for s in like_for_like(adj, other))
+    ours, theirs = (evaluate_setting(device, adj.objective, s, targets)[1]
+                    for s in like_for_like(adj, other))
     return {side: ours[side] - theirs[side] for side in ours}
 
 
