@@ -14,9 +14,9 @@
    fit of the same trials. A fit that determines no COR component is counted apart.
 3. The moving shoulder's double count: on the coverage benchmark's tuning draws
    (:mod:`bench_cor_coverage`), the same trials fitted with the block jackknife reading the
-   residuals as they are (the default) and with the part the considered migration terms would
-   explain taken out (``sensor_ml.JACKKNIFE_SEES_CONSIDERED = False``): coverage, error/SD
-   scale, median SD and refusals.
+   residuals as they are (``sensor_ml.JACKKNIFE_SEES_CONSIDERED = True``) and with the part
+   the considered migration terms would explain taken out (``False``, the default): coverage,
+   error/SD scale, median SD and refusals.
 4. A cuff lag on the worn device: ``field`` errors with the ``cuff-lag`` preset's 50 ms slide
    lag added, on the one-way spiral (which cannot show a lag) and on ``spiral-return`` (which
    measures it), against ``field`` alone, the clean ``cuff-lag`` preset and white noise:
@@ -160,8 +160,9 @@ def double_count(device: Device, mc: int) -> list[str]:
         trials = make()
         pairs = [next(trials) for _ in range(mc)]
         before = sensor_ml.JACKKNIFE_SEES_CONSIDERED
-        for sees, name in ((True, "the residuals (default)"),
+        for sees, name in ((True, "the residuals"),
                            (False, "the residuals less the considered terms' part")):
+            name += " (default)" if sees == before else ""
             sensor_ml.JACKKNIFE_SEES_CONSIDERED = sees
             q, sd, refused = [], [], 0
             try:

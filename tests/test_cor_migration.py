@@ -212,7 +212,7 @@ def test_a_human_shoulders_unknown_migration_form_enters_the_covariance(device):
     assert human.quality.migration_sd > 1e-3 and rigid.quality.migration_sd == 0.0
     extra = human.quality.migration_sd ** 2 / 2
     assert np.trace(human.covariance) > np.trace(rigid.covariance) + extra
-    assert any(k.startswith("migration_plane2") for k in human.systematic)
+    assert {"migration_amplitude_x", "migration_plane2_y"} <= set(human.systematic)
     assert human.to_json()["quality"]["migration_sd_mm"] > 1.0
     word, why = human.quality.verdict()
     assert word != "unusable" and "the shoulder's migration cannot be told" in why
@@ -228,7 +228,11 @@ def test_a_human_shoulders_unknown_migration_form_enters_the_covariance(device):
 
 
 def test_a_migration_the_motion_cannot_show_is_considered_at_its_literature_spread():
-    from exodesign.cor.migration import RATE_PRIOR_MM_PER_DEG, migration_considered
+    from exodesign.cor.migration import (
+        RATE_PRIOR_MM_PER_DEG,
+        RATE_RMS_MM_PER_DEG,
+        migration_considered,
+    )
 
     dropped = {"migration_x": "not significant (|estimate| < 5 SD)",
                "migration_z": "confounded with the COR or other parameters"}
@@ -237,67 +241,119 @@ def test_a_migration_the_motion_cannot_show_is_considered_at_its_literature_spre
     assert terms["migration_z"] == pytest.approx(RATE_PRIOR_MM_PER_DEG[2] * 1e-3 * 180 / math.pi)
     assert {f"migration2_{a}" for a in "xyz"} <= set(terms)
     assert migration_considered(np.zeros(3), dropped, False) == []
+    # a fitted linear migration (migration="fit") considers the rates it could not determine,
+    # at their RMS about zero, and no form: its model states the migration is linear
+    fitted = dict(migration_considered(np.array([0.0, 0.02, 0.0]), dropped, True,
+                                       about_nominal=False))
+    assert fitted == {"migration_z": pytest.approx(RATE_RMS_MM_PER_DEG[2] * 1e-3 * 180 / math.pi)}
 
 
-def test_a_moving_shoulder_is_calibrated_on_the_error_sd_scale(device):
-    # The mock-up's realistic shoulder (a new person per trial), 50° spirals, on seeds 5001-5060:
-    # neither the tuning seeds nor the report seeds of benchmarks/bench_cor_coverage.py. Each
-    # fit's e'C^-1 e against the reference a right covariance gives it (tests/calibration.py),
-    # in a band a right covariance passes with probability 0.999, which half the covariance
-    # fails; and the mean of e'C^-1 e / 3 (the squared error/SD scale) within the chi-squared
-    # 99.9 % band for that many trials, which half or twice the covariance fails. Fits the tool
-    # refuses are not judged (as in the benchmark).
-    from calibration import PIT_Z, pit_band, reference_pit
-
+def _judged(device, errors, seeds, migration="nominal"):
+    """``e'C^-1 e`` and the block counts of the fits not refused (50° spirals, 800 samples,
+    a misalignment within ±20 mm per axis per seed), and how many were refused."""
     from exodesign.exceptions import SimulationError
 
     q, blocks, refused = [], [], 0
-    for seed in range(5001, 5061):
+    for seed in seeds:
         cor = np.random.default_rng(seed).uniform(-0.02, 0.02, 3)
         try:
-            trial = simulate_trial(device, "right", cor, protocol="spiral",
-                                   errors="migration-real", seed=seed, n_samples=800,
-                                   half_angle_deg=50.0)
+            trial = simulate_trial(device, "right", cor, protocol="spiral", errors=errors,
+                                   seed=seed, n_samples=800, half_angle_deg=50.0)
         except SimulationError:
             continue
-        fit = fit_trial(trial, device)
+        fit = fit_trial(trial, device, migration=migration)
         if fit.quality.verdict()[0] == "unusable":
             refused += 1
             continue
         e = fit.centre - _mean_path(trial)
         q.append(float(e @ np.linalg.solve(fit.covariance, e)))
         blocks.append(fit.quality.n_blocks)
-    q_arr, b_arr = np.array(q), np.array(blocks)
-    assert q_arr.size >= 40 and refused <= 6
-    lo, hi = pit_band(q_arr.size)
-    assert lo <= reference_pit(q_arr, b_arr) <= hi
-    assert not lo <= reference_pit(q_arr / 0.5, b_arr) <= hi
-    half = PIT_Z * math.sqrt(2.0 / 3.0 / q_arr.size)      # SD of mean(chi2_3 / 3)
+    return np.array(q), np.array(blocks), refused
+
+
+def _assert_calibrated(q, blocks, pit_rejects_half=True):
+    # Each fit's e'C^-1 e against the reference a right covariance gives it
+    # (tests/calibration.py), in a band a right covariance passes with probability 0.999,
+    # which half the covariance fails (where the fits have enough blocks for it to tell: not
+    # with 8 blocks each); and the mean of e'C^-1 e / 3 (the squared error/SD
+    # scale) within the chi-squared 99.9 % band for that many trials, which half or twice the
+    # covariance fails.
+    from calibration import PIT_Z, pit_band, reference_pit
+
+    lo, hi = pit_band(q.size)
+    assert lo <= reference_pit(q, blocks) <= hi
+    assert not pit_rejects_half or not lo <= reference_pit(q / 0.5, blocks) <= hi
+    half = PIT_Z * math.sqrt(2.0 / 3.0 / q.size)      # SD of mean(chi2_3 / 3)
     for factor, right in ((1.0, True), (0.5, False), (2.0, False)):
-        assert (abs(np.mean(q_arr / factor) / 3.0 - 1.0) <= half) == right, factor
+        assert (abs(np.mean(q / factor) / 3.0 - 1.0) <= half) == right, factor
 
 
-def test_without_the_considered_terms_footprint_only_the_jackknifes_part_shrinks(device):
-    # The ablation of benchmarks/bench_cor_ablations.py §3: with the part of the residuals the
-    # considered migration terms would explain taken out of the jackknife's residuals, the
-    # centre and the considered shifts are the same, and the part the jackknife reads (the
-    # covariance less the shared part) is a fraction of the default's, which counts the
-    # person's departure from the nominal migration there as well as in the shifts.
+def test_a_moving_shoulder_is_calibrated_on_the_error_sd_scale(device):
+    # The mock-up's realistic shoulder (a new person per trial), on seeds 5001-5060: neither
+    # the tuning seeds nor the report seeds of benchmarks/bench_cor_coverage.py. Fits the tool
+    # refuses are not judged (as in the benchmark).
+    q, blocks, refused = _judged(device, "migration-real", range(5001, 5061))
+    assert q.size >= 40 and refused <= 6
+    _assert_calibrated(q, blocks)
+
+
+def test_a_fitted_linear_migration_is_calibrated_where_the_migration_is_linear(device):
+    # --migration fit on the worn device with the earlier mock-up's linear shoulder, unclamped
+    # (field-linear), seeds 6001-6060 (neither tuning nor report seeds): the linear model is
+    # right there, and with no form considered its covariance is neither too small nor too
+    # large (with the human form priors it was 3x too wide: benchmarks/results/cor_coverage.md).
+    # The soft tissue's 1 s correlation leaves 8 blocks per fit: the mean of e'C^-1 e tells
+    # half the covariance from a right one, the per-fit distribution cannot.
+    q, blocks, refused = _judged(device, "field-linear", range(6001, 6061), migration="fit")
+    assert q.size >= 40 and refused <= 6
+    _assert_calibrated(q, blocks, pit_rejects_half=False)
+
+
+def test_the_jackknife_leaves_the_considered_terms_footprint_to_them(device):
+    # The default, and the ablation of benchmarks/bench_cor_ablations.py §3: the part of the
+    # residuals the considered migration terms would explain is taken out of the jackknife's
+    # residuals (the consider covariance counts it); with it left in, the centre and the
+    # considered shifts are the same and the part the jackknife reads (the covariance less the
+    # shared part) is several times larger: the person's departure from the nominal counted
+    # twice.
     from exodesign.cor import sensor_ml
 
     trial = simulate_trial(device, "right", COR, errors="migration-real", seed=5,
                            n_samples=1500, half_angle_deg=50.0)
-    assert sensor_ml.JACKKNIFE_SEES_CONSIDERED
+    assert not sensor_ml.JACKKNIFE_SEES_CONSIDERED
     default = fit_trial(trial, device)
     try:
-        sensor_ml.JACKKNIFE_SEES_CONSIDERED = False
-        ablated = fit_trial(trial, device)
-    finally:
         sensor_ml.JACKKNIFE_SEES_CONSIDERED = True
-    assert np.array_equal(ablated.centre, default.centre)
-    assert ablated.systematic.keys() == default.systematic.keys()
+        double = fit_trial(trial, device)
+    finally:
+        sensor_ml.JACKKNIFE_SEES_CONSIDERED = False
+    assert np.array_equal(double.centre, default.centre)
+    assert double.systematic.keys() == default.systematic.keys()
+    assert "migration_amplitude_x" in default.systematic
     for name, g in default.systematic.items():
-        np.testing.assert_allclose(ablated.systematic[name], g, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(double.systematic[name], g, rtol=1e-12, atol=1e-15)
     shared = sum(np.outer(g, g) for g in default.systematic.values())
-    assert np.trace(ablated.covariance - shared) < 0.5 * np.trace(default.covariance - shared)
-    assert np.trace(ablated.covariance - shared) > 0
+    assert np.trace(default.covariance - shared) < 0.5 * np.trace(double.covariance - shared)
+    assert np.trace(default.covariance - shared) > 0
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_the_plane_amplitude_term_is_the_nominals_own_plane_form(side):
+    # The considered migration_amplitude_x multiplies the nominal's plane-dependent
+    # anterior-posterior form: per unit of its amplitude, the x part of the nominal path
+    # (whose rate along x is 0), about its mean.
+    from exodesign.cor.migration import (
+        NOMINAL_POSTERIOR_MM_PER_DEG,
+        form_regressor,
+        nominal_path,
+    )
+
+    rng = np.random.default_rng(4)
+    centre = np.array([0.004, -0.01, 0.02])
+    dirs = rng.normal(size=(300, 3))
+    dirs[:, 1] = -np.abs(dirs[:, 1])
+    points = centre + 0.18 * dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
+    x = -nominal_path(points, centre, side)[:, 0] / (NOMINAL_POSTERIOR_MM_PER_DEG * 0.18 / math.pi)
+    np.testing.assert_allclose(form_regressor(points, centre, "amplitude", side), x - x.mean(),
+                               atol=1e-12)
+    assert np.ptp(x) > 0.1   # the form varies over these directions

@@ -18,10 +18,11 @@ about its trial mean so that the centre is still the **time-averaged COR**, and 
 person's departure from it into the covariance as "consider" terms
 (:func:`migration_considered`): the rate per axis with the person-to-person spread
 (:data:`RATE_PRIOR_MM_PER_DEG`) and the form terms the linear picture leaves out
-(:data:`FORM_PRIOR`). No estimator recovers the time-averaged centre beyond what is known about
-the migration's form; these priors are that knowledge, from the literature's ranges, not fitted
-to any trial. The mock-up's :class:`~exodesign.simulate.rhythm.ShoulderRhythm` is written apart
-from this module on purpose (its own shapes: exponential steepening, ``cos²`` plane weights).
+(:data:`FORM_PRIOR_NOMINAL`). No estimator recovers the time-averaged centre beyond what is
+known about the migration's form; these priors are that knowledge, from the literature's
+ranges, not fitted to any trial. The mock-up's
+:class:`~exodesign.simulate.rhythm.ShoulderRhythm` is written apart from this module on purpose
+(its own shapes: exponential steepening, ``cos²`` plane weights).
 
 **A migration known to be linear (``migration="fit"``).** The linear model
 
@@ -36,7 +37,10 @@ calibration parameter, with the exactly linear point derivative ``∂p_i/∂m_k 
 the regressor is re-derived from the new centre between rounds
 (:func:`exodesign.cor.sensor_ml.fit_ml`). A motion at constant elevation or over a tiny range
 switches it off; a rate the motion cannot determine is considered with
-:data:`RATE_RMS_MM_PER_DEG`.
+:data:`RATE_RMS_MM_PER_DEG`. The model is taken at its word: no form term is considered (the
+human priors, sized for a real shoulder's curve, made its ellipsoid three to six times too wide
+on a linear shoulder). On a human shoulder's curve it is the wrong model, and its COR is
+20–50 mm off (``docs/cor.md``, "A shoulder that moves").
 """
 
 from __future__ import annotations
@@ -74,7 +78,7 @@ determines one (:func:`nominal_shift`)."""
 NOMINAL_STEEPENING = 0.6
 """The slopes' relative growth per 100° of elevation in the nominal migration: 0.7× the
 90° slope at 40° and 1.3× at 140° (the literature's curve steepens at high elevation;
-issue 20), with a spread of 0.3–0.9 across people (:data:`FORM_PRIOR`)."""
+issue 20), with a spread of 0.3–0.9 across people (:data:`FORM_PRIOR_NOMINAL`)."""
 NOMINAL_POSTERIOR_MM_PER_DEG = 0.15
 """The nominal posterior slope (mm/deg) in the frontal plane, and anterior by as much in the
 sagittal one: the middle of 0–0.3 posterior in abduction and 0–0.3 anterior in flexion
@@ -84,43 +88,32 @@ RATE_PRIOR_MM_PER_DEG = (0.17, 0.14, 0.12)
 (anterior–posterior), y (superior) and z (medial–lateral) axes where a trial cannot determine
 it: the SDs of uniform ranges ±0.3, 0.3–0.8 and 0–0.4 mm/deg (width / √12), the person-to-person
 spread of the same ranges."""
-FORM_PRIOR_NOMINAL = {"quadratic": (0.1, 0.12, 0.07), "plane": (0.22, 0.2, 0.2),
-                      "plane2": (0.22, 0.2, 0.2)}
-"""The form terms' prior SDs about the nominal (as :data:`FORM_PRIOR`, shares of
-:data:`NOMINAL_RATE_MM_PER_DEG`): what the person-to-person spread leaves once the nominal's
-steepening and plane dependence are taken out. ``quadratic``: half the spread of each axis's
-slope growth per 100° (the steepening 0.3–0.9 times the axis's nominal slope, and the slope's
-own spread times the nominal steepening: 0.1, 0.12, 0.07 of 0.55 for x, y, z); ``plane``,
-``plane2`` on x: the spread of the difference between the frontal and sagittal posterior
-slopes, 0.12 mm/deg per 90° (0.22 of 0.55); on y and z, which the literature gives no plane
-dependence for, 0.2 as before."""
-AZIMUTH_PRIOR_MM_PER_DEG = 0.12
-"""Prior SD (mm per degree of azimuth) of the anterior–posterior centre shift as the arm swings
-between the planes, about the nominal's: the person-to-person spread of the difference between
-the frontal and the sagittal posterior slopes (uniform 0–0.3 and −0.3–0 mm/deg: SD
-√2 · 0.3/√12 = 0.12 mm/deg per 90° of plane) at 90° of rise from rest, scaled by the nominal
-rise ``S(ē)/90°`` at the trial's mean elevation. A shift linear in the arm's direction is, to
-first order, a centre shift (module docstring): this one moves the centre across the arm,
-where the sphere's curvature says nothing about it."""
+FORM_PRIOR_NOMINAL = {"quadratic": (0.1, 0.12, 0.07), "plane": (0.0, 0.2, 0.2),
+                      "plane2": (0.0, 0.2, 0.2)}
+"""The form terms' prior SDs about the nominal, as shares of :data:`NOMINAL_RATE_MM_PER_DEG`
+over an angular span (100° of elevation for ``quadratic``, 90° of plane for ``plane`` and
+``plane2``): what the person-to-person spread leaves once the nominal's steepening and plane
+dependence are taken out. ``quadratic``: half the spread of each axis's slope growth per 100°
+(the steepening 0.3–0.9 times the axis's nominal slope, and the slope's own spread times the
+nominal steepening: 0.1, 0.12, 0.07 of 0.55 for x, y, z); ``plane``, ``plane2`` on y and z,
+which the literature gives no plane dependence for: 0.2. On x (0: not considered) the plane
+dependence is the nominal's own form, whose amplitude is uncertain
+(:data:`PLANE_AMPLITUDE_PRIOR_MM_PER_DEG`)."""
+PLANE_AMPLITUDE_PRIOR_MM_PER_DEG = 0.06
+"""Prior SD (mm/deg) of the amplitude of the nominal's plane-dependent posterior slope
+(:data:`NOMINAL_POSTERIOR_MM_PER_DEG` ``· cos 2p``): half the person-to-person spread of the
+difference between the frontal and the sagittal posterior slopes (uniform 0–0.3 and −0.3–0
+mm/deg: the difference's SD is √2 · 0.3/√12 = 0.12 mm/deg). It multiplies the nominal's own
+form, ``cos 2p · S(e)`` (:func:`form_regressor`, ``amplitude``): a polynomial in the elevation
+and the plane in its place (an azimuth term, its product with the elevation and its square)
+left out the parts of the same departure that no low-order term holds, and the block
+jackknife had to cover them (``docs/cor.md``, "A shoulder that moves")."""
 RATE_RMS_MM_PER_DEG = tuple(math.hypot(m, sd) for m, sd in
                             zip(NOMINAL_MM_PER_DEG, RATE_PRIOR_MM_PER_DEG, strict=True))
 """Prior SD (RMS about zero, mm/deg) of a rate a fit with ``migration="fit"`` could not
 determine: the nominal and the spread together (0.17, 0.57, 0.23)."""
 NOMINAL_RATE_MM_PER_DEG = NOMINAL_MM_PER_DEG[1]
 """The middle of the superior range (0.3–0.8 mm/deg) the form priors are shares of."""
-FORM_PRIOR = {"quadratic": (0.26, 0.26, 0.26), "plane": (0.5, 0.2, 0.2),
-              "plane2": (0.5, 0.2, 0.2)}
-"""Prior SDs of the form terms per axis (x, y, z), as shares of :data:`NOMINAL_RATE_MM_PER_DEG`
-over an angular span: ``quadratic`` — the slope changes by 0.53 of itself (RMS) per 100° of
-elevation (slopes that steepen from 0.3–0.5 at 40° to 0.7–0.9 mm/deg at 140°), so the
-coefficient of ``(e − ē)²`` has SD 0.26 of the rate per 100° (rad); ``plane`` and ``plane2``
-— the anterior–posterior slope differs by about half the rate between the frontal and the
-sagittal plane, 90° apart (the superior and medial ones by a fifth), both along the
-elevation (``(a − ā)(e − ē)``) and at the elevation's mean (``(a − ā)²``: scapular protraction
-as the arm swings from abduction towards flexion), SD 0.5 of the rate per 90° (rad). Shares of
-the literature's ranges (issue 20), not fitted to any trial."""
-
-
 def elevation(points: FloatArray, centre: FloatArray | None = None) -> FloatArray:
     """Arm elevation (n,) rad: angle between ``points − centre`` and the downward vertical.
 
@@ -164,12 +157,15 @@ def azimuth(points: FloatArray, centre: FloatArray | None = None) -> FloatArray:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
-def form_regressor(points: FloatArray, centre: FloatArray | None, form: str) -> FloatArray:
-    """The centred regressor (n,) of a migration form term (:data:`FORM_PRIOR`'s, ``azimuth``).
+def form_regressor(points: FloatArray, centre: FloatArray | None, form: str,
+                   side: str = "right") -> FloatArray:
+    """The centred regressor (n,) of a migration form term (:data:`FORM_PRIOR_NOMINAL`'s).
 
     ``quadratic``: ``g² − mean(g²)`` with ``g = e − ē`` (rad²); ``plane``:
-    ``(a − ā) g − mean``; ``plane2``: ``(a − ā)² − mean`` (rad²); ``azimuth``: ``a − ā``
-    (rad), ``a`` the :func:`azimuth`.
+    ``(a − ā) g − mean``; ``plane2``: ``(a − ā)² − mean`` (rad²), ``a`` the :func:`azimuth`;
+    ``amplitude``: ``cos 2p · S(e) − mean`` (rad), the nominal's plane-dependent form
+    (:func:`nominal_path`; ``p`` the :func:`plane_of_elevation` of that ``side``, ``S``
+    :func:`nominal_shape`).
     """
     g = migration_regressor(points, centre)
     if form == "quadratic":
@@ -180,9 +176,10 @@ def form_regressor(points: FloatArray, centre: FloatArray | None, form: str) -> 
     elif form == "plane2":
         a = azimuth(points, centre)
         h = (a - a.mean()) ** 2
-    elif form == "azimuth":
-        a = azimuth(points, centre)
-        h = a - a.mean()
+    elif form == "amplitude":
+        c = np.zeros(3) if centre is None else np.asarray(centre, dtype=float)
+        h = np.cos(2.0 * plane_of_elevation(points, c, side)) * nominal_shape(
+            elevation(points, c))
     else:
         raise ValueError(f"unknown migration form {form!r}")
     return h - h.mean() if h.size else h
@@ -297,20 +294,24 @@ def nominal_shape(e: FloatArray | float) -> FloatArray:
 
 
 def migration_considered(kept_rate: FloatArray, dropped: dict[str, str],
-                         centre_observable: bool, about_nominal: bool = True,
-                         mean_elevation: float = math.pi / 2) -> list[tuple[str, float]]:
+                         centre_observable: bool, about_nominal: bool = True
+                         ) -> list[tuple[str, float]]:
     """The migration terms a fit of a human shoulder takes into its covariance, with SDs (SI).
 
     - For each axis whose rate the fit did not keep because the motion could not determine it
       (dropped as confounded with the centre, too uncertain, or for too little elevation; not
       as insignificant, which is a measurement that it is small): the rate
-      ``migration_<axis>`` with :data:`RATE_PRIOR_MM_PER_DEG`. A medial migration linear in
+      ``migration_<axis>`` with :data:`RATE_PRIOR_MM_PER_DEG` about the nominal (with
+      :data:`RATE_RMS_MM_PER_DEG` about zero for a fitted rate). A medial migration linear in
       the elevation, for one, is to first order a vertical shift of the centre on a motion
       about the horizontal (one contact point cannot tell them apart).
-    - Always, the form terms the linear model leaves out, ``migration2_<axis>``,
-      ``migration_plane_<axis>`` and ``migration_plane2_<axis>``, with :data:`FORM_PRIOR`;
-      and, about the nominal, the plane-dependent anterior–posterior shift's spread,
-      ``migration_azimuth_x`` with :data:`AZIMUTH_PRIOR_MM_PER_DEG`.
+    - About the nominal (``about_nominal``, a human shoulder's default), the form terms the
+      linear picture leaves out: ``migration2_<axis>``, and on y and z
+      ``migration_plane_<axis>`` and ``migration_plane2_<axis>``, with
+      :data:`FORM_PRIOR_NOMINAL`; on x the amplitude of the nominal's plane-dependent form,
+      ``migration_amplitude_x`` with :data:`PLANE_AMPLITUDE_PRIOR_MM_PER_DEG`. A fitted linear
+      migration (``about_nominal`` false: ``migration="fit"``) considers no form: the model
+      states the migration is linear.
 
     ``kept_rate`` (3,) m/rad is the fitted rate (zero on the axes not kept). Returns
     ``(name, sd)`` pairs (names of :data:`~exodesign.cor.selfcal.CATALOGUE`).
@@ -323,15 +324,15 @@ def migration_considered(kept_rate: FloatArray, dropped: dict[str, str],
         why = dropped.get(f"migration_{name}", "")
         if kept_rate[axis] == 0 and why and not why.startswith("not significant"):
             out.append((f"migration_{name}", sd * 1e-3 * 180.0 / math.pi))
-    if about_nominal:  # the plane's effect grows with the rise from rest, S(ē) / 90°
-        share = float(nominal_shape(mean_elevation)) / (math.pi / 2)
-        out.append(("migration_azimuth_x",
-                    AZIMUTH_PRIOR_MM_PER_DEG * 1e-3 * 180.0 / math.pi * max(share, 0.0)))
+    if not about_nominal:
+        return out
+    out.append(("migration_amplitude_x",
+                PLANE_AMPLITUDE_PRIOR_MM_PER_DEG * 1e-3 * 180.0 / math.pi))
     rate = NOMINAL_RATE_MM_PER_DEG * 1e-3 * 180.0 / math.pi
     for form, tag, span in (("quadratic", "2", math.radians(100.0)),
                             ("plane", "_plane", math.radians(90.0)),
                             ("plane2", "_plane2", math.radians(90.0))):
-        shares = (FORM_PRIOR_NOMINAL if about_nominal else FORM_PRIOR)[form]
-        for name, share in zip(AXIS_NAMES, shares, strict=True):
-            out.append((f"migration{tag}_{name}", share * rate / span))
+        for name, share in zip(AXIS_NAMES, FORM_PRIOR_NOMINAL[form], strict=True):
+            if share > 0:
+                out.append((f"migration{tag}_{name}", share * rate / span))
     return out

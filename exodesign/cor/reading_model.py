@@ -136,7 +136,8 @@ class ReadingModel:
         if form == "linear":
             return self.migration_g
         if form not in self._forms:  # one per form, however many axes use it
-            self._forms[form] = form_regressor(self.p0, self.migration_centre, form)
+            self._forms[form] = form_regressor(self.p0, self.migration_centre, form,
+                                               self.side)
         return self._forms[form]
 
     @property

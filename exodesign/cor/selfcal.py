@@ -82,9 +82,8 @@ class CalParam:
             raw information) for the parameter to count as distinguishable from the COR,
             the radius and the others.
         form: for a migration, the regressor it multiplies (``linear``: ``e − ē``; the
-            ``quadratic``, ``plane``, ``plane2`` and ``azimuth`` form terms are only ever
-            considered,
-            never fitted: :func:`~exodesign.cor.migration.migration_considered`).
+            ``quadratic``, ``plane``, ``plane2`` and ``amplitude`` form terms are only ever
+            considered, never fitted: :func:`~exodesign.cor.migration.migration_considered`).
     """
 
     name: str
@@ -95,7 +94,7 @@ class CalParam:
     axis: int = -1
     z_factor: float = 1.0
     min_separation: float = CONFOUNDED
-    form: Literal["linear", "quadratic", "plane", "plane2", "azimuth"] = "linear"
+    form: Literal["linear", "quadratic", "plane", "plane2", "amplitude"] = "linear"
 
     @property
     def display_scale(self) -> float:
@@ -123,10 +122,11 @@ CATALOGUE: dict[str, CalParam] = {p.name: p for p in (
              MIGRATION_Z_FACTOR, MIGRATION_MIN_SEPARATION),
     *(CalParam(f"migration{tag}_{a}", -1, "migration", math.inf, "mm_per_deg", i,
                form=form)  # type: ignore[arg-type]
-      for tag, form in (("2", "quadratic"), ("_plane", "plane"), ("_plane2", "plane2"))
-      for i, a in enumerate(("x", "y", "z"))),
-    CalParam("migration_azimuth_x", -1, "migration", math.inf, "mm_per_deg", 0,
-             form="azimuth"),
+      for tag, form, axes in (("2", "quadratic", "xyz"), ("_plane", "plane", "yz"),
+                              ("_plane2", "plane2", "yz"))
+      for i, a in enumerate("xyz") if a in axes),
+    CalParam("migration_amplitude_x", -1, "migration", math.inf, "mm_per_deg", 0,
+             form="amplitude"),
 )}
 MIGRATION = ("migration_x", "migration_y", "migration_z")
 """The migration rate's components (KCF axes), in the catalogue's order."""

@@ -27,7 +27,6 @@ from exodesign.cor.extended import consider_shifts, without_footprint
 from exodesign.cor.losses import LINEAR, Loss, robust_noise
 from exodesign.cor.migration import (
     HELD_AT_NOMINAL,
-    elevation,
     migration_considered,
     migration_unsupported,
     nominal_shift,
@@ -63,16 +62,20 @@ _PATH_ITER = 4
 _PATH_TOL = 1e-5
 _NOMINAL_ROUNDS = 4
 """Rounds of re-measuring the elevation the nominal migration is taken out with."""
-JACKKNIFE_SEES_CONSIDERED = True
-"""Whether the block jackknife reads the residuals as they are, with the part of them a
-considered term (a migration form, a stated tolerance) would explain (``True``, the default),
-or with that part taken out (:func:`~exodesign.cor.extended.without_footprint`; least-squares
-fits only, a robust loss keeps its residuals), so that the consider covariance alone carries
-those terms. Taking it out removes a double count where the
-priors describe the shoulder (the independent ±40° rhythm: error/SD scale 0.83 → 1.01 on the
-tuning draws) and loses the cover the jackknife gives a form the priors leave out (the
-mock-up's moving shoulder 91.5–92 → 87–89 % covered, the ±25° rhythm 0.89 → 1.33):
-``benchmarks/results/cor_ablations.md`` §3, where the ablation sets it to ``False``."""
+JACKKNIFE_SEES_CONSIDERED = False
+"""Whether the block jackknife reads the residuals as they are, with the part of them the
+considered migration terms would explain (``True``), or with that part taken out (``False``,
+the default; :func:`~exodesign.cor.extended.without_footprint`; least-squares fits only, a
+robust loss keeps its residuals), so that the consider covariance alone carries those terms.
+Reading it counts the person's departure from the nominal migration twice, in the jackknife
+and in the considered terms (the independent ±40° rhythm: error/SD scale 0.83 and 44 % of the
+fits refused on the tuning draws); with the plane dependence considered in the nominal's own
+form (``PLANE_AMPLITUDE_PRIOR_MM_PER_DEG`` in :mod:`exodesign.cor.migration`) the considered
+terms cover the mock-up's moving shoulder without the jackknife's help:
+``benchmarks/results/cor_ablations.md`` §3, where the ablation sets it to ``True``. A stated
+tolerance (``zero_sd``, ``lag_sd``) keeps its part in the jackknife's residuals: its
+first-order shift alone does not cover a lag's effect on a one-way spiral
+(``tests/test_cor_significance.py``)."""
 
 
 def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | None = None,
@@ -242,9 +245,8 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
     for j, p in enumerate(model.params):
         if p.kind == "migration":
             kept_rate[p.axis] = sol.layout.kappa(sol.x)[j]
-    migration_terms = migration_considered(
-        kept_rate, dropped, obs.full, about_nominal=use_nominal,
-        mean_elevation=float(np.mean(elevation(raw.p0, sol.layout.centre(sol.x))))) \
+    migration_terms = migration_considered(kept_rate, dropped, obs.full,
+                                           about_nominal=use_nominal) \
         if human and not fixed_calibration and calibrate != "none" and obs.full else []
     consider += [(CATALOGUE[name], sd) for name, sd in migration_terms]
     if lag_sd > 0:
@@ -258,8 +260,10 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         extended = model.with_params(model.params + terms)
         systematic = consider_shifts(sol, extended, terms,
                                      np.array([sd for _, sd in consider]))
-        if not JACKKNIFE_SEES_CONSIDERED and loss.name == "linear":
-            e_jack = without_footprint(sol, extended, terms)
+        migration = tuple(p for p in terms if p.kind == "migration")
+        if migration and not JACKKNIFE_SEES_CONSIDERED and loss.name == "linear":
+            e_jack = without_footprint(sol, model.with_params(model.params + migration),
+                                       migration)
     fit = assemble(sol, obs, method=method, is_trial=True, warnings=notes,
                    systematic=systematic,
                    cal_names=tuple(p.name for p in model.params), cal_dropped=dropped,
