@@ -260,10 +260,9 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         extended = model.with_params(model.params + terms)
         systematic = consider_shifts(sol, extended, terms,
                                      np.array([sd for _, sd in consider]))
-        migration = tuple(p for p in terms if p.kind == "migration")
-        if migration and not JACKKNIFE_SEES_CONSIDERED and loss.name == "linear":
-            e_jack = without_footprint(sol, model.with_params(model.params + migration),
-                                       migration)
+        moving = tuple(p for p in terms if p.kind == "migration")
+        if moving and not JACKKNIFE_SEES_CONSIDERED and loss.name == "linear":
+            e_jack = without_footprint(sol, model.with_params(model.params + moving), moving)
     fit = assemble(sol, obs, method=method, is_trial=True, warnings=notes,
                    systematic=systematic,
                    cal_names=tuple(p.name for p in model.params), cal_dropped=dropped,
