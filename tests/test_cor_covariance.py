@@ -360,3 +360,44 @@ def test_combined_trials_keep_their_shared_zero_tolerance_whole(device):
     shared = sum(np.outer(g, g) for g in both.systematic.values())
     np.testing.assert_allclose(both.covariance - shared, both_trusted.covariance, rtol=0.05,
                                atol=1e-12)
+
+
+def test_the_jackknife_adds_back_what_random_errors_put_along_a_removed_footprint():
+    # Residuals of random errors with the part along a few smooth directions Z (a considered
+    # term's footprint) taken out: the jackknife of what is left alone reads a fifth to a
+    # quarter less than the residuals whole (smooth directions carry much of the blocks'
+    # spread), and with Z given it adds that part back in expectation: exactly for white
+    # noise, most of it for errors correlated over 10 samples, whose autocovariance the
+    # residuals left under-read a little (means over 150 draws).
+    from exodesign.cor.covariance import block_jackknife
+
+    rng = np.random.default_rng(12)
+    n = 1200
+    t = np.linspace(0.0, 1.0, n)
+    jac = np.stack([np.sin(2 * np.pi * t), np.cos(2 * np.pi * t), t - 0.5,
+                    np.sin(6 * np.pi * t)], axis=1)
+    Q, _ = np.linalg.qr(jac)
+    smooth = np.stack([np.cos(np.pi * t * m) for m in (1, 2, 3, 5)], axis=1)
+    Z = smooth - Q @ (Q.T @ smooth)
+
+    def means(draw):
+        whole, left, added = [], [], []
+        for _ in range(150):
+            x = draw()
+            e = x - Q @ (Q.T @ x)
+            ep = e - Z @ np.linalg.lstsq(Z, e, rcond=None)[0]
+            whole.append(np.trace(block_jackknife(jac, e, None, 3, n_blocks=20).centre))
+            left.append(np.trace(block_jackknife(jac, ep, None, 3, n_blocks=20).centre))
+            added.append(np.trace(block_jackknife(jac, ep, None, 3, n_blocks=20,
+                                                  footprint=Z).centre))
+        return np.mean(whole), np.mean(left), np.mean(added)
+
+    whole, left, added = means(lambda: rng.normal(size=n))
+    assert left < 0.85 * whole and added == pytest.approx(whole, rel=0.05)
+    whole, left, added = means(lambda: ar1(rng, n, 0.9, 1.0))
+    assert left < 0.85 * whole and 0.85 * whole < added < 1.05 * whole
+    # nothing is added where no footprint was taken out
+    e = rng.normal(size=n)
+    np.testing.assert_allclose(block_jackknife(jac, e, None, 3, n_blocks=20,
+                                               footprint=np.zeros((n, 0))).centre,
+                               block_jackknife(jac, e, None, 3, n_blocks=20).centre)

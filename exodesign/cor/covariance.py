@@ -203,7 +203,8 @@ def residual_variance(e: FloatArray, n_params: int, weights: FloatArray | None =
 
 
 def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
-                    n_centre: int, n_blocks: int | None = None) -> JackknifeCovariance:
+                    n_centre: int, n_blocks: int | None = None,
+                    footprint: FloatArray | None = None) -> JackknifeCovariance:
     """The reported covariance of a least-squares fit (module docstring), centre first.
 
     Args:
@@ -213,6 +214,11 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
         weights: robust weights (n,) (``None``: least squares).
         n_centre: number of centre coordinates ``k`` (the Hotelling dimension).
         n_blocks: use this many blocks (default: :func:`choose_blocks`).
+        footprint: directions ``Z`` (n, m) taken out of ``e`` before (the part of the
+            residuals that considered terms would explain,
+            :func:`~exodesign.cor.extended.without_footprint`). What the random errors put
+            along them went out too; what that takes from the blocks' spread is added back
+            in expectation, from the residuals' autocovariance (:func:`_footprint_spread`).
     """
     J = np.asarray(jac, dtype=float)
     n, p = J.shape
@@ -232,18 +238,63 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
     Hb = H - Hk
     A = np.linalg.pinv(0.5 * (Hb + Hb.transpose(0, 2, 1)), rcond=1e-12, hermitian=True)
     D = np.einsum("kij,kj->ki", A, G)
+    extra = np.zeros((p, p))
+    if footprint is not None and np.size(footprint):
+        extra = _footprint_spread(np.asarray(footprint, dtype=float), w * e, Jw, A, edges)
     scores = np.empty(K)
     if k:
         W = (A @ Hk @ A)[:, :k, :k]
         Winv = np.linalg.pinv(0.5 * (W + W.transpose(0, 2, 1)), rcond=1e-12, hermitian=True)
         scores = np.einsum("ki,kij,kj->k", D[:, :k], Winv, D[:, :k])
     D -= D.mean(axis=0)
-    V = (K - 1) / K * (D.T @ D) * block_bias_factor(n, K, tau)
+    V = (K - 1) / K * (D.T @ D + extra) * block_bias_factor(n, K, tau)
     fisher = residual_variance(e, p, weights) * np.linalg.pinv(H, rcond=1e-14, hermitian=True)
     scale = hotelling_scale(n_centre, K - 1)
     Cc = scale * V[:k, :k] if k else np.zeros((0, 0))
     return JackknifeCovariance(Cc, V, fisher, scale, K, tau, lag1, D[:, :k].copy(), n,
                             scores if k else None)
+
+
+def _footprint_spread(Z: FloatArray, we: FloatArray, Jw: FloatArray, A: FloatArray,
+                      edges: IntArray) -> FloatArray:
+    """What the random errors' part along ``Z`` adds to ``Σ_b D_bᵀ D_b`` in expectation, (p, p).
+
+    The pseudo-values are linear in the residuals, ``D_b = L_b e`` (centred over the blocks;
+    ``L_b = A_b Jw_bᵀ`` on block ``b``, ``A`` the blocks' delete-one inverses, ``Jw`` the
+    weighted Jacobian), so for random errors ``e`` of autocovariance ``Ω`` the jackknife of the
+    whole residuals exceeds that of ``M e`` (``M = I − P``, ``P = Z (ZᵀZ)⁻¹ Zᵀ`` the footprint's
+    projection) by ``Σ_b L_b (Ω − M Ω M) L_bᵀ = Σ_b (L_b P Ω L_bᵀ + its transpose − L_b P Ω P
+    L_bᵀ)`` in expectation. ``Ω`` is the residuals' autocovariance, read from the residuals
+    left ``we`` up to the lag where their autocorrelation falls below 0.05, as
+    :func:`correlation_time` reads it (taking a few directions out of the residuals hardly
+    changes it, while it empties their scores along ``Z``). Its part that would subtract (the
+    difference need not be semidefinite under correlated errors) is left out.
+    """
+    n = we.size
+    rho = autocorrelation(we, max(1, n // 2))
+    below = np.nonzero(rho[1:] < _RHO_STOP)[0]
+    stop = int(below[0]) + 1 if below.size else rho.size
+    acov = rho[:stop] * float(np.mean((we - we.mean()) ** 2))
+    kernel = np.concatenate([acov[:0:-1], acov])                 # lags −(stop−1) … stop−1
+    size = 1 << math.ceil(math.log2(n + kernel.size - 1))
+    full = np.fft.irfft(np.fft.rfft(Z, size, axis=0) * np.fft.rfft(kernel, size)[:, None],
+                        size, axis=0)
+    OZ = full[stop - 1:stop - 1 + n]                               # Ω Z
+    ZtZ = Z.T @ Z
+    G = np.linalg.pinv(0.5 * (ZtZ + ZtZ.T), rcond=1e-12, hermitian=True)
+
+    def through_blocks(X: FloatArray) -> FloatArray:
+        S = np.add.reduceat(Jw[:, :, None] * X[:, None, :], edges[:-1], axis=0)
+        F = np.einsum("kij,kjm->kim", A, S)
+        return np.asarray(F - F.mean(axis=0))
+
+    FZ, FOZ = through_blocks(Z), through_blocks(OZ)
+    ZOZ = Z.T @ OZ
+    cross = np.einsum("kim,mn,kjn->ij", FZ, G, FOZ)
+    inner = np.einsum("kim,mn,kjn->ij", FZ, G @ (0.5 * (ZOZ + ZOZ.T)) @ G, FZ)
+    added = cross + cross.T - inner
+    vals, vecs = np.linalg.eigh(0.5 * (added + added.T))
+    return np.asarray((vecs * np.clip(vals, 0.0, None)) @ vecs.T)     # it only adds back
 
 
 def parameter_sd(cov: JackknifeCovariance, row: int) -> float:
@@ -308,7 +359,8 @@ def outlying_block(scores: FloatArray, k: int, level: float = OUTLIER_LEVEL
 
 
 def jackknife_covariance(ev: Evaluation, weights: FloatArray | None, basis: FloatArray,
-                         fixed_radius: bool) -> JackknifeCovariance:
+                         fixed_radius: bool, footprint: FloatArray | None = None
+                         ) -> JackknifeCovariance:
     """:func:`block_jackknife` of a fit, the centre restricted to ``basis`` (3, k).
 
     Args:
@@ -316,11 +368,12 @@ def jackknife_covariance(ev: Evaluation, weights: FloatArray | None, basis: Floa
         weights: robust weights (n,) or ``None``.
         basis: orthonormal observable centre directions (3, k).
         fixed_radius: whether the radius was held fixed (no radius column).
+        footprint: directions taken out of ``ev.e`` (:func:`block_jackknife`).
     """
     cols = [ev.jac_full[:, :3] @ basis]
     if not fixed_radius:
         cols.append(ev.jac_full[:, 3:4])
     cols.append(ev.jac_full[:, 4:])
-    out = block_jackknife(np.hstack(cols), ev.e, weights, basis.shape[1])
+    out = block_jackknife(np.hstack(cols), ev.e, weights, basis.shape[1], footprint=footprint)
     return out._replace(centre=basis @ out.centre @ basis.T,
                         block_centres=out.block_centres @ basis.T)

@@ -191,7 +191,8 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
              discrepancy: Discrepancy | None = None,
              centre_covariance: FloatArray | None = None,
              systematic: Mapping[str, FloatArray] | None = None,
-             jackknife_residuals: FloatArray | None = None) -> CorFit:
+             jackknife_residuals: FloatArray | None = None,
+             jackknife_footprint: FloatArray | None = None) -> CorFit:
     """The :class:`CorFit` of a solution: NaN for unobservable components, covariance, notes.
 
     The covariance is :mod:`exodesign.cor.covariance`'s (time-series aware) unless an
@@ -215,7 +216,8 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
         F = known_radius(F)
     fisher = restricted_covariance(F, obs.basis, s2)
     ev_j = ev if jackknife_residuals is None else dataclasses.replace(ev, e=jackknife_residuals)
-    jackknife = jackknife_covariance(ev_j, w, obs.basis, fixed_radius)
+    jackknife = jackknife_covariance(ev_j, w, obs.basis, fixed_radius,
+                                     footprint=jackknife_footprint)
     residual_dof = int(ev.e.size) - layout.size
     cov = jackknife.centre.copy() if centre_covariance is None else centre_covariance.copy()
     if centre_covariance is None and discrepancy is not None and discrepancy.detected and \

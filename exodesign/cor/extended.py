@@ -54,13 +54,15 @@ def consider_shifts(sol: Solution, extended_model: object, terms: tuple[CalParam
 
 
 def without_footprint(sol: Solution, extended_model: object, terms: tuple[CalParam, ...]
-                      ) -> FloatArray:
-    """The residuals (n,) with what the considered terms would leave in them taken out.
+                      ) -> tuple[FloatArray, FloatArray]:
+    """The residuals (n,) less what the considered terms would leave in them, and ``Z`` (n, m).
 
     A considered term ``κ_j`` leaves in the residuals the part of its column ``J_κ`` that the
     fitted parameters cannot absorb, ``Z = J_κ − J H⁻¹ Jᵀ J_κ``; the block jackknife reads that
     part as scatter between blocks, and the consider covariance counts the same term again.
-    Returns ``e − Z γ`` with ``γ`` the least-squares coefficients (``Jᵀ`` of it is still zero).
+    Returns ``e − Z γ`` with ``γ`` the least-squares coefficients (``Jᵀ`` of it is still zero),
+    and ``Z``, along which the random errors' part went out too
+    (:func:`~exodesign.cor.covariance.block_jackknife` adds it back in expectation).
     """
     ev, ext = extended_evaluation(sol, extended_model, len(terms))
     Jall = ev.jac(ext)
@@ -70,4 +72,4 @@ def without_footprint(sol: Solution, extended_model: object, terms: tuple[CalPar
     Z = Jk - J @ np.linalg.lstsq(0.5 * (H + H.T), J.T @ Jk, rcond=1e-12)[0]
     e = sol.evaluation.e
     gamma = np.linalg.lstsq(Z, e, rcond=1e-10)[0]
-    return e - Z @ gamma
+    return e - Z @ gamma, Z

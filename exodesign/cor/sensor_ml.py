@@ -72,7 +72,9 @@ and in the considered terms (the independent ±40° rhythm: error/SD scale 0.83 
 fits refused on the tuning draws); with the plane dependence considered in the nominal's own
 form (``PLANE_AMPLITUDE_PRIOR_MM_PER_DEG`` in :mod:`exodesign.cor.migration`) the considered
 terms cover the mock-up's moving shoulder without the jackknife's help:
-``benchmarks/results/cor_ablations.md`` §3, where the ablation sets it to ``True``. A stated
+``benchmarks/results/cor_ablations.md`` §3, where the ablation sets it to ``True``. What the
+random errors put along the removed directions is added back in expectation
+(:func:`~exodesign.cor.covariance.block_jackknife`'s ``footprint``). A stated
 tolerance (``zero_sd``, ``lag_sd``) keeps its part in the jackknife's residuals: its
 first-order shift alone does not cover a lag's effect on a one-way spiral
 (``tests/test_cor_significance.py``)."""
@@ -254,7 +256,7 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
             raise FitError("a slide lag tolerance needs the trial's sample times")
         consider += [(p, lag_sd) for p in candidates(("lag_dl",)) if p not in model.params]
     systematic: dict[str, FloatArray] = {}
-    e_jack = None
+    e_jack = footprint = None
     if consider and sol.layout.k:
         terms = tuple(p for p, _ in consider)
         extended = model.with_params(model.params + terms)
@@ -262,11 +264,13 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
                                      np.array([sd for _, sd in consider]))
         moving = tuple(p for p in terms if p.kind == "migration")
         if moving and not JACKKNIFE_SEES_CONSIDERED and loss.name == "linear":
-            e_jack = without_footprint(sol, model.with_params(model.params + moving), moving)
+            e_jack, footprint = without_footprint(
+                sol, model.with_params(model.params + moving), moving)
     fit = assemble(sol, obs, method=method, is_trial=True, warnings=notes,
                    systematic=systematic,
                    cal_names=tuple(p.name for p in model.params), cal_dropped=dropped,
-                   discrepancy=disc, jackknife_residuals=e_jack)
+                   discrepancy=disc, jackknife_residuals=e_jack,
+                   jackknife_footprint=footprint)
     if t is not None and lag_sd == 0 and "lag_dl" in dropped and sol.layout.k:
         fit = _unseen_lag(fit, sol, model)
     if fit.quality is None or not systematic:
