@@ -114,6 +114,8 @@ RATE_RMS_MM_PER_DEG = tuple(math.hypot(m, sd) for m, sd in
 determine: the nominal and the spread together (0.17, 0.57, 0.23)."""
 NOMINAL_RATE_MM_PER_DEG = NOMINAL_MM_PER_DEG[1]
 """The middle of the superior range (0.3–0.8 mm/deg) the form priors are shares of."""
+
+
 def elevation(points: FloatArray, centre: FloatArray | None = None) -> FloatArray:
     """Arm elevation (n,) rad: angle between ``points − centre`` and the downward vertical.
 
