@@ -184,3 +184,19 @@ def test_a_drifted_figure_fails() -> None:
     assert len(disagreements(table.format("64.3"))) == 1       # shoulder; not a rounding of 64.2
     wrong_section = table.format("64.2").replace("§1", "§4")
     assert len(disagreements(wrong_section)) == 2
+
+
+def test_the_verdicts_wider_spiral_figures_are_the_studys() -> None:
+    # The reason of a moving shoulder's fit quotes the median migration SDs of the 30°, 50° and
+    # 70° spirals from studies/results/migration_motions.md: regenerating the study must not
+    # leave the message behind.
+    from exodesign.cor.quality import FitQuality
+
+    text = (ROOT / "studies" / "results" / "migration_motions.md").read_text(encoding="utf-8")
+    header = next(line for line in text.splitlines() if line.startswith("| motion |"))
+    col = [c.strip() for c in header.strip("|").split("|")].index("median migration SD mm")
+    sds = []
+    for half in (30, 50, 70):
+        row = next(line for line in text.splitlines() if line.startswith(f"| spiral {half}° |"))
+        sds.append(f"{float(row.strip('|').split('|')[col]):.1f}")
+    assert f"(median {' / '.join(sds)} mm at 30 / 50 / 70°)" in FitQuality._WIDER
