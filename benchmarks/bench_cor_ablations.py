@@ -38,7 +38,7 @@ import sys
 import time
 
 import numpy as np
-from bench_cor_coverage import CHI2_95_3, sources
+from bench_cor_coverage import sources
 from environment import environment_lines
 from monte_carlo_cli import main_mc
 from spiral_trials import spiral_trials
@@ -183,7 +183,7 @@ def double_count(device: Device, mc: int) -> list[str]:
             finally:
                 sensor_ml.JACKKNIFE_SEES_CONSIDERED = before
             qa = np.asarray(q)
-            lines.append(f"| {label} | {name} | {100 * np.mean(qa <= CHI2_95_3):.1f} % | "
+            lines.append(f"| {label} | {name} | {100 * np.mean(qa <= CHI2_95[3]):.1f} % | "
                          f"{math.sqrt(float(np.mean(qa)) / 3):.2f} | {np.median(sd):.2f} | "
                          f"{refused} of {mc} |")
     return lines
@@ -242,7 +242,7 @@ def worn_lag(device: Device, mc: int) -> list[str]:
             err.append(float(np.linalg.norm(e)) * 1e3)
             sd.append(_sd(fit))
         qa = np.asarray(q)
-        lines.append(f"| {name} | {protocol} | {100 * np.mean(qa <= CHI2_95_3):.1f} % | "
+        lines.append(f"| {name} | {protocol} | {100 * np.mean(qa <= CHI2_95[3]):.1f} % | "
                      f"{math.sqrt(float(np.mean(qa)) / 3):.2f} | {np.median(err):.3f} | "
                      f"{np.median(sd):.3f} | {stated} of {mc} | {warned} of {len(q)} | "
                      f"{worse} of {len(q)} | {refused} of {mc} |")

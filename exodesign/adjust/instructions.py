@@ -54,6 +54,13 @@ def move_line(axis: AdjustmentAxis, before: float, after: float, stepped: bool) 
             f"{format_position(axis, after, stepped)}, {direction}")
 
 
+def changed_axes(axes: Sequence[AdjustmentAxis], before: Mapping[str, float],
+                 after: Mapping[str, float]) -> list[str]:
+    """The axes (in ``axes`` order) whose values differ between two settings (missing: 0)."""
+    return [a.name for a in axes
+            if abs(float(after.get(a.name, 0.0)) - float(before.get(a.name, 0.0))) > _CHANGE_TOL]
+
+
 def moves(axes: Sequence[AdjustmentAxis], before: Mapping[str, float],
           after: Mapping[str, float], stepped: bool, only: set[str] | None = None) -> list[str]:
     """Instruction lines for every axis (of ``only``, if given) that changes."""

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from exodesign.adjust.cors import Cor
+from exodesign.adjust.instructions import changed_axes
 from exodesign.adjust.objective import evaluate_setting
 from exodesign.adjust.result import Adjustment
 from exodesign.adjust.targets import side_targets
@@ -47,12 +48,6 @@ def shifted(cors: Cors, sign: float) -> dict[Side, tuple[Cor, ...]] | None:
     return {side: tuple(c if c.unseen_lag is None else dataclasses.replace(
         c, position=c.position + sign * c.unseen_lag, unseen_lag=None) for c in cs)
         for side, cs in cors.items()}
-
-
-def changed_axes(device: Device, a: Mapping[str, float], b: Mapping[str, float]) -> list[str]:
-    """The axes (device order) whose values differ between two settings."""
-    return [ax.name for ax in device.axes
-            if abs(float(a.get(ax.name, 0.0)) - float(b.get(ax.name, 0.0))) > 1e-9]
 
 
 def like_for_like(adj: Adjustment, other: Adjustment) -> tuple[dict[str, float],
@@ -103,7 +98,7 @@ def lag_warning(device: Device, adj: Adjustment, cors: Cors,
         for side, cost in side_regret(device, adj, plan).items():
             if cost > TOLERANCE and cost >= worth - TOLERANCE and (
                     worst is None or cost > worst[0]):
-                worst = (cost, sign, side, changed_axes(device, *like_for_like(adj, plan)))
+                worst = (cost, sign, side, changed_axes(device.axes, *like_for_like(adj, plan)))
     if worst is None:
         return None
     cost, sign, side, moved = worst

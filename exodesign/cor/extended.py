@@ -12,7 +12,10 @@ effect on the centre is added to the covariance (:func:`consider_shifts`).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
+import numpy.typing as npt
 
 from exodesign.cor.problem import Evaluation, Layout, evaluate
 from exodesign.cor.selfcal import CalParam
@@ -32,44 +35,62 @@ def extended_evaluation(sol: Solution, extended_model: object, n_extra: int
     return evaluate(extended_model, ext, x0), ext  # type: ignore[arg-type]
 
 
+class Absorbed(NamedTuple):
+    """The extended model's columns at a solution and what the fitted parameters absorb.
+
+    Attributes:
+        J: the fitted parameters' columns (n, p).
+        Jk: the extra terms' columns ``J_κ`` (n, m).
+        X: ``H⁻¹ Jᵀ J_κ`` (p, m), ``H = JᵀJ``: the least-squares response of the fitted
+            parameters to each extra term.
+    """
+
+    J: FloatArray
+    Jk: FloatArray
+    X: FloatArray
+
+
+def absorbed(sol: Solution, extended_model: object, n_extra: int) -> Absorbed:
+    """:class:`Absorbed` of ``extended_model`` (the fitted model with ``n_extra`` terms)."""
+    ev, ext = extended_evaluation(sol, extended_model, n_extra)
+    Jall = ev.jac(ext)
+    p = sol.layout.size
+    J, Jk = Jall[:, :p], Jall[:, p:]
+    H = J.T @ J
+    X = np.linalg.lstsq(0.5 * (H + H.T), J.T @ Jk, rcond=1e-12)[0]
+    return Absorbed(J, Jk, np.asarray(X, dtype=float))
+
+
 def consider_shifts(sol: Solution, extended_model: object, terms: tuple[CalParam, ...],
-                    sds: FloatArray) -> dict[str, FloatArray]:
+                    sds: FloatArray, columns: Absorbed | None = None) -> dict[str, FloatArray]:
     """The centre's shift (3,), m, per one stated SD of each error the fit does not estimate.
 
     A term ``κ_j`` with prior SD ``σ_j`` that the fit does not estimate ("consider") biases the
     solution by ``b = −H⁻¹ Jᵀ J_κ κ`` (first order); the centre rows ``S`` of ``−H⁻¹ Jᵀ J_κ``
     times ``σ_j`` are the shifts ``g_j``, and the centre's covariance grows by
-    ``Σ_j g_j g_jᵀ = S diag(σ²) Sᵀ``. Term name → ``g_j`` in the frame.
+    ``Σ_j g_j g_jᵀ = S diag(σ²) Sᵀ``. Term name → ``g_j`` in the frame. ``columns``: the
+    extended model's :func:`absorbed`, when already at hand.
     """
     lay = sol.layout
-    k = lay.k
-    ev, ext = extended_evaluation(sol, extended_model, len(terms))
-    Jall = ev.jac(ext)
-    p = lay.size
-    J, Jk = Jall[:, :p], Jall[:, p:]
-    H = J.T @ J
-    S = -np.linalg.lstsq(0.5 * (H + H.T), J.T @ Jk, rcond=1e-12)[0][:k]
-    G = lay.B @ (S * np.asarray(sds, dtype=float))
+    cols = absorbed(sol, extended_model, len(terms)) if columns is None else columns
+    G = lay.B @ (-cols.X[:lay.k] * np.asarray(sds, dtype=float))
     return {t.name: G[:, j].copy() for j, t in enumerate(terms)}
 
 
-def without_footprint(sol: Solution, extended_model: object, terms: tuple[CalParam, ...]
+def without_footprint(sol: Solution, columns: Absorbed, which: npt.NDArray[np.bool_]
                       ) -> tuple[FloatArray, FloatArray]:
-    """The residuals (n,) less what the considered terms would leave in them, and ``Z`` (n, m).
+    """The residuals (n,) less what the extra terms ``which`` would leave in them, and ``Z``.
 
     A considered term ``κ_j`` leaves in the residuals the part of its column ``J_κ`` that the
-    fitted parameters cannot absorb, ``Z = J_κ − J H⁻¹ Jᵀ J_κ``; the block jackknife reads that
-    part as scatter between blocks, and the consider covariance counts the same term again.
-    Returns ``e − Z γ`` with ``γ`` the least-squares coefficients (``Jᵀ`` of it is still zero),
-    and ``Z``, along which the random errors' part went out too
-    (:func:`~exodesign.cor.covariance.block_jackknife` adds it back in expectation).
+    fitted parameters cannot absorb, ``Z = J_κ − J H⁻¹ Jᵀ J_κ`` (n, m); the block jackknife reads
+    that part as scatter between blocks, and the consider covariance counts the same term
+    again. ``columns`` is the extended model's :func:`absorbed` and ``which`` selects its extra
+    terms (a boolean mask, (m,)). Returns ``e − Z γ`` with ``γ`` the least-squares
+    coefficients (``Jᵀ`` of it is still zero), and ``Z``, along which the random errors' part
+    went out too (:func:`~exodesign.cor.covariance.block_jackknife` adds it back in
+    expectation).
     """
-    ev, ext = extended_evaluation(sol, extended_model, len(terms))
-    Jall = ev.jac(ext)
-    p = sol.layout.size
-    J, Jk = Jall[:, :p], Jall[:, p:]
-    H = J.T @ J
-    Z = Jk - J @ np.linalg.lstsq(0.5 * (H + H.T), J.T @ Jk, rcond=1e-12)[0]
+    Z = columns.Jk[:, which] - columns.J @ columns.X[:, which]
     e = sol.evaluation.e
     gamma = np.linalg.lstsq(Z, e, rcond=1e-10)[0]
     return e - Z @ gamma, Z

@@ -23,7 +23,7 @@ from exodesign.cor.algebraic import SphereEstimate
 from exodesign.cor.covariance import block_jackknife
 from exodesign.cor.discrepancy import hausman_shift, probe_terms
 from exodesign.cor.engine import MAX_SD, assemble, fit_model, initial_estimate, judge
-from exodesign.cor.extended import consider_shifts, without_footprint
+from exodesign.cor.extended import absorbed, consider_shifts, without_footprint
 from exodesign.cor.losses import LINEAR, Loss, robust_noise
 from exodesign.cor.migration import (
     HELD_AT_NOMINAL,
@@ -260,12 +260,12 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
     if consider and sol.layout.k:
         terms = tuple(p for p, _ in consider)
         extended = model.with_params(model.params + terms)
+        columns = absorbed(sol, extended, len(terms))
         systematic = consider_shifts(sol, extended, terms,
-                                     np.array([sd for _, sd in consider]))
-        moving = tuple(p for p in terms if p.kind == "migration")
-        if moving and not JACKKNIFE_SEES_CONSIDERED and loss.name == "linear":
-            e_jack, footprint = without_footprint(
-                sol, model.with_params(model.params + moving), moving)
+                                     np.array([sd for _, sd in consider]), columns)
+        moving = np.array([p.kind == "migration" for p in terms])
+        if moving.any() and not JACKKNIFE_SEES_CONSIDERED and loss.name == "linear":
+            e_jack, footprint = without_footprint(sol, columns, moving)
     fit = assemble(sol, obs, method=method, is_trial=True, warnings=notes,
                    systematic=systematic,
                    cal_names=tuple(p.name for p in model.params), cal_dropped=dropped,
@@ -285,16 +285,13 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         migration_fitted=bool(np.any(kept_rate))))
 
 
-LAG_PROBE = UNSEEN_LAG_PROBE
-"""Slide lag, s, whose unseen effect on the COR :func:`_unseen_lag` reports."""
-
-
 def _unseen_lag(fit: CorFit, sol: Solution, model: ReadingModel) -> CorFit:
     """``fit`` with the COR's shift for a small slide lag its motion cannot show, in ``quality``.
 
     On a motion that circles one way a slide lag is, to first order, a rotation of the COR
     (:mod:`exodesign.cor.selfcal`): the fit finds no lag to keep, and a lag there would still
-    be there, unseen. The first-order shift of the centre for :data:`LAG_PROBE` of lag
+    be there, unseen. The first-order shift of the centre for
+    :data:`~exodesign.cor.quality.UNSEEN_LAG_PROBE` of lag
     (:func:`~exodesign.cor.extended.consider_shifts`) is kept as ``quality.unseen_lag_vector``;
     on a motion that turns back, the out and back legs cancel it.
     The fit gives no warning for it: where it exceeds the COR's largest SD the verdict's reason
@@ -304,7 +301,7 @@ def _unseen_lag(fit: CorFit, sol: Solution, model: ReadingModel) -> CorFit:
     """
     lag = candidates(("lag_dl",))
     g = consider_shifts(sol, model.with_params(model.params + lag), lag,
-                        np.array([LAG_PROBE]))["lag_dl"]
+                        np.array([UNSEEN_LAG_PROBE]))["lag_dl"]
     if not np.any(g) or fit.quality is None or not np.all(np.isfinite(np.diag(fit.covariance))):
         return fit
     vector = (float(g[0]), float(g[1]), float(g[2]))
