@@ -97,17 +97,28 @@ def test_refusals():
             WorkingRange.from_deg(lo, hi)
 
 
-@pytest.fixture(scope="module")
-def trials(tmp_path_factory, device):
-    folder = tmp_path_factory.mktemp("wr")
+def _trials(device, folder, errors):
     out = {}
     for side, cor, seed in (("right", (6, -4, 8), 3), ("left", (-5, 7, -9), 4)):
-        trial = simulate_trial(device, side, np.array(cor) * 1e-3, errors="field-linear", seed=seed,
-                               n_samples=600)
+        trial = simulate_trial(device, side, np.array(cor) * 1e-3, errors=errors,
+                               seed=seed, n_samples=600)
         path = folder / f"{side}.csv"
         write_trial_csv(trial, path)
         out[side] = (trial, path)
     return out
+
+
+@pytest.fixture(scope="module")
+def trials(tmp_path_factory, device):
+    """Trials of the earlier mock-up's linear shoulder (what ``--migration fit`` measures)."""
+    return _trials(device, tmp_path_factory.mktemp("wr"), "field-linear")
+
+
+@pytest.fixture(scope="module")
+def human_trials(tmp_path_factory, device):
+    """Trials of the mock-up's realistic shoulder (what the default fit is built for: on the
+    linear one it refuses, its migration unlike the literature's)."""
+    return _trials(device, tmp_path_factory.mktemp("wr_human"), "field")
 
 
 def _json(capsys, argv):
@@ -134,8 +145,8 @@ def test_fit_carries_the_trial_elevation_and_recommend_uses_it(trials, device):
         shift, cor.migration * (math.radians(120.0) - cor.elevation_mean) * 1e3, atol=1e-5)
 
 
-def test_cli_json_keys_one_side_bilateral_and_saved_fits(trials, capsys, tmp_path):
-    right, left = str(trials["right"][1]), str(trials["left"][1])
+def test_cli_json_keys_one_side_bilateral_and_saved_fits(human_trials, capsys, tmp_path):
+    right, left = str(human_trials["right"][1]), str(human_trials["left"][1])
     one = _json(capsys, ["adjust", "--trial", right, "--working-range-deg", "90:150"])
     assert one["working_range_deg"] == [90.0, 150.0]
     assert isinstance(one["misalignment_floor_mm"], float)

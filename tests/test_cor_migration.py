@@ -289,11 +289,12 @@ def _assert_calibrated(q, blocks, pit_rejects_half=True):
 
 
 def test_a_moving_shoulder_is_calibrated_on_the_error_sd_scale(device):
-    # The mock-up's realistic shoulder (a new person per trial), on seeds 5001-5060: neither
+    # The mock-up's realistic shoulder (a new person per trial), on seeds 5001-5100: neither
     # the tuning seeds nor the report seeds of benchmarks/bench_cor_coverage.py. Fits the tool
-    # refuses are not judged (as in the benchmark).
-    q, blocks, refused = _judged(device, "migration-real", range(5001, 5061))
-    assert q.size >= 40 and refused <= 6
+    # refuses are not judged (as in the benchmark). (60 seeds did not have the power to reject
+    # half the covariance per fit once its scale was 0.89, a covariance 11 % wide.)
+    q, blocks, refused = _judged(device, "migration-real", range(5001, 5101))
+    assert q.size >= 70 and refused <= 5
     _assert_calibrated(q, blocks)
 
 
@@ -346,6 +347,7 @@ def test_the_plane_amplitude_term_is_the_nominals_own_plane_form(side):
         NOMINAL_POSTERIOR_MM_PER_DEG,
         form_regressor,
         nominal_path,
+        nominal_shift,
     )
 
     rng = np.random.default_rng(4)
@@ -354,6 +356,108 @@ def test_the_plane_amplitude_term_is_the_nominals_own_plane_form(side):
     dirs[:, 1] = -np.abs(dirs[:, 1])
     points = centre + 0.18 * dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
     x = -nominal_path(points, centre, side)[:, 0] / (NOMINAL_POSTERIOR_MM_PER_DEG * 0.18 / math.pi)
-    np.testing.assert_allclose(form_regressor(points, centre, "amplitude", side), x - x.mean(),
-                               atol=1e-12)
+    # The fit computes it on the points with the nominal taken out (the arm from where the
+    # centre is at each sample, as the path is).
+    shifted = points + nominal_shift(points, centre, side)
+    np.testing.assert_allclose(form_regressor(shifted, centre, "amplitude", side), x - x.mean(),
+                               atol=1e-5)
     assert np.ptp(x) > 0.1   # the form varies over these directions
+
+
+def _nominal_shoulder(side, directions):
+    """The nominal migration (n, 3) m of a shoulder whose arm points along ``directions``:
+    written from the formula (elevation and plane of the arm itself), not from nominal_path."""
+    from exodesign.cor.migration import (
+        NOMINAL_POSTERIOR_MM_PER_DEG,
+        nominal_rate,
+        nominal_shape,
+    )
+
+    e = np.arccos(-directions[:, 1])
+    lateral = directions[:, 2] if side == "right" else -directions[:, 2]
+    p = np.arctan2(directions[:, 0], lateral)
+    s = nominal_shape(e)
+    posterior = math.radians(1.0) ** -1 * 1e-3 * NOMINAL_POSTERIOR_MM_PER_DEG * np.cos(2 * p)
+    return np.outer(s, nominal_rate(side)) - np.outer(posterior * s, [1.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_the_nominal_path_is_measured_from_the_moving_centre(side):
+    # The humerus's elevation is from where the centre is at that sample: points of an arm
+    # of 180 mm on a centre that moves by the nominal give back that path (measured from the
+    # time-averaged centre, the elevation is off by up to 6 degrees: millimetres of path).
+    from exodesign.cor.migration import nominal_path
+
+    rng = np.random.default_rng(8)
+    dirs = rng.normal(size=(400, 3))
+    dirs[:, 1] = -np.abs(dirs[:, 1])
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    path = _nominal_shoulder(side, dirs)
+    mean_centre = np.array([0.01, -0.005, 0.012])
+    points = mean_centre + path - path.mean(axis=0) + 0.18 * dirs
+    np.testing.assert_allclose(nominal_path(points, mean_centre, side), path, atol=1e-7)
+    assert np.ptp(path[:, 1]) > 0.03   # tens of millimetres: the test could fail
+
+
+def test_a_shoulder_that_moves_as_the_nominal_is_fitted_to_its_noise(device):
+    # A human shoulder whose migration is exactly the nominal (a 40 degree Lissajous about the
+    # horizontal, readings of a sphere whose centre moves): the COR is its time average to
+    # within the noise (the elevation read from the time-averaged centre left 3 mm along x and
+    # 8 mm along z).
+    n = 2000
+    t = np.linspace(0.0, 1.0, n)
+    e = np.radians(90.0 + 40.0 * np.sin(2 * np.pi * 3 * t))
+    p = np.radians(30.0 + 40.0 * np.sin(2 * np.pi * 2 * t + 0.7))
+    dirs = np.stack([np.sin(e) * np.sin(p), -np.cos(e), np.sin(e) * np.cos(p)], axis=1)
+    path = _nominal_shoulder("right", dirs)
+    centres = COR + path - path.mean(axis=0)
+    P = centres + 0.18 * dirs
+    dist = np.linalg.norm(P, axis=1)
+    u = P / dist[:, None]
+    r = np.stack([np.arcsin(u[:, 1]), np.arctan2(u[:, 0], u[:, 2]), dist - 0.18], axis=1)
+    r = r + np.random.default_rng(3).normal(0.0, 1.0, r.shape) * sensor_sigma() * 0.1
+    fit = fit_ml(device, "right", r, human=True)
+    assert np.linalg.norm(fit.centre - COR) < 1e-4
+
+
+def _lag_estimates(device, errors, protocol, seeds):
+    """Fits that kept a slide lag (its estimate, ms) and how many trials there were."""
+    from exodesign.exceptions import SimulationError
+
+    est, n = [], 0
+    for seed in seeds:
+        cor = np.random.default_rng(seed).uniform(-0.02, 0.02, 3)
+        try:
+            trial = simulate_trial(device, "right", cor, protocol=protocol, errors=errors,
+                                   seed=seed, n_samples=800, half_angle_deg=50.0)
+        except SimulationError:
+            continue
+        n += 1
+        fit = fit_trial(trial, device)
+        if "lag_dl" in fit.calibration:
+            est.append(fit.calibration["lag_dl"] * 1e3)
+    return np.array(est), n
+
+
+def test_a_moving_shoulder_is_not_taken_for_a_slide_lag(device):
+    # migration-real has no lag. Tested against its jackknife SD alone, a lag stood in for the
+    # person's departure from the nominal migration in 8 of these 29 spirals (estimates of
+    # -30 to 71 ms, and fits refused on a 100 mm SD); the SD now holds what the considered
+    # departure could move it by.
+    est, n = _lag_estimates(device, "migration-real", "spiral", range(7001, 7031))
+    assert n >= 25 and est.size <= 1, est
+
+
+def test_a_slide_lag_on_a_moving_shoulder_is_still_found(device):
+    # The same shoulders with a 50 ms slide lag, out and back (the motion that shows a lag):
+    # where it is kept, it is the lag (the fits that do not keep it are calibrated without it:
+    # out and back cancels it to first order).
+    from exodesign.simulate.errors import AngleNoise, SlideLag, SlideNoise
+    from exodesign.simulate.rhythm import ShoulderRhythm
+
+    lagged = ErrorModel("rhythm-lag", (AngleNoise(phi_deg=0.2, theta_deg=0.2),
+                                       SlideNoise(sd_mm=0.2), ShoulderRhythm(random=True),
+                                       SlideLag(tau_ms=50.0)), "a moving shoulder, 50 ms lag")
+    est, n = _lag_estimates(device, lagged, "spiral-return", range(7001, 7031))
+    assert n >= 25 and est.size >= n // 3, (est, n)
+    assert np.all(np.abs(est - 50.0) < 12.0), est

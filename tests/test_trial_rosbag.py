@@ -116,8 +116,10 @@ def test_cli_topic_and_errors(tmp_path, device, trials, capsys):
 def test_cli_adjust_bag_uses_the_recorded_setting(tmp_path, device, trials, capsys):
     path = write_joint_states_bag(tmp_path / "b", trials, device=device, storage="mcap",
                                   setting=SETTING)
+    # A bag does not say what turned the interface: a rigid mock-up must (taken as human, its
+    # fit is refused: no migration at all is unlike the literature's shoulders).
     assert main(["adjust", "--trial-right", str(path), "--trial-left", str(path),
-                 "--json"]) == 0
+                 "--shoulder", "rigid", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     cors = {s: ",".join(str(v) for v in out["cors_mm"][s][0]) for s in ("right", "left")}
     assert main(["adjust", f"--cor-right-mm={cors['right']}", f"--cor-left-mm={cors['left']}",

@@ -5,8 +5,11 @@ on the plane of elevation — backwards or forwards as the arm elevates, on a cu
 steepens (issue 20 summarises the published thoracoscapular kinematics: 0.5–0.8 mm/deg
 superior between 40° and 140°, 0.2–0.4 medial, an anterior–posterior part that differs between
 the frontal and the sagittal plane). The elevation ``e_i`` of sample ``i`` is the angle, rad,
-between the arm and the downward vertical ``−Y`` of the KCF, measured from the current centre
-estimate; no clamp.
+between the arm and the downward vertical ``−Y`` of the KCF, measured from where the centre is
+at that sample (the humerus's elevation is from the moving glenohumeral centre: measured from
+the time-averaged centre instead, it is off by the migration over the arm's length, up to 6° on
+a 180 mm arm, and the nominal path built on it left a 5–15 mm bias on a shoulder that moves
+exactly as the nominal); no clamp.
 
 **A human shoulder (the default, ``migration="nominal"``).** With one contact point a migration
 that varies with the arm's direction is partly a centre shift: a rate fitted to the sphere's
@@ -69,6 +72,8 @@ cap) the component is confounded with the centre and switched off."""
 MIN_ELEVATION_RANGE_DEG = 10.0
 """Least range of arm elevation (deg, 5th to 95th percentile) for a migration to be tried."""
 AXIS_NAMES = ("x", "y", "z")
+_MOVING_CENTRE_ROUNDS = 30
+_MOVING_CENTRE_TOL = 1e-9
 NOMINAL_MM_PER_DEG = (0.0, 0.55, 0.2)
 """The literature's middle migration rate (mm/deg) the fit of a human shoulder starts from:
 anterior–posterior 0 (±0.3, the sign differs between the planes), superior 0.55 (0.3–0.8),
@@ -234,13 +239,26 @@ def nominal_path(points: FloatArray, centre: FloatArray, side: str) -> FloatArra
     medial rates of :func:`nominal_rate`, and a posterior one that turns from
     :data:`NOMINAL_POSTERIOR_MM_PER_DEG` in the frontal plane to its opposite in the sagittal
     one (``cos 2p``, ``p`` :func:`plane_of_elevation`). Elevation and plane are measured from
-    ``centre`` (3,) m.
+    the centre where it is at each sample: ``centre`` (3,) m, the time-averaged one, plus the
+    path about its mean (a fixed point, iterated until the centre moves by under 1 nm: the
+    path moves the elevation by at most the migration over the arm's length, a contraction of
+    0.2–0.3).
     """
-    e = elevation(points, centre)
-    s = nominal_shape(e)
-    posterior = NOMINAL_POSTERIOR_MM_PER_DEG * 1e-3 * 180.0 / math.pi * np.cos(
-        2.0 * plane_of_elevation(points, centre, side))
-    return np.outer(s, nominal_rate(side)) + np.outer(-posterior * s, [1.0, 0.0, 0.0])
+    pts = np.asarray(points, dtype=float)
+    c = np.asarray(centre, dtype=float)
+    where = c
+    for _ in range(_MOVING_CENTRE_ROUNDS):
+        e = elevation(pts, where)
+        s = nominal_shape(e)
+        posterior = NOMINAL_POSTERIOR_MM_PER_DEG * 1e-3 * 180.0 / math.pi * np.cos(
+            2.0 * plane_of_elevation(pts, where, side))
+        path = np.outer(s, nominal_rate(side)) + np.outer(-posterior * s, [1.0, 0.0, 0.0])
+        moved = c + path - path.mean(axis=0)
+        done = float(np.max(np.abs(moved - where))) < _MOVING_CENTRE_TOL
+        where = moved
+        if done:
+            break
+    return path
 
 
 def nominal_shift(points: FloatArray, centre: FloatArray, side: str) -> FloatArray:
@@ -278,6 +296,7 @@ def migration_unsupported(g: FloatArray, centre_observable: bool) -> str:
         return (f"arm elevation varies by only {span:.1f} deg (needs "
                 f"{MIN_ELEVATION_RANGE_DEG:g} deg)")
     return ""
+
 
 
 HELD_AT_NOMINAL = "a human shoulder's rate is held at the literature's nominal"

@@ -125,6 +125,10 @@ class FitQuality:
         migration_sd: ``sqrt(trace)`` of the covariance the shoulder migration's unknown form
             (or unknown rate) added, m (:func:`~exodesign.cor.migration.migration_considered`).
         migration_fitted: whether the fit estimated a migration rate.
+        migration_scale: the factor the trial put on the migration's consider covariance
+            (:func:`~exodesign.cor.prior_check.migration_prior_check`: 1 within the
+            literature's spread, ``T / 3`` when the trial contradicts it).
+        migration_unlike: whether the trial's migration is unlike the literature's at 95 %.
         unseen_lag_vector: how far 10 ms of slide lag the motion cannot show would move the
             COR (3,), m, in the fit's frame (zeros: not assessed;
             ``exodesign.cor.sensor_ml._unseen_lag``); :mod:`exodesign.adjust.unseen_lag`
@@ -152,6 +156,8 @@ class FitQuality:
     tolerance_sd: float = 0.0
     migration_sd: float = 0.0
     migration_fitted: bool = False
+    migration_scale: float = 1.0
+    migration_unlike: bool = False
     unseen_lag_vector: tuple[float, float, float] = (0.0, 0.0, 0.0)
     discrepancy_detected: bool = False
     random_max_sd: float = math.nan
@@ -159,7 +165,11 @@ class FitQuality:
     def _migration_reason(self) -> str:
         what = ("the shoulder's migration is not linear in the elevation, and on this motion "
                 "its form" if self.migration_fitted else "the shoulder's migration")
-        return (f"{what} cannot be told from its centre: ± {self.migration_sd * 1e3:.1f} mm")
+        unlike = (f" (it migrates unlike the literature's shoulders: the ± is "
+                  f"{math.sqrt(self.migration_scale):.1f}x the literature's spread)"
+                  if self.migration_unlike else "")
+        return (f"{what} cannot be told from its centre{unlike}: "
+                f"± {self.migration_sd * 1e3:.1f} mm")
 
     # The median migration SDs of studies/results/migration_motions.md (spirals 30/50/70°).
     _WIDER = "a wider spiral narrows it a little (median 13.7 / 12.2 / 10.1 mm at 30 / 50 / 70°)"
@@ -231,8 +241,10 @@ class FitQuality:
         if not self.converged:
             return "unusable", "the solver did not converge"
         if self.migration_sd > UNUSABLE_SD:
+            linear = ("; if this shoulder is known to migrate linearly, fit it with "
+                      "--migration fit" if self.migration_unlike else "")
             return "unusable", (f"{self._migration_reason()}: use a motion that covers more "
-                                f"elevation in more planes; {self._WIDER}")
+                                f"elevation in more planes; {self._WIDER}{linear}")
         if math.isfinite(self.max_sd) and self.max_sd > UNUSABLE_SD:
             return "unusable", (f"SD {self.max_sd * 1e3:.1f} mm exceeds "
                                 f"{UNUSABLE_SD * 1e3:.0f} mm: too uncertain to adjust on")
@@ -298,6 +310,8 @@ class FitQuality:
             "lag_sd_ms": num(self.lag_sd * 1e3),
             "tolerance_sd_mm": num(self.tolerance_sd * 1e3),
             "migration_sd_mm": num(self.migration_sd * 1e3),
+            "migration_scale": num(self.migration_scale, 3),
+            "migration_unlike": bool(self.migration_unlike),
             "unseen_lag_shift_mm": num(self.unseen_lag_shift * 1e3),
             "unseen_lag_shift_vector_mm": [num(v * 1e3) for v in self.unseen_lag_vector],
         }

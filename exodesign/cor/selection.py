@@ -5,7 +5,7 @@ The sensor-space fit (:func:`exodesign.cor.sensor_ml.fit_ml`) tries the candidat
 COR, the radius and each other (:func:`observable_params`, judged at the plain fit), drop
 those a first Gauss–Newton step shows to be clearly insignificant (:func:`screen`), and after
 the joint fit eliminate the insignificant ones backwards (:func:`significant`), judged against
-the SD the fit reports for them (:func:`significance_variance`). Late terms (the slide lag) are
+the SD the fit reports for them (:func:`_significance_parts`). Late terms (the slide lag) are
 tried one at a time on top of the rest (:func:`forward_step`).
 """
 
@@ -68,15 +68,15 @@ def screen(model: ReadingModel, params: tuple[CalParam, ...], sol: Solution,
 
 def forward_step(model: ReadingModel, sol: Solution, obs: Observability,
                   late: tuple[CalParam, ...], *, loss: Loss, noise: float, max_sd: float,
-                  fixed_radius: float | None, z_min: float, dropped: dict[str, str]
-                  ) -> tuple[Solution, Observability, ReadingModel]:
+                  fixed_radius: float | None, z_min: float, dropped: dict[str, str],
+                  considered: Considered = ()) -> tuple[Solution, Observability, ReadingModel]:
     """Try each of the ``late`` terms on top of the selected model, one at a time.
 
     A term is kept when it passes :func:`significant` in the model with it; terms kept before
     that then fail (they stood in for it) are dropped. Tried jointly with the others from the
     start instead, a term that is nearly confounded with them on the motion (the slide lag
     with the slide backlash; on a one-way spiral, with a rotation of the COR) inflates their
-    SDs and pushes out terms the data do determine.
+    SDs and pushes out terms the data do determine. ``considered``: as :func:`significant`'s.
     """
     for p in late:
         params = (*model.params, p)
@@ -85,7 +85,8 @@ def forward_step(model: ReadingModel, sol: Solution, obs: Observability,
         sol_ext, obs_ext = fit_model(extended, sphere_of(sol), kappa0, loss=loss, noise=noise,
                                      max_sd=max_sd, fixed_radius=fixed_radius)
         why: dict[str, str] = {}
-        keep, kappa = significant(sol_ext, params, fixed_radius, z_min, why)
+        keep, kappa = significant(sol_ext, params, fixed_radius, z_min, why,
+                                  considered_columns(sol_ext, extended, considered))
         if len(params) - 1 not in keep:
             dropped[p.name] = why[p.name]
             continue
@@ -151,25 +152,67 @@ def _plain_information(base: ReadingModel, params: tuple[CalParam, ...], centre:
     return F if fixed_radius is None else known_radius(F)
 
 
+Considered = tuple[tuple[CalParam, float], ...]
+"""Terms the fit takes into its covariance without estimating them, with prior SDs (SI)."""
+
+
+def considered_columns(sol: Solution, model: ReadingModel, considered: Considered
+                       ) -> FloatArray | None:
+    """``σ_j ∂e/∂κ_j`` (n, m) of the ``considered`` terms at ``sol`` (``model``'s solution).
+
+    Weighted as the information is; ``None`` when nothing is considered.
+    """
+    if not considered:
+        return None
+    terms = tuple(p for p, _ in considered)
+    ev, _ = extended_evaluation(sol, model.with_params(model.params + terms), len(terms))
+    cols = ev.jac_full[:, -len(terms):] * np.array([sd for _, sd in considered])
+    return cols if sol.weights is None else cols * np.sqrt(sol.weights)[:, None]
+
+
 def significant(sol: Solution, params: tuple[CalParam, ...], fixed_radius: float | None,
-                 z_min: float, dropped: dict[str, str]) -> tuple[list[int], FloatArray]:
+                z_min: float, dropped: dict[str, str],
+                considered: FloatArray | None = None) -> tuple[list[int], FloatArray]:
     """Backward elimination of insignificant parameters on the linearised full fit.
+
+    ``considered`` (:func:`considered_columns`): the columns of the terms the fit takes into
+    its covariance unestimated (a human shoulder's departure from the nominal migration). What
+    they could move an estimate by, ``X = F⁻¹ Jᵀ J_c σ`` (first order), is added to the SD it is
+    tested against: those terms are the same in every block, so the block jackknife cannot see
+    them, and a slide lag that only stands in for a migration the nominal does not describe is
+    not a lag.
 
     Returns the indices kept and their estimates conditioned on the dropped ones being zero.
     """
     F = _info(sol, fixed_radius)
-    s2 = significance_variance(sol, params, z_min)
+    base, inflation, factor2 = _significance_parts(sol, params)
+    cross = None
+    if considered is not None:
+        J = sol.evaluation.jac_full
+        if sol.weights is not None:
+            J = J * np.sqrt(sol.weights)[:, None]
+        cross = J.T @ considered
+        if fixed_radius is not None:
+            cross[3] = 0.0
     kappa = sol.layout.kappa(sol.x).copy()
     keep = list(range(len(params)))
     while keep:
         idx = [0, 1, 2, 3] + [4 + j for j in keep]
         Fk = F[np.ix_(idx, idx)]
-        verdict = decide(Fk, kappa[keep], tuple(params[j] for j in keep), s2[keep], z_min)
+        cov = np.linalg.pinv(Fk, rcond=1e-13, hermitian=True)
+        spread = inflation[keep]
+        if cross is not None:
+            # Considered variance over the white-noise one: cvar_j / (base · cov_jj).
+            X = cov[4:] @ cross[idx]
+            white = base * np.diag(cov)[4:]
+            spread = spread + np.divide(np.sum(X * X, axis=1), white,
+                                        out=np.zeros(len(keep)), where=white > 0)
+        s2 = base * np.maximum(spread, factor2[keep]) / factor2[keep]
+        verdict = decide(Fk, kappa[keep], tuple(params[j] for j in keep), s2, z_min)
         if verdict is None:
             break
         i, why = verdict
         dropped[params[keep[i]].name] = why.reason
-        cov = np.linalg.pinv(Fk, rcond=1e-13, hermitian=True)
         col = 4 + i
         if cov[col, col] > 0:
             shift = cov[4:, col] / cov[col, col] * kappa[keep[i]]
@@ -178,17 +221,18 @@ def significant(sol: Solution, params: tuple[CalParam, ...], fixed_radius: float
     return keep, kappa[keep]
 
 
-def significance_variance(sol: Solution, params: tuple[CalParam, ...], z_min: float
-                           ) -> FloatArray:
-    """Variance factors ``s²_j`` (m,) the significance test of each calibration term uses.
+def _significance_parts(sol: Solution, params: tuple[CalParam, ...]
+                        ) -> tuple[float, FloatArray, FloatArray]:
+    """What a term's significance is judged against: ``max(s², 1)``, ``ρ_j``, ``f_j²`` (m,).
 
     A term is kept only if it stands out by ``z_min`` SDs against the SD the fit reports for
     it (the block jackknife with its Student factor,
-    :func:`~exodesign.cor.covariance.parameter_sd`, valid for time-correlated residuals) and by
-    ``z_min · z_factor`` against its white-noise SD. With ``SD_j = sqrt(s²_j / info_j)`` both
-    are ``|κ_j| ≥ z_min · z_factor_j · SD_j``. Under correlated sensor noise a white-noise
-    test keeps spurious backlash and migration terms that follow slow sensor drift; the
-    reported SD does not.
+    :func:`~exodesign.cor.covariance.parameter_sd`, valid for time-correlated residuals;
+    ``ρ_j`` is its variance over the white-noise one) and by ``z_min · f_j`` against its
+    white-noise SD (``f_j`` its ``z_factor``). Under correlated sensor noise a white-noise test
+    keeps spurious backlash and migration terms that follow slow sensor drift; the reported SD
+    does not. :func:`significant` tests ``|κ_j| ≥ z_min · f_j · SD_j`` with
+    ``SD_j² = max(s², 1) · max(ρ_j, f_j²) / f_j² / info_j``.
     """
     base = max(noise_variance(sol.evaluation, sol.layout.size, sol.weights), 1.0)
     m = len(params)
@@ -198,8 +242,7 @@ def significance_variance(sol: Solution, params: tuple[CalParam, ...], z_min: fl
     reported = np.array([parameter_sd(jackknife, first + j) ** 2 for j in range(m)])
     white = np.diag(jackknife.fisher)[-m:]
     inflation = np.divide(reported, white, out=np.ones(m), where=white > 0)
-    factor2 = np.array([p.z_factor for p in params]) ** 2
-    return base * np.maximum(inflation, factor2) / factor2
+    return base, inflation, np.array([p.z_factor for p in params]) ** 2
 
 
 def judged_variance(sol: Solution) -> float:
@@ -208,7 +251,7 @@ def judged_variance(sol: Solution) -> float:
     ``τ`` is the residuals' integrated autocorrelation time (:mod:`exodesign.cor.covariance`):
     time-correlated residuals carry fewer independent samples, so a term must be determined
     more tightly to count as observable. Its significance is judged against its block-jackknife
-    SD (:func:`significance_variance`).
+    SD (:func:`significant`).
     """
     s2 = max(noise_variance(sol.evaluation, sol.layout.size, sol.weights), 1.0)
     tau, _ = correlation_time(sol.weights * sol.evaluation.e)

@@ -32,6 +32,7 @@ from exodesign.cor.migration import (
     nominal_shift,
 )
 from exodesign.cor.observability import Observability
+from exodesign.cor.prior_check import migration_prior_check
 from exodesign.cor.problem import FixedPoints
 from exodesign.cor.quality import ACTIONABLE_SHIFT, UNSEEN_LAG_PROBE
 from exodesign.cor.reading_model import (
@@ -43,13 +44,15 @@ from exodesign.cor.reading_model import (
 from exodesign.cor.result import CorFit
 from exodesign.cor.selection import (
     LATE_KINDS,
+    Considered,
+    considered_columns,
     forward_step,
     observable_params,
     screen,
     significant,
     sphere_of,
 )
-from exodesign.cor.selfcal import CATALOGUE, Z_MIN, candidates
+from exodesign.cor.selfcal import CATALOGUE, MIGRATION, Z_MIN, candidates
 from exodesign.cor.solver import Solution, solve
 from exodesign.device import Device, Side
 from exodesign.exceptions import FitError
@@ -190,6 +193,9 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
             else:
                 dropped[p.name] = "no motion of that sensor in this trial"
         params = tuple(live)
+    # A human shoulder's departure from the nominal: what a term is tested against includes it.
+    held: Considered = tuple((CATALOGUE[name], sd) for name, sd in migration_considered(
+        np.zeros(3), dropped, obs_base.full)) if use_nominal else ()
     late = tuple(p for p in params if p.kind in LATE_KINDS)
     params = tuple(p for p in params if p.kind not in LATE_KINDS)
     if params:
@@ -200,7 +206,8 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         full = base.with_params(params)
         sol, obs = fit_model(full, sphere_of(sol), np.zeros(len(params)), loss=loss, noise=noise,
                              max_sd=max_sd, fixed_radius=fixed_radius)
-        keep, kappa = significant(sol, params, fixed_radius, z_min, dropped)
+        keep, kappa = significant(sol, params, fixed_radius, z_min, dropped,
+                                  considered_columns(sol, full, held))
         runaway = any(v.startswith("implausibly") for v in dropped.values())
         if not keep:
             sol, obs = sol_base, obs_base
@@ -223,7 +230,7 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
     if late:
         sol, obs, model = forward_step(model, sol, obs, late, loss=loss, noise=noise,
                                         max_sd=max_sd, fixed_radius=fixed_radius, z_min=z_min,
-                                        dropped=dropped)
+                                        dropped=dropped, considered=held)
     disc = None
     # Only where the whole COR is determined: on a circle or a plane the probes are nearly
     # confounded with the missing direction and their one-step shift means nothing.
@@ -257,15 +264,24 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         consider += [(p, lag_sd) for p in candidates(("lag_dl",)) if p not in model.params]
     systematic: dict[str, FloatArray] = {}
     e_jack = footprint = None
+    check = None
     if consider and sol.layout.k:
         terms = tuple(p for p, _ in consider)
         extended = model.with_params(model.params + terms)
         columns = absorbed(sol, extended, len(terms))
-        systematic = consider_shifts(sol, extended, terms,
-                                     np.array([sd for _, sd in consider]), columns)
+        sds = np.array([sd for _, sd in consider])
+        systematic = consider_shifts(sol, extended, terms, sds, columns)
         moving = np.array([p.kind == "migration" for p in terms])
         if moving.any() and not JACKKNIFE_SEES_CONSIDERED and loss.name == "linear":
             e_jack, footprint = without_footprint(sol, columns, moving)
+        check = migration_prior_check(columns, sds, np.array(
+            [p.name in MIGRATION for p in terms]), sol.evaluation.e, sol.layout.size) \
+            if use_nominal else None
+        if check is not None and check.scale > 1.0:
+            # The trial says the literature's spread is too narrow for this person.
+            widen = math.sqrt(check.scale)
+            systematic = {name: g * widen if name.startswith("migration") else g
+                          for name, g in systematic.items()}
     fit = assemble(sol, obs, method=method, is_trial=True, warnings=notes,
                    systematic=systematic,
                    cal_names=tuple(p.name for p in model.params), cal_dropped=dropped,
@@ -282,7 +298,9 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
     return dataclasses.replace(fit, quality=dataclasses.replace(
         fit.quality, zero_sd=zero_sd if names & {"phi_offset", "theta_offset"} else 0.0,
         lag_sd=lag_sd if "lag_dl" in names else 0.0, migration_sd=migration_sd,
-        migration_fitted=bool(np.any(kept_rate))))
+        migration_fitted=bool(np.any(kept_rate)),
+        migration_scale=1.0 if check is None else check.scale,
+        migration_unlike=check is not None and check.unlike))
 
 
 def _unseen_lag(fit: CorFit, sol: Solution, model: ReadingModel) -> CorFit:
