@@ -254,6 +254,7 @@ def _judged(device, errors, seeds, migration="nominal"):
     from exodesign.exceptions import SimulationError
 
     q, blocks, refused = [], [], 0
+    _judged.unlike = 0
     for seed in seeds:
         cor = np.random.default_rng(seed).uniform(-0.02, 0.02, 3)
         try:
@@ -262,6 +263,7 @@ def _judged(device, errors, seeds, migration="nominal"):
         except SimulationError:
             continue
         fit = fit_trial(trial, device, migration=migration)
+        _judged.unlike += fit.quality.migration_unlike
         if fit.quality.verdict()[0] == "unusable":
             refused += 1
             continue
@@ -296,6 +298,13 @@ def test_a_moving_shoulder_is_calibrated_on_the_error_sd_scale(device):
     q, blocks, refused = _judged(device, "migration-real", range(5001, 5101))
     assert q.size >= 70 and refused <= 5
     _assert_calibrated(q, blocks)
+    # people drawn from the literature's ranges are (nearly) never unlike its shoulders
+    assert _judged.unlike <= 4
+    # and a covariance 1.4 times too wide would be told (mean e'C^-1 e / 3 out of its band;
+    # 0.7 times would not: the covariance itself is about 1.25 times too wide here)
+    from calibration import PIT_Z
+
+    assert np.mean(q / 1.4) / 3.0 < 1.0 - PIT_Z * math.sqrt(2.0 / 3.0 / q.size)
 
 
 def test_a_fitted_linear_migration_is_calibrated_where_the_migration_is_linear(device):
@@ -461,3 +470,15 @@ def test_a_slide_lag_on_a_moving_shoulder_is_still_found(device):
     est, n = _lag_estimates(device, lagged, "spiral-return", range(7001, 7031))
     assert n >= 25 and est.size >= n // 3, (est, n)
     assert np.all(np.abs(est - 50.0) < 12.0), est
+
+
+def test_a_shoulder_outside_the_literature_is_widened_or_refused(device):
+    # The earlier mock-up's linear shoulder (0.28 mm/deg superior, no medial part) on the worn
+    # device, seeds 6101-6160 (neither tuning nor report seeds): the default fit's priors do
+    # not hold it, and without the prior check 2-5 % of its fits were covered (errors of 30 mm
+    # against SDs of 12). The trial shows its rates are off: the migration's covariance widens
+    # by the check's own scale, or the fit is refused. Not calibrated (scale 1.36 here: the
+    # check sees the observable part of the departure only); covered in most fits.
+    q, _, refused = _judged(device, "field-linear", range(6101, 6161))
+    assert q.size + refused >= 50
+    assert np.mean(q <= 7.815) >= 0.75
