@@ -146,7 +146,13 @@ def test_migration_rate_sd_grows_as_the_elevation_range_shrinks(device):
         assert fit.error(_mean_path(trial)) < 1e-3
         assert fit.calibration["migration_y"] == pytest.approx(RATE * 180e-3 / math.pi,
                                                                rel=0.1)
-        sds.append(fit.calibration_sd["migration_y"])
+        # The measurement's own SD (no shoulder's prior considered: the rate the cone cannot
+        # determine, migration_z, moves migration_y too, and the human fit's SD holds that).
+        measured = fit_trial(trial, device, migration="fit", shoulder="rigid")
+        assert measured.calibration["migration_y"] == pytest.approx(
+            fit.calibration["migration_y"], rel=1e-6)
+        assert fit.calibration_sd["migration_y"] > measured.calibration_sd["migration_y"]
+        sds.append(measured.calibration_sd["migration_y"])
     assert sds[0] > 1.5 * sds[1]
 
 
@@ -212,7 +218,7 @@ def test_a_human_shoulders_unknown_migration_form_enters_the_covariance(device):
     assert human.quality.migration_sd > 1e-3 and rigid.quality.migration_sd == 0.0
     extra = human.quality.migration_sd ** 2 / 2
     assert np.trace(human.covariance) > np.trace(rigid.covariance) + extra
-    assert {"migration_amplitude_x", "migration_plane2_y"} <= set(human.systematic)
+    assert {"migration_amplitude_x", "migration2_y"} <= set(human.systematic)
     assert human.to_json()["quality"]["migration_sd_mm"] > 1.0
     word, why = human.quality.verdict()
     assert word != "unusable" and "the shoulder's migration cannot be told" in why
@@ -430,7 +436,7 @@ def test_a_shoulder_that_moves_as_the_nominal_is_fitted_to_its_noise(device):
 
 
 def _lag_estimates(device, errors, protocol, seeds):
-    """Fits that kept a slide lag (its estimate, ms) and how many trials there were."""
+    """Fits that kept a slide lag (its estimate and SD, ms) and how many trials there were."""
     from exodesign.exceptions import SimulationError
 
     est, n = [], 0
@@ -444,8 +450,8 @@ def _lag_estimates(device, errors, protocol, seeds):
         n += 1
         fit = fit_trial(trial, device)
         if "lag_dl" in fit.calibration:
-            est.append(fit.calibration["lag_dl"] * 1e3)
-    return np.array(est), n
+            est.append((fit.calibration["lag_dl"] * 1e3, fit.calibration_sd["lag_dl"] * 1e3))
+    return np.array(est).reshape(-1, 2), n
 
 
 def test_a_moving_shoulder_is_not_taken_for_a_slide_lag(device):
@@ -454,7 +460,7 @@ def test_a_moving_shoulder_is_not_taken_for_a_slide_lag(device):
     # -30 to 71 ms, and fits refused on a 100 mm SD); the SD now holds what the considered
     # departure could move it by.
     est, n = _lag_estimates(device, "migration-real", "spiral", range(7001, 7031))
-    assert n >= 25 and est.size <= 1, est
+    assert n >= 25 and len(est) <= 1, est
 
 
 def test_a_slide_lag_on_a_moving_shoulder_is_still_found(device):
@@ -468,8 +474,9 @@ def test_a_slide_lag_on_a_moving_shoulder_is_still_found(device):
                                        SlideNoise(sd_mm=0.2), ShoulderRhythm(random=True),
                                        SlideLag(tau_ms=50.0)), "a moving shoulder, 50 ms lag")
     est, n = _lag_estimates(device, lagged, "spiral-return", range(7001, 7031))
-    assert n >= 25 and est.size >= n // 3, (est, n)
-    assert np.all(np.abs(est - 50.0) < 12.0), est
+    assert n >= 25 and len(est) >= n // 3, (est, n)
+    assert abs(np.median(est[:, 0]) - 50.0) < 5.0, est
+    assert np.all(np.abs(est[:, 0] - 50.0) < 4.0 * est[:, 1]), est
 
 
 def test_a_shoulder_outside_the_literature_is_widened_or_refused(device):

@@ -15,6 +15,7 @@ from exodesign.adjust.prior import CorPrior
 from exodesign.cli import main
 from exodesign.cor import fit_trial
 from exodesign.demo import example_wearers
+from exodesign.demo.pipeline import WORSE_TOL
 from exodesign.demo.sizing import model_cors
 from exodesign.population import ansur_population
 from exodesign.redesign.study import run_study
@@ -106,7 +107,8 @@ def test_no_shoulder_ends_truly_worse_and_the_report_says_so(demo_run, device):
                                    ("final", w["final_adjustment"]["setting_mm"])):
                 o = device.kcf_origin(_si(device, setting))[side]
                 assert np.linalg.norm(centre - o) * 1e3 == pytest.approx(true[stage], abs=0.01)
-            worse = true["final"] > true["measured"] + 1e-3
+            # worse by more than the report's rounding (WORSE_TOL, 0.1 mm)
+            worse = true["final"] > true["measured"] + WORSE_TOL * 1e3
             assert arm["truly_worse_after_final"] == worse, (w["subject"], side)
             assert (f"| {side} | {true['centred']:.1f} | {true['measured']:.1f} | "
                     f"{true['recommended']:.1f} | {true['final']:.1f} |") in report

@@ -77,6 +77,15 @@ def consider_shifts(sol: Solution, extended_model: object, terms: tuple[CalParam
     return {t.name: G[:, j].copy() for j, t in enumerate(terms)}
 
 
+def consider_variance(columns: Absorbed, sds: FloatArray) -> FloatArray:
+    """What the considered terms add to each fitted parameter's variance (p,), SI².
+
+    The first-order bias ``−H⁻¹ Jᵀ J_κ κ`` of every fitted parameter (not only the centre's,
+    :func:`consider_shifts`), per stated SD ``sds`` (m,): ``Σ_j (X_ij σ_j)²``.
+    """
+    return np.sum((columns.X * np.asarray(sds, dtype=float)) ** 2, axis=1)
+
+
 def without_footprint(sol: Solution, columns: Absorbed, which: npt.NDArray[np.bool_]
                       ) -> tuple[FloatArray, FloatArray]:
     """The residuals (n,) less what the extra terms ``which`` would leave in them, and ``Z``.

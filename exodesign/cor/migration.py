@@ -93,17 +93,17 @@ RATE_PRIOR_MM_PER_DEG = (0.17, 0.14, 0.12)
 (anterior–posterior), y (superior) and z (medial–lateral) axes where a trial cannot determine
 it: the SDs of uniform ranges ±0.3, 0.3–0.8 and 0–0.4 mm/deg (width / √12), the person-to-person
 spread of the same ranges."""
-FORM_PRIOR_NOMINAL = {"quadratic": (0.1, 0.12, 0.07), "plane": (0.0, 0.2, 0.2),
-                      "plane2": (0.0, 0.2, 0.2)}
+FORM_PRIOR_NOMINAL = {"quadratic": (0.1, 0.12, 0.07)}
 """The form terms' prior SDs about the nominal, as shares of :data:`NOMINAL_RATE_MM_PER_DEG`
-over an angular span (100° of elevation for ``quadratic``, 90° of plane for ``plane`` and
-``plane2``): what the person-to-person spread leaves once the nominal's steepening and plane
-dependence are taken out. ``quadratic``: half the spread of each axis's slope growth per 100°
-(the steepening 0.3–0.9 times the axis's nominal slope, and the slope's own spread times the
-nominal steepening: 0.1, 0.12, 0.07 of 0.55 for x, y, z); ``plane``, ``plane2`` on y and z,
-which the literature gives no plane dependence for: 0.2. On x (0: not considered) the plane
-dependence is the nominal's own form, whose amplitude is uncertain
-(:data:`PLANE_AMPLITUDE_PRIOR_MM_PER_DEG`)."""
+per 100° of elevation: what the person-to-person spread leaves once the nominal's steepening
+is taken out. ``quadratic``: half the spread of each axis's slope growth per 100° (the
+steepening 0.3–0.9 times the axis's nominal slope, and the slope's own spread times the
+nominal steepening: 0.1, 0.12, 0.07 of 0.55 for x, y, z). The plane dependence is the
+nominal's own form on x, whose amplitude is uncertain
+(:data:`PLANE_AMPLITUDE_PRIOR_MM_PER_DEG`); the literature gives the superior and medial parts
+none, and none is considered (terms of a fifth of the rate per 90° of plane on y and z, a
+share no source gives, made the independent moving shoulder's ellipsoid too wide: covered in
+99–100 % at scale 0.88 on the tuning draws; ``docs/cor.md``)."""
 PLANE_AMPLITUDE_PRIOR_MM_PER_DEG = 0.06
 """Prior SD (mm/deg) of the amplitude of the nominal's plane-dependent posterior slope
 (:data:`NOMINAL_POSTERIOR_MM_PER_DEG` ``· cos 2p``): half the person-to-person spread of the
@@ -148,41 +148,17 @@ def migration_regressor(points: FloatArray, centre: FloatArray | None = None) ->
     return e - e.mean() if e.size else e
 
 
-def azimuth(points: FloatArray, centre: FloatArray | None = None) -> FloatArray:
-    """The arm's azimuth about the vertical (n,) rad, from its mean horizontal direction.
-
-    Stands for the plane of elevation (0 frontal, 90° sagittal) up to a constant, for either
-    arm: only its variation over the trial enters :func:`form_regressor`.
-    """
-    d = np.asarray(points, dtype=float)
-    if centre is not None:
-        d = d - np.asarray(centre, dtype=float)
-    h = d[:, [0, 2]]
-    mean = h.mean(axis=0)
-    ref = math.atan2(float(mean[0]), float(mean[1]))
-    a = np.arctan2(h[:, 0], h[:, 1]) - ref
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
 def form_regressor(points: FloatArray, centre: FloatArray | None, form: str,
                    side: str = "right") -> FloatArray:
     """The centred regressor (n,) of a migration form term (:data:`FORM_PRIOR_NOMINAL`'s).
 
-    ``quadratic``: ``g² − mean(g²)`` with ``g = e − ē`` (rad²); ``plane``:
-    ``(a − ā) g − mean``; ``plane2``: ``(a − ā)² − mean`` (rad²), ``a`` the :func:`azimuth`;
-    ``amplitude``: ``cos 2p · S(e) − mean`` (rad), the nominal's plane-dependent form
-    (:func:`nominal_path`; ``p`` the :func:`plane_of_elevation` of that ``side``, ``S``
-    :func:`nominal_shape`).
+    ``quadratic``: ``g² − mean(g²)`` with ``g = e − ē`` (rad²); ``amplitude``:
+    ``cos 2p · S(e) − mean`` (rad), the nominal's plane-dependent form (:func:`nominal_path`;
+    ``p`` the :func:`plane_of_elevation` of that ``side``, ``S`` :func:`nominal_shape`).
     """
     g = migration_regressor(points, centre)
     if form == "quadratic":
         h = g * g
-    elif form == "plane":
-        a = azimuth(points, centre)
-        h = (a - a.mean()) * g
-    elif form == "plane2":
-        a = azimuth(points, centre)
-        h = (a - a.mean()) ** 2
     elif form == "amplitude":
         c = np.zeros(3) if centre is None else np.asarray(centre, dtype=float)
         h = np.cos(2.0 * plane_of_elevation(points, c, side)) * nominal_shape(
@@ -327,12 +303,10 @@ def migration_considered(kept_rate: FloatArray, dropped: dict[str, str],
       the elevation, for one, is to first order a vertical shift of the centre on a motion
       about the horizontal (one contact point cannot tell them apart).
     - About the nominal (``about_nominal``, a human shoulder's default), the form terms the
-      linear picture leaves out: ``migration2_<axis>``, and on y and z
-      ``migration_plane_<axis>`` and ``migration_plane2_<axis>``, with
-      :data:`FORM_PRIOR_NOMINAL`; on x the amplitude of the nominal's plane-dependent form,
-      ``migration_amplitude_x`` with :data:`PLANE_AMPLITUDE_PRIOR_MM_PER_DEG`. A fitted linear
-      migration (``about_nominal`` false: ``migration="fit"``) considers no form: the model
-      states the migration is linear.
+      linear picture leaves out: ``migration2_<axis>`` with :data:`FORM_PRIOR_NOMINAL`; on x
+      the amplitude of the nominal's plane-dependent form, ``migration_amplitude_x`` with
+      :data:`PLANE_AMPLITUDE_PRIOR_MM_PER_DEG`. A fitted linear migration (``about_nominal``
+      false: ``migration="fit"``) considers no form: the model states the migration is linear.
 
     ``kept_rate`` (3,) m/rad is the fitted rate (zero on the axes not kept). Returns
     ``(name, sd)`` pairs (names of :data:`~exodesign.cor.selfcal.CATALOGUE`).
@@ -350,10 +324,7 @@ def migration_considered(kept_rate: FloatArray, dropped: dict[str, str],
     out.append(("migration_amplitude_x",
                 PLANE_AMPLITUDE_PRIOR_MM_PER_DEG * 1e-3 * 180.0 / math.pi))
     rate = NOMINAL_RATE_MM_PER_DEG * 1e-3 * 180.0 / math.pi
-    for form, tag, span in (("quadratic", "2", math.radians(100.0)),
-                            ("plane", "_plane", math.radians(90.0)),
-                            ("plane2", "_plane2", math.radians(90.0))):
-        for name, share in zip(AXIS_NAMES, FORM_PRIOR_NOMINAL[form], strict=True):
-            if share > 0:
-                out.append((f"migration{tag}_{name}", share * rate / span))
+    for name, share in zip(AXIS_NAMES, FORM_PRIOR_NOMINAL["quadratic"], strict=True):
+        if share > 0:
+            out.append((f"migration2_{name}", share * rate / math.radians(100.0)))
     return out

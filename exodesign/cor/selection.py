@@ -5,7 +5,8 @@ The sensor-space fit (:func:`exodesign.cor.sensor_ml.fit_ml`) tries the candidat
 COR, the radius and each other (:func:`observable_params`, judged at the plain fit), drop
 those a first Gauss–Newton step shows to be clearly insignificant (:func:`screen`), and after
 the joint fit eliminate the insignificant ones backwards (:func:`significant`), judged against
-the SD the fit reports for them (:func:`_significance_parts`). Late terms (the slide lag) are
+the SD the fit reports for them and what the considered terms could move them by. Late terms
+(the slide lag) are
 tried one at a time on top of the rest (:func:`forward_step`).
 """
 

@@ -82,7 +82,7 @@ class CalParam:
             raw information) for the parameter to count as distinguishable from the COR,
             the radius and the others.
         form: for a migration, the regressor it multiplies (``linear``: ``e − ē``; the
-            ``quadratic``, ``plane``, ``plane2`` and ``amplitude`` form terms are only ever
+            ``quadratic`` and ``amplitude`` form terms are only ever
             considered, never fitted: :func:`~exodesign.cor.migration.migration_considered`).
     """
 
@@ -94,7 +94,7 @@ class CalParam:
     axis: int = -1
     z_factor: float = 1.0
     min_separation: float = CONFOUNDED
-    form: Literal["linear", "quadratic", "plane", "plane2", "amplitude"] = "linear"
+    form: Literal["linear", "quadratic", "amplitude"] = "linear"
 
     @property
     def display_scale(self) -> float:
@@ -120,11 +120,8 @@ CATALOGUE: dict[str, CalParam] = {p.name: p for p in (
              MIGRATION_Z_FACTOR, MIGRATION_MIN_SEPARATION),
     CalParam("migration_z", -1, "migration", MIGRATION_MAX_SD, "mm_per_deg", 2,
              MIGRATION_Z_FACTOR, MIGRATION_MIN_SEPARATION),
-    *(CalParam(f"migration{tag}_{a}", -1, "migration", math.inf, "mm_per_deg", i,
-               form=form)  # type: ignore[arg-type]
-      for tag, form, axes in (("2", "quadratic", "xyz"), ("_plane", "plane", "yz"),
-                              ("_plane2", "plane2", "yz"))
-      for i, a in enumerate("xyz") if a in axes),
+    *(CalParam(f"migration2_{a}", -1, "migration", math.inf, "mm_per_deg", i,
+               form="quadratic") for i, a in enumerate("xyz")),
     CalParam("migration_amplitude_x", -1, "migration", math.inf, "mm_per_deg", 0,
              form="amplitude"),
 )}

@@ -23,7 +23,12 @@ from exodesign.cor.algebraic import SphereEstimate
 from exodesign.cor.covariance import block_jackknife
 from exodesign.cor.discrepancy import hausman_shift, probe_terms
 from exodesign.cor.engine import MAX_SD, assemble, fit_model, initial_estimate, judge
-from exodesign.cor.extended import absorbed, consider_shifts, without_footprint
+from exodesign.cor.extended import (
+    absorbed,
+    consider_shifts,
+    consider_variance,
+    without_footprint,
+)
 from exodesign.cor.losses import LINEAR, Loss, robust_noise
 from exodesign.cor.migration import (
     HELD_AT_NOMINAL,
@@ -265,6 +270,7 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
     systematic: dict[str, FloatArray] = {}
     e_jack = footprint = None
     check = None
+    extra_var = None
     if consider and sol.layout.k:
         terms = tuple(p for p, _ in consider)
         extended = model.with_params(model.params + terms)
@@ -282,11 +288,16 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
             widen = math.sqrt(check.scale)
             systematic = {name: g * widen if name.startswith("migration") else g
                           for name, g in systematic.items()}
+            sds = np.where([p.kind == "migration" for p in terms], sds * widen, sds)
+        # The fitted terms' own SDs hold what the considered ones could move them by.
+        extra_var = consider_variance(columns, sds)
     fit = assemble(sol, obs, method=method, is_trial=True, warnings=notes,
                    systematic=systematic,
                    cal_names=tuple(p.name for p in model.params), cal_dropped=dropped,
                    discrepancy=disc, jackknife_residuals=e_jack,
                    jackknife_footprint=footprint)
+    if extra_var is not None:
+        fit = _with_considered_sds(fit, sol, extra_var)
     if t is not None and lag_sd == 0 and "lag_dl" in dropped and sol.layout.k:
         fit = _unseen_lag(fit, sol, model)
     if fit.quality is None or not systematic:
@@ -301,6 +312,22 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         migration_fitted=bool(np.any(kept_rate)),
         migration_scale=1.0 if check is None else check.scale,
         migration_unlike=check is not None and check.unlike))
+
+
+def _with_considered_sds(fit: CorFit, sol: Solution, extra_var: FloatArray) -> CorFit:
+    """``fit`` with its radius and calibration SDs widened as its centre's covariance is.
+
+    ``extra_var``: the considered terms' share of each of the layout's parameters' variance,
+    SI² (:func:`~exodesign.cor.extended.consider_variance`).
+    """
+    lay = sol.layout
+    first = lay.k + (lay.fixed_radius is None)
+    cal_sd = {name: math.sqrt(sd**2 + float(extra_var[first + j]))
+              for j, (name, sd) in enumerate(fit.calibration_sd.items())}
+    radius_sd = fit.radius_sd
+    if lay.fixed_radius is None and math.isfinite(radius_sd):
+        radius_sd = math.sqrt(radius_sd**2 + float(extra_var[lay.k]))
+    return dataclasses.replace(fit, calibration_sd=cal_sd, radius_sd=radius_sd)
 
 
 def _unseen_lag(fit: CorFit, sol: Solution, model: ReadingModel) -> CorFit:
