@@ -28,10 +28,12 @@ ellipsoid ± its Monte-Carlo SE (target 90–98 %), the error/SD scale ``√(mea
 median and largest SD over the white-noise SD, and the share of fits judged ``doubtful`` and
 refused (``unusable``), the share of the covered and of the missed fits judged ``doubtful``
 (the verdict's false alarms and its detections), the median error of the ``good`` and of the
-``doubtful`` fits, with a warning, and in which the discrepancy
-test fired (its nominal size is 10 %). A plain geometric fit's coverage and median error are
-beside them. A second table says, per finding of the verdict, how often it is found and how
-often the fits it is found in miss their ellipsoid against those it is not found in.
+``doubtful`` fits, with a warning, in which the discrepancy test fired (its nominal size is
+10 %), and in which the prior check found the shoulder's migration unlike the literature's (its
+95 % level) and widened its covariance at all (:mod:`exodesign.cor.prior_check`). A plain
+geometric fit's coverage and median error are beside them. A second table says, per finding
+of the verdict, how often it is found and how often the fits it is found in miss their
+ellipsoid against those it is not found in.
 
 Run: ``python benchmarks/bench_cor_coverage.py [--mc N] [--set report|tuning] [--out FILE]``.
 """
@@ -101,7 +103,7 @@ def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device:
     doubtful: list[bool] = []
     by_word: dict[str, list[float]] = {}
     verdicts: dict[str, int] = {"good": 0, "doubtful": 0, "unusable": 0}
-    warned = fired = failed = 0
+    warned = fired = failed = unlike = widened = 0
     n = 0
     while n < mc:
         trial, truth = next(trials)
@@ -117,6 +119,8 @@ def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device:
         verdicts[word] += 1
         warned += bool(fit.warnings)
         fired += bool(fit.quality.discrepancy_detected)
+        unlike += bool(fit.quality.migration_unlike)
+        widened += fit.quality.migration_scale > 1.0
         e = fit.centre - truth
         if word != "unusable" and np.all(np.isfinite(fit.covariance)):
             q.append(float(e @ np.linalg.solve(fit.covariance, e)))
@@ -153,6 +157,7 @@ def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device:
             f"{share(doubt, inside)} / {share(doubt, ~inside)} % | "
             f"{errors_by_word} | "
             f"{100 * warned / mc:.1f} % | {100 * fired / mc:.1f} % | "
+            f"{100 * unlike / mc:.1f} % ({100 * widened / mc:.0f} %) | "
             f"{100 * float(np.mean(np.asarray(q_geo) <= CHI2_95_3)):.1f} % | "
             f"{med(err_geo):.3f} | {qa.size} of {mc}{f' ({failed} failed)' if failed else ''} |")
     cells = []
@@ -195,9 +200,9 @@ def run(mc: int, which: str) -> str:
              "| trials | coverage | error/SD scale | median error mm | median SD mm | SD / "
              "white-noise SD (median / max) | good / doubtful / unusable | doubtful: of the "
              "covered / of the missed | median error mm: good / doubtful | warned | "
-             "discrepancy fired | geometric: coverage | geometric: median error mm | "
-             "fits judged |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "discrepancy fired | migration unlike the literature's (widened at all) | "
+             "geometric: coverage | geometric: median error mm | fits judged |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     findings = ["", "## What the verdict's findings tell", "",
                 "Per finding (`FitQuality.findings`), over the fits not refused: how often it "
                 "is found, and the share of fits outside their 95 % ellipsoid when it is found "

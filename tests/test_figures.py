@@ -172,7 +172,7 @@ def test_the_headline_tables_are_checked() -> None:
 def test_a_drifted_figure_in_running_text_fails() -> None:
     text = ("The nominal plan leaves {} mm (mean; `benchmarks/results/adjust_robust.md`), "
             "in 200 trials.")
-    assert prose_disagreements(text.format("11.39")) == []
+    assert prose_disagreements(text.format("11.01")) == []
     assert len(prose_disagreements(text.format("11.47"))) == 1
 
 
