@@ -178,11 +178,11 @@ def test_a_drifted_figure_in_running_text_fails() -> None:
 
 def test_a_drifted_figure_fails() -> None:
     table = ("| what | exodesign | paper | source |\n|---|---|---|---|\n"
-             "| field | {} → 45.5 mm | 73.1 mm | `field_study.md` §1 |\n")
-    assert disagreements(table.format("64.2")) == []
+             "| field | {} → 46.6 mm | 73.1 mm | `field_study.md` §1 |\n")
+    assert disagreements(table.format("64.6")) == []
     assert len(disagreements(table.format("61.3"))) == 1       # the figure before the moving
-    assert len(disagreements(table.format("64.3"))) == 1       # shoulder; not a rounding of 64.2
-    wrong_section = table.format("64.2").replace("§1", "§4")
+    assert len(disagreements(table.format("64.5"))) == 1       # shoulder; not a rounding of 64.6
+    wrong_section = table.format("64.6").replace("§1", "§4")
     assert len(disagreements(wrong_section)) == 2
 
 
