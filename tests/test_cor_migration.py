@@ -260,7 +260,8 @@ def _judged(device, errors, seeds, migration="nominal"):
     from exodesign.exceptions import SimulationError
 
     q, blocks, refused = [], [], 0
-    _judged.unlike = 0
+    _judged.unlike = _judged.widened = 0
+    _judged.reasons = []
     for seed in seeds:
         cor = np.random.default_rng(seed).uniform(-0.02, 0.02, 3)
         try:
@@ -270,6 +271,9 @@ def _judged(device, errors, seeds, migration="nominal"):
             continue
         fit = fit_trial(trial, device, migration=migration)
         _judged.unlike += fit.quality.migration_unlike
+        _judged.widened += fit.quality.migration_scale > 1.0
+        if fit.quality.migration_unlike:
+            _judged.reasons.append((fit.quality.verdict()[1], fit.to_json()["quality"]))
         if fit.quality.verdict()[0] == "unusable":
             refused += 1
             continue
@@ -487,5 +491,11 @@ def test_a_shoulder_outside_the_literature_is_widened_or_refused(device):
     # by the check's own scale, or the fit is refused. Not calibrated (scale 1.36 here: the
     # check sees the observable part of the departure only); covered in most fits.
     q, _, refused = _judged(device, "field-linear", range(6101, 6161))
-    assert q.size + refused >= 50
+    n = q.size + refused
+    assert n >= 50
     assert np.mean(q <= 7.815) >= 0.75
+    # nearly every fit is widened; those beyond the check's 95 % level say why, in JSON too
+    assert _judged.widened >= 0.9 * n and _judged.unlike >= 5
+    for reason, quality in _judged.reasons:
+        assert "migrates unlike the literature's shoulders" in reason
+        assert quality["migration_unlike"] is True and quality["migration_scale"] > 2.6
