@@ -147,30 +147,33 @@ def test_fit_carries_the_trial_elevation_and_recommend_uses_it(trials, device):
 
 def test_cli_json_keys_one_side_bilateral_and_saved_fits(human_trials, capsys, tmp_path):
     right, left = str(human_trials["right"][1]), str(human_trials["left"][1])
-    one = _json(capsys, ["adjust", "--trial", right, "--working-range-deg", "90:150"])
+    # What is checked is the working range's JSON and text, whatever the fits' verdicts (a
+    # 600-sample trial's migration SD sits near the 20 mm the verdict refuses at).
+    accept = ("--accept-unusable",)
+    one = _json(capsys, ["adjust", "--trial", right, "--working-range-deg", "90:150", *accept])
     assert one["working_range_deg"] == [90.0, 150.0]
     assert isinstance(one["misalignment_floor_mm"], float)
     assert one["misalignment_floor_max_mm"] == pytest.approx(
         one["misalignment_floor_mm"] * math.sqrt(3.0), rel=1e-5)
     both = _json(capsys, ["adjust", "--trial-right", right, "--trial-left", left,
-                          "--working-range-deg", "90:150"])
+                          "--working-range-deg", "90:150", *accept])
     assert set(both["misalignment_floor_mm"]) == {"right", "left"}
     assert both["misalignment_floor_mm"]["right"] == pytest.approx(
         one["misalignment_floor_mm"], abs=1e-9)
-    plain = _json(capsys, ["adjust", "--trial", right])
+    plain = _json(capsys, ["adjust", "--trial", right, *accept])
     assert "working_range_deg" not in plain and "misalignment_floor_mm" not in plain
     # a saved fit carries what the working range needs: same answer as from the trial
     fit = _json(capsys, ["fit", right])
     assert fit["shoulder"] == "human" and 0 < fit["trial_elevation_mean_deg"] < 180
     (tmp_path / "r.json").write_text(json.dumps(fit))
     saved = _json(capsys, ["adjust", "--fit", str(tmp_path / "r.json"),
-                           "--working-range-deg", "90:150"])
+                           "--working-range-deg", "90:150", *accept])
     for key in ("misalignment_floor_mm", "working_range", "setting_mm"):
         assert saved[key] == pytest.approx(one[key]) if key != "working_range" else \
             saved[key]["right"][0]["target_shift_mm"] == pytest.approx(
                 one[key]["right"][0]["target_shift_mm"], abs=1e-5), key
     # text: the floor is printed beside the plan
-    assert main(["adjust", "--trial", right, "--working-range-deg", "90:150"]) == 0
+    assert main(["adjust", "--trial", right, "--working-range-deg", "90:150", *accept]) == 0
     text = capsys.readouterr().out
     assert "aligned for 90–150° of elevation" in text and "mm RMS" in text
 

@@ -172,17 +172,17 @@ def test_the_headline_tables_are_checked() -> None:
 def test_a_drifted_figure_in_running_text_fails() -> None:
     text = ("The nominal plan leaves {} mm (mean; `benchmarks/results/adjust_robust.md`), "
             "in 200 trials.")
-    assert prose_disagreements(text.format("11.01")) == []
+    assert prose_disagreements(text.format("10.96")) == []
     assert len(prose_disagreements(text.format("11.47"))) == 1
 
 
 def test_a_drifted_figure_fails() -> None:
     table = ("| what | exodesign | paper | source |\n|---|---|---|---|\n"
-             "| field | {} → 46.6 mm | 73.1 mm | `field_study.md` §1 |\n")
-    assert disagreements(table.format("64.6")) == []
+             "| field | {} → 46.3 mm | 73.1 mm | `field_study.md` §1 |\n")
+    assert disagreements(table.format("64.3")) == []
     assert len(disagreements(table.format("61.3"))) == 1       # the figure before the moving
-    assert len(disagreements(table.format("64.5"))) == 1       # shoulder; not a rounding of 64.6
-    wrong_section = table.format("64.6").replace("§1", "§4")
+    assert len(disagreements(table.format("64.4"))) == 1       # shoulder; not a rounding of 64.3
+    wrong_section = table.format("64.3").replace("§1", "§4")
     assert len(disagreements(wrong_section)) == 2
 
 

@@ -88,11 +88,16 @@ NOMINAL_POSTERIOR_MM_PER_DEG = 0.15
 """The nominal posterior slope (mm/deg) in the frontal plane, and anterior by as much in the
 sagittal one: the middle of 0–0.3 posterior in abduction and 0–0.3 anterior in flexion
 (the clavicle retracts more in abduction than in flexion: Ludewig et al. 2009)."""
-RATE_PRIOR_MM_PER_DEG = (0.17, 0.14, 0.12)
+RATE_PRIOR_MM_PER_DEG = (0.3 / math.sqrt(24.0), 0.14, 0.12)
 """Prior SD (mm/deg) of the migration rate about :data:`NOMINAL_MM_PER_DEG` along the KCF's x
 (anterior–posterior), y (superior) and z (medial–lateral) axes where a trial cannot determine
-it: the SDs of uniform ranges ±0.3, 0.3–0.8 and 0–0.4 mm/deg (width / √12), the person-to-person
-spread of the same ranges."""
+it: the person-to-person spread of the literature's ranges. Superior and medial: the SDs of the
+uniform ranges 0.3–0.8 and 0–0.4 mm/deg (width / √12). Anterior–posterior: the spread of the
+*mean* of the frontal and sagittal slopes (uniform 0–0.3 posterior and 0–0.3 anterior: SD
+√2 · 0.3/√12 / 2 = 0.061 mm/deg); the difference between the planes is the nominal's own plane
+form with :data:`PLANE_AMPLITUDE_PRIOR_MM_PER_DEG` (the same 0.061). (Taken as one uniform ±0.3,
+0.17 mm/deg, the same spread was counted twice, and the independent moving shoulder's ellipsoid
+was too wide: ``docs/cor.md``.)"""
 FORM_PRIOR_NOMINAL = {"quadratic": (0.1, 0.12, 0.07)}
 """The form terms' prior SDs about the nominal, as shares of :data:`NOMINAL_RATE_MM_PER_DEG`
 per 100° of elevation: what the person-to-person spread leaves once the nominal's steepening
@@ -113,10 +118,14 @@ form, ``cos 2p · S(e)`` (:func:`form_regressor`, ``amplitude``): a polynomial i
 and the plane in its place (an azimuth term, its product with the elevation and its square)
 left out the parts of the same departure that no low-order term holds, and the block
 jackknife had to cover them (``docs/cor.md``, "A shoulder that moves")."""
-RATE_RMS_MM_PER_DEG = tuple(math.hypot(m, sd) for m, sd in
-                            zip(NOMINAL_MM_PER_DEG, RATE_PRIOR_MM_PER_DEG, strict=True))
+RATE_RMS_MM_PER_DEG = (0.3 / math.sqrt(3.0),
+                       *(math.hypot(m, sd) for m, sd in zip(NOMINAL_MM_PER_DEG[1:],
+                                                            RATE_PRIOR_MM_PER_DEG[1:],
+                                                            strict=True)))
 """Prior SD (RMS about zero, mm/deg) of a rate a fit with ``migration="fit"`` could not
-determine: the nominal and the spread together (0.17, 0.57, 0.23)."""
+determine: the nominal and the spread together (0.17, 0.57, 0.23). A linear rate has no plane
+form, so along x it is the slope in whatever plane the trial used: anywhere in the literature's
+±0.3 mm/deg (SD 0.17)."""
 NOMINAL_RATE_MM_PER_DEG = NOMINAL_MM_PER_DEG[1]
 """The middle of the superior range (0.3–0.8 mm/deg) the form priors are shares of."""
 

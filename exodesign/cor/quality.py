@@ -172,7 +172,7 @@ class FitQuality:
                 f"± {self.migration_sd * 1e3:.1f} mm")
 
     # The median migration SDs of studies/results/migration_motions.md (spirals 30/50/70°).
-    _WIDER = "a wider spiral narrows it a little (median 13.3 / 11.7 / 9.5 mm at 30 / 50 / 70°)"
+    _WIDER = "a wider spiral narrows it a little (median 12.5 / 11.2 / 9.2 mm at 30 / 50 / 70°)"
     _PRIOR = f"or {PRIOR_ADVICE}"
 
     @property

@@ -76,7 +76,7 @@ considered migration terms would explain (``True``), or with that part taken out
 the default; :func:`~exodesign.cor.extended.without_footprint`; least-squares fits only, a
 robust loss keeps its residuals), so that the consider covariance alone carries those terms.
 Reading it counts the person's departure from the nominal migration twice, in the jackknife
-and in the considered terms (the independent ±40° rhythm: error/SD scale 0.82 and 36 % of the
+and in the considered terms (the independent ±40° rhythm: error/SD scale 0.88 and 36 % of the
 fits refused on the tuning draws); with the plane dependence considered in the nominal's own
 form (``PLANE_AMPLITUDE_PRIOR_MM_PER_DEG`` in :mod:`exodesign.cor.migration`) the considered
 terms cover the mock-up's moving shoulder without the jackknife's help:
