@@ -120,10 +120,17 @@ def test_fit_zero_tolerance_widens_the_covariance(tmp_path: Path, capsys):
 def test_fit_lag_tolerance_widens_the_covariance_and_is_refused_for_points(tmp_path: Path,
                                                                           capsys):
     f = _field_trial(tmp_path, capsys, "t.csv", 3)
-    base = json.loads(_run(capsys, ["fit", str(f), "--json"])[1])
-    wide = json.loads(_run(capsys, ["fit", str(f), "--json", "--lag-sd-ms", "50"])[1])
+    # Fitted as a rigid shoulder: on a human one the prior check of the migration counts the
+    # tolerance among what could explain the trial's departure from the nominal, and its
+    # widening can fall by more than the tolerance adds (docs/cor.md, "A shoulder that moves").
+    rigid = ["--shoulder", "rigid"]
+    base = json.loads(_run(capsys, ["fit", str(f), "--json", *rigid])[1])
+    wide = json.loads(_run(capsys, ["fit", str(f), "--json", *rigid, "--lag-sd-ms", "50"])[1])
     assert wide["cor_mm"] == base["cor_mm"]
     assert np.trace(wide["cor_cov_mm2"]) > np.trace(base["cor_cov_mm2"])
+    assert wide["quality"]["lag_sd_ms"] == 50.0 and base["quality"]["lag_sd_ms"] == 0.0
+    human = json.loads(_run(capsys, ["fit", str(f), "--json", "--lag-sd-ms", "50"])[1])
+    assert human["quality"]["lag_sd_ms"] == 50.0 and human["quality"]["tolerance_sd_mm"] > 0
     pts = tmp_path / "p.csv"
     pts.write_text("x_mm,y_mm,z_mm\n100,0,0\n0,100,0\n0,0,100\n-100,0,0\n0,-100,0\n",
                    encoding="utf-8")
