@@ -1,4 +1,5 @@
 import math
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -254,14 +255,24 @@ def test_a_migration_the_motion_cannot_show_is_considered_at_its_literature_spre
     assert fitted == {"migration_z": pytest.approx(RATE_RMS_MM_PER_DEG[2] * 1e-3 * 180 / math.pi)}
 
 
+class Judged(NamedTuple):
+    """What :func:`_judged` found over a set of seeds."""
+
+    q: np.ndarray          # e'C^-1 e of the fits not refused
+    blocks: np.ndarray     # their time blocks
+    refused: int           # fits judged unusable
+    unlike: int            # fits the prior check found unlike the literature's shoulders
+    widened: int           # fits whose migration covariance the check widened at all
+    reasons: list          # (verdict reason, JSON quality) of the unlike ones
+
+
 def _judged(device, errors, seeds, migration="nominal"):
-    """``e'C^-1 e`` and the block counts of the fits not refused (50° spirals, 800 samples,
-    a misalignment within ±20 mm per axis per seed), and how many were refused."""
+    """:class:`Judged` of the fits of 50° spirals, 800 samples, a misalignment within ±20 mm
+    per axis per seed."""
     from exodesign.exceptions import SimulationError
 
-    q, blocks, refused = [], [], 0
-    _judged.unlike = _judged.widened = 0
-    _judged.reasons = []
+    q, blocks, reasons = [], [], []
+    refused = unlike = widened = 0
     for seed in seeds:
         cor = np.random.default_rng(seed).uniform(-0.02, 0.02, 3)
         try:
@@ -270,17 +281,17 @@ def _judged(device, errors, seeds, migration="nominal"):
         except SimulationError:
             continue
         fit = fit_trial(trial, device, migration=migration)
-        _judged.unlike += fit.quality.migration_unlike
-        _judged.widened += fit.quality.migration_scale > 1.0
+        unlike += fit.quality.migration_unlike
+        widened += fit.quality.migration_scale > 1.0
         if fit.quality.migration_unlike:
-            _judged.reasons.append((fit.quality.verdict()[1], fit.to_json()["quality"]))
+            reasons.append((fit.quality.verdict()[1], fit.to_json()["quality"]))
         if fit.quality.verdict()[0] == "unusable":
             refused += 1
             continue
         e = fit.centre - _mean_path(trial)
         q.append(float(e @ np.linalg.solve(fit.covariance, e)))
         blocks.append(fit.quality.n_blocks)
-    return np.array(q), np.array(blocks), refused
+    return Judged(np.array(q), np.array(blocks), refused, unlike, widened, reasons)
 
 
 def _assert_calibrated(q, blocks, pit_rejects_half=True):
@@ -305,11 +316,11 @@ def test_a_moving_shoulder_is_calibrated_on_the_error_sd_scale(device):
     # the tuning seeds nor the report seeds of benchmarks/bench_cor_coverage.py. Fits the tool
     # refuses are not judged (as in the benchmark). (60 seeds did not have the power to reject
     # half the covariance per fit once its scale was 0.89, a covariance 11 % wide.)
-    q, blocks, refused = _judged(device, "migration-real", range(5001, 5101))
+    q, blocks, refused, unlike, _, _ = _judged(device, "migration-real", range(5001, 5101))
     assert q.size >= 70 and refused <= 5
     _assert_calibrated(q, blocks)
     # people drawn from the literature's ranges are (nearly) never unlike its shoulders
-    assert _judged.unlike <= 4
+    assert unlike <= 4
     # and a covariance 1.4 times too wide would be told (mean e'C^-1 e / 3 out of its band;
     # 0.7 times would not: the covariance itself is about 1.25 times too wide here)
     from calibration import PIT_Z
@@ -324,7 +335,7 @@ def test_a_fitted_linear_migration_is_calibrated_where_the_migration_is_linear(d
     # large (with the human form priors it was 3x too wide: benchmarks/results/cor_coverage.md).
     # The soft tissue's 1 s correlation leaves 8 blocks per fit: the mean of e'C^-1 e tells
     # half the covariance from a right one, the per-fit distribution cannot.
-    q, blocks, refused = _judged(device, "field-linear", range(6001, 6061), migration="fit")
+    q, blocks, refused, *_ = _judged(device, "field-linear", range(6001, 6061), migration="fit")
     assert q.size >= 40 and refused <= 6
     _assert_calibrated(q, blocks, pit_rejects_half=False)
 
@@ -490,12 +501,12 @@ def test_a_shoulder_outside_the_literature_is_widened_or_refused(device):
     # against SDs of 12). The trial shows its rates are off: the migration's covariance widens
     # by the check's own scale, or the fit is refused. Not calibrated (scale 1.36 here: the
     # check sees the observable part of the departure only); covered in most fits.
-    q, _, refused = _judged(device, "field-linear", range(6101, 6161))
+    q, _, refused, unlike, widened, reasons = _judged(device, "field-linear", range(6101, 6161))
     n = q.size + refused
     assert n >= 50
     assert np.mean(q <= 7.815) >= 0.75
     # nearly every fit is widened; those beyond the check's 95 % level say why, in JSON too
-    assert _judged.widened >= 0.9 * n and _judged.unlike >= 5
-    for reason, quality in _judged.reasons:
+    assert widened >= 0.9 * n and unlike >= 5
+    for reason, quality in reasons:
         assert "migrates unlike the literature's shoulders" in reason
         assert quality["migration_unlike"] is True and quality["migration_scale"] > 2.6

@@ -111,18 +111,27 @@ def autocorrelation(x: FloatArray, max_lag: int) -> FloatArray:
     return acov / acov[0] if acov[0] > 0 else np.zeros(max_lag + 1)
 
 
+def windowed_autocorrelation(x: FloatArray) -> tuple[FloatArray, int]:
+    """The autocorrelation ``ρ_0 … ρ_{n/2}`` of a series and the lag ``L`` its window stops at.
+
+    ``L`` is the first lag where ``ρ`` falls below 0.05 (an initial-positive-sequence window):
+    slow errors such as soft tissue count in full over ``ρ_0 … ρ_{L−1}``, and noise beyond
+    them does not.
+    """
+    n = int(np.asarray(x).size)
+    rho = autocorrelation(x, max(1, n // 2))
+    below = np.nonzero(rho[1:] < _RHO_STOP)[0]
+    return rho, int(below[0]) + 1 if below.size else rho.size
+
+
 def correlation_time(x: FloatArray) -> tuple[float, float]:
     """Integrated autocorrelation time ``1 + 2 Σ ρ_l`` (samples, ≥ 1) and the lag-1 ``ρ_1``.
 
-    The sum runs up to the first lag where ``ρ`` falls below 0.05 (an initial-positive-sequence
-    window), so slow errors such as soft tissue count in full and noise beyond them does not.
+    The sum runs over :func:`windowed_autocorrelation`'s window.
     """
-    n = int(np.asarray(x).size)
-    if n < 3:
+    if int(np.asarray(x).size) < 3:
         return 1.0, 0.0
-    rho = autocorrelation(x, max(1, n // 2))
-    below = np.nonzero(rho[1:] < _RHO_STOP)[0]
-    stop = int(below[0]) + 1 if below.size else rho.size
+    rho, stop = windowed_autocorrelation(x)
     tau = 1.0 + 2.0 * float(np.sum(rho[1:stop]))
     return max(tau, 1.0), float(rho[1])
 
@@ -265,15 +274,13 @@ def _footprint_spread(Z: FloatArray, we: FloatArray, Jw: FloatArray, A: FloatArr
     whole residuals exceeds that of ``M e`` (``M = I − P``, ``P = Z (ZᵀZ)⁻¹ Zᵀ`` the footprint's
     projection) by ``Σ_b L_b (Ω − M Ω M) L_bᵀ = Σ_b (L_b P Ω L_bᵀ + its transpose − L_b P Ω P
     L_bᵀ)`` in expectation. ``Ω`` is the residuals' autocovariance, read from the residuals
-    left ``we`` up to the lag where their autocorrelation falls below 0.05, as
-    :func:`correlation_time` reads it (taking a few directions out of the residuals hardly
-    changes it, while it empties their scores along ``Z``). Its part that would subtract (the
+    left ``we`` over :func:`windowed_autocorrelation`'s window, as :func:`correlation_time` reads
+    it (taking a few directions out of the residuals hardly changes it, while it empties their
+    scores along ``Z``). Its part that would subtract (the
     difference need not be semidefinite under correlated errors) is left out.
     """
     n = we.size
-    rho = autocorrelation(we, max(1, n // 2))
-    below = np.nonzero(rho[1:] < _RHO_STOP)[0]
-    stop = int(below[0]) + 1 if below.size else rho.size
+    rho, stop = windowed_autocorrelation(we)
     acov = rho[:stop] * float(np.mean((we - we.mean()) ** 2))
     kernel = np.concatenate([acov[:0:-1], acov])                 # lags −(stop−1) … stop−1
     size = 1 << math.ceil(math.log2(n + kernel.size - 1))

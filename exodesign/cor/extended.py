@@ -86,12 +86,23 @@ def consider_variance(columns: Absorbed, sds: FloatArray) -> FloatArray:
     return np.sum((columns.X * np.asarray(sds, dtype=float)) ** 2, axis=1)
 
 
+def footprint(columns: Absorbed, which: npt.NDArray[np.bool_] | None = None) -> FloatArray:
+    """The extra terms' footprint ``Z = J_κ − J H⁻¹ Jᵀ J_κ`` (n, m) in ``columns``.
+
+    What the fitted parameters cannot absorb of the columns of the terms ``which`` selects (a
+    boolean mask (m,); all by default).
+    """
+    if which is None:
+        return columns.Jk - columns.J @ columns.X
+    return columns.Jk[:, which] - columns.J @ columns.X[:, which]
+
+
 def without_footprint(sol: Solution, columns: Absorbed, which: npt.NDArray[np.bool_]
                       ) -> tuple[FloatArray, FloatArray]:
     """The residuals (n,) less what the extra terms ``which`` would leave in them, and ``Z``.
 
     A considered term ``κ_j`` leaves in the residuals the part of its column ``J_κ`` that the
-    fitted parameters cannot absorb, ``Z = J_κ − J H⁻¹ Jᵀ J_κ`` (n, m); the block jackknife reads
+    fitted parameters cannot absorb, :func:`footprint` ``Z`` (n, m); the block jackknife reads
     that part as scatter between blocks, and the consider covariance counts the same term
     again. ``columns`` is the extended model's :func:`absorbed` and ``which`` selects its extra
     terms (a boolean mask, (m,)). Returns ``e − Z γ`` with ``γ`` the least-squares
@@ -99,7 +110,7 @@ def without_footprint(sol: Solution, columns: Absorbed, which: npt.NDArray[np.bo
     went out too (:func:`~exodesign.cor.covariance.block_jackknife` adds it back in
     expectation).
     """
-    Z = columns.Jk[:, which] - columns.J @ columns.X[:, which]
+    Z = footprint(columns, which)
     e = sol.evaluation.e
     gamma = np.linalg.lstsq(Z, e, rcond=1e-10)[0]
     return e - Z @ gamma, Z

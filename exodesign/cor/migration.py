@@ -72,8 +72,8 @@ cap) the component is confounded with the centre and switched off."""
 MIN_ELEVATION_RANGE_DEG = 10.0
 """Least range of arm elevation (deg, 5th to 95th percentile) for a migration to be tried."""
 AXIS_NAMES = ("x", "y", "z")
-_MOVING_CENTRE_ROUNDS = 30
-_MOVING_CENTRE_TOL = 1e-9
+_MOVING_CENTRE_ROUNDS = 30  # the nominal path's fixed point (nominal_path): at most, and
+_MOVING_CENTRE_TOL = 1e-9   # the centre's move, m, it stops at
 NOMINAL_MM_PER_DEG = (0.0, 0.55, 0.2)
 """The literature's middle migration rate (mm/deg) the fit of a human shoulder starts from:
 anterior–posterior 0 (±0.3, the sign differs between the planes), superior 0.55 (0.3–0.8),
@@ -233,16 +233,14 @@ def nominal_path(points: FloatArray, centre: FloatArray, side: str) -> FloatArra
     c = np.asarray(centre, dtype=float)
     where = c
     for _ in range(_MOVING_CENTRE_ROUNDS):
-        e = elevation(pts, where)
-        s = nominal_shape(e)
+        s = nominal_shape(elevation(pts, where))
         posterior = NOMINAL_POSTERIOR_MM_PER_DEG * 1e-3 * 180.0 / math.pi * np.cos(
             2.0 * plane_of_elevation(pts, where, side))
         path = np.outer(s, nominal_rate(side)) + np.outer(-posterior * s, [1.0, 0.0, 0.0])
         moved = c + path - path.mean(axis=0)
-        done = float(np.max(np.abs(moved - where))) < _MOVING_CENTRE_TOL
-        where = moved
-        if done:
+        if float(np.max(np.abs(moved - where))) < _MOVING_CENTRE_TOL:
             break
+        where = moved
     return path
 
 
@@ -281,7 +279,6 @@ def migration_unsupported(g: FloatArray, centre_observable: bool) -> str:
         return (f"arm elevation varies by only {span:.1f} deg (needs "
                 f"{MIN_ELEVATION_RANGE_DEG:g} deg)")
     return ""
-
 
 
 HELD_AT_NOMINAL = "a human shoulder's rate is held at the literature's nominal"

@@ -34,7 +34,7 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.cor.covariance import correlation_time
-from exodesign.cor.extended import Absorbed
+from exodesign.cor.extended import Absorbed, footprint
 from exodesign.typing import FloatArray
 
 UNLIKE_LEVEL_CHI2_3 = 7.815
@@ -79,7 +79,7 @@ def migration_prior_check(columns: Absorbed, sds: FloatArray, rates: npt.NDArray
     """
     if not np.any(rates):
         return None
-    Z = columns.Jk - columns.J @ columns.X
+    Z = footprint(columns)
     Zr = Z[:, rates]
     A = Zr.T @ Zr
     if not np.all(np.isfinite(A)) or np.linalg.matrix_rank(A, hermitian=True) < Zr.shape[1]:

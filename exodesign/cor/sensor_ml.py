@@ -276,19 +276,16 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         extended = model.with_params(model.params + terms)
         columns = absorbed(sol, extended, len(terms))
         sds = np.array([sd for _, sd in consider])
-        systematic = consider_shifts(sol, extended, terms, sds, columns)
         moving = np.array([p.kind == "migration" for p in terms])
         if moving.any() and not JACKKNIFE_SEES_CONSIDERED and loss.name == "linear":
             e_jack, footprint = without_footprint(sol, columns, moving)
         check = migration_prior_check(columns, sds, np.array(
             [p.name in MIGRATION for p in terms]), sol.evaluation.e, sol.layout.size) \
             if use_nominal else None
-        if check is not None and check.scale > 1.0:
-            # The trial says the literature's spread is too narrow for this person.
-            widen = math.sqrt(check.scale)
-            systematic = {name: g * widen if name.startswith("migration") else g
-                          for name, g in systematic.items()}
-            sds = np.where([p.kind == "migration" for p in terms], sds * widen, sds)
+        if check is not None:
+            # Where the trial says the literature's spread is too narrow for this person.
+            sds = np.where(moving, sds * math.sqrt(check.scale), sds)
+        systematic = consider_shifts(sol, extended, terms, sds, columns)
         # The fitted terms' own SDs hold what the considered ones could move them by.
         extra_var = consider_variance(columns, sds)
     fit = assemble(sol, obs, method=method, is_trial=True, warnings=notes,

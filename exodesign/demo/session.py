@@ -53,8 +53,8 @@ ERRORS = "field"
 DURATION_S = 30.0
 """Each trial's length, s, at the simulator's 100 Hz: on a worn device soft tissue (a 1 s
 correlation time) leaves the COR an SD that falls as 1/√duration: over the seeds of
-docs/cli.md (``benchmarks/results/demo_sessions.md``), 30 s trials leave 4 of 97 fits
-``unusable`` and 7 ``doubtful`` (the part a repeat narrows above the notch pitch)."""
+docs/cli.md (``benchmarks/results/demo_sessions.md``), 30 s trials leave 3 of 97 fits
+``unusable`` and 1 ``doubtful`` (the part a repeat narrows above the notch pitch)."""
 SIZING_SD_MM = 5.0
 """How well sizing from body measurements places each shoulder centre, SD per axis, mm: the
 example wearers' stated scatter about the ANSUR model (``wearers.csv``'s header). The plans
