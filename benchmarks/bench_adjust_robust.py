@@ -5,9 +5,13 @@ setting; a moving shoulder, one person per trial), none of which any part of the
 tuned on:
 
 - **A, unsized**: misalignment uniform within ±25 mm per axis (``spiral_trials(...,
-  rng_seed=12)``): a device put on without sizing.
-- **B, sized**: misalignment normal with 5 mm SD per axis (seeds from ``numpy`` rng 13): a
-  device first set from body measurements to within 5 mm.
+  rng_seed=12, first_seed=2_000_001)``): a device put on without sizing.
+- **B, sized**: misalignment normal with 5 mm SD per axis (``numpy`` rng 13, trials simulated
+  from seed 3 000 001): a device first set from body measurements to within 5 mm.
+
+Each set's trials have simulator seeds of their own (their noise and their people): until
+2026-12-24 both used 1, 2, ..., the seeds of the COR's tuning field and of
+``tune_min_confidence.py``'s trials, the same people at other misalignments.
 
 On each trial the default fit is handed to ``recommend`` once per plan, stepped:
 ``nominal`` (the baseline; every plan with ``min_gain=0`` and ``min_confidence=0`` unless
@@ -25,7 +29,9 @@ move (the true time-averaged COR against the KCF origin moved by the plan) — m
 not moving). Beside those, the promises: how often the truth lies in the plan's predicted
 95 % range, and how often within its stated 95th percentile (the robust objective at its
 setting). Fits whose verdict is ``unusable`` are refused by ``recommend`` (as ``adjust``
-does) and counted.
+does) and counted. Paired against nominal: the mean difference with its SE, and the 90th and
+95th percentiles' differences with a paired bootstrap's 95 % interval (whether a plan buys a
+tail, or only seems to in one draw of 200 trials).
 
 Run: ``python benchmarks/bench_adjust_robust.py [--mc N] [--out FILE]`` (N = 200 per set by
 default); results in ``benchmarks/results/adjust_robust.md``.
@@ -90,10 +96,11 @@ def _row(name: str, after: np.ndarray, before: np.ndarray, extra: dict[str, list
             f" | {pct(kept)} |")
 
 
-def sized_trials(device: Device, rng_seed: int) -> Iterator[tuple[Trial, FloatArray]]:
+def sized_trials(device: Device, rng_seed: int, first_seed: int = 1
+                 ) -> Iterator[tuple[Trial, FloatArray]]:
     """Trials whose misalignment is normal with :data:`SIZED_SD` per axis (as spiral_trials)."""
     rng = np.random.default_rng(rng_seed)
-    seed = 0
+    seed = first_seed - 1
     while True:
         cor = rng.normal(0.0, SIZED_SD, 3)
         seed += 1
@@ -103,6 +110,21 @@ def sized_trials(device: Device, rng_seed: int) -> Iterator[tuple[Trial, FloatAr
         except SimulationError:
             continue
         yield trial, trial.truth["cor_path_m"].mean(axis=0)
+
+
+BOOTSTRAP = 2000
+"""Resamples of the paired bootstrap of the tails' differences."""
+
+
+def _tail_difference(plan: list[float], nominal: list[float], q: float) -> str:
+    """``+0.29 [−0.51, +1.10]``: the q-th percentile of ``plan`` less ``nominal``'s (mm), with
+    the 95 % interval of a paired bootstrap over the trials (seeded: the same bytes each run)."""
+    a, b = np.asarray(plan) * 1e3, np.asarray(nominal) * 1e3
+    rng = np.random.default_rng(0)
+    idx = rng.integers(0, a.size, (BOOTSTRAP, a.size))
+    boot = np.percentile(a[idx], q, axis=1) - np.percentile(b[idx], q, axis=1)
+    low, high = np.percentile(boot, [2.5, 97.5])
+    return f"{np.percentile(a, q) - np.percentile(b, q):+.2f} [{low:+.2f}, {high:+.2f}]"
 
 
 def run_set(device: Device, trials: Iterator[tuple[Trial, FloatArray]], prior_sd: float,
@@ -156,6 +178,11 @@ def run_set(device: Device, trials: Iterator[tuple[Trial, FloatArray]], prior_sd
         f"{p} mean {d.mean():+.3f} ± {d.std(ddof=1) / np.sqrt(d.size):.3f}, better in "
         f"{100 * np.mean(d < -1e-6):.1f} %, worse in {100 * np.mean(d > 1e-6):.1f} %"
         for p, d in diff.items()) + "."]
+    rows += ["", f"Tails against nominal (mm, plan minus nominal, the 90th and 95th percentiles "
+             f"over the trials; a paired bootstrap of the trials, {BOOTSTRAP} resamples, gives "
+             f"the 95 % interval): " + "; ".join(
+                 f"{p} p90 {_tail_difference(after[p], after['nominal'], 90)}, p95 "
+                 f"{_tail_difference(after[p], after['nominal'], 95)}" for p in names[1:]) + "."]
     rows += ["", "Same setting as the expected plan: " + "; ".join(
         f"{p} {100 * np.mean(as_expected[p]):.1f} %" for p in names
         if p.startswith("robust")) + "."]
@@ -180,9 +207,9 @@ def run(mc: int) -> str:
               "|---|---|---|---|---|---|---|---|---|---|"]
     for title, trials, sd in (
             ("A, unsized: misalignment uniform within ±25 mm per axis",
-             spiral_trials(device, "field", 12), UNSIZED_SD),
+             spiral_trials(device, "field", 12, first_seed=2_000_001), UNSIZED_SD),
             ("B, sized from body measurements: misalignment 5 mm SD per axis",
-             sized_trials(device, 13), SIZED_SD)):
+             sized_trials(device, 13, first_seed=3_000_001), SIZED_SD)):
         rows, refused = run_set(device, trials, sd, mc)
         lines += [f"## {title}", "", f"Prior given to the 'prior' plans: {sd * 1e3:.1f} mm "
                   f"SD per axis. Fits refused as unusable (not counted): {refused}.", "",

@@ -60,8 +60,11 @@ from exodesign.typing import FloatArray
 
 CHI2_95_3 = 7.815
 RESULTS = Path(__file__).parent / "results"
-SEED_SETS = {"tuning": (11, 1000), "report": (2027, 100_000)}
-"""Set → (``rng_seed`` of the spiral field, first seed of the independent trials)."""
+SEED_SETS = {"tuning": (11, 1, 1000), "report": (2027, 1_000_001, 100_000)}
+"""Set → (``rng_seed`` of the spiral field's misalignments, first simulator seed of its trials,
+first seed of the independent trials). Until 2026-12-24 the report field's trials were
+simulated with the tuning field's seeds 1, 2, ...: the same people and noise at other
+misalignments."""
 MOCKUP = (("noise", "spiral"), ("paper-3d", "spiral"), ("correlated", "spiral"),
           ("field", "spiral"), ("migration-real", "spiral"), ("field-linear", "spiral"),
           ("migration-linear", "spiral"), ("field-linear", "spiral", "fit"),
@@ -174,13 +177,14 @@ Source = tuple[str, Callable[[], Iterator[tuple[Trial, FloatArray]]], str]
 
 def sources(device: Device, which: str) -> list[Source]:
     """Each row's ``(label, trials, migration mode)`` on the seed set ``which``."""
-    spiral_seed, first = SEED_SETS[which]
+    spiral_seed, first_trial, first = SEED_SETS[which]
     out: list[Source] = []
     for model, protocol, *how in MOCKUP:
         mode = how[0] if how else "nominal"
         out.append((f"mock-up `{model}`, {protocol}"
                     + (f", `--migration {mode}`" if how else ""),
-                    lambda m=model, p=protocol: spiral_trials(device, m, spiral_seed, p),
+                    lambda m=model, p=protocol: spiral_trials(device, m, spiral_seed, p,
+                                                              first_trial),
                     mode))
     for k, (name, spec) in enumerate(INDEPENDENT.items()):
         out.append((f"independent: {name}",

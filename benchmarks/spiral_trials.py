@@ -1,9 +1,12 @@
 """The seeded field of trials the COR benchmarks share: 50° spirals, 2000 samples, right arm.
 
-``spiral_trials(device, errors, rng_seed, protocol="spiral")`` yields ``(trial, truth)``
-without end: each misalignment is drawn uniformly within ±25 mm per axis from
-``numpy.random.default_rng(rng_seed)``, the trial is simulated with seed 1, 2, ... (one per
-draw), and a draw whose misalignment takes the slide out of range is skipped. ``truth`` is the
+``spiral_trials(device, errors, rng_seed, protocol="spiral", first_seed=1)`` yields
+``(trial, truth)`` without end: each misalignment is drawn uniformly within ±25 mm per axis
+from ``numpy.random.default_rng(rng_seed)``, the trial is simulated with seed ``first_seed``,
+``first_seed + 1``, ... (one per draw: its noise and, where the model draws one, its person),
+and a draw whose misalignment takes the slide out of range is skipped. Two fields with the
+same ``first_seed`` share their people and noise at other misalignments: a held-out field
+needs its own. ``truth`` is the
 trial's time-averaged true COR (m, in the KCF).
 """
 
@@ -24,10 +27,10 @@ N_SAMPLES = 2000
 HALF_ANGLE_DEG = 50.0
 
 
-def spiral_trials(device: Device, errors: str, rng_seed: int, protocol: str = "spiral"
-                  ) -> Iterator[tuple[Trial, FloatArray]]:
+def spiral_trials(device: Device, errors: str, rng_seed: int, protocol: str = "spiral",
+                  first_seed: int = 1) -> Iterator[tuple[Trial, FloatArray]]:
     rng = np.random.default_rng(rng_seed)
-    seed = 0
+    seed = first_seed - 1
     while True:
         cor = rng.uniform(-HALF_MISALIGNMENT_M, HALF_MISALIGNMENT_M, 3)
         seed += 1

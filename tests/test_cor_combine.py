@@ -143,3 +143,58 @@ def test_a_combination_is_doubtful_for_what_more_trials_narrow_not_for_a_shared_
     apart = dataclasses.replace(agree, chi2=40.0, p_value=1e-8, consistent=False)
     word, why = combined_verdict(shared, apart, ["good", "good"])
     assert word == "doubtful" and "disagree" in why
+
+
+def _with_shared(template, rng, g_first, g_second, sd=1e-3):
+    """Two fits of one COR whose shared term (one value z ~ N(0, 1)) shifts each by its g."""
+    z = rng.normal()
+    fits = []
+    for g in (g_first, g_second):
+        centre = np.array([0.01, 0.0, 0.005]) + g * z + rng.normal(size=3) * sd
+        fits.append(dataclasses.replace(template, centre=centre,
+                                        covariance=np.eye(3) * sd**2 + np.outer(g, g),
+                                        systematic={"migration_amplitude_x": g}))
+    return fits
+
+
+def test_a_shared_term_counts_by_what_it_shifts_differently(template):
+    # One shoulder's migration (a value the trials share) turned into a different shift by
+    # each trial's motion: 5 mm along x in one, 1 mm in the other. The trials' difference then
+    # holds 4 mm per SD of it, which the test must count (it is not a disagreement), while a
+    # shift both trials share cancels exactly.
+    rng = np.random.default_rng(11)
+    apart_g = (np.array([0.005, 0.0, 0.0]), np.array([0.001, 0.0, 0.0]))
+    fired = [not combine(_with_shared(template, rng, *apart_g))[1].consistent
+             for _ in range(400)]
+    assert np.mean(fired) <= 0.085           # its nominal 5 %: 400 trials, 3.2 SD above
+    # Counting the shared term as cancelling (the test before: the random parts alone) fires
+    # on most of them.
+    from exodesign.cor.combine import between_trial_variance
+
+    qs = [between_trial_variance([np.eye(3) * 1e-6] * 2,
+                                 np.stack([f.centre for f in _with_shared(template, rng,
+                                                                          *apart_g)]))[0]
+          for _ in range(400)]
+    assert np.mean(np.asarray(qs) > 7.815) > 0.3
+    # A shift both trials share leaves Q as if there were none (P X = 0).
+    same = np.array([0.004, 0.002, -0.001])
+    fits = _with_shared(template, rng, same, same)
+    bare = [dataclasses.replace(f, systematic={}, covariance=np.eye(3) * 1e-6) for f in fits]
+    assert combine(fits)[1].chi2 == pytest.approx(combine(bare)[1].chi2, rel=1e-9)
+
+
+def test_the_spread_estimate_is_dersimonian_laird_without_shared_terms():
+    from exodesign.cor.combine import between_trial_variance
+
+    rng = np.random.default_rng(3)
+    covs = [np.diag(rng.uniform(0.5, 2.0, 3)) * 1e-6 for _ in range(4)]
+    centres = rng.normal(size=(4, 3)) * 3e-3
+    q, tau2 = between_trial_variance(covs, centres)
+    w = [np.linalg.inv(c) for c in covs]
+    s = sum(w)
+    mean = np.linalg.solve(s, sum(wi @ ci for wi, ci in zip(w, centres, strict=True)))
+    q_dl = sum((ci - mean) @ wi @ (ci - mean) for wi, ci in zip(w, centres, strict=True))
+    denom = np.trace(s) - np.trace(np.linalg.solve(s, sum(wi @ wi for wi in w)))
+    assert q == pytest.approx(q_dl, rel=1e-9)
+    assert tau2 == pytest.approx(max(0.0, (q_dl - 9) / denom), rel=1e-9)
+    assert tau2 > 0

@@ -5,8 +5,8 @@ cap (the arm circling while it rises, as a trial does), with white noise or with
 time-correlated (AR(1)) errors added by this file's own code. Calibration is tested on the
 error/SD scale (:func:`reference_pit`: each ``eᵀ C⁻¹ e`` against the distribution a right
 covariance gives it), with a band a right covariance passes with probability 0.999 that
-rejects a wrong scale on the same trials, and the coverage of the 95 % ellipsoid within
-[0.89, 0.985] (binomial, 200 trials).
+rejects a covariance 0.7 or 1.4 times the right one on the same trials, and the coverage of
+the 95 % ellipsoid within [0.89, 0.985] (binomial: 200 trials; looser for more).
 """
 
 from __future__ import annotations
@@ -32,8 +32,7 @@ from exodesign.exceptions import FitError
 from exodesign.simulate import simulate_trial
 
 CHI2 = 7.815  # chi-squared, 3 degrees of freedom, 95 %
-BAND = (0.89, 0.985)
-N_TRIALS = 200
+N_TRIALS = 400
 
 
 def spiral_points(rng: np.random.Generator, n: int, centre: np.ndarray, radius: float,
@@ -47,13 +46,14 @@ def spiral_points(rng: np.random.Generator, n: int, centre: np.ndarray, radius: 
     return centre + radius * u, u
 
 
-def squared_distances(correlated: bool, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """``eᵀ C⁻¹ e`` of 200 fits and each fit's block count ``K``."""
+def squared_distances(correlated: bool, seed: int, n_samples: int
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """``eᵀ C⁻¹ e`` of :data:`N_TRIALS` fits and each fit's block count ``K``."""
     rng = np.random.default_rng(seed)
     q, blocks = [], []
     for _ in range(N_TRIALS):
         centre = rng.uniform(-0.02, 0.02, 3)
-        P, u = spiral_points(rng, 600, centre, 0.18, 50.0)
+        P, u = spiral_points(rng, n_samples, centre, 0.18, 50.0)
         P = P + 2e-4 * rng.standard_normal(P.shape)
         if correlated:
             # a cuff rocking on soft tissue: radial error, 0.5 mm SD, lag-1 0.97
@@ -65,14 +65,15 @@ def squared_distances(correlated: bool, seed: int) -> tuple[np.ndarray, np.ndarr
     return np.asarray(q), np.asarray(blocks)
 
 
-@pytest.mark.parametrize(("correlated", "low", "high"), [(False, 0.7, 1.4), (True, 0.5, 2.0)],
+@pytest.mark.parametrize(("correlated", "n_samples"), [(False, 600), (True, 4000)],
                          ids=["white", "ar1"])
-def test_covariance_is_calibrated_and_catches_a_wrong_scale(correlated, low, high):
+def test_covariance_is_calibrated_and_catches_a_wrong_scale(correlated, n_samples):
     # Seeds 107/108 were not used to choose any constant of the estimator (issue 20).
-    q, blocks = squared_distances(correlated, seed=107 + correlated)
-    # The scale in its band, and the covariance scaled rejected (white noise: 0.7x and 1.4x;
-    # with 8 blocks the heavy Hotelling tails leave 200 trials the power for 0.5x and 2x only).
-    assert_calibrated(q, blocks, low, high)
+    q, blocks = squared_distances(correlated, 107 + correlated, n_samples)
+    # The scale in its band, and the covariance 0.7x and 1.4x rejected. The correlated trials
+    # are 4000 samples long (22 blocks): with 600 (8 blocks) the heavy Hotelling tails leave
+    # the per-fit reference the power for 0.5x and 2x only.
+    assert_calibrated(q, blocks, 0.7, 1.4)
 
 
 def test_white_noise_covariance_is_near_the_fisher_one():

@@ -6,9 +6,10 @@ sphere, then this file's own errors — white noise, AR(1) noise on every channe
 ``tests/time_series.py``), or a dead band on both angle joints (``time_series.dead_band``, not
 the fit's ``selfcal.play``).
 Calibration terms must stand out against their block-jackknife SD: slow sensor drift must not
-switch them on, real joint play must. The coverage band [0.89, 0.985] over 200 trials holds a
-right covariance with probability > 0.999 and rejects one 2× too small or too large (checked
-on the same trials).
+switch them on, real joint play must. Over 300 trials the trial covariance's reference band
+(``tests/calibration.py``) holds a right covariance with probability 0.999 and rejects one 0.7×
+or 1.4× the right one (checked on the same trials); the coverage band [0.89, 0.985] (200
+trials) holds a right covariance with probability > 0.999.
 """
 
 from __future__ import annotations
@@ -180,7 +181,7 @@ def _squared_distances(device, errors: str, calibrate: str, seed: int
                        ) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)
     q, blocks = [], []
-    for _ in range(200):
+    for _ in range(300):
         r, centre = readings(rng, 600, errors)
         fit = fit_ml(device, "right", r, l_init=L_INIT, calibrate=calibrate)
         e = fit.centre - centre
@@ -192,7 +193,7 @@ def _squared_distances(device, errors: str, calibrate: str, seed: int
 @pytest.mark.parametrize("errors", ["white", "drift"])
 def test_trial_covariance_is_calibrated(device, errors):
     # Seed 111: not one any constant of the estimator was chosen on (issue 20).
-    assert_calibrated(*_squared_distances(device, errors, "auto", 111))
+    assert_calibrated(*_squared_distances(device, errors, "auto", 111), 0.7, 1.4)
 
 
 def test_play_left_out_of_the_model_widens_the_ellipsoid(device):

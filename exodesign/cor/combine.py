@@ -9,7 +9,19 @@ check. :func:`combine` takes fits of the same arm at the same setting (same fram
 
 with the consistency statistic ``Q = Σ (c_i − ĉ)ᵀ W_i (c_i − ĉ)`` (χ² with ``ν = 3 (m − 1)``
 degrees of freedom when the covariances are right). The trials agree when ``Q`` is below its
-95 % quantile.
+95 % quantile. Here ``C_i`` is the part of a fit's covariance a repeat averages down; the
+systematic terms (below) the trials share by value, not by shift: each motion turns the same
+stated tolerance or the same shoulder migration into a shift ``g_ik`` of its own. ``Q`` is
+therefore the generalised-least-squares residual ``cᵀ P c`` of the stacked CORs ``c`` (3m),
+``P = V⁻¹ − V⁻¹X (XᵀV⁻¹X)⁻¹XᵀV⁻¹``, ``X = 1_m ⊗ I₃``, with ``V = diag(C_i) + Σ_k G_k G_kᵀ``
+and ``G_k`` the term's shifts stacked: what a term shifts alike cancels (``P X = 0``), what it
+shifts differently counts; without such terms ``Q`` is the weighted scatter above. Counting
+only each trial's own part, as before, the test fired on that difference: on the `field`
+repeats of ``benchmarks/results/combine_coverage.md`` it finds 9.0 % of the triples and 6.0 %
+of the pairs to disagree, where it found 13.5 and 7.0 % (the same table at commit 42c9d85).
+The rest is the cuff's slip, a random walk of the contact radius whose effect on the COR a
+trial's block jackknife under-reads on a one-way spiral (without the slip 2.0 %, out and back
+5.0 %; docs/cor.md).
 
 **Disagreeing trials** (``Q`` above it): something moved between them that no single trial's
 covariance holds (the cuff put on again, soft tissue, the arm held differently). Either the
@@ -17,17 +29,19 @@ combination is refused (``on_disagreement="refuse"``: each trial's COR and ``Q``
 default, the between-trial spread enters the covariance as a random effect: each trial's COR is
 ``μ + b_i + ε_i`` with ``b_i ~ N(0, T)``. ``T`` is estimated by the method of moments in two
 parts: an isotropic part ``τ̂² I`` (``ν`` degrees of freedom for one parameter; the
-DerSimonian–Laird estimate)
+DerSimonian–Laird estimate, ``E Q = ν + τ² tr P``)
 
-    τ̂² = max(0, (Q − ν) / (tr S − tr(S⁻¹ Σ W_i²))),    S = Σ W_i,
+    τ̂² = max(0, (Q − ν) / tr P)    (= (Q − ν) / (tr S − tr(S⁻¹ Σ W_i²)), S = Σ W_i, without
+                                      systematic terms),
 
 and whatever the sample covariance of the trials' CORs holds beyond it in some direction,
-``T = τ̂² I + [cov(c_i) − mean(C_i) − τ̂² I]₊`` (``[·]₊`` the positive semidefinite part): a
-spread along one direction is not averaged away over three. The trials are re-weighted with
-``W_i* = (C_i + T)⁻¹``. ``T`` rests on ``ν`` degrees of freedom only (3 for two trials), so the
-covariance is scaled like a Hotelling T²: by ``3 F₃,ν(0.95) / χ²₃(0.95)`` (3.56 for two trials,
-1.83 for three). Two trials 20 mm apart come back with SDs of several millimetres, each trial's
-COR inside the 95 % ellipsoid.
+``T = τ̂² I + [cov(c_i) − mean(C_i) − D − τ̂² I]₊`` (``[·]₊`` the positive semidefinite part;
+``D = Σ_k Σ_i (g_ik − ḡ_k)(g_ik − ḡ_k)ᵀ / (m − 1)``, what the systematic terms' differing
+shifts add to it): a spread along one direction is not averaged away over three. The trials
+are re-weighted with ``W_i* = (C_i + T)⁻¹``. ``T`` rests on ``ν`` degrees of freedom only (3
+for two trials), so the covariance is scaled like a Hotelling T²: by ``3 F₃,ν(0.95) /
+χ²₃(0.95)`` (3.56 for two trials, 1.83 for three). Two trials 20 mm apart come back with SDs
+of several millimetres, each trial's COR inside the 95 % ellipsoid.
 
 Coverage of the true mean COR by the 95 % ellipsoid, measured by Monte Carlo
 (``benchmarks/bench_combine_coverage.py``, 1000 repetitions per cell; trial SDs 0.5–1.5 mm): no
@@ -129,26 +143,62 @@ def _pool(covs: Sequence[FloatArray], centres: FloatArray
     return centre, cov, infos, weights
 
 
-def between_trial_variance(covs: Sequence[FloatArray], centres: FloatArray) -> tuple[float, float]:
+def shared_shifts(fits: Sequence[CorFit]) -> list[FloatArray]:
+    """Each systematic term's shifts stacked over the fits, ``(3 m,)`` m per stated SD.
+
+    A term a fit lacks shifts it by nothing. The trials share the term's value (one device,
+    one shoulder) but not its shift: each motion turns the same tolerance or migration into a
+    shift of its own.
+    """
+    names = sorted({name for f in fits for name in f.systematic})
+    return [np.concatenate([np.asarray(f.systematic.get(name, np.zeros(3)), dtype=float)
+                            for f in fits]) for name in names]
+
+
+def _residual_projector(covs: Sequence[FloatArray], shared: Sequence[FloatArray]
+                        ) -> FloatArray:
+    """``P = V⁻¹ − V⁻¹X (XᵀV⁻¹X)⁻¹ XᵀV⁻¹`` (3m, 3m) of the stacked CORs' covariance ``V``."""
+    m = len(covs)
+    v = np.zeros((3 * m, 3 * m))
+    for j, c in enumerate(covs):
+        v[3 * j:3 * j + 3, 3 * j:3 * j + 3] = c
+    for g in shared:
+        v += np.outer(g, g)
+    vi = np.linalg.pinv(0.5 * (v + v.T), hermitian=True)
+    x = np.tile(np.eye(3), (m, 1))
+    vx = vi @ x
+    return np.asarray(vi - vx @ np.linalg.pinv(x.T @ vx, hermitian=True) @ vx.T)
+
+
+def between_trial_variance(covs: Sequence[FloatArray], centres: FloatArray,
+                           shared: Sequence[FloatArray] = ()) -> tuple[float, float]:
     """``(Q, τ̂²)``: the consistency statistic and the isotropic DerSimonian–Laird spread, m².
 
     Args:
         covs: each trial's covariance (3, 3), m² (the part a repeat averages down).
         centres: (m, 3) each trial's COR, m.
+        shared: the systematic terms' stacked shifts (:func:`shared_shifts`); what they shift
+            alike cancels, what they shift differently counts.
     """
-    centre, _, infos, _ = _pool(covs, centres)
-    q = float(sum((c - centre) @ w @ (c - centre) for w, c in zip(infos, centres, strict=True)))
+    p = _residual_projector(covs, shared)
+    c = np.asarray(centres, dtype=float).reshape(-1)
+    q = float(c @ p @ c)
     dof = 3 * (len(covs) - 1)
-    s = sum(infos, np.zeros((3, 3)))
-    denom = float(np.trace(s) - np.trace(np.linalg.pinv(s, hermitian=True)
-                                         @ sum((w @ w for w in infos), np.zeros((3, 3)))))
+    denom = float(np.trace(p))
     return q, max(0.0, (q - dof) / denom) if denom > 0 else 0.0
 
 
-def between_trial_covariance(covs: Sequence[FloatArray], centres: FloatArray) -> FloatArray:
-    """``T = τ̂² I + [cov(c_i) − mean(C_i) − τ̂² I]₊`` (3, 3), m² (module docstring)."""
-    _, tau2 = between_trial_variance(covs, centres)
-    excess = np.cov(np.asarray(centres).T, ddof=1) - np.mean(covs, axis=0) - tau2 * np.eye(3)
+def between_trial_covariance(covs: Sequence[FloatArray], centres: FloatArray,
+                             shared: Sequence[FloatArray] = ()) -> FloatArray:
+    """``T = τ̂² I + [cov(c_i) − mean(C_i) − D − τ̂² I]₊`` (3, 3), m² (module docstring)."""
+    _, tau2 = between_trial_variance(covs, centres, shared)
+    m = len(covs)
+    differ = np.zeros((3, 3))
+    for g in shared:
+        d = g.reshape(m, 3) - g.reshape(m, 3).mean(axis=0)
+        differ += d.T @ d / (m - 1)
+    excess = (np.cov(np.asarray(centres).T, ddof=1) - np.mean(covs, axis=0) - differ
+              - tau2 * np.eye(3))
     w, u = np.linalg.eigh(0.5 * (excess + excess.T))
     return np.asarray(tau2 * np.eye(3) + (u * np.clip(w, 0.0, None)) @ u.T)
 
@@ -183,8 +233,9 @@ def combine(fits: Sequence[CorFit], *, on_disagreement: Disagreement = "widen"
         raise FitError(f"on_disagreement must be 'widen' or 'refuse', got {on_disagreement!r}")
     _check(fits)
     covs = [_random_part(f) for f in fits]
+    shared = shared_shifts(fits)
     centres = np.stack([np.asarray(f.centre, dtype=float) for f in fits])
-    q, _ = between_trial_variance(covs, centres)
+    q, _ = between_trial_variance(covs, centres, shared)
     dof = 3 * (len(fits) - 1)
     p_value = float(stats.chi2.sf(q, dof))
     consistent = q <= float(stats.chi2.ppf(LEVEL, dof))
@@ -194,7 +245,7 @@ def combine(fits: Sequence[CorFit], *, on_disagreement: Disagreement = "widen"
     if consistent:
         centre, cov, _, weights = _pool(covs, centres)
     else:
-        between = between_trial_covariance(covs, centres)
+        between = between_trial_covariance(covs, centres, shared)
         test = Consistency(q, dof, p_value, False, between, 1.0, centres)
         if on_disagreement == "refuse":
             raise FitError(f"the {len(fits)} trials disagree by more than their uncertainty "

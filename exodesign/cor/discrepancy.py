@@ -13,10 +13,10 @@ the block jackknife of the extended model (the probes free, evaluated at the sol
 far the centre could move if they were estimated, as the time blocks see it) and ``Δc Δcᵀ`` is
 added to it (the centre could be anywhere between the two fits); a warning says by how much
 the COR moved. On the paper's 3D mock-up (joint play the spiral biases the same way in every
-block) the 95 % ellipsoid holds the truth in 94 % of trials with this (79.5 % when only the
+block) the 95 % ellipsoid holds the truth in 95.0 % of trials with this (79.5 % when only the
 shift was added and joint play was not yet tried by default); under white noise the test
-fires in about one trial in ten and the coverage is 96.5 %
-(``benchmarks/results/cor_coverage.md``).
+fires in 8.5 % of the one-way spirals, under its nominal 10 %, and the coverage is 93.5 %
+(``benchmarks/results/cor_coverage.md``, report seeds).
 
 Errors no trial can determine (a theta zero offset rotates every point and the COR with them)
 are handled as "consider" parameters in :mod:`exodesign.cor.extended`.
