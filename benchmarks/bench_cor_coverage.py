@@ -94,8 +94,10 @@ def independent(first_seed: int, spec: dict[str, object]) -> Iterator[tuple[Tria
 
 
 FINDINGS = ("few-samples", "time-correlated", "structured", "noise", "discrepancy", "sd",
-            "outlying-block", "rejected", "migration")
-"""The verdict's findings (:meth:`~exodesign.cor.quality.FitQuality.findings`) tabled."""
+            "outlying-block", "rejected", "migration", "unlike")
+"""The verdict's findings (:meth:`~exodesign.cor.quality.FitQuality.findings`) tabled, and
+``unlike``: the prior check found the migration unlike the literature's shoulders
+(``quality.migration_unlike``, named in the ``migration`` finding's text)."""
 
 
 def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device: Device,
@@ -131,7 +133,8 @@ def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device:
             sd.append(math.sqrt(float(np.trace(fit.covariance))) * 1e3)
             ratio.append(math.sqrt(float(np.trace(fit.covariance))
                                    / float(np.trace(fit.covariance_fisher))))
-            found.append({key for key, _ in fit.quality.findings()})
+            found.append({key for key, _ in fit.quality.findings()}
+                         | ({"unlike"} if fit.quality.migration_unlike else set()))
             doubtful.append(word == "doubtful")
             by_word.setdefault(word, []).append(err[-1])
         g = geo.centre - truth
@@ -213,7 +216,9 @@ def run(mc: int, which: str) -> str:
                 "/ when it is not. A finding whose first share is no larger than its second "
                 "does not tell a fit whose error exceeds its covariance; the verdict counts "
                 "only `few-samples`, `sd` (the SD a repeat averages down), `outlying-block` "
-                "and `rejected` (`exodesign/cor/quality.py`).", "",
+                "and `rejected` (`exodesign/cor/quality.py`). `unlike`: the prior check found "
+                "the shoulder's migration unlike the literature's (`quality.migration_unlike`).",
+                "",
                 "| trials | outside the ellipsoid | " + " | ".join(FINDINGS) + " |",
                 "|---|---|" + "---|" * len(FINDINGS)]
     t0 = time.perf_counter()
