@@ -294,38 +294,36 @@ def _judged(device, errors, seeds, migration="nominal"):
     return Judged(np.array(q), np.array(blocks), refused, unlike, widened, reasons)
 
 
-def _assert_calibrated(q, blocks, pit_rejects_half=True):
+def _assert_calibrated(q, blocks, wrong=(0.7, 1.4), pit_rejects=True):
     # Each fit's e'C^-1 e against the reference a right covariance gives it
     # (tests/calibration.py), in a band a right covariance passes with probability 0.999,
-    # which half the covariance fails (where the fits have enough blocks for it to tell: not
-    # with 8 blocks each); and the mean of e'C^-1 e / 3 (the squared error/SD
-    # scale) within the chi-squared 99.9 % band for that many trials, which half or twice the
-    # covariance fails.
+    # which the covariance scaled by each of ``wrong`` fails (where the fits have enough
+    # blocks for it to tell: not with 8 blocks each); and the mean of e'C^-1 e / 3 (the
+    # squared error/SD scale) within the chi-squared 99.9 % band for that many trials, which
+    # the covariance scaled by each of ``wrong`` fails.
     from calibration import PIT_Z, pit_band, reference_pit
 
     lo, hi = pit_band(q.size)
     assert lo <= reference_pit(q, blocks) <= hi
-    assert not pit_rejects_half or not lo <= reference_pit(q / 0.5, blocks) <= hi
+    for factor in wrong if pit_rejects else ():
+        assert not lo <= reference_pit(q / factor, blocks) <= hi, factor
     half = PIT_Z * math.sqrt(2.0 / 3.0 / q.size)      # SD of mean(chi2_3 / 3)
-    for factor, right in ((1.0, True), (0.5, False), (2.0, False)):
-        assert (abs(np.mean(q / factor) / 3.0 - 1.0) <= half) == right, factor
+    for factor in (1.0, *wrong):
+        assert (abs(np.mean(q / factor) / 3.0 - 1.0) <= half) == (factor == 1.0), factor
 
 
 def test_a_moving_shoulder_is_calibrated_on_the_error_sd_scale(device):
-    # The mock-up's realistic shoulder (a new person per trial), on seeds 5001-5100: neither
+    # The mock-up's realistic shoulder (a new person per trial), on seeds 5001-5300: neither
     # the tuning seeds nor the report seeds of benchmarks/bench_cor_coverage.py. Fits the tool
-    # refuses are not judged (as in the benchmark). (60 seeds did not have the power to reject
-    # half the covariance per fit once its scale was 0.89, a covariance 11 % wide.)
-    q, blocks, refused, unlike, _, _ = _judged(device, "migration-real", range(5001, 5101))
-    assert q.size >= 70 and refused <= 5
+    # refuses are not judged (as in the benchmark). 300 seeds: with 100 (mean e'C^-1 e / 3 of
+    # 0.80 on 5001-5100, a draw at the low end) a covariance 0.7 times this one could not be
+    # told from it.
+    q, blocks, refused, unlike, _, _ = _judged(device, "migration-real", range(5001, 5301))
+    assert q.size >= 200 and refused <= 8
     _assert_calibrated(q, blocks)
-    # people drawn from the literature's ranges are (nearly) never unlike its shoulders
-    assert unlike <= 4
-    # and a covariance 1.4 times too wide would be told (mean e'C^-1 e / 3 out of its band;
-    # 0.7 times would not: the covariance itself is about 1.25 times too wide here)
-    from calibration import PIT_Z
-
-    assert np.mean(q / 1.4) / 3.0 < 1.0 - PIT_Z * math.sqrt(2.0 / 3.0 / q.size)
+    # people drawn from the literature's ranges are (nearly) never unlike its shoulders:
+    # under the check's 5 % level
+    assert unlike <= 0.04 * q.size
 
 
 def test_a_fitted_linear_migration_is_calibrated_where_the_migration_is_linear(device):
@@ -337,7 +335,7 @@ def test_a_fitted_linear_migration_is_calibrated_where_the_migration_is_linear(d
     # half the covariance from a right one, the per-fit distribution cannot.
     q, blocks, refused, *_ = _judged(device, "field-linear", range(6001, 6061), migration="fit")
     assert q.size >= 40 and refused <= 6
-    _assert_calibrated(q, blocks, pit_rejects_half=False)
+    _assert_calibrated(q, blocks, wrong=(0.5, 2.0), pit_rejects=False)
 
 
 def test_the_jackknife_leaves_the_considered_terms_footprint_to_them(device):
