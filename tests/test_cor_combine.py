@@ -198,3 +198,25 @@ def test_the_spread_estimate_is_dersimonian_laird_without_shared_terms():
     assert q == pytest.approx(q_dl, rel=1e-9)
     assert tau2 == pytest.approx(max(0.0, (q_dl - 9) / denom), rel=1e-9)
     assert tau2 > 0
+
+
+def test_the_between_trial_spread_leaves_out_what_shared_terms_shift_differently():
+    # Five trials of one centre with a real spread between them (10 mm along x, 3 mm on the
+    # others) and a shared term (one value) that each trial's motion turns into a different
+    # shift along x (-6 ... +6 mm per SD). The method of moments must take the shifts'
+    # differences out of the trials' scatter: their sample variance (22.5 mm^2) is no spread.
+    from exodesign.cor.combine import between_trial_covariance
+
+    rng = np.random.default_rng(5)
+    g = [np.array([v, 0.0, 0.0]) * 1e-3 for v in (-6.0, -3.0, 0.0, 3.0, 6.0)]
+    shared = [np.concatenate(g)]
+    covs = [np.eye(3) * 1e-6] * 5
+    with_shared, without = [], []
+    for _ in range(600):
+        z = rng.normal()
+        centres = np.stack([gi * z + rng.normal(size=3) * np.array([0.010, 0.003, 0.003])
+                            + rng.normal(size=3) * 1e-3 for gi in g])
+        with_shared.append(between_trial_covariance(covs, centres, shared)[0, 0] * 1e6)
+        without.append(between_trial_covariance(covs, centres)[0, 0] * 1e6)
+    assert 91.0 <= np.mean(with_shared) <= 109.0     # 100 mm^2, +-3 SE of 600 draws
+    assert np.mean(without) > 109.0                   # 100 + 22.5 when the shifts are ignored
