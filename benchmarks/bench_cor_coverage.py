@@ -3,7 +3,8 @@
 Two seed sets (:data:`SEED_SETS`): ``tuning`` — the draws every constant of the estimator was
 chosen on while it was developed (the spiral field of ``rng_seed`` 11, as the earlier coverage
 benchmark, and the independent trials' seeds 1000–5999 used in passing); ``report`` — draws
-never looked at before they were written to ``benchmarks/results/cor_coverage.md``. The
+never looked at before they were written to ``benchmarks/results/cor_coverage.md`` (their own
+misalignments, people and noise: :data:`SEED_SETS`). The
 tuning set's table is ``cor_coverage_tuning.md``; only the report set's is quoted.
 
 Rows:

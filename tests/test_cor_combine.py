@@ -168,7 +168,7 @@ def test_a_shared_term_counts_by_what_it_shifts_differently(template):
              for _ in range(400)]
     assert np.mean(fired) <= 0.085           # its nominal 5 %: 400 trials, 3.2 SD above
     # Counting the shared term as cancelling (the test before: the random parts alone) fires
-    # on most of them.
+    # on four in ten of them.
     from exodesign.cor.combine import between_trial_variance
 
     qs = [between_trial_variance([np.eye(3) * 1e-6] * 2,
