@@ -114,6 +114,11 @@ def test_no_shoulder_ends_truly_worse_and_the_report_says_so(demo_run, device):
                     f"{true['recommended']:.1f} | {true['final']:.1f} |") in report
             if worse:  # the report says so, by name
                 assert f"{w['subject']} {side}" in report.split("\n")[4]
+            elif true["final"] - true["measured"] >= 0.005:  # further off within the rounding:
+                # named with how much, in the summary and in the arm's row
+                more = true["final"] - true["measured"]
+                assert f"{w['subject']} {side} by {more:.2f} mm" in report.split("\n")[4]
+                assert f"({more:.2f} mm more)" in report
     if not any(a["truly_worse_after_final"] for w in results["wearers"]
                for a in w["arms"].values()):
         assert "no shoulder ends the session worse than it was measured" in report

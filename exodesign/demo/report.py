@@ -73,8 +73,10 @@ def _wearer_section(w: dict[str, Any]) -> list[str]:
               "|---|---|---|---|---|---|"]
     for side, arm in w["arms"].items():
         t = arm["true_misalignment_mm"]
+        more = within_rounding(arm)
         word = ("**worse** after the final plan" if arm["truly_worse_after_final"] else
-                "not worse after the final plan")
+                f"not worse after the final plan beyond the report's rounding ({more:.2f} mm "
+                f"more)" if more else "not worse after the final plan")
         if arm["truly_worse_after_first_plan"] and arm["truly_worse_after_final"]:
             word += "; the first plan left it worse, and the check trial did not show it"
         elif arm["truly_worse_after_first_plan"]:
@@ -88,16 +90,31 @@ def _wearer_section(w: dict[str, Any]) -> list[str]:
     return [*lines, ""]
 
 
+def within_rounding(arm: dict[str, Any]) -> float:
+    """Millimetres more the final plan truly left an arm, when within the 0.1 mm rounding.
+
+    Such an arm is not counted as worse (``WORSE_TOL``) but is named; 0 when it ends no
+    further off than measured (to 0.005 mm).
+    """
+    t = arm["true_misalignment_mm"]
+    more = float(t["final"]) - float(t["measured"])
+    return more if more >= 0.005 and not arm["truly_worse_after_final"] else 0.0
+
+
 def truth_summary(results: dict[str, Any]) -> str:
     """One sentence: did any plan leave a shoulder truly worse?"""
     arms = [(w["subject"], s, a) for w in results["wearers"] for s, a in w["arms"].items()]
     final = [f"{w} {s}" for w, s, a in arms if a["truly_worse_after_final"]]
+    slight = [f"{w} {s} by {within_rounding(a):.2f} mm" for w, s, a in arms
+              if within_rounding(a)]
     first = [f"{w} {s}" for w, s, a in arms if a["truly_worse_after_first_plan"]]
     verdicts = [t["verdict"] for _, _, a in arms for t in a["trials"]]
     counts = ", ".join(f"{verdicts.count(v)} {v}" for v in ("good", "doubtful", "unusable")
                        if verdicts.count(v))
     head = ("By the truth the simulation knows, " + (
-        f"no shoulder ends the session worse than it was measured ({len(arms)} shoulders)"
+        "no shoulder ends the session worse than it was measured"
+        + (f" by more than the report's 0.1 mm rounding ({len(arms)} shoulders; "
+           f"{', '.join(slight)})" if slight else f" ({len(arms)} shoulders)")
         if not final else f"the final plan left {', '.join(final)} worse"))
     head += (f"; the first plan alone left {', '.join(first)} worse (by the truth), which the "
              f"check trial and the final plan undid." if first and not final else ".")
