@@ -218,5 +218,7 @@ def test_the_between_trial_spread_leaves_out_what_shared_terms_shift_differently
                             + rng.normal(size=3) * 1e-3 for gi in g])
         with_shared.append(between_trial_covariance(covs, centres, shared)[0, 0] * 1e6)
         without.append(between_trial_covariance(covs, centres)[0, 0] * 1e6)
-    assert 91.0 <= np.mean(with_shared) <= 109.0     # 100 mm^2, +-3 SE of 600 draws
-    assert np.mean(without) > 109.0                   # 100 + 22.5 when the shifts are ignored
+    # 100 mm^2 and the positive part's small bias: 103.5 over 20 x 600 draws (SD of a mean
+    # of 600: 2.8); ignoring the shifts, 123.8 (SD 2.9). 113.5 lies 3.5 SDs from either.
+    assert 90.0 <= np.mean(with_shared) <= 113.5
+    assert np.mean(without) > 113.5

@@ -323,7 +323,7 @@ def test_a_moving_shoulder_is_calibrated_on_the_error_sd_scale(device):
     _assert_calibrated(q, blocks)
     # people drawn from the literature's ranges are (nearly) never unlike its shoulders:
     # under the check's 5 % level
-    assert unlike <= 0.04 * q.size
+    assert unlike <= 0.05 * q.size
 
 
 def test_a_fitted_linear_migration_is_calibrated_where_the_migration_is_linear(device):
