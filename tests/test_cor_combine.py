@@ -222,3 +222,34 @@ def test_the_between_trial_spread_leaves_out_what_shared_terms_shift_differently
     # of 600: 2.8); ignoring the shifts, 123.8 (SD 2.9). 113.5 lies 3.5 SDs from either.
     assert 90.0 <= np.mean(with_shared) <= 113.5
     assert np.mean(without) > 113.5
+
+
+def test_two_trials_q_is_the_difference_against_its_own_covariance(template):
+    # With two trials Q is the difference of the CORs against the covariance of that
+    # difference: both random parts and what each shared term shifts differently,
+    # d' (C1 + C2 + sum (g1 - g2)(g1 - g2)') d. And the spread estimate is (Q - 3) / tr P, with
+    # P the stacked CORs' residual projector (computed here by hand).
+    from exodesign.cor.combine import between_trial_variance
+
+    g1 = {"zero": np.array([0.002, -0.001, 0.0]), "migration_x": np.array([0.004, 0.0, 0.003])}
+    g2 = {"zero": np.array([0.001, 0.0, 0.0005]), "migration_x": np.array([0.0, 0.002, 0.001])}
+    r1, r2 = np.diag([1.0, 2.0, 0.5]) * 1e-6, np.diag([0.5, 1.0, 3.0]) * 1e-6
+    c1, c2 = np.array([0.01, 0.0, 0.005]), np.array([0.03, -0.02, 0.03])
+    fits = [dataclasses.replace(template, centre=c, systematic=g,
+                                covariance=r + sum(np.outer(v, v) for v in g.values()))
+            for c, g, r in ((c1, g1, r1), (c2, g2, r2))]
+    test = combine(fits)[1]
+    d = c1 - c2
+    s = r1 + r2 + sum(np.outer(g1[k] - g2[k], g1[k] - g2[k]) for k in g1)
+    assert test.chi2 == pytest.approx(float(d @ np.linalg.solve(s, d)), rel=1e-9)
+    v = np.block([[r1, np.zeros((3, 3))], [np.zeros((3, 3)), r2]])
+    v += sum(np.outer(np.concatenate([g1[k], g2[k]]), np.concatenate([g1[k], g2[k]]))
+             for k in g1)
+    x = np.vstack([np.eye(3), np.eye(3)])
+    vi = np.linalg.inv(v)
+    p = vi - vi @ x @ np.linalg.solve(x.T @ vi @ x, x.T @ vi)
+    shared = [np.concatenate([g1[k], g2[k]]) for k in sorted(g1)]
+    q, tau2 = between_trial_variance([r1, r2], np.stack([c1, c2]), shared)
+    assert q == pytest.approx(test.chi2, rel=1e-9)
+    assert tau2 == pytest.approx(max(0.0, (q - 3) / np.trace(p)), rel=1e-9)
+    assert tau2 > 0

@@ -53,9 +53,11 @@ remedy.
 
 What a repeat cannot average down is left out of ``C_i`` above and added back whole: the
 systematic part of each fit (``CorFit.systematic``: a stated sensor zero or timing tolerance,
-the same device in every trial) shifts every trial's centre together. With ``A_i = C W_i`` (the
-weights used) the combined shift per stated SD is ``g = Σ A_i g_i`` and ``C + Σ g gᵀ`` is
-reported.
+the same device in every trial; the shoulder's migration, the same person) is one value for
+every trial, which moves each trial's centre by its own ``g_ik`` per SD. With ``A_i = C W_i``
+(the weights used) the combined shift per SD is ``g_k = Σ A_i g_ik`` and ``C + Σ g_k g_kᵀ`` is
+reported: the covariance of this estimator (not the GLS mean of the stacked CORs, which the
+test's ``P`` would give; the weights stay those of the parts a repeat averages down).
 """
 
 from __future__ import annotations
@@ -85,7 +87,8 @@ class Consistency:
     """The test that repeated trials agree, and what was done when they did not (SI).
 
     Attributes:
-        chi2: ``Q``, the weighted scatter of the trials' CORs about the fixed-effect mean.
+        chi2: ``Q``, the generalised-least-squares scatter of the trials' CORs about their
+            common mean, the shared terms' differing shifts counted (module docstring).
         dof: its degrees of freedom ``3 (m − 1)``.
         p_value: ``P(χ²_dof ≥ Q)``.
         consistent: ``Q`` below its :data:`LEVEL` quantile.
