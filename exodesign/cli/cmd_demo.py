@@ -34,7 +34,7 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the demo; progress on stderr, a summary (or the results JSON) on stdout."""
     from exodesign.demo import run_demo
-    from exodesign.demo.report import within_rounding
+    from exodesign.demo.report import within_rounding_named
 
     start = time.perf_counter()
     device = load_device(args)
@@ -54,8 +54,7 @@ def run(args: argparse.Namespace) -> int:
           f"{pop['added_travel_mm']:.0f} mm more travel.")
     worse = [f"{w['subject']} {s}" for w in results["wearers"]
              for s, a in w["arms"].items() if a["truly_worse_after_final"]]
-    slight = [f"{w['subject']} {s} by {within_rounding(a):.2f} mm" for w in results["wearers"]
-              for s, a in w["arms"].items() if within_rounding(a)]
+    slight = within_rounding_named(results)
     print("by the simulation's truth: " + (
         f"worse after the final plan: {', '.join(worse)}" if worse else
         "no shoulder ends worse than measured"

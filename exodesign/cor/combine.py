@@ -149,16 +149,16 @@ def _pool(covs: Sequence[FloatArray], centres: FloatArray
     return centre, cov, infos, weights
 
 
-def shared_shifts(fits: Sequence[CorFit]) -> list[FloatArray]:
-    """Each systematic term's shifts stacked over the fits, ``(3 m,)`` m per stated SD.
+def shared_shifts(fits: Sequence[CorFit]) -> dict[str, FloatArray]:
+    """Each systematic term's shifts stacked over the fits, name → ``(3 m,)`` m per stated SD.
 
     A term a fit lacks shifts it by nothing. The trials share the term's value (one device,
     one shoulder) but not its shift: each motion turns the same tolerance or migration into a
     shift of its own.
     """
     names = sorted({name for f in fits for name in f.systematic})
-    return [np.concatenate([np.asarray(f.systematic.get(name, np.zeros(3)), dtype=float)
-                            for f in fits]) for name in names]
+    return {name: np.concatenate([np.asarray(f.systematic.get(name, np.zeros(3)), dtype=float)
+                                  for f in fits]) for name in names}
 
 
 def _residual_projector(covs: Sequence[FloatArray], shared: Sequence[FloatArray]
@@ -239,7 +239,8 @@ def combine(fits: Sequence[CorFit], *, on_disagreement: Disagreement = "widen"
         raise FitError(f"on_disagreement must be 'widen' or 'refuse', got {on_disagreement!r}")
     _check(fits)
     covs = [_random_part(f) for f in fits]
-    shared = shared_shifts(fits)
+    by_name = shared_shifts(fits)
+    shared = list(by_name.values())
     centres = np.stack([np.asarray(f.centre, dtype=float) for f in fits])
     q, _ = between_trial_variance(covs, centres, shared)
     dof = 3 * (len(fits) - 1)
@@ -269,10 +270,9 @@ def combine(fits: Sequence[CorFit], *, on_disagreement: Disagreement = "widen"
                      f"{test.describe_trials()}; the covariance holds the spread between "
                      f"them (between-trial SD {sd_text} mm, scaled by {scale:.2f} for {dof} "
                      f"degrees of freedom); check the setting and the cuff between trials")
-    names = sorted({name for f in fits for name in f.systematic})
-    systematic = {name: sum((a @ f.systematic.get(name, np.zeros(3))
-                             for a, f in zip(weights, fits, strict=True)), np.zeros(3))
-                  for name in names}
+    systematic = {name: sum((a @ gi for a, gi in zip(weights, g.reshape(len(fits), 3),
+                                                     strict=True)), np.zeros(3))
+                  for name, g in by_name.items()}
     for g in systematic.values():
         cov = cov + np.outer(g, g)
     radii = np.array([f.radius for f in fits])

@@ -97,6 +97,11 @@ def footprint(columns: Absorbed, which: npt.NDArray[np.bool_] | None = None) -> 
     return columns.Jk[:, which] - columns.J @ columns.X[:, which]
 
 
+def less_footprint(e: FloatArray, Z: FloatArray) -> FloatArray:
+    """``e − Z γ`` (n,): the residuals less their least-squares part along a footprint ``Z``."""
+    return np.asarray(e - Z @ np.linalg.lstsq(Z, e, rcond=1e-10)[0])
+
+
 def without_footprint(sol: Solution, columns: Absorbed, which: npt.NDArray[np.bool_]
                       ) -> tuple[FloatArray, FloatArray]:
     """The residuals (n,) less what the extra terms ``which`` would leave in them, and ``Z``.
@@ -111,6 +116,4 @@ def without_footprint(sol: Solution, columns: Absorbed, which: npt.NDArray[np.bo
     expectation).
     """
     Z = footprint(columns, which)
-    e = sol.evaluation.e
-    gamma = np.linalg.lstsq(Z, e, rcond=1e-10)[0]
-    return e - Z @ gamma, Z
+    return less_footprint(sol.evaluation.e, Z), Z

@@ -34,7 +34,7 @@ import numpy as np
 import numpy.typing as npt
 
 from exodesign.cor.covariance import correlation_time
-from exodesign.cor.extended import Absorbed, footprint
+from exodesign.cor.extended import Absorbed, footprint, less_footprint
 from exodesign.typing import FloatArray
 
 UNLIKE_LEVEL_CHI2_3 = 7.815
@@ -89,7 +89,7 @@ def migration_prior_check(columns: Absorbed, sds: FloatArray, rates: npt.NDArray
     d = G @ (Zr.T @ e)
     B = G @ (Zr.T @ (Z * np.asarray(sds, dtype=float)))
     # The noise: the residuals less every considered term's footprint.
-    noise = e - Z @ np.linalg.lstsq(Z, e, rcond=1e-10)[0]
+    noise = less_footprint(e, Z)
     s2 = max(float(noise @ noise) / max(e.size - n_params - Z.shape[1], 1), 1.0)
     tau, _ = correlation_time(noise)
     V = B @ B.T + tau * s2 * G

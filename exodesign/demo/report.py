@@ -101,12 +101,17 @@ def within_rounding(arm: dict[str, Any]) -> float:
     return more if more >= 0.005 and not arm["truly_worse_after_final"] else 0.0
 
 
+def within_rounding_named(results: dict[str, Any]) -> list[str]:
+    """``wearer_b left by 0.02 mm``: each arm :func:`within_rounding` finds further off."""
+    return [f"{w['subject']} {side} by {within_rounding(a):.2f} mm" for w in results["wearers"]
+            for side, a in w["arms"].items() if within_rounding(a)]
+
+
 def truth_summary(results: dict[str, Any]) -> str:
     """One sentence: did any plan leave a shoulder truly worse?"""
     arms = [(w["subject"], s, a) for w in results["wearers"] for s, a in w["arms"].items()]
     final = [f"{w} {s}" for w, s, a in arms if a["truly_worse_after_final"]]
-    slight = [f"{w} {s} by {within_rounding(a):.2f} mm" for w, s, a in arms
-              if within_rounding(a)]
+    slight = within_rounding_named(results)
     first = [f"{w} {s}" for w, s, a in arms if a["truly_worse_after_first_plan"]]
     verdicts = [t["verdict"] for _, _, a in arms for t in a["trials"]]
     counts = ", ".join(f"{verdicts.count(v)} {v}" for v in ("good", "doubtful", "unusable")
