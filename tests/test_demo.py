@@ -71,6 +71,9 @@ def test_demo_uses_the_recommended_spiral_and_no_fit_is_unusable(demo_run):
     # issue 21: fits mostly good (the verdict doubts only what a repeat checks or narrows)
     assert verdicts.count("good") > len(verdicts) / 2, verdicts
     for w in results["wearers"]:
+        # a note names a trial by its file name, never by a path (the output's staging
+        # directory changes from run to run: the same seed must give the same bytes)
+        assert not any("/" in n or ".exodesign-" in n for n in w["reader_warnings"]), w
         for arm in w["arms"].values():
             for t in arm["trials"]:
                 assert t["protocol"] == "spiral" and t["verdict"] == t["fit"]["quality"]["verdict"]

@@ -171,7 +171,10 @@ def record(device: Device, side: Side, cor_torso: np.ndarray, setting: dict[str,
                      f"here; measured with {half_angle:g}°")
     write_trial_csv(replace(simulated, truth=csv_truth(simulated.truth)), path)
     result = fit_file(path, device=device)
-    notes.extend(f"{path.name}: {w}" for w in result.reader_warnings)
+    # The reader names the file by its path, here inside the output's staging directory (a
+    # name that changes from run to run and is gone once the output is in place): by its name.
+    notes.extend(f"{path.name}: " + w.removeprefix(f"{path}: ").replace(str(path), path.name)
+                 for w in result.reader_warnings)
     assert result.trial is not None  # the demo wrote a trial CSV
     # With COR migration the COR moves during the trial: the alignment target is its mean.
     truth = np.asarray(simulated.truth["cor_path_m"], dtype=float).mean(axis=0)
