@@ -33,7 +33,7 @@ does) and counted. Paired against nominal: the mean difference with its SE, and 
 95th percentiles' differences with a paired bootstrap's 95 % interval (whether a plan buys a
 tail, or only seems to in one draw of 200 trials).
 
-Run: ``python benchmarks/bench_adjust_robust.py [--mc N] [--out FILE]`` (N = 200 per set by
+Run: ``python benchmarks/bench_adjust_robust.py [--mc N] [--out FILE]`` (N = 600 per set by
 default); results in ``benchmarks/results/adjust_robust.md``.
 """
 
@@ -220,7 +220,7 @@ def run(mc: int) -> str:
 
 
 def main() -> None:
-    main_mc(__doc__, run, 200, "adjust_robust.md")
+    main_mc(__doc__, run, 600, "adjust_robust.md")
 
 
 if __name__ == "__main__":

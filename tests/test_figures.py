@@ -171,9 +171,9 @@ def test_the_headline_tables_are_checked() -> None:
 
 def test_a_drifted_figure_in_running_text_fails() -> None:
     text = ("The nominal plan leaves {} mm (mean; `benchmarks/results/adjust_robust.md`), "
-            "in 200 trials.")
-    assert prose_disagreements(text.format("12.06")) == []
-    assert len(prose_disagreements(text.format("12.07"))) == 1
+            "in 600 trials.")
+    assert prose_disagreements(text.format("11.37")) == []
+    assert len(prose_disagreements(text.format("11.38"))) == 1
 
 
 def test_a_drifted_figure_fails() -> None:

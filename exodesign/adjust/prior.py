@@ -6,8 +6,8 @@ KCF origin, within a spread the sizing method is known to achieve. A trial's fit
 shoulder is uncertain by ±10 mm along the arm's mean direction (:mod:`exodesign.cor.migration`);
 acting on it alone moves sliders for errors the sizing never had (on 50° spirals of ``field``
 trials of wearers sized to 5 mm SD per axis, the plan from the fit alone left a mean 12.2 mm,
-worse than not moving in 65.0 % of them, where not moving left 8.4 mm; from the fit combined
-with the sizing, 6.6 mm: ``benchmarks/results/adjust_robust.md``).
+worse than not moving in 70.5 % of them, where not moving left 8.0 mm; from the fit combined
+with the sizing, 6.5 mm: ``benchmarks/results/adjust_robust.md``).
 
 :class:`CorPrior` states that knowledge: the centre is Gaussian about ``mean`` (default the KCF
 origin of the setting the trial was measured at) with SDs ``sd`` per KCF axis. :func:`with_prior`

@@ -56,21 +56,21 @@ MIN_GAIN = 1e-3
 """Default expected gain (m) of a shoulder, under its COR's covariance, that justifies moving
 its own scales: a fifth of the default device's 5 mm notch. Below it the true change is a
 coin toss: on the sized trials of ``benchmarks/results/adjust_robust.md`` (with the sizing
-prior) it cuts the shoulders left worse than not moving from 21.0 to 7.0 %, at nearly the same
-mean (6.63 → 6.69 mm)."""
+prior) it cuts the shoulders left worse than not moving from 18.2 to 6.5 %, at nearly the same
+mean (6.52 → 6.59 mm)."""
 ROBUST_MARGIN = 1e-3
 """Least lowering (m) of its percentile for which the ``robust`` plan is preferred to the
 ``expected`` one: the least gain's fifth of a notch. Under a Gaussian COR error the two differ
-only where notches or ranges bind, and there the percentile's plan bought a sixth of a
-millimetre of stated tail (median 22.65 against 22.81 mm) for +0.71 mm of mean true
+only where notches or ranges bind, and there the percentile's plan bought a twentieth of a
+millimetre of stated tail (median 22.63 against 22.68 mm) for +0.57 mm of mean true
 misalignment against nominal (the unsized set of ``benchmarks/results/adjust_robust.md``; with
-the margin +0.19 mm)."""
+the margin +0.06 mm)."""
 MIN_CONFIDENCE = 0.75
 """Default least probability, under the COR's covariance, that moving a shoulder's own scales
 leaves it better than not moving (three chances in four). Chosen on tuning trials of its own
 (``benchmarks/results/min_confidence_tuning.md``: sized wearers, not the reported ones): with
 the least gain alone 6.7 % of the shoulders ended worse than not moving, with this 3.3 %, for
-0.16 mm more mean misalignment; on the report set (``adjust_robust.md``) 7.0 → 2.5 %."""
+0.16 mm more mean misalignment; on the report set (``adjust_robust.md``) 6.5 → 2.5 %."""
 _AT_BOUND = 1e-9
 _GAIN_TOL = 1e-9
 _NEEDS_MIN = 1e-6
