@@ -16,7 +16,9 @@ Rows:
   ``migration-linear`` (the earlier mock-up's linear 0.28 mm/deg migration: outside the
   literature's range the fit's prior is built on, to show what a shoulder off it does; and
   fitted with ``--migration fit``, the linear model that is right there),
-  ``cuff-lag`` (one-way and out and back) and ``cuff-slip``; and ``noise``, ``field`` and
+  ``cuff-lag`` (one-way, one-way with the slide's timing stated to ±50 ms — ``--lag-sd-ms
+  50``, what a lab that knows its cuff's compliance would state — and out and back) and
+  ``cuff-slip``; and ``noise``, ``field`` and
   ``migration-real`` on the spiral out and back (``spiral-return``, which measures a slide lag),
   to show what that motion costs where there is no lag;
 - trials made without the simulator (:mod:`independent_trials`): white noise and AR(1) noise
@@ -66,13 +68,19 @@ SEED_SETS = {"tuning": (11, 1, 1000), "report": (2027, 1_000_001, 100_000)}
 first seed of the independent trials). Until 2026-12-24 the report field's trials were
 simulated with the tuning field's seeds 1, 2, ...: the same people and noise at other
 misalignments."""
-MOCKUP = (("noise", "spiral"), ("paper-3d", "spiral"), ("correlated", "spiral"),
-          ("field", "spiral"), ("migration-real", "spiral"), ("field-linear", "spiral"),
-          ("migration-linear", "spiral"), ("field-linear", "spiral", "fit"),
-          ("migration-linear", "spiral", "fit"),
-          ("cuff-lag", "spiral"), ("cuff-lag", "spiral-return"), ("cuff-slip", "spiral"),
-          ("noise", "spiral-return"), ("field", "spiral-return"),
-          ("migration-real", "spiral-return"))
+FIT_MIGRATION: dict[str, object] = {"migration": "fit"}
+STATED_TIMING: dict[str, object] = {"lag_sd_ms": 50.0}
+MOCKUP: tuple[tuple[str, str, dict[str, object]], ...] = (
+    ("noise", "spiral", {}), ("paper-3d", "spiral", {}), ("correlated", "spiral", {}),
+    ("field", "spiral", {}), ("migration-real", "spiral", {}), ("field-linear", "spiral", {}),
+    ("migration-linear", "spiral", {}), ("field-linear", "spiral", FIT_MIGRATION),
+    ("migration-linear", "spiral", FIT_MIGRATION),
+    ("cuff-lag", "spiral", {}), ("cuff-lag", "spiral", STATED_TIMING),
+    ("cuff-lag", "spiral-return", {}), ("cuff-slip", "spiral", {}),
+    ("noise", "spiral-return", {}), ("field", "spiral-return", {}),
+    ("migration-real", "spiral-return", {}))
+"""The mock-up's rows: error model, protocol and the fit's options beyond the defaults
+(``fit_trial`` keywords; the label names them as the CLI flags)."""
 INDEPENDENT: dict[str, dict[str, object]] = {
     "white, Lissajous ±40°": {"noise": Noise()},
     "white, sweep ±40°": {"noise": Noise(), "kind": "sweep"},
@@ -102,7 +110,7 @@ FINDINGS = ("few-samples", "time-correlated", "structured", "noise", "discrepanc
 
 
 def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device: Device,
-        migration: str = "nominal") -> tuple[str, str]:
+        options: dict[str, object]) -> tuple[str, str]:
     """The row of the calibration table and of the findings table."""
     q, q_geo, err, err_geo, sd, ratio = [], [], [], [], [], []
     found: list[set[str]] = []
@@ -115,7 +123,7 @@ def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device:
         trial, truth = next(trials)
         n += 1
         try:
-            fit = fit_trial(trial, device, migration=migration)
+            fit = fit_trial(trial, device, **options)  # type: ignore[arg-type]
             geo = fit_trial(trial, device, method="geometric")
         except FitError:
             failed += 1
@@ -176,23 +184,27 @@ def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device:
     return line, f"| {label} | {100 * (1 - cover):.1f} % | " + " | ".join(cells) + " |"
 
 
-Source = tuple[str, Callable[[], Iterator[tuple[Trial, FloatArray]]], str]
+Source = tuple[str, Callable[[], Iterator[tuple[Trial, FloatArray]]], dict[str, object]]
+
+
+def flags(options: dict[str, object]) -> str:
+    """The fit's options as the CLI's flags, for a row's label."""
+    return "".join(f", `--{key.replace('_', '-')} {value:g}`" if isinstance(value, float)
+                   else f", `--{key.replace('_', '-')} {value}`" for key, value in options.items())
 
 
 def sources(device: Device, which: str) -> list[Source]:
-    """Each row's ``(label, trials, migration mode)`` on the seed set ``which``."""
+    """Each row's ``(label, trials, fit options)`` on the seed set ``which``."""
     spiral_seed, first_trial, first = SEED_SETS[which]
     out: list[Source] = []
-    for model, protocol, *how in MOCKUP:
-        mode = how[0] if how else "nominal"
-        out.append((f"mock-up `{model}`, {protocol}"
-                    + (f", `--migration {mode}`" if how else ""),
+    for model, protocol, options in MOCKUP:
+        out.append((f"mock-up `{model}`, {protocol}{flags(options)}",
                     lambda m=model, p=protocol: spiral_trials(device, m, spiral_seed, p,
                                                               first_trial),
-                    mode))
+                    options))
     for k, (name, spec) in enumerate(INDEPENDENT.items()):
         out.append((f"independent: {name}",
-                    lambda s=spec, k=k: independent(first + 10_000 * k, s), "nominal"))
+                    lambda s=spec, k=k: independent(first + 10_000 * k, s), {}))
     return out
 
 
@@ -223,8 +235,8 @@ def run(mc: int, which: str) -> str:
                 "| trials | outside the ellipsoid | " + " | ".join(FINDINGS) + " |",
                 "|---|---|" + "---|" * len(FINDINGS)]
     t0 = time.perf_counter()
-    for label, make, mode in sources(device, which):
-        text, told = row(label, make(), mc, device, mode)
+    for label, make, options in sources(device, which):
+        text, told = row(label, make(), mc, device, options)
         lines.append(text)
         findings.append(told)
         print(f"{label}: done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
