@@ -116,7 +116,7 @@ def test_correlation_time_of_ar1_and_white():
 
 def test_block_choice_bias_correction_and_hotelling():
     assert choose_blocks(2000, 1.0) == 100
-    assert choose_blocks(2000, 25.0) == 20     # blocks of 4 correlation times
+    assert choose_blocks(2000, 25.0) == 13     # blocks of 6 correlation times
     assert choose_blocks(2000, 150.0) == 8
     assert choose_blocks(10, 1.0) == 5
     # The batch-means bias of blocks b long under exponential correlation is tau / (2 b).

@@ -52,9 +52,16 @@ its errors whatever the estimator, and its verdict says so (few effective sample
 MAX_BLOCKS = 100
 """Most time blocks: the Hotelling factor is then 1.04 (k = 3) and the jackknife's scatter
 small; more blocks cost time and buy nothing a white-noise fit could use."""
-BLOCK_TIMES = 4.0
+BLOCK_TIMES = 6.0
 """Block length in correlation times: the blocks' first-order bias ``τ / (2 b)`` is then at
-most 1/8 before it is corrected (:func:`block_bias_factor`), so the correction stays small."""
+most 1/12 before it is corrected (:func:`block_bias_factor`), so the correction stays small
+when ``τ`` is read short. Chosen on the tuning seeds among 3, 4, 5, 6 and 8
+(``benchmarks/results/block_times_tuning.md``): under time-correlated noise 4 (the earlier
+value) covered 91.0 % on both the mock-up's ``correlated`` spirals and independent AR(1)
+trials, and 83.6 / 82.1 % in the third of the fits whose ``τ`` was read shortest; 6 covers
+95.0 / 92.5 % (92.5 / 86.6 %) at scale 0.95 / 0.93, for SDs 6 / 28 % wider; 8 narrows it to
+scale 0.90 / 0.88 for no more coverage. White noise (100 blocks) and the moving shoulder
+(8) do not reach the choice."""
 COVERAGE = 0.95
 """The probability the reported ellipsoid is scaled for."""
 _RHO_STOP = 0.05
