@@ -154,7 +154,7 @@ def double_count(device: Device, mc: int) -> list[str]:
     lines = ["", "## 3. The jackknife and the considered migration terms (tuning draws)", "",
              "| trials | jackknife reads | coverage | error/SD scale | median SD mm | "
              "refused (unusable) |", "|---|---|---|---|---|---|"]
-    for label, make, mode in sources(device, "tuning"):
+    for label, make, options in sources(device, "tuning"):
         if label not in DOUBLE_COUNT_ROWS:
             continue
         trials = make()
@@ -168,7 +168,7 @@ def double_count(device: Device, mc: int) -> list[str]:
             try:
                 for trial, truth in pairs:
                     try:
-                        fit = fit_trial(trial, device, migration=mode)
+                        fit = fit_trial(trial, device, **options)  # type: ignore[arg-type]
                     except FitError:
                         refused += 1
                         continue

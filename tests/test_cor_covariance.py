@@ -71,8 +71,8 @@ def test_covariance_is_calibrated_and_catches_a_wrong_scale(correlated, n_sample
     # Seeds 107/108 were not used to choose any constant of the estimator (issue 20).
     q, blocks = squared_distances(correlated, 107 + correlated, n_samples)
     # The scale in its band, and the covariance 0.7x and 1.4x rejected. The correlated trials
-    # are 4000 samples long (22 blocks): with 600 (8 blocks) the heavy Hotelling tails leave
-    # the per-fit reference the power for 0.5x and 2x only.
+    # are 4000 samples long (14 blocks at the median): with 600 (8 blocks) the heavy Hotelling
+    # tails leave the per-fit reference the power for 0.5x and 2x only.
     assert_calibrated(q, blocks, 0.7, 1.4)
 
 

@@ -62,7 +62,7 @@ ROBUST_MARGIN = 1e-3
 """Least lowering (m) of its percentile for which the ``robust`` plan is preferred to the
 ``expected`` one: the least gain's fifth of a notch. Under a Gaussian COR error the two differ
 only where notches or ranges bind, and there the percentile's plan bought a twentieth of a
-millimetre of stated tail (median 22.63 against 22.68 mm) for +0.57 mm of mean true
+millimetre of stated tail (median 22.64 against 22.69 mm) for +0.59 mm of mean true
 misalignment against nominal (the unsized set of ``benchmarks/results/adjust_robust.md``; with
 the margin +0.06 mm)."""
 MIN_CONFIDENCE = 0.75
@@ -70,7 +70,7 @@ MIN_CONFIDENCE = 0.75
 leaves it better than not moving (three chances in four). Chosen on tuning trials of its own
 (``benchmarks/results/min_confidence_tuning.md``: sized wearers, not the reported ones): with
 the least gain alone 6.7 % of the shoulders ended worse than not moving, with this 3.3 %, for
-0.16 mm more mean misalignment; on the report set (``adjust_robust.md``) 6.5 → 2.5 %."""
+0.12 mm more mean misalignment; on the report set (``adjust_robust.md``) 6.5 → 2.5 %."""
 _AT_BOUND = 1e-9
 _GAIN_TOL = 1e-9
 _NEEDS_MIN = 1e-6

@@ -17,11 +17,11 @@ therefore the generalised-least-squares residual ``cᵀ P c`` of the stacked COR
 and ``G_k`` the term's shifts stacked: what a term shifts alike cancels (``P X = 0``), what it
 shifts differently counts; without such terms ``Q`` is the weighted scatter above. Counting
 only each trial's own part, as before, the test fired on that difference: on the `field`
-repeats of ``benchmarks/results/combine_coverage.md`` it finds 9.0 % of the triples and 6.0 %
-of the pairs to disagree, where it found 13.5 and 7.0 % (the same table at commit 42c9d85).
-The rest is the cuff's slip, a random walk of the contact radius whose effect on the COR a
-trial's block jackknife under-reads on a one-way spiral (without the slip 2.0 %, out and back
-5.0 %; docs/cor.md).
+repeats of ``benchmarks/results/combine_coverage.md`` it finds 8.0 % of the triples and 6.0 %
+of the pairs to disagree, where it found 13.5 and 7.0 % (the same table at commit 42c9d85,
+with blocks of four correlation times). The rest is the cuff's slip, a random walk of the
+contact radius whose effect on the COR a trial's block jackknife under-reads on a one-way
+spiral (without the slip 0.5 %, out and back 4.0 %; docs/cor.md).
 
 **Disagreeing trials** (``Q`` above it): something moved between them that no single trial's
 covariance holds (the cuff put on again, soft tissue, the arm held differently). Either the

@@ -16,8 +16,9 @@ What the covariance already holds does not make a fit doubtful: time-correlated 
 residuals, residuals above the assumed sensor noise (the long-run covariance is built from the
 residuals themselves), a model discrepancy (its shift is in the covariance,
 :mod:`exodesign.cor.discrepancy`) and a human shoulder's migration (its consider covariance). On the
-tuning seeds the fits they were found in were still covered in at least 88 % (they were found
-in 16–100 % of the worn-device fits, whose ellipsoids cover 93 %), so as doubts they were
+tuning seeds the fits they were found in were still covered in at least 91 % within the
+literature's ranges (they were found in 10–100 % of the worn-device fits, whose ellipsoids
+cover 97.0 %), so as doubts they were
 mostly false alarms; a ``good`` reason names them (``benchmarks/bench_cor_coverage.py``, the
 findings table of ``benchmarks/results/cor_coverage_tuning.md``).
 """
