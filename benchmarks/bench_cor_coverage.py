@@ -3,8 +3,9 @@
 Two seed sets (:data:`SEED_SETS`): ``tuning`` — the draws every constant of the estimator was
 chosen on while it was developed (the spiral field of ``rng_seed`` 11, as the earlier coverage
 benchmark, and the independent trials' seeds 1000–5999 used in passing); ``report`` — draws
-never looked at before they were written to ``benchmarks/results/cor_coverage.md`` (their own
-misalignments, people and noise: :data:`SEED_SETS`). The
+no constant is chosen on, only reported in ``benchmarks/results/cor_coverage.md`` (their own
+misalignments, people and noise: :data:`SEED_SETS`; a constant changed since, such as
+``BLOCK_TIMES``, was chosen on the tuning set before the report set was run again). The
 tuning set's table is ``cor_coverage_tuning.md``; only the report set's is quoted.
 
 Rows:
@@ -210,7 +211,7 @@ def sources(device: Device, which: str) -> list[Source]:
 
 def run(mc: int, which: str) -> str:
     device = Device.default()
-    about = ("never looked at before this file was written" if which == "report"
+    about = ("no constant was chosen on them; they are only reported" if which == "report"
              else "the draws the constants were chosen on")
     lines = [f"# COR uncertainty calibration: the {which} seeds ({mc} trials per row)", "",
              f"Seed set `{which}` (`benchmarks/bench_cor_coverage.py`: {about}). "
