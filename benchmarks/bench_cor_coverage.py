@@ -190,8 +190,9 @@ Source = tuple[str, Callable[[], Iterator[tuple[Trial, FloatArray]]], dict[str, 
 
 def flags(options: dict[str, object]) -> str:
     """The fit's options as the CLI's flags, for a row's label."""
-    return "".join(f", `--{key.replace('_', '-')} {value:g}`" if isinstance(value, float)
-                   else f", `--{key.replace('_', '-')} {value}`" for key, value in options.items())
+    return "".join(f", `--{key.replace('_', '-')} "
+                   f"{f'{value:g}' if isinstance(value, float) else value}`"
+                   for key, value in options.items())
 
 
 def sources(device: Device, which: str) -> list[Source]:

@@ -25,13 +25,12 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 
 import numpy as np
-from bench_cor_coverage import CHI2_95_3, INDEPENDENT, SEED_SETS, independent
+from bench_cor_coverage import CHI2_95_3, sources
 from environment import environment_lines
 from monte_carlo_cli import main_mc
-from spiral_trials import spiral_trials
 
 import exodesign.cor.covariance as covariance
 from exodesign import Device
@@ -43,21 +42,9 @@ from exodesign.typing import FloatArray
 CANDIDATES = (3.0, 4.0, 5.0, 6.0, 8.0)
 """Block lengths tried, in correlation times (4 was the value before this table)."""
 
-Trials = Callable[[], Iterator[tuple[Trial, FloatArray]]]
-
-
-def rows(device: Device) -> list[tuple[str, Trials]]:
-    """The rows: label and a fresh iterator of (trial, true time-averaged COR)."""
-    spiral_seed, first_trial, first = SEED_SETS["tuning"]
-    ar_index = list(INDEPENDENT).index("AR(1) 0.3°/0.3 mm, τ 0.5 s, Lissajous")
-    out: list[tuple[str, Trials]] = [
-        (f"mock-up `{m}`, spiral",
-         lambda m=m: spiral_trials(device, m, spiral_seed, "spiral", first_trial))
-        for m in ("noise", "correlated", "paper-3d", "cuff-slip")]
-    out.append(("independent: AR(1) 0.3°/0.3 mm, τ 0.5 s, Lissajous",
-                lambda: independent(first + 10_000 * ar_index,
-                                    INDEPENDENT["AR(1) 0.3°/0.3 mm, τ 0.5 s, Lissajous"])))
-    return out
+ROWS = ("mock-up `noise`, spiral", "mock-up `correlated`, spiral", "mock-up `paper-3d`, spiral",
+        "mock-up `cuff-slip`, spiral", "independent: AR(1) 0.3°/0.3 mm, τ 0.5 s, Lissajous")
+"""The coverage benchmark's rows (:func:`bench_cor_coverage.sources`, tuning set) tabled."""
 
 
 def measure(trials: Iterator[tuple[Trial, FloatArray]], mc: int, device: Device
@@ -105,7 +92,9 @@ def run(mc: int) -> str:
     t0 = time.perf_counter()
     default = covariance.BLOCK_TIMES
     try:
-        for label, make in rows(device):
+        trials = {label: make for label, make, _ in sources(device, "tuning")}
+        for label in ROWS:
+            make = trials[label]
             for times in CANDIDATES:
                 covariance.BLOCK_TIMES = times   # read by choose_blocks at each fit
                 q, blocks, tau, ratio = measure(make(), mc, device)

@@ -103,8 +103,9 @@ def within_rounding(arm: dict[str, Any]) -> float:
 
 def within_rounding_named(results: dict[str, Any]) -> list[str]:
     """``wearer_b left by 0.02 mm``: each arm :func:`within_rounding` finds further off."""
-    return [f"{w['subject']} {side} by {within_rounding(a):.2f} mm" for w in results["wearers"]
-            for side, a in w["arms"].items() if within_rounding(a)]
+    more = [(w["subject"], side, within_rounding(a)) for w in results["wearers"]
+            for side, a in w["arms"].items()]
+    return [f"{subject} {side} by {mm:.2f} mm" for subject, side, mm in more if mm]
 
 
 def truth_summary(results: dict[str, Any]) -> str:
