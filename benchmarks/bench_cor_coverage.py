@@ -28,7 +28,9 @@ Rows:
 
 Per row, over the fits the tool does not refuse (verdict ``unusable``): coverage of the 95 %
 ellipsoid ± its Monte-Carlo SE (target 90–98 %), the error/SD scale ``√(mean eᵀC⁻¹e / 3)``
-(target 0.85–1.2; coverage alone rewards inflation), median error and SD (``√trace C``), the
+(target 0.85–1.2; coverage alone rewards inflation) beside the scale a right covariance
+resting on the same fits' time blocks would show (below 1 on few blocks:
+:func:`~exodesign.cor.covariance.right_mean_statistic`), median error and SD (``√trace C``), the
 median and largest SD over the white-noise SD, and the share of fits judged ``doubtful`` and
 refused (``unusable``), the share of the covered and of the missed fits judged ``doubtful``
 (the verdict's false alarms and its detections), the median error of the ``good`` and of the
@@ -58,6 +60,7 @@ from spiral_trials import spiral_trials
 
 from exodesign import Device
 from exodesign.cor import fit_trial
+from exodesign.cor.covariance import right_mean_statistic
 from exodesign.exceptions import FitError
 from exodesign.trial import Trial
 from exodesign.typing import FloatArray
@@ -113,7 +116,7 @@ FINDINGS = ("few-samples", "time-correlated", "structured", "noise", "discrepanc
 def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device: Device,
         options: dict[str, object]) -> tuple[str, str]:
     """The row of the calibration table and of the findings table."""
-    q, q_geo, err, err_geo, sd, ratio = [], [], [], [], [], []
+    q, q_geo, err, err_geo, sd, ratio, right = [], [], [], [], [], [], []
     found: list[set[str]] = []
     doubtful: list[bool] = []
     by_word: dict[str, list[float]] = {}
@@ -139,6 +142,7 @@ def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device:
         e = fit.centre - truth
         if word != "unusable" and np.all(np.isfinite(fit.covariance)):
             q.append(float(e @ np.linalg.solve(fit.covariance, e)))
+            right.append(right_mean_statistic(3, fit.quality.n_blocks))
             err.append(float(np.linalg.norm(e)) * 1e3)
             sd.append(math.sqrt(float(np.trace(fit.covariance))) * 1e3)
             ratio.append(math.sqrt(float(np.trace(fit.covariance))
@@ -156,6 +160,7 @@ def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device:
     cover = float(np.mean(inside)) if qa.size else math.nan
     se = math.sqrt(cover * (1 - cover) / qa.size) if qa.size else math.nan
     scale = math.sqrt(float(np.mean(qa)) / 3) if qa.size else math.nan
+    right_scale = math.sqrt(float(np.mean(right)) / 3) if right else math.nan
     pct = {k: 100 * v / mc for k, v in verdicts.items()}
     doubt = np.asarray(doubtful, bool)
 
@@ -167,7 +172,8 @@ def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device:
 
     errors_by_word = " / ".join(f"{med(by_word[w]):.3g}" if w in by_word else "–"
                                 for w in ("good", "doubtful"))
-    line = (f"| {label} | {100 * cover:.1f} % ± {100 * se:.1f} | {scale:.2f} | {med(err):.3f} | "
+    line = (f"| {label} | {100 * cover:.1f} % ± {100 * se:.1f} | {scale:.2f} | "
+            f"{right_scale:.2f} | {med(err):.3f} | "
             f"{med(sd):.3f} | {med(ratio):.2f} / {max(ratio, default=math.nan):.1f} | "
             f"{pct['good']:.1f} / {pct['doubtful']:.1f} / {pct['unusable']:.1f} % | "
             f"{share(doubt, inside)} / {share(doubt, ~inside)} % | "
@@ -218,13 +224,19 @@ def run(mc: int, which: str) -> str:
              f"Seed set `{which}` (`benchmarks/bench_cor_coverage.py`: {about}). "
              "Coverage of the 95 % ellipsoid (target 90–98 %) ± its Monte-Carlo SE and "
              "the error/SD scale √(mean eᵀC⁻¹e / 3) (target 0.85–1.2) over the fits the tool "
-             "does not refuse; errors against the time-averaged true COR.", "",
-             "| trials | coverage | error/SD scale | median error mm | median SD mm | SD / "
+             "does not refuse; errors against the time-averaged true COR. Beside the scale, "
+             "the scale a right covariance resting on these fits' time blocks alone shows "
+             "(`covariance.right_mean_statistic`: 0.90 for 8 blocks, 0.99 for 100; an "
+             "ellipsoid scaled to hold 95 % on few blocks is wider than right on average); "
+             "where stated tolerances or a migration's form add to the covariance, a right "
+             "one's scale lies between it and 1.", "",
+             "| trials | coverage | error/SD scale | a right covariance's scale (its blocks) | "
+             "median error mm | median SD mm | SD / "
              "white-noise SD (median / max) | good / doubtful / unusable | doubtful: of the "
              "covered / of the missed | median error mm: good / doubtful | warned | "
              "discrepancy fired | migration unlike the literature's (widened at all) | "
              "geometric: coverage | geometric: median error mm | fits judged |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     findings = ["", "## What the verdict's findings tell", "",
                 "Per finding (`FitQuality.findings`), over the fits not refused: how often it "
                 "is found, and the share of fits outside their 95 % ellipsoid when it is found "

@@ -35,6 +35,7 @@ from monte_carlo_cli import main_mc
 import exodesign.cor.covariance as covariance
 from exodesign import Device
 from exodesign.cor import fit_trial
+from exodesign.cor.covariance import right_mean_statistic
 from exodesign.exceptions import FitError
 from exodesign.trial import Trial
 from exodesign.typing import FloatArray
@@ -70,11 +71,14 @@ def measure(trials: Iterator[tuple[Trial, FloatArray]], mc: int, device: Device
     return np.asarray(q), np.asarray(blocks, float), np.asarray(tau), np.asarray(ratio)
 
 
-def summary(q: FloatArray) -> str:
-    """Coverage ± SE and error/SD scale of a set of ``eᵀC⁻¹e``."""
+def summary(q: FloatArray, blocks: FloatArray) -> str:
+    """Coverage ± SE and error/SD scale of a set of ``eᵀC⁻¹e``, and the scale a right
+    covariance on those fits' blocks shows."""
     cover = float(np.mean(q <= CHI2_95_3))
     se = math.sqrt(cover * (1 - cover) / q.size)
-    return f"{100 * cover:.1f} % ± {100 * se:.1f} | {math.sqrt(float(np.mean(q)) / 3):.2f}"
+    right = math.sqrt(float(np.mean([right_mean_statistic(3, int(k)) for k in blocks])) / 3)
+    return (f"{100 * cover:.1f} % ± {100 * se:.1f} | {math.sqrt(float(np.mean(q)) / 3):.2f} "
+            f"({right:.2f})")
 
 
 def run(mc: int) -> str:
@@ -82,7 +86,9 @@ def run(mc: int) -> str:
     lines = [f"# Tuning the jackknife's block length ({mc} trials per row, tuning seeds)", "",
              "Tuning set only (`benchmarks/tune_block_times.py`); the report set is "
              "`cor_coverage.md`. Coverage of the 95 % ellipsoid ± its Monte-Carlo SE and "
-             "the error/SD scale √(mean eᵀC⁻¹e / 3), over all fits not refused and over the "
+             "the error/SD scale √(mean eᵀC⁻¹e / 3) (in brackets the scale a right covariance "
+             "on the same fits' blocks shows: below 1 on few blocks, 0.90 on 8, "
+             "`covariance.right_mean_statistic`), over all fits not refused and over the "
              "third with the shortest correlation time read (τ̂; the same fits in every "
              "row of a trial set); the median block count and the median SD over the "
              "white-noise SD.", "",
@@ -99,7 +105,8 @@ def run(mc: int) -> str:
                 covariance.BLOCK_TIMES = times   # read by choose_blocks at each fit
                 q, blocks, tau, ratio = measure(make(), mc, device)
                 short = tau <= np.quantile(tau, 1 / 3)
-                lines.append(f"| {label} | {times:g} | {summary(q)} | {summary(q[short])} | "
+                lines.append(f"| {label} | {times:g} | {summary(q, blocks)} | "
+                             f"{summary(q[short], blocks[short])} | "
                              f"{np.median(blocks):.0f} | {np.median(ratio):.2f} |")
                 print(f"{label}, {times:g}: done ({time.perf_counter() - t0:.0f} s)",
                       file=sys.stderr)

@@ -27,6 +27,7 @@ from exodesign.cor.covariance import (
     correlation_time,
     hotelling_scale,
     loewner_max,
+    right_mean_statistic,
 )
 from exodesign.exceptions import FitError
 from exodesign.simulate import simulate_trial
@@ -126,6 +127,27 @@ def test_block_choice_bias_correction_and_hotelling():
     # T²(3, 23) / chi²(3) at 95 %: 23·3/21·F(3, 21) = 3.2857 · 3.0725 = 10.095 -> 1.292
     assert hotelling_scale(3, 23) == pytest.approx(10.095 / 7.8147, rel=2e-3)
     assert hotelling_scale(3, 2) == math.inf
+
+
+def test_a_right_few_block_covariance_shows_a_scale_below_one():
+    # K independent block shifts of a right covariance, C = the Hotelling-scaled jackknife:
+    # the mean of e'C^-1 e is right_mean_statistic's (not chi-squared's 3), within 4 of its
+    # Monte-Carlo SEs, at 10 and 30 blocks; chi-squared's 3 is rejected at 10 blocks.
+    rng = np.random.default_rng(7)
+    m = 40_000
+    for K in (10, 30):
+        d = rng.standard_normal((m, K, 3)) / math.sqrt(K)  # the blocks' parts of the error
+        e = d.sum(axis=1)                                     # N(0, I)
+        dev = d - d.mean(axis=1, keepdims=True)
+        V = K / (K - 1) * np.einsum("mki,mkj->mij", dev, dev)  # Wishart(K - 1, I / (K - 1))
+        C = hotelling_scale(3, K - 1) * V
+        q = np.einsum("mi,mi->m", e, np.linalg.solve(C, e[:, :, None])[:, :, 0])
+        se = q.std() / math.sqrt(m)
+        assert abs(q.mean() - right_mean_statistic(3, K)) < 4 * se, K
+        if K == 10:
+            assert abs(q.mean() - 3.0) > 4 * se
+    assert math.sqrt(right_mean_statistic(3, 8) / 3) == pytest.approx(0.896, abs=1e-3)
+    assert right_mean_statistic(3, 5) == math.inf
 
 
 def test_block_jackknife_of_a_linear_model_matches_the_exact_one():

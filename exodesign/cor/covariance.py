@@ -59,9 +59,11 @@ when ``τ`` is read short. Chosen on the tuning seeds among 3, 4, 5, 6 and 8
 (``benchmarks/results/block_times_tuning.md``): under time-correlated noise 4 (the earlier
 value) covered 91.0 % on both the mock-up's ``correlated`` spirals and independent AR(1)
 trials, and 83.6 / 82.1 % in the third of the fits whose ``τ`` was read shortest; 6 covers
-95.0 / 92.5 % (92.5 / 86.6 %) at scale 0.95 / 0.93, for SDs 6 / 28 % wider; 8 narrows it to
-scale 0.90 / 0.88 for no more coverage. White noise (100 blocks) and the moving shoulder
-(8) do not reach the choice."""
+95.0 / 92.5 % (92.5 / 86.6 %) at scale 0.95 / 0.93, for SDs 6 / 28 % wider; 8 covers
+95.5 / 91.5 % at scale 0.90 / 0.88. Those fits have 8 blocks, on which a right covariance
+shows a scale of 0.90 (:func:`right_mean_statistic`), not 1: read so, 8 is as right as 6 on
+the scale and no better in coverage, a choice within the draw's noise (it was made reading 1
+as right). White noise (100 blocks) and the moving shoulder (8) do not reach the choice."""
 COVERAGE = 0.95
 """The probability the reported ellipsoid is scaled for."""
 _RHO_STOP = 0.05
@@ -188,6 +190,23 @@ def hotelling_scale(k: int, dof: int, coverage: float = COVERAGE) -> float:
     d2 = dof - k + 1
     t2 = dof * k / d2 * float(fdtri(k, d2, coverage))
     return t2 / float(chdtri(k, 1.0 - coverage))
+
+
+def right_mean_statistic(k: int, n_blocks: int) -> float:
+    """Mean of ``eᵀ C⁻¹ e`` when the block jackknife is right and ``C`` is all it reports.
+
+    ``eᵀ V_J⁻¹ e`` is Hotelling's ``T²(k, ν)``, ``ν = K − 1``, of mean ``k ν / (ν − k − 1)``,
+    and ``C`` is ``V_J`` times :func:`hotelling_scale`: so a right covariance on few blocks
+    shows an error/SD scale ``√(mean eᵀC⁻¹e / k)`` below 1 (0.90 for ``K = 8``, ``k = 3``;
+    1.00 for 100 blocks), the price of an ellipsoid scaled to hold 95 % rather than to be
+    right on average. Infinite when ``ν ≤ k + 1`` (the mean does not exist).
+    """
+    nu = n_blocks - 1
+    if k <= 0:
+        return 0.0
+    if nu <= k + 1:
+        return math.inf
+    return k * nu / (nu - k - 1) / hotelling_scale(k, nu)
 
 
 def loewner_max(A: FloatArray, B: FloatArray) -> FloatArray:
