@@ -1,0 +1,225 @@
+"""Why the mock-up's ``correlated`` spirals are covered in less than 95 % (issue 20): a diagnosis.
+
+Nothing of the estimator is chosen here; it measures what the block jackknife
+(:mod:`exodesign.cor.covariance`) does under time-correlated noise. Two parts:
+
+1. **By the correlation time read.** The tuning draw's first ``min(N, 200)`` ``correlated``
+   spirals (:func:`bench_cor_coverage.sources`, tuning set) in thirds by ``τ̂``: its median, the mean
+   squared error, the mean trace of the covariance and the coverage of the 95 % ellipsoid; and
+   the correlation of log ``τ̂`` with the log squared error and with the log trace.
+2. **One design.** A 50° spiral of 2000 samples to the COR (12, −5, 20) mm under the
+   ``correlated`` errors, simulator seeds from 50 000 (apart from the coverage benchmark's
+   sets), ``N`` noise draws: each block's share of the jackknife's variance ``V_J`` along the
+   errors' main direction (fits of 8 blocks), the degrees of freedom ``V_J`` rests on (from
+   the shares, ``1 / Σ share² − 1``, and from its spread, ``2 mean² / var``, against Hotelling's
+   ``K − 1 = 7``), ``V_J``'s mean over the errors' variance; the coverage with Hotelling's
+   factor, the factor 95 % would take, and a factor simulated for each fit's own design
+   (:func:`simulated_factor`: 1000 draws of white plus first-order Markov errors matched to its
+   ``τ̂`` and lag-1 autocorrelation) and for all of them at their median ``τ̂``.
+
+The fit's own Jacobian and residuals are read by wrapping
+:func:`exodesign.cor.engine.jackknife_covariance` for the run (the one call per fit that makes
+the reported covariance).
+
+Run: ``python benchmarks/diagnose_correlated.py [--mc N] [--out FILE]`` (N = 300 by default);
+results in ``benchmarks/results/correlated_diagnosis.md``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from itertools import pairwise
+from typing import Any, NamedTuple
+
+import numpy as np
+from bench_cor_coverage import CHI2_95_3, sources
+from environment import environment_lines
+from monte_carlo_cli import main_mc
+from scipy.signal import lfilter
+from scipy.special import chdtri
+
+import exodesign.cor.covariance as covariance
+import exodesign.cor.engine as engine
+from exodesign import Device
+from exodesign.cor import fit_trial
+from exodesign.simulate import simulate_trial
+from exodesign.typing import FloatArray
+
+COR_M = np.array([0.012, -0.005, 0.020])
+FIRST_SEED = 50_000
+N_DRAWS = 1000
+
+
+class Captured(NamedTuple):
+    """What the reported covariance was made from: the Jacobian (n, p) with the centre's
+    ``k`` columns first, the residuals and robust weights (n,), and the jackknife."""
+
+    jac: FloatArray
+    e: FloatArray
+    w: FloatArray
+    k: int
+    jackknife: covariance.JackknifeCovariance
+
+
+def fit_captured(trial: Any, device: Device) -> tuple[Any, Captured]:
+    """The default fit of ``trial`` and what its reported covariance was made from."""
+    seen: list[Captured] = []
+    original = engine.jackknife_covariance
+
+    def spy(ev: Any, weights: Any, basis: FloatArray, fixed_radius: bool,
+            footprint: Any = None) -> covariance.JackknifeCovariance:
+        out = original(ev, weights, basis, fixed_radius, footprint=footprint)
+        cols = [ev.jac_full[:, :3] @ basis]
+        if not fixed_radius:
+            cols.append(ev.jac_full[:, 3:4])
+        cols.append(ev.jac_full[:, 4:])
+        w = np.ones(ev.e.size) if weights is None else np.asarray(weights, float)
+        seen.append(Captured(np.hstack(cols), np.asarray(ev.e, float), w, basis.shape[1], out))
+        return out
+
+    engine.jackknife_covariance = spy  # type: ignore[assignment]
+    try:
+        fit = fit_trial(trial, device)
+    finally:
+        engine.jackknife_covariance = original  # type: ignore[assignment]
+    assert len(seen) == 1, len(seen)
+    return fit, seen[0]
+
+
+def simulated_factor(c: Captured, tau: float, lag1: float, seed: int = 0) -> float:
+    """The factor on the bias-corrected ``V_J`` that makes the χ² ellipsoid hold 95 % for this
+    design under white plus first-order Markov errors of integrated correlation time ``tau``
+    (samples) and lag-1 autocorrelation ``lag1`` (the Markov share ``a`` and its ``r`` from
+    ``ρ₁ = a r``, ``τ = 1 + 2 a r / (1 − r)``)."""
+    rng = np.random.default_rng(seed)
+    J, w, k, K = c.jac, c.w, c.k, c.jackknife.n_blocks
+    n = J.shape[0]
+    eps = rng.standard_normal((n, N_DRAWS))
+    if tau > 1.0 and lag1 > 0.0:
+        r = 1.0 - 2.0 * lag1 / (tau - 1.0)
+        if not 0.0 < r < 1.0:
+            r = (tau - 1.0) / (tau + 1.0)
+        a = min(lag1 / r, 1.0)
+        slow = lfilter([math.sqrt(1 - r * r)], [1.0, -r], rng.standard_normal((n, N_DRAWS)),
+                       axis=0)
+        eps = math.sqrt(1 - a) * eps + math.sqrt(a) * slow
+    Jw = J * w[:, None]
+    H = Jw.T @ J
+    edges = covariance.block_edges(n, K)
+    Hk = np.stack([Jw[lo:hi].T @ J[lo:hi] for lo, hi in pairwise(edges)])
+    Hb = H - Hk
+    A = np.linalg.pinv(0.5 * (Hb + Hb.transpose(0, 2, 1)), rcond=1e-12, hermitian=True)
+    delta = np.linalg.pinv(H, rcond=1e-12, hermitian=True) @ (Jw.T @ eps)
+    res = eps - J @ delta
+    D = np.stack([A[j, :k] @ (Jw[lo:hi].T @ res[lo:hi])
+                  for j, (lo, hi) in enumerate(pairwise(edges))])
+    D -= D.mean(axis=0)
+    V = (K - 1) / K * np.einsum("kim,kjm->mij", D, D) * covariance.block_bias_factor(n, K, tau)
+    d = delta[:k].T
+    q = np.einsum("mi,mi->m", d, np.linalg.solve(V, d[:, :, None])[:, :, 0])
+    return float(np.quantile(q, 0.95) / chdtri(k, 0.05))
+
+
+def by_correlation_time(device: Device, mc: int) -> list[str]:
+    """Part 1's lines."""
+    make = {label: m for label, m, _ in sources(device, "tuning")}["mock-up `correlated`, spiral"]
+    trials = make()
+    err2, trace, tau, q = [], [], [], []
+    for _ in range(mc):
+        trial, truth = next(trials)
+        fit = fit_trial(trial, device)
+        e = fit.centre - truth
+        err2.append(float(e @ e) * 1e6)
+        trace.append(float(np.trace(fit.covariance)) * 1e6)
+        tau.append(fit.quality.correlation_time)
+        q.append(float(e @ np.linalg.solve(fit.covariance, e)))
+    e2, tr, t, qa = map(np.asarray, (err2, trace, tau, q))
+    cut = np.quantile(t, [1 / 3, 2 / 3])
+    lines = ["## 1. By the correlation time read (tuning draw)", "",
+             f"The first {mc} spirals of the tuning set's `correlated` row.", "",
+             "| third by τ̂ | median τ̂, samples | mean squared error mm² | mean trace of the "
+             "covariance mm² | coverage |", "|---|---|---|---|---|"]
+    for name, sel in (("shortest", t <= cut[0]), ("middle", (t > cut[0]) & (t <= cut[1])),
+                      ("longest", t > cut[1])):
+        lines.append(f"| {name} | {np.median(t[sel]):.0f} | {e2[sel].mean():.2f} | "
+                     f"{tr[sel].mean():.2f} | {100 * np.mean(qa[sel] <= CHI2_95_3):.1f} % |")
+    lt = np.log(t)
+    lines += ["", f"Correlation of log τ̂ with the log squared error "
+              f"{np.corrcoef(lt, np.log(e2))[0, 1]:.2f}, with the log trace of the covariance "
+              f"{np.corrcoef(lt, np.log(tr))[0, 1]:.2f}.", ""]
+    return lines
+
+
+def one_design(device: Device, mc: int) -> list[str]:
+    """Part 2's lines."""
+    errors, caps = [], []
+    for s in range(mc):
+        trial = simulate_trial(device, "right", COR_M, protocol="spiral", errors="correlated",
+                               seed=FIRST_SEED + s, n_samples=2000, half_angle_deg=50.0)
+        fit, cap = fit_captured(trial, device)
+        errors.append(fit.centre - COR_M)
+        caps.append(cap)
+    E = np.asarray(errors)
+    lam, U = np.linalg.eigh(np.cov(E.T))
+    u, var = U[:, -1], float(lam[-1])
+    eight = [c for c in caps if c.jackknife.n_blocks == 8]
+    d = np.array([c.jackknife.block_centres @ u for c in eight])         # (m, 8), mean-removed
+    v = 7 / 8 * np.sum(d**2, axis=1) * np.array([
+        covariance.block_bias_factor(c.jackknife.n_samples, 8, c.jackknife.correlation_time)
+        for c in eight])
+    share = np.mean(d**2, axis=0)
+    share /= share.sum()
+    scale = np.array([c.jackknife.scale for c in caps])
+    V = np.array([c.jackknife.centre / c.jackknife.scale for c in caps])  # bias-corrected V_J
+    q0 = np.einsum("mi,mi->m", E, np.linalg.solve(V, E[:, :, None])[:, :, 0])
+    tau = np.array([c.jackknife.correlation_time for c in caps])
+    lag1 = np.array([c.jackknife.lag1 for c in caps])
+    own = np.array([simulated_factor(c, c.jackknife.correlation_time, c.jackknife.lag1)
+                    for c in caps])
+    one = np.array([simulated_factor(c, float(np.median(tau)), float(np.median(lag1)))
+                    for c in caps])
+    need = float(np.quantile(q0, 0.95)) / CHI2_95_3
+
+    def cover(factor: FloatArray | float) -> str:
+        return f"{100 * float(np.mean(q0 / factor <= CHI2_95_3)):.1f} %"
+
+    shares = " / ".join(f"{100 * x:.0f}" for x in share)
+    return ["## 2. One design", "",
+            f"{mc} noise draws of one 50° spiral to the COR (12, −5, 20) mm, 2000 samples, "
+            f"`correlated` errors (simulator seeds {FIRST_SEED} on); {len(eight)} fits of 8 "
+            "blocks for the shares.", "",
+            "| quantity | value |", "|---|---|",
+            f"| blocks' shares of V_J along the errors' main direction, in time order | "
+            f"{shares} % |",
+            f"| degrees of freedom of V_J: from the shares / from its spread / Hotelling's | "
+            f"{1 / np.sum(share**2) - 1:.1f} / {2 * v.mean()**2 / v.var():.1f} / 7 |",
+            f"| V_J's mean over the errors' variance, main direction | {v.mean() / var:.2f} |",
+            f"| Hotelling's factor (median) and its coverage | {np.median(scale):.2f}, "
+            f"{cover(scale)} |",
+            f"| the factor that would hold 95 % | {need:.2f} |",
+            f"| simulated for each fit's design at its τ̂: median factor, coverage | "
+            f"{np.median(own):.2f}, {cover(own)} |",
+            f"| simulated at the median τ̂ ({np.median(tau):.0f} samples) for all: median "
+            f"factor, coverage | {np.median(one):.2f}, {cover(one)} |",
+            "| τ̂ of the same noise process: 10 / 25 / 50 / 75 / 90 % quantiles, samples | "
+            + " / ".join(f"{x:.0f}" for x in np.quantile(tau, [0.1, 0.25, 0.5, 0.75, 0.9]))
+            + " |", ""]
+
+
+def run(mc: int) -> str:
+    device = Device.default()
+    t0 = time.perf_counter()
+    lines = [f"# The `correlated` row's misses, diagnosed ({mc} trials per part)", "",
+             "`benchmarks/diagnose_correlated.py`: nothing is chosen here.", "",
+             *by_correlation_time(device, min(mc, 200)), *one_design(device, mc),
+             f"Run time {time.perf_counter() - t0:.0f} s.", "", *environment_lines()]
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    main_mc(__doc__, run, 300, "correlated_diagnosis.md")
+
+
+if __name__ == "__main__":
+    main()
