@@ -12,7 +12,8 @@ Rows:
 
 - the mock-up (``exodesign.simulate``): 50° spirals, 2000 samples at 100 Hz, right arm, a
   misalignment uniform within ±25 mm per axis, for the error models ``noise``, ``paper-3d``,
-  ``correlated``, ``field`` and ``migration-real`` (a shoulder that moves as published
+  ``correlated``, ``sensor-drift`` (one drifting angle sensor), ``field`` and
+  ``migration-real`` (a shoulder that moves as published
   kinematics say, :class:`~exodesign.simulate.rhythm.ShoulderRhythm`), ``field-linear`` and
   ``migration-linear`` (the earlier mock-up's linear 0.28 mm/deg migration: outside the
   literature's range the fit's prior is built on, to show what a shoulder off it does; and
@@ -76,7 +77,8 @@ FIT_MIGRATION: dict[str, object] = {"migration": "fit"}
 STATED_TIMING: dict[str, object] = {"lag_sd_ms": 50.0}
 MOCKUP: tuple[tuple[str, str, dict[str, object]], ...] = (
     ("noise", "spiral", {}), ("paper-3d", "spiral", {}), ("correlated", "spiral", {}),
-    ("field", "spiral", {}), ("migration-real", "spiral", {}), ("field-linear", "spiral", {}),
+    ("sensor-drift", "spiral", {}), ("field", "spiral", {}), ("migration-real", "spiral", {}),
+    ("field-linear", "spiral", {}),
     ("migration-linear", "spiral", {}), ("field-linear", "spiral", FIT_MIGRATION),
     ("migration-linear", "spiral", FIT_MIGRATION),
     ("cuff-lag", "spiral", {}), ("cuff-lag", "spiral", STATED_TIMING),

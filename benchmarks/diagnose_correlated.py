@@ -10,16 +10,20 @@ Nothing of the estimator is chosen here; it measures what the block jackknife
 2. **One design.** A 50° spiral of 2000 samples to the COR (12, −5, 20) mm under the
    ``correlated`` errors, simulator seeds from 50 000 (apart from the coverage benchmark's
    sets), ``N`` noise draws: each block's share of the jackknife's variance ``V_J`` along the
-   errors' main direction (fits of 8 blocks), the degrees of freedom ``V_J`` rests on (from
-   the shares, ``1 / Σ share² − 1``, and from its spread, ``2 mean² / var``, against Hotelling's
-   ``K − 1 = 7``), ``V_J``'s mean over the errors' variance; the coverage with Hotelling's
-   factor, the factor 95 % would take, and a factor simulated for each fit's own design
-   (:func:`simulated_factor`: 1000 draws of white plus first-order Markov errors matched to its
-   ``τ̂`` and lag-1 autocorrelation) and for all of them at their median ``τ̂``.
+   errors' main direction (over the fits of the most common block count ``K``, 8 here), the
+   degrees of freedom ``V_J`` rests on (from the shares, ``1 / Σ share² − 1``, and from its
+   spread, ``2 mean² / var``, against Hotelling's ``K − 1``), ``V_J``'s mean over the
+   errors' variance; the coverage with Hotelling's factor, the factor 95 % would take, and a
+   factor simulated for each fit's own design (:func:`simulated_factor`: 1000 draws of white
+   plus first-order Markov errors matched to its ``τ̂`` and lag-1 autocorrelation) and for all
+   of them at their median ``τ̂``.
+3. **One design, one drifting sensor.** The same under ``sensor-drift`` (the drift on theta
+   alone, over white noise on every channel): the slow error is a small part of each
+   residual and most of the centre's error.
 
 The fit's own Jacobian and residuals are read by wrapping
-:func:`exodesign.cor.engine.jackknife_covariance` for the run (the one call per fit that makes
-the reported covariance).
+:func:`exodesign.cor.engine.jackknife_covariance` for the run (the call that made the reported
+covariance: a fit that left a time block out made more than one).
 
 Run: ``python benchmarks/diagnose_correlated.py [--mc N] [--out FILE]`` (N = 300 by default);
 results in ``benchmarks/results/correlated_diagnosis.md``.
@@ -83,8 +87,10 @@ def fit_captured(trial: Any, device: Device) -> tuple[Any, Captured]:
         fit = fit_trial(trial, device)
     finally:
         engine.jackknife_covariance = original  # type: ignore[assignment]
-    assert len(seen) == 1, len(seen)
-    return fit, seen[0]
+    # A fit that left a time block out made more than one; the reported one is the fit's.
+    mine = [c for c in seen if c.jackknife.correlation_time == fit.quality.correlation_time
+            and c.jackknife.n_blocks == fit.quality.n_blocks]
+    return fit, mine[-1]
 
 
 def simulated_factor(c: Captured, tau: float, lag1: float, seed: int = 0) -> float:
@@ -151,11 +157,11 @@ def by_correlation_time(device: Device, mc: int) -> list[str]:
     return lines
 
 
-def one_design(device: Device, mc: int) -> list[str]:
-    """Part 2's lines."""
+def one_design(device: Device, mc: int, heading: str, errors_model: str) -> list[str]:
+    """Part 2's (or 3's) lines under ``heading``, for the error preset ``errors_model``."""
     errors, caps = [], []
     for s in range(mc):
-        trial = simulate_trial(device, "right", COR_M, protocol="spiral", errors="correlated",
+        trial = simulate_trial(device, "right", COR_M, protocol="spiral", errors=errors_model,
                                seed=FIRST_SEED + s, n_samples=2000, half_angle_deg=50.0)
         fit, cap = fit_captured(trial, device)
         errors.append(fit.centre - COR_M)
@@ -163,11 +169,13 @@ def one_design(device: Device, mc: int) -> list[str]:
     E = np.asarray(errors)
     lam, U = np.linalg.eigh(np.cov(E.T))
     u, var = U[:, -1], float(lam[-1])
-    eight = [c for c in caps if c.jackknife.n_blocks == 8]
-    d = np.array([c.jackknife.block_centres @ u for c in eight])         # (m, 8), mean-removed
-    v = 7 / 8 * np.sum(d**2, axis=1) * np.array([
-        covariance.block_bias_factor(c.jackknife.n_samples, 8, c.jackknife.correlation_time)
-        for c in eight])
+    counts = np.array([c.jackknife.n_blocks for c in caps])
+    K = int(np.bincount(counts).argmax())                  # the most common block count
+    alike = [c for c in caps if c.jackknife.n_blocks == K]
+    d = np.array([c.jackknife.block_centres @ u for c in alike])         # (m, K), mean-removed
+    v = (K - 1) / K * np.sum(d**2, axis=1) * np.array([
+        covariance.block_bias_factor(c.jackknife.n_samples, K, c.jackknife.correlation_time)
+        for c in alike])
     share = np.mean(d**2, axis=0)
     share /= share.sum()
     scale = np.array([c.jackknife.scale for c in caps])
@@ -185,15 +193,15 @@ def one_design(device: Device, mc: int) -> list[str]:
         return f"{100 * float(np.mean(q0 / factor <= CHI2_95_3)):.1f} %"
 
     shares = " / ".join(f"{100 * x:.0f}" for x in share)
-    return ["## 2. One design", "",
+    return [heading, "",
             f"{mc} noise draws of one 50° spiral to the COR (12, −5, 20) mm, 2000 samples, "
-            f"`correlated` errors (simulator seeds {FIRST_SEED} on); {len(eight)} fits of 8 "
-            "blocks for the shares.", "",
+            f"`{errors_model}` errors (simulator seeds "
+            f"{FIRST_SEED} on); the shares from the {len(alike)} fits of {K} blocks.", "",
             "| quantity | value |", "|---|---|",
             f"| blocks' shares of V_J along the errors' main direction, in time order | "
             f"{shares} % |",
             f"| degrees of freedom of V_J: from the shares / from its spread / Hotelling's | "
-            f"{1 / np.sum(share**2) - 1:.1f} / {2 * v.mean()**2 / v.var():.1f} / 7 |",
+            f"{1 / np.sum(share**2) - 1:.1f} / {2 * v.mean()**2 / v.var():.1f} / {K - 1} |",
             f"| V_J's mean over the errors' variance, main direction | {v.mean() / var:.2f} |",
             f"| Hotelling's factor (median) and its coverage | {np.median(scale):.2f}, "
             f"{cover(scale)} |",
@@ -212,7 +220,9 @@ def run(mc: int) -> str:
     t0 = time.perf_counter()
     lines = [f"# The `correlated` row's misses, diagnosed ({mc} trials per part)", "",
              "`benchmarks/diagnose_correlated.py`: nothing is chosen here.", "",
-             *by_correlation_time(device, min(mc, 200)), *one_design(device, mc),
+             *by_correlation_time(device, min(mc, 200)),
+             *one_design(device, mc, "## 2. One design", "correlated"),
+             *one_design(device, mc, "## 3. One design, one drifting sensor", "sensor-drift"),
              f"Run time {time.perf_counter() - t0:.0f} s.", "", *environment_lines()]
     return "\n".join(lines) + "\n"
 

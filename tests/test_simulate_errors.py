@@ -175,7 +175,8 @@ def test_sources_apply_in_stage_order_whatever_the_listing(device):
 def test_presets_table(device):
     assert list(ERROR_PRESETS) == ["none", "noise", "paper-2d", "paper-3d", "field",
                                    "field-real", "field-linear", "migration-real",
-                                   "migration-linear", "correlated", "cuff-lag", "cuff-slip"]
+                                   "migration-linear", "correlated", "sensor-drift", "cuff-lag",
+                                   "cuff-slip"]
     # field is the moving shoulder (issue 20); field-real its earlier name, the same model
     assert ERROR_PRESETS["field"].sources == ERROR_PRESETS["field-real"].sources
     assert all(m.description for m in ERROR_PRESETS.values())

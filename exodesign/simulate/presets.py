@@ -123,6 +123,12 @@ ERROR_PRESETS: dict[str, ErrorModel] = {
             CorrelatedNoise(phi_deg=0.3, theta_deg=0.3, dl_mm=0.3, tau_s=0.5),
         ), "time-correlated sensor noise: Gauss-Markov 0.3°/0.3 mm with 0.5 s correlation "
            "time on every reading, over 0.1°/0.1 mm white noise"),
+        ErrorModel("sensor-drift", (
+            AngleNoise(phi_deg=0.1, theta_deg=0.1),
+            SlideNoise(sd_mm=0.1),
+            CorrelatedNoise(phi_deg=0.0, theta_deg=0.3, dl_mm=0.0, tau_s=0.5),
+        ), "one drifting angle sensor: Gauss-Markov 0.3° with 0.5 s correlation time on theta "
+           "alone, over 0.1°/0.1 mm white noise (a potentiometer whose wiper drifts)"),
         ErrorModel("cuff-lag", (
             AngleNoise(phi_deg=0.2, theta_deg=0.2),
             SlideNoise(sd_mm=0.2),
