@@ -203,7 +203,8 @@ def one_design(device: Device, mc: int, heading: str, errors_model: str) -> list
             f"| degrees of freedom of V_J: from the shares / from its spread / Hotelling's | "
             f"{1 / np.sum(share**2) - 1:.1f} / {2 * v.mean()**2 / v.var():.1f} / {K - 1} |",
             f"| V_J's mean over the errors' variance, main direction | {v.mean() / var:.2f} |",
-            f"| Hotelling's factor (median) and its coverage | {np.median(scale):.2f}, "
+            f"| V_J times Hotelling's factor: the factor (median), coverage | "
+            f"{np.median(scale):.2f}, "
             f"{cover(scale)} |",
             f"| the factor that would hold 95 % | {need:.2f} |",
             f"| simulated for each fit's design at its τ̂: median factor, coverage | "
