@@ -198,7 +198,7 @@ def right_mean_statistic(k: int, n_blocks: int) -> float:
     ``eᵀ V_J⁻¹ e`` is Hotelling's ``T²(k, ν)``, ``ν = K − 1``, of mean ``k ν / (ν − k − 1)``,
     and ``C`` is ``V_J`` times :func:`hotelling_scale`: so a right covariance on few blocks
     shows an error/SD scale ``√(mean eᵀC⁻¹e / k)`` below 1 (0.90 for ``K = 8``, ``k = 3``;
-    1.00 for 100 blocks), the price of an ellipsoid scaled to hold 95 % rather than to be
+    0.99 for 100 blocks), the price of an ellipsoid scaled to hold 95 % rather than to be
     right on average. Infinite when ``ν ≤ k + 1`` (the mean does not exist).
     """
     nu = n_blocks - 1
