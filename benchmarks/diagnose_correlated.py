@@ -20,6 +20,18 @@ Nothing of the estimator is chosen here; it measures what the block jackknife
 3. **One design, one drifting sensor.** The same under ``sensor-drift`` (the drift on theta
    alone, over white noise on every channel): the slow error is a small part of each
    residual and most of the centre's error.
+4. **The degrees of freedom a design gives.** For the fit's own Jacobian of one trial per
+   motion (the §2 COR, simulator seed 50 000, ``correlated`` errors), the degrees of freedom
+   of an unbiased block covariance of the centre cut into ``K`` equal time blocks
+   (:func:`design_dof`: the leverage-corrected "CR2" block covariance, whose mean is exact
+   under white noise, and Satterthwaite's match of its whitened trace to a Wishart's, as in
+   Bell and McCaffrey's small-sample correction), against Hotelling's ``K − 1``; for
+   ``K = 8`` checked by simulation (2000 white-noise draws of the linearised fit).
+5. **Sensor drift: block count alone.** The tuning draw's first ``min(N, 200)``
+   ``sensor-drift`` spirals fitted with the block count forced to 8, 12, 16 and 25 (the
+   reported covariance's, by replacing :func:`exodesign.cor.covariance.choose_blocks` for the
+   run), and with the count lowered from the fit's own by a blocking analysis of the centre's
+   influence series (:func:`blocking_count`), against the fit as it is.
 
 The fit's own Jacobian and residuals are read by wrapping
 :func:`exodesign.cor.engine.jackknife_covariance` for the run (the call that made the reported
@@ -127,6 +139,166 @@ def simulated_factor(c: Captured, tau: float, lag1: float, seed: int = 0) -> flo
     return float(np.quantile(q, 0.95) / chdtri(k, 0.05))
 
 
+def design_dof(J: FloatArray, w: FloatArray, k: int, n_blocks: int) -> float:
+    """Degrees of freedom of an unbiased block covariance of the first ``k`` parameters.
+
+    The blocks' scores ``G_b`` are corrected for their leverage, ``d_b = H^{-1/2} (I −
+    M_b)^{-1/2} H^{-1/2} G_b`` with ``M_b = H^{-1/2} H_b H^{-1/2}`` ("CR2": ``Σ d_b d_bᵀ`` has
+    mean ``H⁻¹`` under unit white noise, where the jackknife's ``(H − H_b)⁻¹ G_b`` is biased
+    up), and the whitened trace ``Q = tr(Σ⁻¹ Σ_b d_b d_bᵀ)`` over the first ``k`` coordinates
+    (``Σ`` their part of ``H⁻¹``) is matched to a Wishart's: ``ν = 2 E[Q]² / (k var Q)``,
+    ``E`` and ``var`` exact for Gaussian white noise through the residual maker (what Bell
+    and McCaffrey's correction does for one coefficient)."""
+    X = J * np.sqrt(w)[:, None]
+    H = X.T @ X
+    edges = covariance.block_edges(J.shape[0], n_blocks)
+    Hb = np.stack([X[lo:hi].T @ X[lo:hi] for lo, hi in pairwise(edges)])
+    vals, vecs = np.linalg.eigh(H)
+    Hs = (vecs / np.sqrt(vals)) @ vecs.T                                   # H^{-1/2}
+    mv, mV = np.linalg.eigh(Hs @ Hb @ Hs)
+    f = 1.0 / np.sqrt(np.clip(1.0 - mv, 1e-9, None))
+    T = Hs @ np.einsum("bij,bj,blj->bil", mV, f, mV) @ Hs
+    sv, sV = np.linalg.eigh((Hs @ Hs)[:k, :k])
+    F = np.einsum("ij,bjl->bil", (sV / np.sqrt(sv)) @ sV.T, T[:, :k, :])   # Σ^{-1/2} T_b
+    FH = F @ Hb
+    own = np.einsum("bij,blj->bil", FH, F)            # cov(y_b) before the residual maker
+    U = FH @ Hs                                       # cross terms: cov(y_b, y_c) −= U_b U_cᵀ
+    flat = U.reshape(-1, U.shape[-1])
+    mean = float(np.einsum("bii->", own)) - float(np.sum(flat * flat))
+    cross = np.einsum("bij,blj->bil", U, U)
+    var = 2.0 * (float(np.sum(own * own)) - 2.0 * float(np.einsum("bij,bji->", own, cross))
+                 + float(np.sum((flat.T @ flat) ** 2)))
+    return 2.0 * mean * mean / (k * var)
+
+
+def simulated_dof(J: FloatArray, w: FloatArray, k: int, n_blocks: int, seed: int = 0) -> float:
+    """:func:`design_dof` by simulation: ``2 mean² / (k var)`` of ``Q`` over 2000 draws."""
+    rng = np.random.default_rng(seed)
+    X = J * np.sqrt(w)[:, None]
+    H = X.T @ X
+    edges = covariance.block_edges(J.shape[0], n_blocks)
+    Hb = np.stack([X[lo:hi].T @ X[lo:hi] for lo, hi in pairwise(edges)])
+    vals, vecs = np.linalg.eigh(H)
+    Hs = (vecs / np.sqrt(vals)) @ vecs.T
+    mv, mV = np.linalg.eigh(Hs @ Hb @ Hs)
+    T = Hs @ np.einsum("bij,bj,blj->bil", mV, 1.0 / np.sqrt(np.clip(1.0 - mv, 1e-9, None)),
+                       mV) @ Hs
+    Sinv = np.linalg.inv((Hs @ Hs)[:k, :k])
+    eps = rng.standard_normal((J.shape[0], 2000))
+    res = eps - X @ (Hs @ Hs @ (X.T @ eps))
+    G = np.add.reduceat(X[:, :, None] * res[:, None, :], edges[:-1], axis=0)  # (K, p, m)
+    d = np.einsum("bij,bjm->bim", T[:, :k, :], G)
+    q = np.einsum("bim,ij,bjm->m", d, Sinv, d)
+    return float(2.0 * q.mean() ** 2 / (k * q.var()))
+
+
+MOTIONS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("spiral, 5 turns (the default)", {"protocol": "spiral", "half_angle_deg": 50.0}),
+    ("spiral, 20 turns", {"protocol": "spiral", "half_angle_deg": 50.0, "turns": 20.0}),
+    ("spiral out and back", {"protocol": "spiral-return", "half_angle_deg": 50.0}),
+    ("paper circles", {"protocol": "paper-circle"}),
+)
+DOF_BLOCKS = (8, 16, 25, 50, 100)
+
+
+def degrees_of_freedom(device: Device) -> list[str]:
+    """Part 4's lines."""
+    lines = ["## 4. The degrees of freedom a design gives", "",
+             "One trial per motion to the COR (12, −5, 20) mm, 2000 samples, `correlated` "
+             "errors, simulator seed 50000; the fit's own Jacobian. Degrees of freedom of an "
+             "unbiased (CR2) block covariance of the centre on K equal time blocks "
+             "(`design_dof`), Hotelling's K − 1 in brackets; for K = 8, the same by simulation "
+             "of white noise through the linearised fit.", "",
+             "| motion | " + " | ".join(f"K = {K}" for K in DOF_BLOCKS)
+             + " | K = 8, simulated |", "|---|" + "---|" * (len(DOF_BLOCKS) + 1)]
+    for name, motion in MOTIONS:
+        trial = simulate_trial(device, "right", COR_M, errors="correlated", seed=FIRST_SEED,
+                               n_samples=2000, **motion)
+        _, c = fit_captured(trial, device)
+        cells = [f"{design_dof(c.jac, c.w, c.k, K):.1f} ({K - 1})" for K in DOF_BLOCKS]
+        lines.append(f"| {name} | " + " | ".join(cells)
+                     + f" | {simulated_dof(c.jac, c.w, c.k, 8):.1f} |")
+    return [*lines, ""]
+
+
+BLOCKING_Z = (1.0, 2.0)
+"""One-sided z levels of :func:`blocking_count`'s lag-1 test (a lower one lengthens sooner)."""
+
+
+def blocking_count(jac: FloatArray, e: FloatArray, w: FloatArray, k: int, n_blocks: int,
+                   z: float) -> int:
+    """Halve ``n_blocks`` (down to :data:`~exodesign.cor.covariance.MIN_BLOCKS`) while the
+    blocks' sums of the centre's influence series ``ψ_i = (H⁻¹ ∇e_i w_i e_i)[:k]`` are
+    correlated from one block to the next: whitened lag-1 autocorrelation
+    ``tr(C₀⁻¹ C₁) / k`` above ``z / √(k K)`` (a blocking analysis, after Flyvbjerg and
+    Petersen)."""
+    Jw = jac * w[:, None]
+    psi = (Jw * e[:, None]) @ np.linalg.pinv(Jw.T @ jac, hermitian=True)[:, :k]
+    K = n_blocks
+    while K > covariance.MIN_BLOCKS:
+        S = np.add.reduceat(psi, covariance.block_edges(e.size, K)[:-1], axis=0)
+        S -= S.mean(axis=0)
+        lag = S[:-1].T @ S[1:]
+        r = float(np.trace(np.linalg.pinv(S.T @ S) @ (0.5 * (lag + lag.T)))) / k
+        if r <= z / math.sqrt(k * K):
+            break
+        K = max(K // 2, covariance.MIN_BLOCKS)
+    return K
+
+
+def block_count_alone(device: Device, mc: int) -> list[str]:
+    """Part 5's lines."""
+    make = {label: m for label, m, _ in sources(device, "tuning")}[
+        "mock-up `sensor-drift`, spiral"]
+    original_choose, original_jackknife = covariance.choose_blocks, covariance.block_jackknife
+
+    def forced(K: int) -> Any:
+        return lambda n, tau, n_centre=3: K
+
+    def blocking(z: float) -> Any:
+        def jackknife(jac: FloatArray, e: FloatArray, weights: Any, n_centre: int,
+                      n_blocks: int | None = None, footprint: Any = None) -> Any:
+            if n_blocks is None and n_centre:
+                w = np.ones(e.size) if weights is None else np.asarray(weights, float)
+                tau, _ = covariance.correlation_time(w * e)
+                n_blocks = blocking_count(jac, e, w, n_centre,
+                                          original_choose(e.size, tau, n_centre), z)
+            return original_jackknife(jac, e, weights, n_centre, n_blocks, footprint)
+        return jackknife
+
+    variants: list[tuple[str, str, Any]] = [("as the fit chooses", "", None)]
+    variants += [(f"forced to {K}", "choose_blocks", forced(K)) for K in (8, 12, 16, 25)]
+    variants += [(f"blocking analysis, z = {z:g}", "block_jackknife", blocking(z))
+                 for z in BLOCKING_Z]
+    lines = ["## 5. Sensor drift: block count alone", "",
+             f"The first {mc} spirals of the tuning set's `sensor-drift` row.", "",
+             "| block count | median K | coverage | error/SD scale | a right covariance's "
+             "scale |", "|---|---|---|---|---|"]
+    for name, attribute, replacement in variants:
+        if replacement is not None:
+            setattr(covariance, attribute, replacement)
+        try:
+            trials, q, blocks = make(), [], []
+            for _ in range(mc):
+                trial, truth = next(trials)
+                fit = fit_trial(trial, device)
+                if fit.quality.verdict()[0] == "unusable":
+                    continue
+                e = fit.centre - truth
+                q.append(float(e @ np.linalg.solve(fit.covariance, e)))
+                blocks.append(fit.quality.n_blocks)
+        finally:
+            covariance.choose_blocks = original_choose  # type: ignore[assignment]
+            covariance.block_jackknife = original_jackknife  # type: ignore[assignment]
+        qa = np.asarray(q)
+        right = math.sqrt(float(np.mean([covariance.right_mean_statistic(3, K)
+                                         for K in blocks])) / 3)
+        lines.append(f"| {name} | {np.median(blocks):.0f} | "
+                     f"{100 * float(np.mean(qa <= CHI2_95_3)):.1f} % | "
+                     f"{math.sqrt(float(qa.mean()) / 3):.2f} | {right:.2f} |")
+    return [*lines, ""]
+
+
 def by_correlation_time(device: Device, mc: int) -> list[str]:
     """Part 1's lines."""
     make = {label: m for label, m, _ in sources(device, "tuning")}["mock-up `correlated`, spiral"]
@@ -224,6 +396,7 @@ def run(mc: int) -> str:
              *by_correlation_time(device, min(mc, 200)),
              *one_design(device, mc, "## 2. One design", "correlated"),
              *one_design(device, mc, "## 3. One design, one drifting sensor", "sensor-drift"),
+             *degrees_of_freedom(device), *block_count_alone(device, min(mc, 200)),
              f"Run time {time.perf_counter() - t0:.0f} s.", "", *environment_lines()]
     return "\n".join(lines) + "\n"
 
