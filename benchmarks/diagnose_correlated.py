@@ -32,6 +32,9 @@ Nothing of the estimator is chosen here; it measures what the block jackknife
    reported covariance's, by replacing :func:`exodesign.cor.covariance.choose_blocks` for the
    run), and with the count lowered from the fit's own by a blocking analysis of the centre's
    influence series (:func:`blocking_count`), against the fit as it is.
+6. **Both together.** Tuning-set rows fitted as they are, with the reported covariance's
+   Hotelling factor replaced by :func:`simulated_factor` for each fit's own design, and with
+   that and the blocking analysis of part 5 (``z = 1``).
 
 The fit's own Jacobian and residuals are read by wrapping
 :func:`exodesign.cor.engine.jackknife_covariance` for the run (the call that made the reported
@@ -246,56 +249,106 @@ def blocking_count(jac: FloatArray, e: FloatArray, w: FloatArray, k: int, n_bloc
     return K
 
 
+def measured(trials: Any, mc: int, device: Device, attribute: str = "",
+             replacement: Any = None) -> str:
+    """Median K, coverage, error/SD scale, a right covariance's scale (Hotelling's, on the
+    fits' blocks) and the median SD over the white-noise SD of ``mc`` default fits, with
+    ``exodesign.cor.covariance.<attribute>`` replaced for the run (table cells)."""
+    original = getattr(covariance, attribute) if attribute else None
+    if attribute:
+        setattr(covariance, attribute, replacement)
+    try:
+        q, blocks, ratio = [], [], []
+        for _ in range(mc):
+            trial, truth = next(trials)
+            fit = fit_trial(trial, device)
+            if fit.quality.verdict()[0] == "unusable":
+                continue
+            e = fit.centre - truth
+            q.append(float(e @ np.linalg.solve(fit.covariance, e)))
+            blocks.append(fit.quality.n_blocks)
+            ratio.append(math.sqrt(float(np.trace(fit.covariance))
+                                   / float(np.trace(fit.covariance_fisher))))
+    finally:
+        if attribute:
+            setattr(covariance, attribute, original)
+    qa = np.asarray(q)
+    right = math.sqrt(float(np.mean([covariance.right_mean_statistic(3, K)
+                                     for K in blocks])) / 3)
+    return (f"{np.median(blocks):.0f} | {100 * float(np.mean(qa <= CHI2_95_3)):.1f} % | "
+            f"{math.sqrt(float(qa.mean()) / 3):.2f} | {right:.2f} | {np.median(ratio):.2f}")
+
+
+HEADER = ("median K | coverage | error/SD scale | a right covariance's scale (Hotelling's) | "
+          "median SD / white-noise SD |")
+
+
+def with_blocking(z: float, original: Any, simulated: bool = False) -> Any:
+    """A stand-in for :func:`~exodesign.cor.covariance.block_jackknife`: the block count
+    lowered by :func:`blocking_count` at level ``z`` (none: ``z`` infinite), and with
+    ``simulated`` the centre's Hotelling factor replaced by :func:`simulated_factor` for the
+    fit's own design, ``τ̂`` and lag-1 autocorrelation."""
+    choose = covariance.choose_blocks
+
+    def jackknife(jac: FloatArray, e: FloatArray, weights: Any, n_centre: int,
+                  n_blocks: int | None = None, footprint: Any = None) -> Any:
+        w = np.ones(e.size) if weights is None else np.asarray(weights, float)
+        if n_blocks is None and n_centre and math.isfinite(z):
+            tau, _ = covariance.correlation_time(w * e)
+            n_blocks = blocking_count(jac, e, w, n_centre, choose(e.size, tau, n_centre), z)
+        out = original(jac, e, weights, n_centre, n_blocks, footprint)
+        if not simulated or not n_centre:
+            return out
+        factor = simulated_factor(Captured(jac, e, w, n_centre, out), out.correlation_time,
+                                  out.lag1)
+        return out._replace(centre=out.centre * (factor / out.scale), scale=factor)
+    return jackknife
+
+
 def block_count_alone(device: Device, mc: int) -> list[str]:
     """Part 5's lines."""
     make = {label: m for label, m, _ in sources(device, "tuning")}[
         "mock-up `sensor-drift`, spiral"]
-    original_choose, original_jackknife = covariance.choose_blocks, covariance.block_jackknife
+    original = covariance.block_jackknife
 
     def forced(K: int) -> Any:
         return lambda n, tau, n_centre=3: K
 
-    def blocking(z: float) -> Any:
-        def jackknife(jac: FloatArray, e: FloatArray, weights: Any, n_centre: int,
-                      n_blocks: int | None = None, footprint: Any = None) -> Any:
-            if n_blocks is None and n_centre:
-                w = np.ones(e.size) if weights is None else np.asarray(weights, float)
-                tau, _ = covariance.correlation_time(w * e)
-                n_blocks = blocking_count(jac, e, w, n_centre,
-                                          original_choose(e.size, tau, n_centre), z)
-            return original_jackknife(jac, e, weights, n_centre, n_blocks, footprint)
-        return jackknife
-
     variants: list[tuple[str, str, Any]] = [("as the fit chooses", "", None)]
     variants += [(f"forced to {K}", "choose_blocks", forced(K)) for K in (8, 12, 16, 25)]
-    variants += [(f"blocking analysis, z = {z:g}", "block_jackknife", blocking(z))
-                 for z in BLOCKING_Z]
+    variants += [(f"blocking analysis, z = {z:g}", "block_jackknife",
+                  with_blocking(z, original)) for z in BLOCKING_Z]
     lines = ["## 5. Sensor drift: block count alone", "",
              f"The first {mc} spirals of the tuning set's `sensor-drift` row.", "",
-             "| block count | median K | coverage | error/SD scale | a right covariance's "
-             "scale |", "|---|---|---|---|---|"]
+             "| block count | " + HEADER, "|---|---|---|---|---|---|"]
     for name, attribute, replacement in variants:
-        if replacement is not None:
-            setattr(covariance, attribute, replacement)
-        try:
-            trials, q, blocks = make(), [], []
-            for _ in range(mc):
-                trial, truth = next(trials)
-                fit = fit_trial(trial, device)
-                if fit.quality.verdict()[0] == "unusable":
-                    continue
-                e = fit.centre - truth
-                q.append(float(e @ np.linalg.solve(fit.covariance, e)))
-                blocks.append(fit.quality.n_blocks)
-        finally:
-            covariance.choose_blocks = original_choose  # type: ignore[assignment]
-            covariance.block_jackknife = original_jackknife  # type: ignore[assignment]
-        qa = np.asarray(q)
-        right = math.sqrt(float(np.mean([covariance.right_mean_statistic(3, K)
-                                         for K in blocks])) / 3)
-        lines.append(f"| {name} | {np.median(blocks):.0f} | "
-                     f"{100 * float(np.mean(qa <= CHI2_95_3)):.1f} % | "
-                     f"{math.sqrt(float(qa.mean()) / 3):.2f} | {right:.2f} |")
+        lines.append(f"| {name} | {measured(make(), mc, device, attribute, replacement)} |")
+    return [*lines, ""]
+
+
+COMBINED_ROWS = ("mock-up `noise`, spiral", "mock-up `correlated`, spiral",
+                 "mock-up `sensor-drift`, spiral", "mock-up `field`, spiral",
+                 "independent: white, Lissajous ±40°",
+                 "independent: AR(1) 0.3°/0.3 mm, τ 0.5 s, Lissajous")
+
+
+def both_together(device: Device, mc: int) -> list[str]:
+    """Part 6's lines."""
+    made = {label: m for label, m, _ in sources(device, "tuning")}
+    original = covariance.block_jackknife
+    variants = (("as the fit is", math.inf, False), ("simulated factor", math.inf, True),
+                (f"simulated factor and blocking analysis, z = {BLOCKING_Z[0]:g}",
+                 BLOCKING_Z[0], True))
+    lines = ["## 6. A simulated factor and a blocking analysis together", "",
+             f"The first {mc} trials of tuning-set rows of `bench_cor_coverage`; the simulated "
+             "factor (`simulated_factor`, 1000 draws) stands in for Hotelling's on the "
+             "reported covariance only.", "",
+             "| trials | covariance | " + HEADER, "|---|---|---|---|---|---|---|"]
+    for label in COMBINED_ROWS:
+        for name, z, simulated in variants:
+            replacement = with_blocking(z, original, simulated)
+            lines.append(f"| {label} | {name} | "
+                         f"{measured(made[label](), mc, device, 'block_jackknife', replacement)} |")
     return [*lines, ""]
 
 
@@ -397,6 +450,7 @@ def run(mc: int) -> str:
              *one_design(device, mc, "## 2. One design", "correlated"),
              *one_design(device, mc, "## 3. One design, one drifting sensor", "sensor-drift"),
              *degrees_of_freedom(device), *block_count_alone(device, min(mc, 200)),
+             *both_together(device, min(mc, 200)),
              f"Run time {time.perf_counter() - t0:.0f} s.", "", *environment_lines()]
     return "\n".join(lines) + "\n"
 
