@@ -110,7 +110,9 @@ def disagreements(markdown: str) -> list[str]:
 
 
 CITED_PATH = re.compile(r"((?:benchmarks|studies)/results/[\w.-]+\.md)")
-PROSE_FIGURE = re.compile(r"(?<![\w.§-])(\d+\.\d+)(?=\s*(?:mm|ms|s|%|×|x)\b)")
+PROSE_FIGURE = re.compile(r"(?<![\w.§-])(\d+\.\d+)(?=\s*(?:(?:mm|ms|s|x)\b|%|×))")
+"""A decimal with a unit: ``%`` and ``×`` are not word characters, so no ``\\b`` after them
+(with one, ``92.5 %`` followed by a space was never checked)."""
 
 
 def _without_citing_parenthesis(text: str, name: str) -> str:
@@ -174,6 +176,12 @@ def test_a_drifted_figure_in_running_text_fails() -> None:
             "in 600 trials.")
     assert prose_disagreements(text.format("11.37")) == []
     assert len(prose_disagreements(text.format("11.38"))) == 1
+    # a percentage and a ratio followed by a space (no word boundary after % or ×)
+    share = ("It keeps the setting in {} % of the trials, and the loop is {}× as fast "
+             "(`benchmarks/results/adjust_robust.md`).")
+    assert prose_disagreements(share.format("61.0", "0.50")) == []
+    assert len(prose_disagreements(share.format("61.2", "0.50"))) == 1
+    assert len(prose_disagreements(share.format("61.0", "0.53"))) == 1
 
 
 def test_a_drifted_figure_fails() -> None:
