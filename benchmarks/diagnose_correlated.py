@@ -23,9 +23,10 @@ Nothing of the estimator is chosen here; it measures what the block jackknife
 4. **The degrees of freedom a design gives.** For the fit's own Jacobian of one trial per
    motion (the §2 COR, simulator seed 50 000, ``correlated`` errors), the degrees of freedom
    of an unbiased block covariance of the centre cut into ``K`` equal time blocks
-   (:func:`design_dof`: the leverage-corrected "CR2" block covariance, whose mean is exact
-   under white noise, and Satterthwaite's match of its whitened trace to a Wishart's, as in
-   Bell and McCaffrey's small-sample correction), against Hotelling's ``K − 1``; for
+   (:func:`design_dof`: the leverage-corrected "CR2" block covariance of
+   :func:`leverage_corrected`, whose mean is exact under white noise, and Satterthwaite's
+   match of its whitened trace to a Wishart's, as in Bell and McCaffrey's small-sample
+   correction), against Hotelling's ``K − 1``; for
    ``K = 8`` checked by simulation (2000 white-noise draws of the linearised fit).
 5. **Sensor drift: block count alone.** The tuning draw's first ``min(N, 200)``
    ``sensor-drift`` spirals fitted with the block count forced to 8, 12, 16 and 25 (the
@@ -142,30 +143,46 @@ def simulated_factor(c: Captured, tau: float, lag1: float, seed: int = 0) -> flo
     return float(np.quantile(q, 0.95) / chdtri(k, 0.05))
 
 
+class LeverageCorrected(NamedTuple):
+    """The CR2 block correction of a design: ``X = √w J`` (n, p), the blocks' ``edges``, their
+    information ``Hb`` (K, p, p), ``Hs = H^{-1/2}`` and ``T_b = H^{-1/2} (I − M_b)^{-1/2}
+    H^{-1/2}`` (K, p, p) with ``M_b = H^{-1/2} H_b H^{-1/2}``."""
+
+    X: FloatArray
+    edges: Any
+    Hb: FloatArray
+    Hs: FloatArray
+    T: FloatArray
+
+
+def leverage_corrected(J: FloatArray, w: FloatArray, n_blocks: int) -> LeverageCorrected:
+    """:class:`LeverageCorrected` of ``J`` and weights ``w`` on ``n_blocks`` equal time blocks."""
+    X = J * np.sqrt(w)[:, None]
+    edges = covariance.block_edges(J.shape[0], n_blocks)
+    Hb = np.stack([X[lo:hi].T @ X[lo:hi] for lo, hi in pairwise(edges)])
+    vals, vecs = np.linalg.eigh(X.T @ X)
+    Hs = (vecs / np.sqrt(vals)) @ vecs.T
+    mv, mV = np.linalg.eigh(Hs @ Hb @ Hs)
+    f = 1.0 / np.sqrt(np.clip(1.0 - mv, 1e-9, None))
+    return LeverageCorrected(X, edges, Hb, Hs, Hs @ np.einsum("bij,bj,blj->bil", mV, f, mV) @ Hs)
+
+
 def design_dof(J: FloatArray, w: FloatArray, k: int, n_blocks: int) -> float:
     """Degrees of freedom of an unbiased block covariance of the first ``k`` parameters.
 
-    The blocks' scores ``G_b`` are corrected for their leverage, ``d_b = H^{-1/2} (I −
-    M_b)^{-1/2} H^{-1/2} G_b`` with ``M_b = H^{-1/2} H_b H^{-1/2}`` ("CR2": ``Σ d_b d_bᵀ`` has
-    mean ``H⁻¹`` under unit white noise, where the jackknife's ``(H − H_b)⁻¹ G_b`` is biased
-    up), and the whitened trace ``Q = tr(Σ⁻¹ Σ_b d_b d_bᵀ)`` over the first ``k`` coordinates
-    (``Σ`` their part of ``H⁻¹``) is matched to a Wishart's: ``ν = 2 E[Q]² / (k var Q)``,
-    ``E`` and ``var`` exact for Gaussian white noise through the residual maker (what Bell
-    and McCaffrey's correction does for one coefficient)."""
-    X = J * np.sqrt(w)[:, None]
-    H = X.T @ X
-    edges = covariance.block_edges(J.shape[0], n_blocks)
-    Hb = np.stack([X[lo:hi].T @ X[lo:hi] for lo, hi in pairwise(edges)])
-    vals, vecs = np.linalg.eigh(H)
-    Hs = (vecs / np.sqrt(vals)) @ vecs.T                                   # H^{-1/2}
-    mv, mV = np.linalg.eigh(Hs @ Hb @ Hs)
-    f = 1.0 / np.sqrt(np.clip(1.0 - mv, 1e-9, None))
-    T = Hs @ np.einsum("bij,bj,blj->bil", mV, f, mV) @ Hs
-    sv, sV = np.linalg.eigh((Hs @ Hs)[:k, :k])
-    F = np.einsum("ij,bjl->bil", (sV / np.sqrt(sv)) @ sV.T, T[:, :k, :])   # Σ^{-1/2} T_b
-    FH = F @ Hb
+    The blocks' scores ``G_b`` are corrected for their leverage, ``d_b = T_b G_b``
+    (:func:`leverage_corrected`; "CR2": ``Σ d_b d_bᵀ`` has mean ``H⁻¹`` under unit white noise,
+    where the jackknife's ``(H − H_b)⁻¹ G_b`` is biased up), and the whitened trace
+    ``Q = tr(Σ⁻¹ Σ_b d_b d_bᵀ)`` over the first ``k`` coordinates (``Σ`` their part of
+    ``H⁻¹``) is matched to a Wishart's: ``ν = 2 E[Q]² / (k var Q)``, ``E`` and ``var`` exact for
+    Gaussian white noise through the residual maker (what Bell and McCaffrey's correction
+    does for one coefficient)."""
+    c = leverage_corrected(J, w, n_blocks)
+    sv, sV = np.linalg.eigh((c.Hs @ c.Hs)[:k, :k])
+    F = np.einsum("ij,bjl->bil", (sV / np.sqrt(sv)) @ sV.T, c.T[:, :k, :])   # Σ^{-1/2} T_b
+    FH = F @ c.Hb
     own = np.einsum("bij,blj->bil", FH, F)            # cov(y_b) before the residual maker
-    U = FH @ Hs                                       # cross terms: cov(y_b, y_c) −= U_b U_cᵀ
+    U = FH @ c.Hs                                     # cross terms: cov(y_b, y_c) −= U_b U_cᵀ
     flat = U.reshape(-1, U.shape[-1])
     mean = float(np.einsum("bii->", own)) - float(np.sum(flat * flat))
     cross = np.einsum("bij,blj->bil", U, U)
@@ -177,20 +194,13 @@ def design_dof(J: FloatArray, w: FloatArray, k: int, n_blocks: int) -> float:
 def simulated_dof(J: FloatArray, w: FloatArray, k: int, n_blocks: int, seed: int = 0) -> float:
     """:func:`design_dof` by simulation: ``2 mean² / (k var)`` of ``Q`` over 2000 draws."""
     rng = np.random.default_rng(seed)
-    X = J * np.sqrt(w)[:, None]
-    H = X.T @ X
-    edges = covariance.block_edges(J.shape[0], n_blocks)
-    Hb = np.stack([X[lo:hi].T @ X[lo:hi] for lo, hi in pairwise(edges)])
-    vals, vecs = np.linalg.eigh(H)
-    Hs = (vecs / np.sqrt(vals)) @ vecs.T
-    mv, mV = np.linalg.eigh(Hs @ Hb @ Hs)
-    T = Hs @ np.einsum("bij,bj,blj->bil", mV, 1.0 / np.sqrt(np.clip(1.0 - mv, 1e-9, None)),
-                       mV) @ Hs
-    Sinv = np.linalg.inv((Hs @ Hs)[:k, :k])
+    c = leverage_corrected(J, w, n_blocks)
+    Hinv = c.Hs @ c.Hs
+    Sinv = np.linalg.inv(Hinv[:k, :k])
     eps = rng.standard_normal((J.shape[0], 2000))
-    res = eps - X @ (Hs @ Hs @ (X.T @ eps))
-    G = np.add.reduceat(X[:, :, None] * res[:, None, :], edges[:-1], axis=0)  # (K, p, m)
-    d = np.einsum("bij,bjm->bim", T[:, :k, :], G)
+    res = eps - c.X @ (Hinv @ (c.X.T @ eps))
+    G = np.add.reduceat(c.X[:, :, None] * res[:, None, :], c.edges[:-1], axis=0)  # (K, p, m)
+    d = np.einsum("bij,bjm->bim", c.T[:, :k, :], G)
     q = np.einsum("bim,ij,bjm->m", d, Sinv, d)
     return float(2.0 * q.mean() ** 2 / (k * q.var()))
 
