@@ -13,13 +13,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from itertools import pairwise
 
 import numpy as np
 import pytest
 from calibration import assert_calibrated
+from scipy.signal import lfilter
 from time_series import ar1
 
-from exodesign.cor import fit_points, fit_trial
+from exodesign.cor import covariance, fit_points, fit_trial
 from exodesign.cor.covariance import (
     block_bias_factor,
     block_jackknife,
@@ -424,3 +426,61 @@ def test_the_jackknife_adds_back_what_random_errors_put_along_a_removed_footprin
     np.testing.assert_allclose(block_jackknife(jac, e, None, 3, n_blocks=20,
                                                footprint=np.zeros((n, 0))).centre,
                                block_jackknife(jac, e, None, 3, n_blocks=20).centre)
+
+
+def test_block_score_covariance_is_the_dense_one():
+    """The O(n p²) recursion equals ``Jw_kᵀ Ω_kl Jw_l`` with the dense white + Markov ``Ω``."""
+    rng = np.random.default_rng(1)
+    n, p = 60, 3
+    Jw = rng.normal(size=(n, p))
+    edges = covariance.block_edges(n, 5)
+    a, r = 0.6, 0.8
+    got = covariance.block_score_covariance(Jw, edges, a, r)
+    i = np.arange(n)
+    omega = (1 - a) * np.eye(n) + a * r ** np.abs(i[:, None] - i[None, :])
+    for k, (lo, hi) in enumerate(pairwise(edges)):
+        for m, (lo2, hi2) in enumerate(pairwise(edges)):
+            want = Jw[lo:hi].T @ omega[lo:hi, lo2:hi2] @ Jw[lo2:hi2]
+            np.testing.assert_allclose(got[k, :, m, :], want, atol=1e-12)
+
+
+def test_simulated_scale_matches_a_brute_force_simulation():
+    """The factor from the blocks' score covariance is the one from simulating every sample."""
+    rng = np.random.default_rng(2)
+    n, p, k, K = 800, 4, 3, 8
+    t = np.linspace(0.0, 1.0, n)
+    J = rng.normal(size=(n, p)) * (0.2 + t)[:, None]          # information growing in time
+    w = np.ones(n)
+    tau, lag1 = 21.0, 0.45
+    a, r = covariance.working_model(tau, lag1)
+    assert a * r == pytest.approx(lag1) and 1 + 2 * a * r / (1 - r) == pytest.approx(tau)
+    edges = covariance.block_edges(n, K)
+    Hk = np.stack([J[lo:hi].T @ J[lo:hi] for lo, hi in pairwise(edges)])
+    A = np.linalg.inv(Hk.sum(axis=0) - Hk)
+    bias = covariance.block_bias_factor(n, K, tau)
+    got = covariance.simulated_scale(J, w, k, edges, A, bias, tau, lag1, draws=20_000)
+    draws = 4000
+    eps = (math.sqrt(1 - a) * rng.standard_normal((n, draws))
+           + math.sqrt(a) * lfilter([math.sqrt(1 - r * r)], [1.0, -r],
+                                    rng.standard_normal((n, draws)), axis=0))
+    H = J.T @ J
+    delta = np.linalg.solve(H, J.T @ eps)
+    res = eps - J @ delta
+    D = np.stack([A[j, :k] @ (J[lo:hi].T @ res[lo:hi])
+                  for j, (lo, hi) in enumerate(pairwise(edges))])
+    D -= D.mean(axis=0)
+    V = (K - 1) / K * np.einsum("kim,kjm->mij", D, D) * bias
+    q = np.einsum("mi,mi->m", delta[:k].T, np.linalg.solve(V, delta[:k].T[:, :, None])[:, :, 0])
+    want = float(np.quantile(q, 0.95)) / 7.815
+    assert got == pytest.approx(want, rel=0.06)
+    assert abs(got - covariance.hotelling_scale(k, K - 1)) > 0.1 * got   # not Hotelling's
+
+
+def test_blocking_lengthens_blocks_only_for_a_slow_error():
+    """White influence keeps its blocks; a slow part of a tenth of the variance halves them."""
+    rng = np.random.default_rng(3)
+    n = 2000
+    white = rng.normal(size=(n, 3))
+    assert covariance.lengthen_blocks(white, 100, 3, z=2.0) == 100
+    slow = lfilter([math.sqrt(1 - 0.99**2)], [1.0, -0.99], rng.normal(size=(n, 3)), axis=0)
+    assert covariance.lengthen_blocks(white + slow, 100, 3) < 50

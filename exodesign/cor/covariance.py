@@ -40,6 +40,7 @@ from itertools import pairwise
 from typing import NamedTuple
 
 import numpy as np
+from scipy.signal import lfilter
 from scipy.special import chdtri, fdtri
 
 from exodesign.cor.problem import Evaluation
@@ -66,6 +67,14 @@ the scale and no better in coverage, a choice within the draw's noise (it was ma
 as right). White noise (100 blocks) and the moving shoulder (8) do not reach the choice."""
 COVERAGE = 0.95
 """The probability the reported ellipsoid is scaled for."""
+BLOCKING_Z = 1.0
+"""One-sided level (z) of the blocking analysis's lag-1 test (:func:`lengthen_blocks`): the
+blocks are lengthened while their sums of the centre's influence stay correlated beyond
+``BLOCKING_Z / √(k K)``. Chosen on the tuning seeds among 1 and 2
+(``benchmarks/results/correlated_diagnosis.md`` §5–6)."""
+SIMULATED_DRAWS = 1000
+"""Draws of the working error model behind :func:`simulated_scale` (its 95 % quantile then
+has a relative SE of about 3 %); the draws are seeded, so a fit is deterministic."""
 _RHO_STOP = 0.05
 
 
@@ -173,6 +182,122 @@ def block_bias_factor(n: int, n_blocks: int, tau: float) -> float:
     return min(1.0 / max(1.0 - excess / (2.0 * b), 1e-12), MAX_BIAS_CORRECTION)
 
 
+def lengthen_blocks(influence: FloatArray, n_blocks: int, n_centre: int,
+                    z: float = BLOCKING_Z) -> int:
+    """Fewer, longer blocks while the blocks' sums of the centre's influence are correlated.
+
+    ``influence`` (n, k) is each sample's first-order contribution to the centre
+    (``(H⁻¹ ∇e_i w_i e_i)`` over the centre coordinates). Starting from ``n_blocks``, the
+    count is halved (down to :data:`MIN_BLOCKS`) while the whitened lag-1 autocorrelation
+    ``tr(C₀⁻¹ C₁) / k`` of the block sums exceeds ``z / √(k K)``: a blocking analysis (after
+    Flyvbjerg and Petersen) on the series whose sum the covariance is of. It sees a slow
+    error that is a small part of every residual but most of the centre's error (one
+    drifting sensor), which the residuals' correlation time does not.
+    """
+    psi = np.asarray(influence, dtype=float)
+    n, k = psi.shape
+    floor = max(MIN_BLOCKS, n_centre + 1)
+    K = n_blocks
+    while K > floor:
+        S = np.add.reduceat(psi, block_edges(n, K)[:-1], axis=0)
+        S -= S.mean(axis=0)
+        lag = S[:-1].T @ S[1:]
+        r = float(np.trace(np.linalg.pinv(S.T @ S, hermitian=True) @ (0.5 * (lag + lag.T))))
+        if r / k <= z / math.sqrt(k * K):
+            break
+        K = max(K // 2, floor)
+    return K
+
+
+def working_model(tau: float, lag1: float) -> tuple[float, float]:
+    """``(a, r)``: white plus first-order Markov errors matching ``τ`` and ``ρ₁``.
+
+    The errors' autocorrelation is ``a r^l`` (``l ≥ 1``), so ``ρ₁ = a r`` and ``τ = 1 +
+    2 a r / (1 − r)``; ``(0, 0)`` (white) when the residuals show no positive correlation.
+    """
+    if tau <= 1.0 or lag1 <= 0.0:
+        return 0.0, 0.0
+    r = 1.0 - 2.0 * lag1 / (tau - 1.0)
+    if not 0.0 < r < 1.0:
+        r = (tau - 1.0) / (tau + 1.0)
+    return min(lag1 / r, 1.0), r
+
+
+def block_score_covariance(Jw: FloatArray, edges: IntArray, a: float, r: float) -> FloatArray:
+    """Covariance (K, p, K, p) of the blocks' scores ``Jw_kᵀ ε_k``, exactly and in O(n p²).
+
+    The errors ``ε`` have unit variance and autocorrelation ``a r^l`` (:func:`working_model`).
+    Within a block the Markov part is ``Σ_i (Jw_i s_iᵀ + s_i Jw_iᵀ) − Jw_kᵀ Jw_k`` with ``s``
+    the block's forward recursion ``s_i = r s_{i−1} + Jw_i``; across blocks ``k < l`` it is
+    ``r^{start_l − end_k} s_end(k) b_lᵀ``, ``b_l`` the backward recursion's value at block
+    ``l``'s start.
+    """
+    K = edges.size - 1
+    p = Jw.shape[1]
+    out = np.zeros((K, p, K, p))
+    ends, starts = [], []
+    for j, (lo, hi) in enumerate(pairwise(edges)):
+        X = Jw[lo:hi]
+        white = X.T @ X
+        out[j, :, j, :] = (1.0 - a) * white
+        if a > 0.0:
+            f = lfilter([1.0], [1.0, -r], X, axis=0)
+            markov = X.T @ f
+            out[j, :, j, :] += a * (markov + markov.T - white)
+            ends.append(f[-1])
+            starts.append(lfilter([1.0], [1.0, -r], X[::-1], axis=0)[-1])
+    if a > 0.0 and K > 1:
+        gap = edges[None, :-1] - edges[1:, None] + 1              # start_l − end_k, (k, l)
+        upper = np.triu(np.ones((K, K), dtype=bool), 1)
+        power = np.where(upper, r ** np.where(upper, gap, 0).astype(float), 0.0)
+        cross = a * np.einsum("kl,ki,lj->kilj", power, np.asarray(ends), np.asarray(starts))
+        out += cross + cross.transpose(2, 3, 0, 1)
+    return out
+
+
+def simulated_scale(J: FloatArray, w: FloatArray, k: int, edges: IntArray, A: FloatArray,
+                    bias: float, tau: float, lag1: float,
+                    draws: int = SIMULATED_DRAWS) -> float:
+    """The factor on ``V_J`` that makes the χ² ellipsoid hold :data:`COVERAGE` for this design.
+
+    ``eᵀ V_J⁻¹ e`` for the fit's own Jacobian, weights and blocks is simulated under errors
+    of the residuals' correlation (:func:`working_model`, through
+    :func:`block_score_covariance`), and its quantile over ``χ²_q(k)`` is returned. It stands
+    in for Hotelling's factor, which assumes blocks of equal information: on a spiral the
+    rim's blocks carry most of it, and a block covariance of the centre on 8 blocks rests on
+    about 3 degrees of freedom, while the jackknife's leverage makes ``V_J`` about 1.7× too
+    large there (``benchmarks/results/correlated_diagnosis.md`` §2, §4). Seeded: the same
+    fit gives the same factor.
+    """
+    Jw = J * w[:, None]
+    K, p = edges.size - 1, J.shape[1]
+    a, r = working_model(tau, lag1)
+    z = np.random.default_rng(0).standard_normal((K, p, draws))
+    if a > 0.0:
+        cov = block_score_covariance(Jw, edges, a, r).reshape(K * p, K * p)
+        vals, vecs = np.linalg.eigh(0.5 * (cov + cov.T))
+        root = vecs * np.sqrt(np.clip(vals, 0.0, None))
+        g = (root @ z.reshape(K * p, draws)).reshape(K, p, draws)
+    else:                                   # white: the blocks' scores are independent
+        white = np.stack([Jw[lo:hi].T @ Jw[lo:hi] for lo, hi in pairwise(edges)])
+        vals, vecs = np.linalg.eigh(white)
+        root = vecs * np.sqrt(np.clip(vals, 0.0, None))[:, None, :]
+        g = np.einsum("kij,kjm->kim", root, z)
+    Hk = np.stack([Jw[lo:hi].T @ J[lo:hi] for lo, hi in pairwise(edges)])
+    H = Hk.sum(axis=0)
+    delta = np.linalg.pinv(0.5 * (H + H.T), rcond=1e-12, hermitian=True) @ g.sum(axis=0)
+    G = g - np.einsum("kij,jm->kim", Hk, delta)
+    D = np.einsum("kij,kjm->kim", A[:, :k, :], G)
+    D -= D.mean(axis=0)
+    V = (K - 1) / K * np.einsum("kim,kjm->mij", D, D) * bias
+    d = delta[:k].T
+    try:
+        q = np.einsum("mi,mi->m", d, np.linalg.solve(V, d[:, :, None])[:, :, 0])
+    except np.linalg.LinAlgError:
+        return hotelling_scale(k, K - 1)
+    return float(np.quantile(q, COVERAGE) / chdtri(k, 1.0 - COVERAGE))
+
+
 def block_edges(n: int, n_blocks: int) -> IntArray:
     """Edges (K + 1,) of ``n_blocks`` contiguous, nearly equal blocks of ``n`` samples."""
     return np.linspace(0, n, n_blocks + 1).round().astype(np.int64)
@@ -239,7 +364,8 @@ def residual_variance(e: FloatArray, n_params: int, weights: FloatArray | None =
 
 def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
                     n_centre: int, n_blocks: int | None = None,
-                    footprint: FloatArray | None = None) -> JackknifeCovariance:
+                    footprint: FloatArray | None = None,
+                    simulate: bool = False) -> JackknifeCovariance:
     """The reported covariance of a least-squares fit (module docstring), centre first.
 
     Args:
@@ -254,6 +380,9 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
             :func:`~exodesign.cor.extended.without_footprint`). What the random errors put
             along them went out too; what that takes from the blocks' spread is added back
             in expectation, from the residuals' autocovariance (:func:`_footprint_spread`).
+        simulate: scale the centre's covariance by :func:`simulated_scale` rather than
+            Hotelling's factor (the reported covariance; the fit's own checks keep Hotelling's,
+            which costs nothing).
     """
     J = np.asarray(jac, dtype=float)
     n, p = J.shape
@@ -262,10 +391,16 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
     Jw = J * w[:, None]
     scores_t = Jw * e[:, None]
     k = n_centre
-    K = choose_blocks(n, tau, n_centre) if n_blocks is None else int(n_blocks)
-    K = max(2, min(K, n))
     H = Jw.T @ J
     H = 0.5 * (H + H.T)
+    if n_blocks is None:
+        K = choose_blocks(n, tau, n_centre)
+        if k:
+            influence = scores_t @ np.linalg.pinv(H, rcond=1e-14, hermitian=True)[:, :k]
+            K = lengthen_blocks(influence, K, n_centre)
+    else:
+        K = int(n_blocks)
+    K = max(2, min(K, n))
     edges = block_edges(n, K)
     G = np.add.reduceat(scores_t, edges[:-1], axis=0)
     # Each block's Hessian part, then every block's pseudo-inverse in one batched call.
@@ -282,9 +417,12 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
         Winv = np.linalg.pinv(0.5 * (W + W.transpose(0, 2, 1)), rcond=1e-12, hermitian=True)
         scores = np.einsum("ki,kij,kj->k", D[:, :k], Winv, D[:, :k])
     D -= D.mean(axis=0)
-    V = (K - 1) / K * (D.T @ D + extra) * block_bias_factor(n, K, tau)
+    bias = block_bias_factor(n, K, tau)
+    V = (K - 1) / K * (D.T @ D + extra) * bias
     fisher = residual_variance(e, p, weights) * np.linalg.pinv(H, rcond=1e-14, hermitian=True)
     scale = hotelling_scale(n_centre, K - 1)
+    if simulate and k:
+        scale = simulated_scale(J, w, k, edges, A, bias, tau, lag1)
     Cc = scale * V[:k, :k] if k else np.zeros((0, 0))
     return JackknifeCovariance(Cc, V, fisher, scale, K, tau, lag1, D[:, :k].copy(), n,
                             scores if k else None)
@@ -407,6 +545,7 @@ def jackknife_covariance(ev: Evaluation, weights: FloatArray | None, basis: Floa
     if not fixed_radius:
         cols.append(ev.jac_full[:, 3:4])
     cols.append(ev.jac_full[:, 4:])
-    out = block_jackknife(np.hstack(cols), ev.e, weights, basis.shape[1], footprint=footprint)
+    out = block_jackknife(np.hstack(cols), ev.e, weights, basis.shape[1], footprint=footprint,
+                          simulate=True)
     return out._replace(centre=basis @ out.centre @ basis.T,
                         block_centres=out.block_centres @ basis.T)
