@@ -64,7 +64,7 @@ def squared_distances(correlated: bool, seed: int, n_samples: int
         fit = fit_points(P)
         e = fit.centre - centre
         q.append(float(e @ np.linalg.solve(fit.covariance, e)))
-        blocks.append(fit.quality.n_blocks)
+        blocks.append(fit.quality.pivot_quantiles)
     return np.asarray(q), np.asarray(blocks)
 
 
@@ -458,7 +458,7 @@ def test_simulated_scale_matches_a_brute_force_simulation():
     Hk = np.stack([J[lo:hi].T @ J[lo:hi] for lo, hi in pairwise(edges)])
     A = np.linalg.inv(Hk.sum(axis=0) - Hk)
     bias = covariance.block_bias_factor(n, K, tau)
-    got = covariance.simulated_scale(J, w, k, edges, A, bias, tau, lag1, draws=20_000)
+    got, pivot = covariance.simulated_scale(J, w, k, edges, A, bias, tau, lag1, draws=20_000)
     draws = 4000
     eps = (math.sqrt(1 - a) * rng.standard_normal((n, draws))
            + math.sqrt(a) * lfilter([math.sqrt(1 - r * r)], [1.0, -r],
@@ -473,6 +473,8 @@ def test_simulated_scale_matches_a_brute_force_simulation():
     q = np.einsum("mi,mi->m", delta[:k].T, np.linalg.solve(V, delta[:k].T[:, :, None])[:, :, 0])
     want = float(np.quantile(q, 0.95)) / 7.815
     assert got == pytest.approx(want, rel=0.06)
+    # the reference percentiles are of e'C^-1 e: the 95th is the chi-squared quantile
+    assert np.all(np.diff(pivot) >= 0) and pivot[94] == pytest.approx(7.815, rel=1e-3)
     assert abs(got - covariance.hotelling_scale(k, K - 1)) > 0.1 * got   # not Hotelling's
 
 

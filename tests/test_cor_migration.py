@@ -259,7 +259,7 @@ class Judged(NamedTuple):
     """What :func:`_judged` found over a set of seeds."""
 
     q: np.ndarray          # e'C^-1 e of the fits not refused
-    blocks: np.ndarray     # their time blocks
+    blocks: np.ndarray     # their references (percentiles of e'C^-1 e, FitQuality.pivot_quantiles)
     refused: int           # fits judged unusable
     unlike: int            # fits the prior check found unlike the literature's shoulders
     widened: int           # fits whose migration covariance the check widened at all
@@ -290,7 +290,7 @@ def _judged(device, errors, seeds, migration="nominal"):
             continue
         e = fit.centre - _mean_path(trial)
         q.append(float(e @ np.linalg.solve(fit.covariance, e)))
-        blocks.append(fit.quality.n_blocks)
+        blocks.append(fit.quality.pivot_quantiles)
     return Judged(np.array(q), np.array(blocks), refused, unlike, widened, reasons)
 
 

@@ -186,7 +186,7 @@ def _squared_distances(device, errors: str, calibrate: str, seed: int
         fit = fit_ml(device, "right", r, l_init=L_INIT, calibrate=calibrate)
         e = fit.centre - centre
         q.append(float(e @ np.linalg.solve(fit.covariance, e)))
-        blocks.append(fit.quality.n_blocks)
+        blocks.append(fit.quality.pivot_quantiles)
     return np.asarray(q), np.asarray(blocks)
 
 

@@ -75,6 +75,8 @@ blocks are lengthened while their sums of the centre's influence stay correlated
 SIMULATED_DRAWS = 1000
 """Draws of the working error model behind :func:`simulated_scale` (its 95 % quantile then
 has a relative SE of about 3 %); the draws are seeded, so a fit is deterministic."""
+PIVOT_PROBABILITIES = np.linspace(0.01, 0.99, 99)
+"""Where :attr:`JackknifeCovariance.pivot_quantiles` reads the simulated reference."""
 _RHO_STOP = 0.05
 
 
@@ -100,6 +102,10 @@ class JackknifeCovariance(NamedTuple):
             part of ``(H − H_k)⁻¹ H_k (H − H_k)⁻¹`` (the shift's covariance under unit white
             noise); blocks of very different leverage (a spiral's first turns against its
             rim) become comparable (:func:`outlying_block`).
+        pivot_quantiles: the 1st…99th percentiles (:data:`PIVOT_PROBABILITIES`) of ``eᵀ C⁻¹
+            e`` for a right covariance of this design under the working error model
+            (:func:`simulated_scale`): the reference a calibration check reads the fit against
+            (``None``: Hotelling's factor, not simulated).
     """
 
     centre: FloatArray
@@ -112,6 +118,7 @@ class JackknifeCovariance(NamedTuple):
     block_centres: FloatArray
     n_samples: int
     block_scores: FloatArray | None = None
+    pivot_quantiles: FloatArray | None = None
 
     @property
     def effective_samples(self) -> float:
@@ -257,7 +264,7 @@ def block_score_covariance(Jw: FloatArray, edges: IntArray, a: float, r: float) 
 
 def simulated_scale(J: FloatArray, w: FloatArray, k: int, edges: IntArray, A: FloatArray,
                     bias: float, tau: float, lag1: float,
-                    draws: int = SIMULATED_DRAWS) -> float:
+                    draws: int = SIMULATED_DRAWS) -> tuple[float, FloatArray]:
     """The factor on ``V_J`` that makes the χ² ellipsoid hold :data:`COVERAGE` for this design.
 
     ``eᵀ V_J⁻¹ e`` for the fit's own Jacobian, weights and blocks is simulated under errors
@@ -267,7 +274,8 @@ def simulated_scale(J: FloatArray, w: FloatArray, k: int, edges: IntArray, A: Fl
     rim's blocks carry most of it, and a block covariance of the centre on 8 blocks rests on
     about 3 degrees of freedom, while the jackknife's leverage makes ``V_J`` about 1.7× too
     large there (``benchmarks/results/correlated_diagnosis.md`` §2, §4). Seeded: the same
-    fit gives the same factor.
+    fit gives the same factor. Also returns the percentiles of ``eᵀ C⁻¹ e`` (the statistic
+    over the factor) under the same model (:attr:`JackknifeCovariance.pivot_quantiles`).
     """
     Jw = J * w[:, None]
     K, p = edges.size - 1, J.shape[1]
@@ -291,11 +299,14 @@ def simulated_scale(J: FloatArray, w: FloatArray, k: int, edges: IntArray, A: Fl
     D -= D.mean(axis=0)
     V = (K - 1) / K * np.einsum("kim,kjm->mij", D, D) * bias
     d = delta[:k].T
-    try:
-        q = np.einsum("mi,mi->m", d, np.linalg.solve(V, d[:, :, None])[:, :, 0])
-    except np.linalg.LinAlgError:
-        return hotelling_scale(k, K - 1)
-    return float(np.quantile(q, COVERAGE) / chdtri(k, 1.0 - COVERAGE))
+    q = np.einsum("mi,mi->m", d, _solve_each(V, d))
+    factor = float(np.quantile(q, COVERAGE) / chdtri(k, 1.0 - COVERAGE))
+    return factor, np.quantile(q, PIVOT_PROBABILITIES) / factor
+
+
+def _solve_each(V: FloatArray, d: FloatArray) -> FloatArray:
+    """``V_m⁻¹ d_m`` for each draw (pseudo-inverse: a draw's few blocks may leave V singular)."""
+    return np.einsum("mij,mj->mi", np.linalg.pinv(V, hermitian=True), d)
 
 
 def block_edges(n: int, n_blocks: int) -> IntArray:
@@ -421,11 +432,12 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
     V = (K - 1) / K * (D.T @ D + extra) * bias
     fisher = residual_variance(e, p, weights) * np.linalg.pinv(H, rcond=1e-14, hermitian=True)
     scale = hotelling_scale(n_centre, K - 1)
+    pivot = None
     if simulate and k:
-        scale = simulated_scale(J, w, k, edges, A, bias, tau, lag1)
+        scale, pivot = simulated_scale(J, w, k, edges, A, bias, tau, lag1)
     Cc = scale * V[:k, :k] if k else np.zeros((0, 0))
     return JackknifeCovariance(Cc, V, fisher, scale, K, tau, lag1, D[:, :k].copy(), n,
-                            scores if k else None)
+                               scores if k else None, pivot)
 
 
 def _footprint_spread(Z: FloatArray, we: FloatArray, Jw: FloatArray, A: FloatArray,

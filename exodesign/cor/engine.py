@@ -292,7 +292,9 @@ def assemble(sol: Solution, obs: Observability, *, method: str, is_trial: bool,
         noise_scale=math.sqrt(s2), max_sd=max_sd, random_max_sd=random_max_sd,
         fully_observable=bool(obs.full),
         converged=bool(sol.converged), residual_dof=residual_dof,
-        outlying_block=-1 if outlier is None else outlier.block)
+        outlying_block=-1 if outlier is None else outlier.block,
+        pivot_quantiles=() if jackknife.pivot_quantiles is None
+        else tuple(float(x) for x in jackknife.pivot_quantiles))
     # Radius and calibration SDs: the same block jackknife, one parameter at a time, with the
     # Student factor of its degrees of freedom (exodesign.cor.covariance.parameter_sd).
     k = obs.basis.shape[1]

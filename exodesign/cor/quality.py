@@ -97,7 +97,9 @@ class FitQuality:
         correlation_time: their integrated autocorrelation time, samples.
         effective_samples: ``n / correlation_time``.
         n_blocks: time blocks of the jackknife.
-        hotelling_scale: factor applied for the few blocks.
+        hotelling_scale: the small-sample factor on the block jackknife's centre covariance
+            (simulated for the design, :func:`~exodesign.cor.covariance.simulated_scale`;
+            the JSON key keeps Hotelling's name).
         block_scatter: RMS shift of the centre when one block is left out, m.
         sd_inflation: ``sqrt(trace C / trace C_fisher)``: reported over white-noise SD.
         discrepancy_shift: how far the COR moved with more error terms, m (0 if not tested).
@@ -134,6 +136,10 @@ class FitQuality:
             COR (3,), m, in the fit's frame (zeros: not assessed;
             ``exodesign.cor.sensor_ml._unseen_lag``); :mod:`exodesign.adjust.unseen_lag`
             plans with it, and :attr:`unseen_lag_shift` is its length.
+        pivot_quantiles: the 1st…99th percentiles of ``eᵀ C⁻¹ e`` a right block-jackknife
+            covariance of this design gives under the residuals' own correlation
+            (:attr:`~exodesign.cor.covariance.JackknifeCovariance.pivot_quantiles`; empty:
+            not simulated): the per-fit reference of a calibration check.
     """
 
     lag1: float
@@ -162,6 +168,7 @@ class FitQuality:
     unseen_lag_vector: tuple[float, float, float] = (0.0, 0.0, 0.0)
     discrepancy_detected: bool = False
     random_max_sd: float = math.nan
+    pivot_quantiles: tuple[float, ...] = ()
 
     def _migration_reason(self) -> str:
         what = ("the shoulder's migration is not linear in the elevation, and on this motion "
