@@ -478,6 +478,13 @@ def test_simulated_scale_matches_a_brute_force_simulation():
     assert abs(got - covariance.hotelling_scale(k, K - 1)) > 0.1 * got   # not Hotelling's
 
 
+@pytest.mark.parametrize("r", [0.0, 0.5, 0.999])
+def test_markov_recursion_is_the_filter(r):
+    X = np.random.default_rng(4).normal(size=(3000, 2))
+    np.testing.assert_allclose(covariance.markov_recursion(X, r),
+                               lfilter([1.0], [1.0, -r], X, axis=0), rtol=1e-9, atol=1e-9)
+
+
 def test_blocking_lengthens_blocks_only_for_a_slow_error():
     """White influence keeps its blocks; a slow part of a tenth of the variance halves them."""
     rng = np.random.default_rng(3)

@@ -40,7 +40,6 @@ from itertools import pairwise
 from typing import NamedTuple
 
 import numpy as np
-from scipy.signal import lfilter
 from scipy.special import chdtri, fdtri
 
 from exodesign.cor.problem import Evaluation
@@ -230,6 +229,27 @@ def working_model(tau: float, lag1: float) -> tuple[float, float]:
     return min(lag1 / r, 1.0), r
 
 
+def markov_recursion(X: FloatArray, r: float) -> FloatArray:
+    """``f_i = r f_{i−1} + X_i`` along the first axis (``f_{−1} = 0``), ``0 ≤ r < 1``.
+
+    In closed form over chunks short enough that ``r^{−i}`` stays far from overflow (the
+    cumulative sum is dominated by its latest terms, so it loses no precision).
+    """
+    X = np.asarray(X, dtype=float)
+    if r <= 0.0:
+        return X.copy()
+    step = max(1, int(300.0 / -math.log(r)))
+    out = np.empty_like(X)
+    carry = np.zeros(X.shape[1:])
+    for lo in range(0, X.shape[0], step):
+        hi = min(lo + step, X.shape[0])
+        i = np.arange(hi - lo, dtype=float)
+        part = np.cumsum(X[lo:hi] * (r ** -i)[:, None], axis=0)
+        out[lo:hi] = (r**i)[:, None] * part + (r ** (i + 1))[:, None] * carry
+        carry = out[hi - 1]
+    return out
+
+
 def block_score_covariance(Jw: FloatArray, edges: IntArray, a: float, r: float) -> FloatArray:
     """Covariance (K, p, K, p) of the blocks' scores ``Jw_kᵀ ε_k``, exactly and in O(n p²).
 
@@ -248,11 +268,11 @@ def block_score_covariance(Jw: FloatArray, edges: IntArray, a: float, r: float) 
         white = X.T @ X
         out[j, :, j, :] = (1.0 - a) * white
         if a > 0.0:
-            f = lfilter([1.0], [1.0, -r], X, axis=0)
+            f = markov_recursion(X, r)
             markov = X.T @ f
             out[j, :, j, :] += a * (markov + markov.T - white)
             ends.append(f[-1])
-            starts.append(lfilter([1.0], [1.0, -r], X[::-1], axis=0)[-1])
+            starts.append(markov_recursion(X[::-1], r)[-1])
     if a > 0.0 and K > 1:
         gap = edges[None, :-1] - edges[1:, None] + 1              # start_l − end_k, (k, l)
         upper = np.triu(np.ones((K, K), dtype=bool), 1)
@@ -391,9 +411,11 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
             :func:`~exodesign.cor.extended.without_footprint`). What the random errors put
             along them went out too; what that takes from the blocks' spread is added back
             in expectation, from the residuals' autocovariance (:func:`_footprint_spread`).
-        simulate: scale the centre's covariance by :func:`simulated_scale` rather than
-            Hotelling's factor (the reported covariance; the fit's own checks keep Hotelling's,
-            which costs nothing).
+        simulate: the reported covariance: the block count lowered by
+            :func:`lengthen_blocks` (unless ``n_blocks`` is given) and the centre's covariance
+            scaled by :func:`simulated_scale` rather than Hotelling's factor. The fit's own
+            checks (term selection, the discrepancy test) keep the residuals' block count and
+            Hotelling's factor.
     """
     J = np.asarray(jac, dtype=float)
     n, p = J.shape
@@ -406,7 +428,7 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
     H = 0.5 * (H + H.T)
     if n_blocks is None:
         K = choose_blocks(n, tau, n_centre)
-        if k:
+        if simulate and k:
             influence = scores_t @ np.linalg.pinv(H, rcond=1e-14, hermitian=True)[:, :k]
             K = lengthen_blocks(influence, K, n_centre)
     else:
