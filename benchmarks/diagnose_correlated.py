@@ -13,10 +13,11 @@ Nothing of the estimator is chosen here; it measures what the block jackknife
    errors' main direction (over the fits of the most common block count ``K``, 8 here), the
    degrees of freedom ``V_J`` rests on (from the shares, ``1 / Σ share² − 1``, and from its
    spread, ``2 mean² / var``, against Hotelling's ``K − 1``), ``V_J``'s mean over the
-   errors' variance; the coverage with Hotelling's factor, the factor 95 % would take, and a
-   factor simulated for each fit's own design (:func:`simulated_factor`: 1000 draws of white
-   plus first-order Markov errors matched to its ``τ̂`` and lag-1 autocorrelation) and for all
-   of them at their median ``τ̂``.
+   errors' variance; the coverage with Hotelling's factor and with the reported one
+   (:func:`~exodesign.cor.covariance.simulated_scale`), the factor 95 % would take, and a
+   factor simulated sample by sample for each fit's own design (:func:`simulated_factor`,
+   the check of the reported one: 1000 draws of white plus first-order Markov errors matched
+   to its ``τ̂`` and lag-1 autocorrelation) and for all of them at their median ``τ̂``.
 3. **One design, one drifting sensor.** The same under ``sensor-drift`` (the drift on theta
    alone, over white noise on every channel): the slow error is a small part of each
    residual and most of the centre's error.
@@ -28,13 +29,13 @@ Nothing of the estimator is chosen here; it measures what the block jackknife
    Bell and McCaffrey's small-sample correction), against Hotelling's ``K − 1``; for
    ``K = 8`` checked by simulation (2000 white-noise draws of the linearised fit).
 5. **Sensor drift: block count alone.** The tuning draw's first ``min(N, 200)``
-   ``sensor-drift`` spirals fitted with the block count forced to 8, 12, 16 and 25 (the
-   reported covariance's, by replacing :func:`exodesign.cor.covariance.choose_blocks` for the
-   run), and with the count lowered from the fit's own by a blocking analysis of the centre's
-   influence series (:func:`blocking_count`), against the fit as it is.
-6. **Both together.** Tuning-set rows fitted as they are, with the reported covariance's
-   Hotelling factor replaced by :func:`simulated_factor` for each fit's own design, and with
-   that and the blocking analysis of part 5 (``z = 1``).
+   ``sensor-drift`` spirals fitted as before (the residuals' block count, Hotelling's
+   factor), with the count forced to 8, 12, 16 and 25 under Hotelling's factor and to 8 and
+   16 under the simulated one (by replacing :mod:`exodesign.cor.covariance`'s functions for
+   the run), and with the blocking analysis (:func:`~exodesign.cor.covariance.lengthen_blocks`)
+   at ``z = 1`` and 2.
+6. **Both together.** Tuning-set rows fitted as before, with the simulated factor alone, and
+   as the fit is (the blocking analysis and the simulated factor).
 
 The fit's own Jacobian and residuals are read by wrapping
 :func:`exodesign.cor.engine.jackknife_covariance` for the run (the call that made the reported
@@ -224,39 +225,15 @@ def degrees_of_freedom(device: Device) -> list[str]:
     return [*lines, ""]
 
 
-BLOCKING_Z = (1.0, 2.0)
-"""One-sided z levels of :func:`blocking_count`'s lag-1 test (a lower one lengthens sooner)."""
-
-
-def blocking_count(jac: FloatArray, e: FloatArray, w: FloatArray, k: int, n_blocks: int,
-                   z: float) -> int:
-    """Halve ``n_blocks`` (down to :data:`~exodesign.cor.covariance.MIN_BLOCKS`) while the
-    blocks' sums of the centre's influence series ``ψ_i = (H⁻¹ ∇e_i w_i e_i)[:k]`` are
-    correlated from one block to the next: whitened lag-1 autocorrelation
-    ``tr(C₀⁻¹ C₁) / k`` above ``z / √(k K)`` (a blocking analysis, after Flyvbjerg and
-    Petersen)."""
-    Jw = jac * w[:, None]
-    psi = (Jw * e[:, None]) @ np.linalg.pinv(Jw.T @ jac, hermitian=True)[:, :k]
-    K = n_blocks
-    while K > covariance.MIN_BLOCKS:
-        S = np.add.reduceat(psi, covariance.block_edges(e.size, K)[:-1], axis=0)
-        S -= S.mean(axis=0)
-        lag = S[:-1].T @ S[1:]
-        r = float(np.trace(np.linalg.pinv(S.T @ S) @ (0.5 * (lag + lag.T)))) / k
-        if r <= z / math.sqrt(k * K):
-            break
-        K = max(K // 2, covariance.MIN_BLOCKS)
-    return K
-
-
-def measured(trials: Any, mc: int, device: Device, attribute: str = "",
-             replacement: Any = None) -> str:
+def measured(trials: Any, mc: int, device: Device, patches: dict[str, Any] | None = None
+             ) -> str:
     """Median K, coverage, error/SD scale, a right covariance's scale (Hotelling's, on the
-    fits' blocks) and the median SD over the white-noise SD of ``mc`` default fits, with
-    ``exodesign.cor.covariance.<attribute>`` replaced for the run (table cells)."""
-    original = getattr(covariance, attribute) if attribute else None
-    if attribute:
-        setattr(covariance, attribute, replacement)
+    fits' blocks) and the median SD over the white-noise SD of ``mc`` default fits, with the
+    attributes ``patches`` of :mod:`exodesign.cor.covariance` replaced for the run (cells)."""
+    patches = patches or {}
+    saved = {name: getattr(covariance, name) for name in patches}
+    for name, value in patches.items():
+        setattr(covariance, name, value)
     try:
         q, blocks, ratio = [], [], []
         for _ in range(mc):
@@ -270,8 +247,8 @@ def measured(trials: Any, mc: int, device: Device, attribute: str = "",
             ratio.append(math.sqrt(float(np.trace(fit.covariance))
                                    / float(np.trace(fit.covariance_fisher))))
     finally:
-        if attribute:
-            setattr(covariance, attribute, original)
+        for name, value in saved.items():
+            setattr(covariance, name, value)
     qa = np.asarray(q)
     right = math.sqrt(float(np.mean([covariance.right_mean_statistic(3, K)
                                      for K in blocks])) / 3)
@@ -283,25 +260,25 @@ HEADER = ("median K | coverage | error/SD scale | a right covariance's scale (Ho
           "median SD / white-noise SD |")
 
 
-def with_blocking(z: float, original: Any, simulated: bool = False) -> Any:
-    """A stand-in for :func:`~exodesign.cor.covariance.block_jackknife`: the block count
-    lowered by :func:`blocking_count` at level ``z`` (none: ``z`` infinite), and with
-    ``simulated`` the centre's Hotelling factor replaced by :func:`simulated_factor` for the
-    fit's own design, ``τ̂`` and lag-1 autocorrelation."""
-    choose = covariance.choose_blocks
+def unlengthened(influence: FloatArray, n_blocks: int, n_centre: int, z: float = 0.0) -> int:
+    """:func:`~exodesign.cor.covariance.lengthen_blocks` left out: the residuals' count."""
+    return n_blocks
 
+
+def with_blocking_at(z: float) -> Any:
+    """:func:`~exodesign.cor.covariance.lengthen_blocks` at the level ``z``."""
+    lengthen = covariance.lengthen_blocks
+    return lambda influence, n_blocks, n_centre, z_=z: lengthen(influence, n_blocks,
+                                                                n_centre, z_)
+
+
+def before(original: Any) -> Any:
+    """:func:`~exodesign.cor.covariance.block_jackknife` as it was: the residuals' block
+    count and Hotelling's factor for the reported covariance too."""
     def jackknife(jac: FloatArray, e: FloatArray, weights: Any, n_centre: int,
-                  n_blocks: int | None = None, footprint: Any = None) -> Any:
-        w = np.ones(e.size) if weights is None else np.asarray(weights, float)
-        if n_blocks is None and n_centre and math.isfinite(z):
-            tau, _ = covariance.correlation_time(w * e)
-            n_blocks = blocking_count(jac, e, w, n_centre, choose(e.size, tau, n_centre), z)
-        out = original(jac, e, weights, n_centre, n_blocks, footprint)
-        if not simulated or not n_centre:
-            return out
-        factor = simulated_factor(Captured(jac, e, w, n_centre, out), out.correlation_time,
-                                  out.lag1)
-        return out._replace(centre=out.centre * (factor / out.scale), scale=factor)
+                  n_blocks: int | None = None, footprint: Any = None,
+                  simulate: bool = False) -> Any:
+        return original(jac, e, weights, n_centre, n_blocks, footprint, simulate=False)
     return jackknife
 
 
@@ -314,15 +291,23 @@ def block_count_alone(device: Device, mc: int) -> list[str]:
     def forced(K: int) -> Any:
         return lambda n, tau, n_centre=3: K
 
-    variants: list[tuple[str, str, Any]] = [("as the fit chooses", "", None)]
-    variants += [(f"forced to {K}", "choose_blocks", forced(K)) for K in (8, 12, 16, 25)]
-    variants += [(f"blocking analysis, z = {z:g}", "block_jackknife",
-                  with_blocking(z, original)) for z in BLOCKING_Z]
+    variants: list[tuple[str, dict[str, Any]]] = [
+        ("before (the residuals' count, Hotelling's factor)",
+         {"block_jackknife": before(original)})]
+    variants += [(f"forced to {K}, Hotelling's factor",
+                  {"block_jackknife": before(original), "choose_blocks": forced(K)})
+                 for K in (8, 12, 16, 25)]
+    variants += [(f"forced to {K}, the simulated factor",
+                  {"choose_blocks": forced(K), "lengthen_blocks": unlengthened})
+                 for K in (8, 16)]
+    variants += [(f"blocking analysis, z = {z:g}, the simulated factor",
+                  {"lengthen_blocks": with_blocking_at(z)}) for z in (1.0, 2.0)]
     lines = ["## 5. Sensor drift: block count alone", "",
-             f"The first {mc} spirals of the tuning set's `sensor-drift` row.", "",
+             f"The first {mc} spirals of the tuning set's `sensor-drift` row; z = "
+             f"{covariance.BLOCKING_Z:g} is the fit's.", "",
              "| block count | " + HEADER, "|---|---|---|---|---|---|"]
-    for name, attribute, replacement in variants:
-        lines.append(f"| {name} | {measured(make(), mc, device, attribute, replacement)} |")
+    for name, patches in variants:
+        lines.append(f"| {name} | {measured(make(), mc, device, patches)} |")
     return [*lines, ""]
 
 
@@ -336,19 +321,19 @@ def both_together(device: Device, mc: int) -> list[str]:
     """Part 6's lines."""
     made = {label: m for label, m, _ in sources(device, "tuning")}
     original = covariance.block_jackknife
-    variants = (("as the fit is", math.inf, False), ("simulated factor", math.inf, True),
-                (f"simulated factor and blocking analysis, z = {BLOCKING_Z[0]:g}",
-                 BLOCKING_Z[0], True))
-    lines = ["## 6. A simulated factor and a blocking analysis together", "",
-             f"The first {mc} trials of tuning-set rows of `bench_cor_coverage`; the simulated "
-             "factor (`simulated_factor`, 1000 draws) stands in for Hotelling's on the "
-             "reported covariance only.", "",
+    variants: tuple[tuple[str, dict[str, Any]], ...] = (
+        ("before: the residuals' blocks, Hotelling's factor",
+         {"block_jackknife": before(original)}),
+        ("the simulated factor alone", {"lengthen_blocks": unlengthened}),
+        ("as the fit is: the blocking analysis and the simulated factor", {}))
+    lines = ["## 6. The simulated factor and the blocking analysis together", "",
+             f"The first {mc} trials of tuning-set rows of `bench_cor_coverage`: the estimator "
+             "as it was, with the simulated factor (`covariance.simulated_scale`) alone, and as "
+             "it is.", "",
              "| trials | covariance | " + HEADER, "|---|---|---|---|---|---|---|"]
     for label in COMBINED_ROWS:
-        for name, z, simulated in variants:
-            replacement = with_blocking(z, original, simulated)
-            lines.append(f"| {label} | {name} | "
-                         f"{measured(made[label](), mc, device, 'block_jackknife', replacement)} |")
+        for name, patches in variants:
+            lines.append(f"| {label} | {name} | {measured(made[label](), mc, device, patches)} |")
     return [*lines, ""]
 
 
@@ -404,6 +389,7 @@ def one_design(device: Device, mc: int, heading: str, errors_model: str) -> list
     share = np.mean(d**2, axis=0)
     share /= share.sum()
     scale = np.array([c.jackknife.scale for c in caps])
+    hotelling = np.array([covariance.hotelling_scale(3, c.jackknife.n_blocks - 1) for c in caps])
     V = np.array([c.jackknife.centre / c.jackknife.scale for c in caps])  # bias-corrected V_J
     q0 = np.einsum("mi,mi->m", E, np.linalg.solve(V, E[:, :, None])[:, :, 0])
     tau = np.array([c.jackknife.correlation_time for c in caps])
@@ -429,8 +415,9 @@ def one_design(device: Device, mc: int, heading: str, errors_model: str) -> list
             f"{1 / np.sum(share**2) - 1:.1f} / {2 * v.mean()**2 / v.var():.1f} / {K - 1} |",
             f"| V_J's mean over the errors' variance, main direction | {v.mean() / var:.2f} |",
             f"| V_J times Hotelling's factor: the factor (median), coverage | "
-            f"{np.median(scale):.2f}, "
-            f"{cover(scale)} |",
+            f"{np.median(hotelling):.2f}, {cover(hotelling)} |",
+            f"| V_J times the reported factor (simulated for the design): median, coverage | "
+            f"{np.median(scale):.2f}, {cover(scale)} |",
             f"| the factor that would hold 95 % | {need:.2f} |",
             f"| simulated for each fit's design at its τ̂: median factor, coverage | "
             f"{np.median(own):.2f}, {cover(own)} |",
