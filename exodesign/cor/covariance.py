@@ -9,7 +9,11 @@ jackknife with a data-driven block length, scaled for its degrees of freedom:
 1. **Block length from the data.** The residuals' integrated autocorrelation time ``τ``
    (samples, :func:`correlation_time`) sets the block length ``b = BLOCK_TIMES · τ``
    (:data:`BLOCK_TIMES`), and the trial is cut into ``K = n / b`` contiguous blocks, clipped
-   to [:data:`MIN_BLOCKS`, :data:`MAX_BLOCKS`].
+   to [:data:`MIN_BLOCKS`, :data:`MAX_BLOCKS`]. For the reported covariance the count is then
+   halved while the blocks' sums of the centre's influence stay correlated from one block to
+   the next (:func:`lengthen_blocks`, a blocking analysis): a slow error that is a small part
+   of every residual but most of the centre's error (one drifting sensor) does not show in
+   the residuals' ``τ``.
 2. **Block jackknife.** ``Δ_k`` is how far the estimate moves when block ``k`` is left out,
    to first order ``Δ_k = (H − H_k)⁻¹ G_k`` with ``H = Σ w_i ∇e_i ∇e_iᵀ`` (Gauss–Newton
    Hessian), ``H_k`` its part from block ``k`` and ``G_k`` the block's score. Then
@@ -21,13 +25,20 @@ jackknife with a data-driven block length, scaled for its degrees of freedom:
    estimate is low by ``τ / (2 b)`` for exponentially decaying correlations (the batch-means
    bias, ``2 Σ_k k ρ_k / (b Σ_k ρ_k)``), so ``V_J`` is divided by ``1 − (τ − 1) / (2 b)``
    (:func:`block_bias_factor`; ``τ − 1``: white noise has no bias term).
-3. **Few blocks, wider ellipsoid.** ``V_J`` rests on ``K − 1`` degrees of freedom, so
-   ``eᵀ V_J⁻¹ e`` follows Hotelling's ``T²(k, K − 1)``, not ``χ²(k)``: the reported centre
-   covariance is ``C = T²₀.₉₅ / χ²₀.₉₅ · V_J``, so that the χ² ellipsoid ``eᵀ C⁻¹ e ≤ 7.815``
-   (``k = 3``) holds 95 %.
+3. **Few blocks, wider ellipsoid.** ``eᵀ V_J⁻¹ e`` is not ``χ²(k)`` on few blocks. Hotelling's
+   ``T²(k, K − 1)`` would be, were the blocks alike; on a spiral they are not (the rim informs
+   the centre most, each block some directions more than others: an unbiased block covariance
+   rests on about 3 degrees of freedom on 8 blocks, 20 on 100), and the jackknife's leverage
+   makes ``V_J`` too large where the blocks are unequal. So the factor is simulated for the
+   fit's own design (:func:`simulated_scale`): the 95 % quantile of ``eᵀ V_J⁻¹ e`` under white
+   plus first-order Markov errors matched to the residuals' ``τ`` and lag-1
+   autocorrelation, over ``χ²₀.₉₅(k)``. The reported centre covariance is that factor times
+   ``V_J``, so that the χ² ellipsoid ``eᵀ C⁻¹ e ≤ 7.815`` (``k = 3``) holds 95 %. The fit's
+   own checks (term selection, the discrepancy test) keep the residuals' block count and
+   Hotelling's factor ``T²₀.₉₅ / χ²₀.₉₅``.
 
 Under white noise the blocks could be a few samples long, ``K`` is :data:`MAX_BLOCKS` and
-``C`` is the Fisher covariance to within the jackknife's own scatter and a factor 1.04.
+``C`` is the Fisher covariance to within the jackknife's own scatter and a few per cent.
 Nothing else is stacked on it: an earlier floor at ``τ`` times the Fisher covariance
 (Loewner maximum) double-counted the few blocks' uncertainty and made clean fits' SDs
 1.3–1.5× too wide (issue 20).
@@ -69,8 +80,10 @@ COVERAGE = 0.95
 BLOCKING_Z = 1.0
 """One-sided level (z) of the blocking analysis's lag-1 test (:func:`lengthen_blocks`): the
 blocks are lengthened while their sums of the centre's influence stay correlated beyond
-``BLOCKING_Z / √(k K)``. Chosen on the tuning seeds among 1 and 2
-(``benchmarks/results/correlated_diagnosis.md`` §5–6)."""
+``BLOCKING_Z / √(k K)``. Chosen on the tuning seeds between 1 and 2, on the ``sensor-drift``
+spirals (``benchmarks/results/correlated_diagnosis.md`` §5: 88.0 against 83.5 % covered
+under Hotelling's factor); a low level, because a false alarm only halves the blocks
+(under white noise 100 → 50, the factor 1.06 → 1.12)."""
 SIMULATED_DRAWS = 1000
 """Draws of the working error model behind :func:`simulated_scale` (its 95 % quantile then
 has a relative SE of about 3 %); the draws are seeded, so a fit is deterministic."""
