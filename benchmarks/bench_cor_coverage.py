@@ -144,7 +144,8 @@ def row(label: str, trials: Iterator[tuple[Trial, FloatArray]], mc: int, device:
         e = fit.centre - truth
         if word != "unusable" and np.all(np.isfinite(fit.covariance)):
             q.append(float(e @ np.linalg.solve(fit.covariance, e)))
-            right.append(right_mean_statistic(3, fit.quality.n_blocks))
+            right.append(right_mean_statistic(3, fit.quality.n_blocks,
+                                              fit.quality.pivot_quantiles))
             err.append(float(np.linalg.norm(e)) * 1e3)
             sd.append(math.sqrt(float(np.trace(fit.covariance))) * 1e3)
             ratio.append(math.sqrt(float(np.trace(fit.covariance))
@@ -227,12 +228,14 @@ def run(mc: int, which: str) -> str:
              "Coverage of the 95 % ellipsoid (target 90–98 %) ± its Monte-Carlo SE and "
              "the error/SD scale √(mean eᵀC⁻¹e / 3) (target 0.85–1.2) over the fits the tool "
              "does not refuse; errors against the time-averaged true COR. Beside the scale, "
-             "the scale a right covariance resting on these fits' time blocks alone shows "
-             "(`covariance.right_mean_statistic`: 0.90 for 8 blocks, 0.99 for 100; an "
-             "ellipsoid scaled to hold 95 % on few blocks is wider than right on average); "
+             "the scale a right covariance resting on these fits' time blocks alone shows, "
+             "from each fit's simulated reference (`covariance.right_mean_statistic`: "
+             "below 1 on few blocks, an ellipsoid scaled to hold 95 % on them being wider "
+             "than right on average; the mean of the reference's 1st–99th percentiles, "
+             "about 3 % below the full mean on 30 equal blocks); "
              "where stated tolerances or a migration's form add to the covariance, a right "
              "one's scale lies between it and 1.", "",
-             "| trials | coverage | error/SD scale | a right covariance's scale (its blocks) | "
+             "| trials | coverage | error/SD scale | a right covariance's scale (its design) | "
              "median error mm | median SD mm | SD / "
              "white-noise SD (median / max) | good / doubtful / unusable | doubtful: of the "
              "covered / of the missed | median error mm: good / doubtful | warned | "

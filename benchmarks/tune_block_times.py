@@ -49,10 +49,10 @@ ROWS = ("mock-up `noise`, spiral", "mock-up `correlated`, spiral", "mock-up `pap
 
 
 def measure(trials: Iterator[tuple[Trial, FloatArray]], mc: int, device: Device
-            ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Per fit not refused: ``eᵀC⁻¹e``, the block count, ``τ̂`` (samples) and the SD over the
-    white-noise SD."""
-    q, blocks, tau, ratio = [], [], [], []
+            ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Per fit not refused: ``eᵀC⁻¹e``, the block count, ``τ̂`` (samples), the SD over the
+    white-noise SD and the mean ``eᵀC⁻¹e`` a right covariance shows on the fit's design."""
+    q, blocks, tau, ratio, right = [], [], [], [], []
     for _ in range(mc):
         trial, truth = next(trials)
         try:
@@ -65,20 +65,21 @@ def measure(trials: Iterator[tuple[Trial, FloatArray]], mc: int, device: Device
         e = fit.centre - truth
         q.append(float(e @ np.linalg.solve(fit.covariance, e)))
         blocks.append(fit.quality.n_blocks)
+        right.append(right_mean_statistic(3, fit.quality.n_blocks, fit.quality.pivot_quantiles))
         tau.append(fit.quality.correlation_time)
         ratio.append(math.sqrt(float(np.trace(fit.covariance))
                                / float(np.trace(fit.covariance_fisher))))
-    return np.asarray(q), np.asarray(blocks, float), np.asarray(tau), np.asarray(ratio)
+    return (np.asarray(q), np.asarray(blocks, float), np.asarray(tau), np.asarray(ratio),
+            np.asarray(right))
 
 
-def summary(q: FloatArray, blocks: FloatArray) -> str:
+def summary(q: FloatArray, right: FloatArray) -> str:
     """Coverage ± SE and error/SD scale of a set of ``eᵀC⁻¹e``, and the scale a right
-    covariance on those fits' blocks shows."""
+    covariance on those fits' designs shows (``right``: its mean ``eᵀC⁻¹e`` per fit)."""
     cover = float(np.mean(q <= CHI2_95_3))
     se = math.sqrt(cover * (1 - cover) / q.size)
-    right = math.sqrt(float(np.mean([right_mean_statistic(3, int(k)) for k in blocks])) / 3)
     return (f"{100 * cover:.1f} % ± {100 * se:.1f} | {math.sqrt(float(np.mean(q)) / 3):.2f} "
-            f"({right:.2f})")
+            f"({math.sqrt(float(np.mean(right)) / 3):.2f})")
 
 
 def run(mc: int) -> str:
@@ -87,8 +88,9 @@ def run(mc: int) -> str:
              "Tuning set only (`benchmarks/tune_block_times.py`); the report set is "
              "`cor_coverage.md`. Coverage of the 95 % ellipsoid ± its Monte-Carlo SE and "
              "the error/SD scale √(mean eᵀC⁻¹e / 3) (in brackets the scale a right covariance "
-             "on the same fits' blocks shows: below 1 on few blocks, 0.90 on 8, "
-             "`covariance.right_mean_statistic`), over all fits not refused and over the "
+             "shows on the same fits' designs, from each fit's simulated reference: below 1 "
+             "on few blocks, `covariance.right_mean_statistic`), over all fits not refused "
+             "and over the "
              "third with the shortest correlation time read (τ̂; the same fits in every "
              "row of a trial set); the median block count and the median SD over the "
              "white-noise SD.", "",
@@ -103,10 +105,10 @@ def run(mc: int) -> str:
             make = trials[label]
             for times in CANDIDATES:
                 covariance.BLOCK_TIMES = times   # read by choose_blocks at each fit
-                q, blocks, tau, ratio = measure(make(), mc, device)
+                q, blocks, tau, ratio, right = measure(make(), mc, device)
                 short = tau <= np.quantile(tau, 1 / 3)
-                lines.append(f"| {label} | {times:g} | {summary(q, blocks)} | "
-                             f"{summary(q[short], blocks[short])} | "
+                lines.append(f"| {label} | {times:g} | {summary(q, right)} | "
+                             f"{summary(q[short], right[short])} | "
                              f"{np.median(blocks):.0f} | {np.median(ratio):.2f} |")
                 print(f"{label}, {times:g}: done ({time.perf_counter() - t0:.0f} s)",
                       file=sys.stderr)

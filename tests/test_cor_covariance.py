@@ -493,3 +493,28 @@ def test_blocking_lengthens_blocks_only_for_a_slow_error():
     assert covariance.lengthen_blocks(white, 100, 3, z=2.0) == 100
     slow = lfilter([math.sqrt(1 - 0.99**2)], [1.0, -0.99], rng.normal(size=(n, 3)), axis=0)
     assert covariance.lengthen_blocks(white + slow, 100, 3) < 50
+
+
+def test_right_mean_statistic_reads_a_fits_own_reference():
+    """With a fit's simulated percentiles, the right mean is theirs: Hotelling's where blocks
+    carry equal information under white noise (to the trimming of its tail), not elsewhere."""
+    rng = np.random.default_rng(4)
+    n, p, k, K = 3000, 4, 3, 30
+    J = rng.normal(size=(n, p))
+    edges = covariance.block_edges(n, K)
+    Hk = np.stack([J[lo:hi].T @ J[lo:hi] for lo, hi in pairwise(edges)])
+    A = np.linalg.inv(Hk.sum(axis=0) - Hk)
+    _, pivot = covariance.simulated_scale(J, np.ones(n), k, edges, A, 1.0, 1.0, 0.0,
+                                          draws=20_000)
+    hotelling = right_mean_statistic(3, K)
+    assert right_mean_statistic(3, K, pivot) == pytest.approx(hotelling, rel=0.04)
+    # information growing in time, 8 blocks: the fit's reference is not Hotelling's
+    n, K = 800, 8
+    t = np.linspace(0.0, 1.0, n)
+    J = rng.normal(size=(n, p)) * (0.2 + 3 * t)[:, None]
+    edges = covariance.block_edges(n, K)
+    Hk = np.stack([J[lo:hi].T @ J[lo:hi] for lo, hi in pairwise(edges)])
+    A = np.linalg.inv(Hk.sum(axis=0) - Hk)
+    _, pivot = covariance.simulated_scale(J, np.ones(n), k, edges, A, 1.0, 1.0, 0.0,
+                                          draws=20_000)
+    assert abs(right_mean_statistic(3, K, pivot) / right_mean_statistic(3, K) - 1) > 0.1

@@ -47,6 +47,7 @@ Nothing else is stacked on it: an earlier floor at ``τ`` times the Fisher covar
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from itertools import pairwise
 from typing import NamedTuple
 
@@ -361,15 +362,21 @@ def hotelling_scale(k: int, dof: int, coverage: float = COVERAGE) -> float:
     return t2 / float(chdtri(k, 1.0 - coverage))
 
 
-def right_mean_statistic(k: int, n_blocks: int) -> float:
+def right_mean_statistic(k: int, n_blocks: int,
+                         pivot_quantiles: Sequence[float] = ()) -> float:
     """Mean of ``eᵀ C⁻¹ e`` when the block jackknife is right and ``C`` is all it reports.
 
-    ``eᵀ V_J⁻¹ e`` is Hotelling's ``T²(k, ν)``, ``ν = K − 1``, of mean ``k ν / (ν − k − 1)``,
-    and ``C`` is ``V_J`` times :func:`hotelling_scale`: so a right covariance on few blocks
-    shows an error/SD scale ``√(mean eᵀC⁻¹e / k)`` below 1 (0.90 for ``K = 8``, ``k = 3``;
+    With a fit's simulated percentiles of ``eᵀ C⁻¹ e`` (``pivot_quantiles``, from
+    :func:`simulated_scale`), their mean: the reference of the fit's own design, the mean of
+    the statistic's law trimmed to its 0.5–99.5 % range. Without them, Hotelling's: ``eᵀ V_J⁻¹
+    e`` is ``T²(k, ν)``, ``ν = K − 1``, of mean ``k ν / (ν − k − 1)``, and ``C`` is ``V_J``
+    times :func:`hotelling_scale`. Either way a right covariance on few blocks shows an
+    error/SD scale ``√(mean eᵀC⁻¹e / k)`` below 1 (Hotelling's: 0.90 for ``K = 8``, ``k = 3``;
     0.99 for 100 blocks), the price of an ellipsoid scaled to hold 95 % rather than to be
-    right on average. Infinite when ``ν ≤ k + 1`` (the mean does not exist).
+    right on average. Infinite when ``ν ≤ k + 1`` and no percentiles are given.
     """
+    if len(pivot_quantiles):
+        return float(np.mean(pivot_quantiles))
     nu = n_blocks - 1
     if k <= 0:
         return 0.0
