@@ -67,15 +67,16 @@ small; more blocks cost time and buy nothing a white-noise fit could use."""
 BLOCK_TIMES = 6.0
 """Block length in correlation times: the blocks' first-order bias ``τ / (2 b)`` is then at
 most 1/12 before it is corrected (:func:`block_bias_factor`), so the correction stays small
-when ``τ`` is read short. Chosen on the tuning seeds among 3, 4, 5, 6 and 8
+when ``τ`` is read short. Chosen on the tuning seeds among 3, 4, 5, 6 and 8 with Hotelling's
+factor, and kept when re-measured with the simulated one
 (``benchmarks/results/block_times_tuning.md``): under time-correlated noise 4 (the earlier
-value) covered 91.0 % on both the mock-up's ``correlated`` spirals and independent AR(1)
-trials, and 83.6 / 82.1 % in the third of the fits whose ``τ`` was read shortest; 6 covers
-95.0 / 92.5 % (92.5 / 86.6 %) at scale 0.95 / 0.93, for SDs 6 / 28 % wider; 8 covers
-95.5 / 91.5 % at scale 0.90 / 0.88. Those fits have 8 blocks, on which a right covariance
-shows a scale of 0.90 (:func:`right_mean_statistic`), not 1: read so, 8 is as right as 6 on
-the scale and no better in coverage, a choice within the draw's noise (it was made reading 1
-as right). White noise (100 blocks) and the moving shoulder (8) do not reach the choice."""
+value) covers 93.5 % on the mock-up's ``correlated`` spirals and 91.5 % on independent AR(1)
+trials, and 88.1 / 83.6 % in the third of the fits whose ``τ`` was read shortest; 6 covers
+96.0 / 93.0 % (94.0 / 88.1 %) at scale 0.85 / 0.93 (a right covariance's 0.82 /
+0.84 on those designs), for SDs 4 / 21 % wider; 8 covers
+96.5 / 91.5 % at scale 0.79 / 0.90. 6 brings the short-``τ̂`` third closest to 95 % before
+the scale falls further. White noise (100 blocks) and the moving shoulder (8) do not reach
+the choice."""
 COVERAGE = 0.95
 """The probability the reported ellipsoid is scaled for."""
 BLOCKING_Z = 1.0
