@@ -179,18 +179,18 @@ def test_a_drifted_figure_in_running_text_fails() -> None:
     # a percentage and a ratio followed by a space (no word boundary after % or ×)
     share = ("It keeps the setting in {} % of the trials, and the loop is {}× as fast "
              "(`benchmarks/results/adjust_robust.md`).")
-    assert prose_disagreements(share.format("61.0", "0.50")) == []
-    assert len(prose_disagreements(share.format("61.2", "0.50"))) == 1
-    assert len(prose_disagreements(share.format("61.0", "0.53"))) == 1
+    assert prose_disagreements(share.format("61.5", "0.55")) == []
+    assert len(prose_disagreements(share.format("61.7", "0.55"))) == 1
+    assert len(prose_disagreements(share.format("61.5", "0.53"))) == 1
 
 
 def test_a_drifted_figure_fails() -> None:
     table = ("| what | exodesign | paper | source |\n|---|---|---|---|\n"
-             "| field | {} → 46.3 mm | 73.1 mm | `field_study.md` §1 |\n")
-    assert disagreements(table.format("64.3")) == []
+             "| field | {} → 46.8 mm | 73.1 mm | `field_study.md` §1 |\n")
+    assert disagreements(table.format("64.2")) == []
     assert len(disagreements(table.format("61.3"))) == 1       # the figure before the moving
-    assert len(disagreements(table.format("64.4"))) == 1       # shoulder; not a rounding of 64.3
-    wrong_section = table.format("64.3").replace("§1", "§4")
+    assert len(disagreements(table.format("64.3"))) == 1       # shoulder; not a rounding of 64.2
+    wrong_section = table.format("64.2").replace("§1", "§4")
     assert len(disagreements(wrong_section)) == 2
 
 

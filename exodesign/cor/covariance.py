@@ -9,7 +9,11 @@ jackknife with a data-driven block length, scaled for its degrees of freedom:
 1. **Block length from the data.** The residuals' integrated autocorrelation time ``τ``
    (samples, :func:`correlation_time`) sets the block length ``b = BLOCK_TIMES · τ``
    (:data:`BLOCK_TIMES`), and the trial is cut into ``K = n / b`` contiguous blocks, clipped
-   to [:data:`MIN_BLOCKS`, :data:`MAX_BLOCKS`].
+   to [:data:`MIN_BLOCKS`, :data:`MAX_BLOCKS`]. For the reported covariance the count is then
+   halved while the blocks' sums of the centre's influence stay correlated from one block to
+   the next (:func:`lengthen_blocks`, a blocking analysis): a slow error that is a small part
+   of every residual but most of the centre's error (one drifting sensor) does not show in
+   the residuals' ``τ``.
 2. **Block jackknife.** ``Δ_k`` is how far the estimate moves when block ``k`` is left out,
    to first order ``Δ_k = (H − H_k)⁻¹ G_k`` with ``H = Σ w_i ∇e_i ∇e_iᵀ`` (Gauss–Newton
    Hessian), ``H_k`` its part from block ``k`` and ``G_k`` the block's score. Then
@@ -21,13 +25,20 @@ jackknife with a data-driven block length, scaled for its degrees of freedom:
    estimate is low by ``τ / (2 b)`` for exponentially decaying correlations (the batch-means
    bias, ``2 Σ_k k ρ_k / (b Σ_k ρ_k)``), so ``V_J`` is divided by ``1 − (τ − 1) / (2 b)``
    (:func:`block_bias_factor`; ``τ − 1``: white noise has no bias term).
-3. **Few blocks, wider ellipsoid.** ``V_J`` rests on ``K − 1`` degrees of freedom, so
-   ``eᵀ V_J⁻¹ e`` follows Hotelling's ``T²(k, K − 1)``, not ``χ²(k)``: the reported centre
-   covariance is ``C = T²₀.₉₅ / χ²₀.₉₅ · V_J``, so that the χ² ellipsoid ``eᵀ C⁻¹ e ≤ 7.815``
-   (``k = 3``) holds 95 %.
+3. **Few blocks, wider ellipsoid.** ``eᵀ V_J⁻¹ e`` is not ``χ²(k)`` on few blocks. Hotelling's
+   ``T²(k, K − 1)`` would be, were the blocks alike; on a spiral they are not (the rim informs
+   the centre most, each block some directions more than others: an unbiased block covariance
+   rests on about 3 degrees of freedom on 8 blocks, 20 on 100), and the jackknife's leverage
+   makes ``V_J`` too large where the blocks are unequal. So the factor is simulated for the
+   fit's own design (:func:`simulated_scale`): the 95 % quantile of ``eᵀ V_J⁻¹ e`` under white
+   plus first-order Markov errors matched to the residuals' ``τ`` and lag-1
+   autocorrelation, over ``χ²₀.₉₅(k)``. The reported centre covariance is that factor times
+   ``V_J``, so that the χ² ellipsoid ``eᵀ C⁻¹ e ≤ 7.815`` (``k = 3``) holds 95 %. The fit's
+   own checks (term selection, the discrepancy test) keep the residuals' block count and
+   Hotelling's factor ``T²₀.₉₅ / χ²₀.₉₅``.
 
 Under white noise the blocks could be a few samples long, ``K`` is :data:`MAX_BLOCKS` and
-``C`` is the Fisher covariance to within the jackknife's own scatter and a factor 1.04.
+``C`` is the Fisher covariance to within the jackknife's own scatter and a few per cent.
 Nothing else is stacked on it: an earlier floor at ``τ`` times the Fisher covariance
 (Loewner maximum) double-counted the few blocks' uncertainty and made clean fits' SDs
 1.3–1.5× too wide (issue 20).
@@ -36,6 +47,7 @@ Nothing else is stacked on it: an earlier floor at ``τ`` times the Fisher covar
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from itertools import pairwise
 from typing import NamedTuple
 
@@ -55,17 +67,30 @@ small; more blocks cost time and buy nothing a white-noise fit could use."""
 BLOCK_TIMES = 6.0
 """Block length in correlation times: the blocks' first-order bias ``τ / (2 b)`` is then at
 most 1/12 before it is corrected (:func:`block_bias_factor`), so the correction stays small
-when ``τ`` is read short. Chosen on the tuning seeds among 3, 4, 5, 6 and 8
+when ``τ`` is read short. Chosen on the tuning seeds among 3, 4, 5, 6 and 8 with Hotelling's
+factor, and kept when re-measured with the simulated one
 (``benchmarks/results/block_times_tuning.md``): under time-correlated noise 4 (the earlier
-value) covered 91.0 % on both the mock-up's ``correlated`` spirals and independent AR(1)
-trials, and 83.6 / 82.1 % in the third of the fits whose ``τ`` was read shortest; 6 covers
-95.0 / 92.5 % (92.5 / 86.6 %) at scale 0.95 / 0.93, for SDs 6 / 28 % wider; 8 covers
-95.5 / 91.5 % at scale 0.90 / 0.88. Those fits have 8 blocks, on which a right covariance
-shows a scale of 0.90 (:func:`right_mean_statistic`), not 1: read so, 8 is as right as 6 on
-the scale and no better in coverage, a choice within the draw's noise (it was made reading 1
-as right). White noise (100 blocks) and the moving shoulder (8) do not reach the choice."""
+value) covers 93.5 % on the mock-up's ``correlated`` spirals and 91.5 % on independent AR(1)
+trials, and 88.1 / 83.6 % in the third of the fits whose ``τ`` was read shortest; 6 covers
+96.0 / 93.0 % (94.0 / 88.1 %) at scale 0.85 / 0.93 (a right covariance's 0.82 /
+0.84 on those designs), for SDs 4 / 21 % wider; 8 covers
+96.5 / 91.5 % at scale 0.79 / 0.90. 6 brings the short-``τ̂`` third closest to 95 % before
+the scale falls further. White noise (100 blocks) and the moving shoulder (8) do not reach
+the choice."""
 COVERAGE = 0.95
 """The probability the reported ellipsoid is scaled for."""
+BLOCKING_Z = 1.0
+"""One-sided level (z) of the blocking analysis's lag-1 test (:func:`lengthen_blocks`): the
+blocks are lengthened while their sums of the centre's influence stay correlated beyond
+``BLOCKING_Z / √(k K)``. Chosen on the tuning seeds between 1 and 2, on the ``sensor-drift``
+spirals (``benchmarks/results/correlated_diagnosis.md`` §5: with the simulated factor 91.5 %
+covered at scale 1.01 against 89.0 % at 1.07); a low level, because a false alarm only halves
+the blocks (under white noise 100 → 50)."""
+SIMULATED_DRAWS = 1000
+"""Draws of the working error model behind :func:`simulated_scale` (its 95 % quantile then
+has a relative SE of about 3 %); the draws are seeded, so a fit is deterministic."""
+PIVOT_PROBABILITIES = np.linspace(0.01, 0.99, 99)
+"""Where :attr:`JackknifeCovariance.pivot_quantiles` reads the simulated reference."""
 _RHO_STOP = 0.05
 
 
@@ -91,6 +116,10 @@ class JackknifeCovariance(NamedTuple):
             part of ``(H − H_k)⁻¹ H_k (H − H_k)⁻¹`` (the shift's covariance under unit white
             noise); blocks of very different leverage (a spiral's first turns against its
             rim) become comparable (:func:`outlying_block`).
+        pivot_quantiles: the 1st…99th percentiles (:data:`PIVOT_PROBABILITIES`) of ``eᵀ C⁻¹
+            e`` for a right covariance of this design under the working error model
+            (:func:`simulated_scale`): the reference a calibration check reads the fit against
+            (``None``: Hotelling's factor, not simulated).
     """
 
     centre: FloatArray
@@ -103,6 +132,7 @@ class JackknifeCovariance(NamedTuple):
     block_centres: FloatArray
     n_samples: int
     block_scores: FloatArray | None = None
+    pivot_quantiles: FloatArray | None = None
 
     @property
     def effective_samples(self) -> float:
@@ -173,6 +203,147 @@ def block_bias_factor(n: int, n_blocks: int, tau: float) -> float:
     return min(1.0 / max(1.0 - excess / (2.0 * b), 1e-12), MAX_BIAS_CORRECTION)
 
 
+def lengthen_blocks(influence: FloatArray, n_blocks: int, n_centre: int,
+                    z: float = BLOCKING_Z) -> int:
+    """Fewer, longer blocks while the blocks' sums of the centre's influence are correlated.
+
+    ``influence`` (n, k) is each sample's first-order contribution to the centre
+    (``(H⁻¹ ∇e_i w_i e_i)`` over the centre coordinates). Starting from ``n_blocks``, the
+    count is halved (down to :data:`MIN_BLOCKS`) while the whitened lag-1 autocorrelation
+    ``tr(C₀⁻¹ C₁) / k`` of the block sums exceeds ``z / √(k K)``: a blocking analysis (after
+    Flyvbjerg and Petersen) on the series whose sum the covariance is of. It sees a slow
+    error that is a small part of every residual but most of the centre's error (one
+    drifting sensor), which the residuals' correlation time does not.
+    """
+    psi = np.asarray(influence, dtype=float)
+    n, k = psi.shape
+    floor = max(MIN_BLOCKS, n_centre + 1)
+    K = n_blocks
+    while K > floor:
+        S = np.add.reduceat(psi, block_edges(n, K)[:-1], axis=0)
+        S -= S.mean(axis=0)
+        lag = S[:-1].T @ S[1:]
+        r = float(np.trace(np.linalg.pinv(S.T @ S, hermitian=True) @ (0.5 * (lag + lag.T))))
+        if r / k <= z / math.sqrt(k * K):
+            break
+        K = max(K // 2, floor)
+    return K
+
+
+def working_model(tau: float, lag1: float) -> tuple[float, float]:
+    """``(a, r)``: white plus first-order Markov errors matching ``τ`` and ``ρ₁``.
+
+    The errors' autocorrelation is ``a r^l`` (``l ≥ 1``), so ``ρ₁ = a r`` and ``τ = 1 +
+    2 a r / (1 − r)``; ``(0, 0)`` (white) when the residuals show no positive correlation.
+    """
+    if tau <= 1.0 or lag1 <= 0.0:
+        return 0.0, 0.0
+    r = 1.0 - 2.0 * lag1 / (tau - 1.0)
+    if not 0.0 < r < 1.0:
+        r = (tau - 1.0) / (tau + 1.0)
+    return min(lag1 / r, 1.0), r
+
+
+def markov_recursion(X: FloatArray, r: float) -> FloatArray:
+    """``f_i = r f_{i−1} + X_i`` along the first axis (``f_{−1} = 0``), ``0 ≤ r < 1``.
+
+    In closed form over chunks short enough that ``r^{−i}`` stays far from overflow (the
+    cumulative sum is dominated by its latest terms, so it loses no precision).
+    """
+    X = np.asarray(X, dtype=float)
+    if r <= 0.0:
+        return X.copy()
+    step = max(1, int(300.0 / -math.log(r)))
+    out = np.empty_like(X)
+    carry = np.zeros(X.shape[1:])
+    for lo in range(0, X.shape[0], step):
+        hi = min(lo + step, X.shape[0])
+        i = np.arange(hi - lo, dtype=float)
+        part = np.cumsum(X[lo:hi] * (r ** -i)[:, None], axis=0)
+        out[lo:hi] = (r**i)[:, None] * part + (r ** (i + 1))[:, None] * carry
+        carry = out[hi - 1]
+    return out
+
+
+def block_score_covariance(Jw: FloatArray, edges: IntArray, a: float, r: float) -> FloatArray:
+    """Covariance (K, p, K, p) of the blocks' scores ``Jw_kᵀ ε_k``, exactly and in O(n p²).
+
+    The errors ``ε`` have unit variance and autocorrelation ``a r^l`` (:func:`working_model`).
+    Within a block the Markov part is ``Σ_i (Jw_i s_iᵀ + s_i Jw_iᵀ) − Jw_kᵀ Jw_k`` with ``s``
+    the block's forward recursion ``s_i = r s_{i−1} + Jw_i``; across blocks ``k < l`` it is
+    ``r^{start_l − end_k} s_end(k) b_lᵀ``, ``b_l`` the backward recursion's value at block
+    ``l``'s start.
+    """
+    K = edges.size - 1
+    p = Jw.shape[1]
+    out = np.zeros((K, p, K, p))
+    ends, starts = [], []
+    for j, (lo, hi) in enumerate(pairwise(edges)):
+        X = Jw[lo:hi]
+        white = X.T @ X
+        out[j, :, j, :] = (1.0 - a) * white
+        if a > 0.0:
+            f = markov_recursion(X, r)
+            markov = X.T @ f
+            out[j, :, j, :] += a * (markov + markov.T - white)
+            ends.append(f[-1])
+            starts.append(markov_recursion(X[::-1], r)[-1])
+    if a > 0.0 and K > 1:
+        gap = edges[None, :-1] - edges[1:, None] + 1              # start_l − end_k, (k, l)
+        upper = np.triu(np.ones((K, K), dtype=bool), 1)
+        power = np.where(upper, r ** np.where(upper, gap, 0).astype(float), 0.0)
+        cross = a * np.einsum("kl,ki,lj->kilj", power, np.asarray(ends), np.asarray(starts))
+        out += cross + cross.transpose(2, 3, 0, 1)
+    return out
+
+
+def simulated_scale(J: FloatArray, w: FloatArray, k: int, edges: IntArray, A: FloatArray,
+                    bias: float, tau: float, lag1: float,
+                    draws: int = SIMULATED_DRAWS) -> tuple[float, FloatArray]:
+    """The factor on ``V_J`` that makes the χ² ellipsoid hold :data:`COVERAGE` for this design.
+
+    ``eᵀ V_J⁻¹ e`` for the fit's own Jacobian, weights and blocks is simulated under errors
+    of the residuals' correlation (:func:`working_model`, through
+    :func:`block_score_covariance`), and its quantile over ``χ²_q(k)`` is returned. It stands
+    in for Hotelling's factor, which assumes blocks of equal information: on a spiral the
+    rim's blocks carry most of it, and a block covariance of the centre on 8 blocks rests on
+    about 3 degrees of freedom, while the jackknife's leverage makes ``V_J`` about 1.7× too
+    large there (``benchmarks/results/correlated_diagnosis.md`` §2, §4). Seeded: the same
+    fit gives the same factor. Also returns the percentiles of ``eᵀ C⁻¹ e`` (the statistic
+    over the factor) under the same model (:attr:`JackknifeCovariance.pivot_quantiles`).
+    """
+    Jw = J * w[:, None]
+    K, p = edges.size - 1, J.shape[1]
+    a, r = working_model(tau, lag1)
+    z = np.random.default_rng(0).standard_normal((K, p, draws))
+    if a > 0.0:
+        cov = block_score_covariance(Jw, edges, a, r).reshape(K * p, K * p)
+        vals, vecs = np.linalg.eigh(0.5 * (cov + cov.T))
+        root = vecs * np.sqrt(np.clip(vals, 0.0, None))
+        g = (root @ z.reshape(K * p, draws)).reshape(K, p, draws)
+    else:                                   # white: the blocks' scores are independent
+        white = np.stack([Jw[lo:hi].T @ Jw[lo:hi] for lo, hi in pairwise(edges)])
+        vals, vecs = np.linalg.eigh(white)
+        root = vecs * np.sqrt(np.clip(vals, 0.0, None))[:, None, :]
+        g = np.einsum("kij,kjm->kim", root, z)
+    Hk = np.stack([Jw[lo:hi].T @ J[lo:hi] for lo, hi in pairwise(edges)])
+    H = Hk.sum(axis=0)
+    delta = np.linalg.pinv(0.5 * (H + H.T), rcond=1e-12, hermitian=True) @ g.sum(axis=0)
+    G = g - np.einsum("kij,jm->kim", Hk, delta)
+    D = np.einsum("kij,kjm->kim", A[:, :k, :], G)
+    D -= D.mean(axis=0)
+    V = (K - 1) / K * np.einsum("kim,kjm->mij", D, D) * bias
+    d = delta[:k].T
+    q = np.einsum("mi,mi->m", d, _solve_each(V, d))
+    factor = float(np.quantile(q, COVERAGE) / chdtri(k, 1.0 - COVERAGE))
+    return factor, np.quantile(q, PIVOT_PROBABILITIES) / factor
+
+
+def _solve_each(V: FloatArray, d: FloatArray) -> FloatArray:
+    """``V_m⁻¹ d_m`` for each draw (pseudo-inverse: a draw's few blocks may leave V singular)."""
+    return np.einsum("mij,mj->mi", np.linalg.pinv(V, hermitian=True), d)
+
+
 def block_edges(n: int, n_blocks: int) -> IntArray:
     """Edges (K + 1,) of ``n_blocks`` contiguous, nearly equal blocks of ``n`` samples."""
     return np.linspace(0, n, n_blocks + 1).round().astype(np.int64)
@@ -192,15 +363,21 @@ def hotelling_scale(k: int, dof: int, coverage: float = COVERAGE) -> float:
     return t2 / float(chdtri(k, 1.0 - coverage))
 
 
-def right_mean_statistic(k: int, n_blocks: int) -> float:
+def right_mean_statistic(k: int, n_blocks: int,
+                         pivot_quantiles: Sequence[float] = ()) -> float:
     """Mean of ``eᵀ C⁻¹ e`` when the block jackknife is right and ``C`` is all it reports.
 
-    ``eᵀ V_J⁻¹ e`` is Hotelling's ``T²(k, ν)``, ``ν = K − 1``, of mean ``k ν / (ν − k − 1)``,
-    and ``C`` is ``V_J`` times :func:`hotelling_scale`: so a right covariance on few blocks
-    shows an error/SD scale ``√(mean eᵀC⁻¹e / k)`` below 1 (0.90 for ``K = 8``, ``k = 3``;
+    With a fit's simulated percentiles of ``eᵀ C⁻¹ e`` (``pivot_quantiles``, from
+    :func:`simulated_scale`), their mean: the reference of the fit's own design, the mean of
+    the statistic's law trimmed to its 0.5–99.5 % range. Without them, Hotelling's: ``eᵀ V_J⁻¹
+    e`` is ``T²(k, ν)``, ``ν = K − 1``, of mean ``k ν / (ν − k − 1)``, and ``C`` is ``V_J``
+    times :func:`hotelling_scale`. Either way a right covariance on few blocks shows an
+    error/SD scale ``√(mean eᵀC⁻¹e / k)`` below 1 (Hotelling's: 0.90 for ``K = 8``, ``k = 3``;
     0.99 for 100 blocks), the price of an ellipsoid scaled to hold 95 % rather than to be
-    right on average. Infinite when ``ν ≤ k + 1`` (the mean does not exist).
+    right on average. Infinite when ``ν ≤ k + 1`` and no percentiles are given.
     """
+    if len(pivot_quantiles):
+        return float(np.mean(pivot_quantiles))
     nu = n_blocks - 1
     if k <= 0:
         return 0.0
@@ -239,7 +416,8 @@ def residual_variance(e: FloatArray, n_params: int, weights: FloatArray | None =
 
 def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
                     n_centre: int, n_blocks: int | None = None,
-                    footprint: FloatArray | None = None) -> JackknifeCovariance:
+                    footprint: FloatArray | None = None,
+                    simulate: bool = False) -> JackknifeCovariance:
     """The reported covariance of a least-squares fit (module docstring), centre first.
 
     Args:
@@ -254,6 +432,11 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
             :func:`~exodesign.cor.extended.without_footprint`). What the random errors put
             along them went out too; what that takes from the blocks' spread is added back
             in expectation, from the residuals' autocovariance (:func:`_footprint_spread`).
+        simulate: the reported covariance: the block count lowered by
+            :func:`lengthen_blocks` (unless ``n_blocks`` is given) and the centre's covariance
+            scaled by :func:`simulated_scale` rather than Hotelling's factor. The fit's own
+            checks (term selection, the discrepancy test) keep the residuals' block count and
+            Hotelling's factor.
     """
     J = np.asarray(jac, dtype=float)
     n, p = J.shape
@@ -262,10 +445,16 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
     Jw = J * w[:, None]
     scores_t = Jw * e[:, None]
     k = n_centre
-    K = choose_blocks(n, tau, n_centre) if n_blocks is None else int(n_blocks)
-    K = max(2, min(K, n))
     H = Jw.T @ J
     H = 0.5 * (H + H.T)
+    if n_blocks is None:
+        K = choose_blocks(n, tau, n_centre)
+        if simulate and k:
+            influence = scores_t @ np.linalg.pinv(H, rcond=1e-14, hermitian=True)[:, :k]
+            K = lengthen_blocks(influence, K, n_centre)
+    else:
+        K = int(n_blocks)
+    K = max(2, min(K, n))
     edges = block_edges(n, K)
     G = np.add.reduceat(scores_t, edges[:-1], axis=0)
     # Each block's Hessian part, then every block's pseudo-inverse in one batched call.
@@ -282,12 +471,16 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
         Winv = np.linalg.pinv(0.5 * (W + W.transpose(0, 2, 1)), rcond=1e-12, hermitian=True)
         scores = np.einsum("ki,kij,kj->k", D[:, :k], Winv, D[:, :k])
     D -= D.mean(axis=0)
-    V = (K - 1) / K * (D.T @ D + extra) * block_bias_factor(n, K, tau)
+    bias = block_bias_factor(n, K, tau)
+    V = (K - 1) / K * (D.T @ D + extra) * bias
     fisher = residual_variance(e, p, weights) * np.linalg.pinv(H, rcond=1e-14, hermitian=True)
     scale = hotelling_scale(n_centre, K - 1)
+    pivot = None
+    if simulate and k:
+        scale, pivot = simulated_scale(J, w, k, edges, A, bias, tau, lag1)
     Cc = scale * V[:k, :k] if k else np.zeros((0, 0))
     return JackknifeCovariance(Cc, V, fisher, scale, K, tau, lag1, D[:, :k].copy(), n,
-                            scores if k else None)
+                               scores if k else None, pivot)
 
 
 def _footprint_spread(Z: FloatArray, we: FloatArray, Jw: FloatArray, A: FloatArray,
@@ -407,6 +600,7 @@ def jackknife_covariance(ev: Evaluation, weights: FloatArray | None, basis: Floa
     if not fixed_radius:
         cols.append(ev.jac_full[:, 3:4])
     cols.append(ev.jac_full[:, 4:])
-    out = block_jackknife(np.hstack(cols), ev.e, weights, basis.shape[1], footprint=footprint)
+    out = block_jackknife(np.hstack(cols), ev.e, weights, basis.shape[1], footprint=footprint,
+                          simulate=True)
     return out._replace(centre=basis @ out.centre @ basis.T,
                         block_centres=out.block_centres @ basis.T)
