@@ -518,3 +518,17 @@ def test_right_mean_statistic_reads_a_fits_own_reference():
     _, pivot = covariance.simulated_scale(J, np.ones(n), k, edges, A, 1.0, 1.0, 0.0,
                                           draws=20_000)
     assert abs(right_mean_statistic(3, K, pivot) / right_mean_statistic(3, K) - 1) > 0.1
+
+
+def test_block_score_draws_have_the_exact_block_score_covariance():
+    rng = np.random.default_rng(1)
+    n, p, K = 300, 3, 6
+    Jw = rng.normal(size=(n, p))
+    edges = covariance.block_edges(n, K)
+    a, r = 0.6, 0.93
+    exact = covariance.block_score_covariance(Jw, edges, a, r).reshape(K * p, K * p)
+    g = covariance.block_score_draws(Jw, edges, a, r, np.random.default_rng(5), 200_000)
+    g = g.reshape(K * p, -1)
+    emp = g @ g.T / g.shape[1]
+    se = np.sqrt((np.outer(np.diag(exact), np.diag(exact)) + exact**2) / g.shape[1])
+    assert np.max(np.abs(emp - exact) / se) < 4.5

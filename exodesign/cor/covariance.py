@@ -297,6 +297,49 @@ def block_score_covariance(Jw: FloatArray, edges: IntArray, a: float, r: float) 
     return out
 
 
+def block_score_draws(Jw: FloatArray, edges: IntArray, a: float, r: float,
+                      rng: np.random.Generator, draws: int) -> FloatArray:
+    """Draws (K, p, draws) of the blocks' scores ``Jw_kᵀ ε_k`` under :func:`working_model`.
+
+    The white part is drawn block by block. The Markov part ``m_i = r m_{i−1} + √(1 − r²) u_i``
+    is carried from block to block by its state: block ``k``'s score is ``β_k m₀ + w_k`` and
+    its end state ``r^L m₀ + η_k``, ``m₀`` the state before it, where ``(w_k, η_k)`` is the
+    block's own innovations' part, independent of every other block's, with covariance
+    ``(1 − r²) Σ_j (g_j, r^{L−j})(g_j, r^{L−j})ᵀ`` (``g`` the block's backward recursion,
+    ``β_k = r g_1``). Exact for the model, in ``O(n p² + K p² draws)``: the scores' joint
+    covariance (:func:`block_score_covariance`) is never formed.
+    """
+    K, p = edges.size - 1, Jw.shape[1]
+    z = rng.standard_normal((K, p, draws))
+    white = np.stack([Jw[lo:hi].T @ Jw[lo:hi] for lo, hi in pairwise(edges)])
+    vals, vecs = np.linalg.eigh(white)
+    root = vecs * np.sqrt(np.clip(vals, 0.0, None))[:, None, :]
+    g = np.einsum("kij,kjm->kim", root, z)
+    if a <= 0.0:
+        return g
+    g *= math.sqrt(1.0 - a)
+    c2 = 1.0 - r * r
+    joint = np.empty((K, p + 1, p + 1))
+    beta = np.empty((K, p))
+    carry = np.empty(K)
+    for k, (lo, hi) in enumerate(pairwise(edges)):
+        back = markov_recursion(Jw[lo:hi][::-1], r)[::-1]          # g_j = x_j + r g_{j+1}
+        decay = r ** np.arange(hi - lo - 1, -1, -1, dtype=float)   # r^{L−j}
+        ext = np.hstack([back, decay[:, None]])
+        joint[k] = c2 * ext.T @ ext
+        beta[k] = r * back[0]
+        carry[k] = r ** (hi - lo)
+    vals, vecs = np.linalg.eigh(joint)
+    root = vecs * np.sqrt(np.clip(vals, 0.0, None))[:, None, :]
+    innov = np.einsum("kij,kjm->kim", root, rng.standard_normal((K, p + 1, draws)))
+    state = rng.standard_normal(draws)                              # stationary start
+    scale = math.sqrt(a)
+    for k in range(K):
+        g[k] += scale * (beta[k][:, None] * state + innov[k, :p])
+        state = carry[k] * state + innov[k, p]
+    return g
+
+
 def simulated_scale(J: FloatArray, w: FloatArray, k: int, edges: IntArray, A: FloatArray,
                     bias: float, tau: float, lag1: float,
                     draws: int = SIMULATED_DRAWS) -> tuple[float, FloatArray]:
@@ -313,19 +356,9 @@ def simulated_scale(J: FloatArray, w: FloatArray, k: int, edges: IntArray, A: Fl
     over the factor) under the same model (:attr:`JackknifeCovariance.pivot_quantiles`).
     """
     Jw = J * w[:, None]
-    K, p = edges.size - 1, J.shape[1]
+    K = edges.size - 1
     a, r = working_model(tau, lag1)
-    z = np.random.default_rng(0).standard_normal((K, p, draws))
-    if a > 0.0:
-        cov = block_score_covariance(Jw, edges, a, r).reshape(K * p, K * p)
-        vals, vecs = np.linalg.eigh(0.5 * (cov + cov.T))
-        root = vecs * np.sqrt(np.clip(vals, 0.0, None))
-        g = (root @ z.reshape(K * p, draws)).reshape(K, p, draws)
-    else:                                   # white: the blocks' scores are independent
-        white = np.stack([Jw[lo:hi].T @ Jw[lo:hi] for lo, hi in pairwise(edges)])
-        vals, vecs = np.linalg.eigh(white)
-        root = vecs * np.sqrt(np.clip(vals, 0.0, None))[:, None, :]
-        g = np.einsum("kij,kjm->kim", root, z)
+    g = block_score_draws(Jw, edges, a, r, np.random.default_rng(0), draws)
     Hk = np.stack([Jw[lo:hi].T @ J[lo:hi] for lo, hi in pairwise(edges)])
     H = Hk.sum(axis=0)
     delta = np.linalg.pinv(0.5 * (H + H.T), rcond=1e-12, hermitian=True) @ g.sum(axis=0)
