@@ -518,3 +518,10 @@ def test_right_mean_statistic_reads_a_fits_own_reference():
     _, pivot = covariance.simulated_scale(J, np.ones(n), k, edges, A, 1.0, 1.0, 0.0,
                                           draws=20_000)
     assert abs(right_mean_statistic(3, K, pivot) / right_mean_statistic(3, K) - 1) > 0.1
+
+
+def test_seeded_normals_are_the_generators_own_whatever_the_order_of_shapes():
+    for shape in [(8, 5, 100), (30, 4, 200), (3, 2, 7), (40, 4, 200)]:
+        got = covariance.seeded_normals(shape)
+        np.testing.assert_array_equal(got, np.random.default_rng(0).standard_normal(shape))
+        assert not got.flags.writeable

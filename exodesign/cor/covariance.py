@@ -297,6 +297,26 @@ def block_score_covariance(Jw: FloatArray, edges: IntArray, a: float, r: float) 
     return out
 
 
+_NORMALS: list[FloatArray] = [np.empty(0)]
+
+
+def seeded_normals(shape: tuple[int, ...]) -> FloatArray:
+    """The first ``prod(shape)`` values of ``numpy.random.default_rng(0)``'s standard normals.
+
+    The same array as ``default_rng(0).standard_normal(shape)`` (a generator's normals come
+    one after another whatever the shape asked for), from a read-only stream kept for the
+    process and lengthened when a larger shape is asked for: drawing them took half of
+    :func:`simulated_scale`'s time on a white-noise fit. Its size is that of the largest
+    request (100 blocks × 20 parameters × 1000 draws: 16 MB).
+    """
+    size = math.prod(shape)
+    if _NORMALS[0].size < size:
+        stream = np.random.default_rng(0).standard_normal(size)
+        stream.flags.writeable = False
+        _NORMALS[0] = stream
+    return _NORMALS[0][:size].reshape(shape)
+
+
 def simulated_scale(J: FloatArray, w: FloatArray, k: int, edges: IntArray, A: FloatArray,
                     bias: float, tau: float, lag1: float,
                     draws: int = SIMULATED_DRAWS) -> tuple[float, FloatArray]:
@@ -315,7 +335,7 @@ def simulated_scale(J: FloatArray, w: FloatArray, k: int, edges: IntArray, A: Fl
     Jw = J * w[:, None]
     K, p = edges.size - 1, J.shape[1]
     a, r = working_model(tau, lag1)
-    z = np.random.default_rng(0).standard_normal((K, p, draws))
+    z = seeded_normals((K, p, draws))
     if a > 0.0:
         cov = block_score_covariance(Jw, edges, a, r).reshape(K * p, K * p)
         vals, vecs = np.linalg.eigh(0.5 * (cov + cov.T))
