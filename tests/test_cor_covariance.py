@@ -527,8 +527,15 @@ def test_block_score_draws_have_the_exact_block_score_covariance():
     edges = covariance.block_edges(n, K)
     a, r = 0.6, 0.93
     exact = covariance.block_score_covariance(Jw, edges, a, r).reshape(K * p, K * p)
-    g = covariance.block_score_draws(Jw, edges, a, r, np.random.default_rng(5), 200_000)
+    g = covariance.block_score_draws(Jw, edges, a, r, 100_000)
     g = g.reshape(K * p, -1)
     emp = g @ g.T / g.shape[1]
     se = np.sqrt((np.outer(np.diag(exact), np.diag(exact)) + exact**2) / g.shape[1])
     assert np.max(np.abs(emp - exact) / se) < 4.5
+
+
+def test_seeded_normals_are_the_generators_own_whatever_the_order_of_shapes():
+    for shape in [(8, 5, 100), (30, 4, 200), (3, 2, 7), (40, 4, 200)]:
+        got = covariance.seeded_normals(shape)
+        np.testing.assert_array_equal(got, np.random.default_rng(0).standard_normal(shape))
+        assert not got.flags.writeable

@@ -297,8 +297,28 @@ def block_score_covariance(Jw: FloatArray, edges: IntArray, a: float, r: float) 
     return out
 
 
+_NORMALS: list[FloatArray] = [np.empty(0)]
+
+
+def seeded_normals(shape: tuple[int, ...]) -> FloatArray:
+    """The first ``prod(shape)`` values of ``numpy.random.default_rng(0)``'s standard normals.
+
+    The same array as ``default_rng(0).standard_normal(shape)`` (a generator's normals come
+    one after another whatever the shape asked for), from a read-only stream kept for the
+    process and lengthened when a larger shape is asked for: drawing them took half of
+    :func:`simulated_scale`'s time on a white-noise fit. Its size is that of the largest
+    request (100 blocks × 20 parameters × 1000 draws: 16 MB).
+    """
+    size = math.prod(shape)
+    if _NORMALS[0].size < size:
+        stream = np.random.default_rng(0).standard_normal(size)
+        stream.flags.writeable = False
+        _NORMALS[0] = stream
+    return _NORMALS[0][:size].reshape(shape)
+
+
 def block_score_draws(Jw: FloatArray, edges: IntArray, a: float, r: float,
-                      rng: np.random.Generator, draws: int) -> FloatArray:
+                      draws: int) -> FloatArray:
     """Draws (K, p, draws) of the blocks' scores ``Jw_kᵀ ε_k`` under :func:`working_model`.
 
     The white part is drawn block by block. The Markov part ``m_i = r m_{i−1} + √(1 − r²) u_i``
@@ -307,10 +327,11 @@ def block_score_draws(Jw: FloatArray, edges: IntArray, a: float, r: float,
     block's own innovations' part, independent of every other block's, with covariance
     ``(1 − r²) Σ_j (g_j, r^{L−j})(g_j, r^{L−j})ᵀ`` (``g`` the block's backward recursion,
     ``β_k = r g_1``). Exact for the model, in ``O(n p² + K p² draws)``: the scores' joint
-    covariance (:func:`block_score_covariance`) is never formed.
+    covariance (:func:`block_score_covariance`) is never formed. Seeded: the white part's
+    normals are :func:`seeded_normals`, the Markov part's ``default_rng(1)``'s.
     """
     K, p = edges.size - 1, Jw.shape[1]
-    z = rng.standard_normal((K, p, draws))
+    z = seeded_normals((K, p, draws))
     white = np.stack([Jw[lo:hi].T @ Jw[lo:hi] for lo, hi in pairwise(edges)])
     vals, vecs = np.linalg.eigh(white)
     root = vecs * np.sqrt(np.clip(vals, 0.0, None))[:, None, :]
@@ -329,6 +350,7 @@ def block_score_draws(Jw: FloatArray, edges: IntArray, a: float, r: float,
         joint[k] = c2 * ext.T @ ext
         beta[k] = r * back[0]
         carry[k] = r ** (hi - lo)
+    rng = np.random.default_rng(1)
     vals, vecs = np.linalg.eigh(joint)
     root = vecs * np.sqrt(np.clip(vals, 0.0, None))[:, None, :]
     innov = np.einsum("kij,kjm->kim", root, rng.standard_normal((K, p + 1, draws)))
@@ -358,7 +380,7 @@ def simulated_scale(J: FloatArray, w: FloatArray, k: int, edges: IntArray, A: Fl
     Jw = J * w[:, None]
     K = edges.size - 1
     a, r = working_model(tau, lag1)
-    g = block_score_draws(Jw, edges, a, r, np.random.default_rng(0), draws)
+    g = block_score_draws(Jw, edges, a, r, draws)
     Hk = np.stack([Jw[lo:hi].T @ J[lo:hi] for lo, hi in pairwise(edges)])
     H = Hk.sum(axis=0)
     delta = np.linalg.pinv(0.5 * (H + H.T), rcond=1e-12, hermitian=True) @ g.sum(axis=0)
