@@ -70,11 +70,10 @@ most 1/12 before it is corrected (:func:`block_bias_factor`), so the correction 
 when ``τ`` is read short. Chosen on the tuning seeds among 3, 4, 5, 6 and 8 with Hotelling's
 factor, and kept when re-measured with the simulated one
 (``benchmarks/results/block_times_tuning.md``): under time-correlated noise 4 (the earlier
-value) covers 93.5 % on the mock-up's ``correlated`` spirals and 91.5 % on independent AR(1)
-trials, and 88.1 / 83.6 % in the third of the fits whose ``τ`` was read shortest; 6 covers
-96.0 / 93.0 % (94.0 / 88.1 %) at scale 0.85 / 0.93 (a right covariance's 0.82 /
-0.84 on those designs), for SDs 4 / 21 % wider; 8 covers
-96.5 / 91.5 % at scale 0.79 / 0.90. 6 brings the short-``τ̂`` third closest to 95 % before
+value) covers 94.0 % on the mock-up's ``correlated`` spirals and 91.0 % on independent AR(1)
+trials, and 89.6 / 82.1 % in the third of the fits whose ``τ`` was read shortest; 6 covers
+96.0 / 92.0 % (94.0 / 86.6 %) at scale 0.85 / 0.95 (a right covariance's 0.83 / 0.84 on
+those designs), for SDs 4 / 20 % wider; 8 covers 96.5 / 90.0 % at scale 0.79 / 0.93. 6 brings the short-``τ̂`` third closest to 95 % before
 the scale falls further. White noise (100 blocks) and the moving shoulder (8) do not reach
 the choice."""
 COVERAGE = 0.95
