@@ -179,8 +179,8 @@ def test_a_drifted_figure_in_running_text_fails() -> None:
     # a percentage and a ratio followed by a space (no word boundary after % or ×)
     share = ("It keeps the setting in {} % of the trials, and the loop is {}× as fast "
              "(`benchmarks/results/adjust_robust.md`).")
-    assert prose_disagreements(share.format("61.5", "0.55")) == []
-    assert len(prose_disagreements(share.format("61.7", "0.55"))) == 1
+    assert prose_disagreements(share.format("61.5", "0.63")) == []
+    assert len(prose_disagreements(share.format("61.7", "0.63"))) == 1
     assert len(prose_disagreements(share.format("61.5", "0.53"))) == 1
 
 
