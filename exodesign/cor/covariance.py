@@ -82,7 +82,7 @@ BLOCKING_Z = 1.0
 """One-sided level (z) of the blocking analysis's lag-1 test (:func:`lengthen_blocks`): the
 blocks are lengthened while their sums of the centre's influence stay correlated beyond
 ``BLOCKING_Z / √(k K)``. Chosen on the tuning seeds between 1 and 2, on the ``sensor-drift``
-spirals (``benchmarks/results/correlated_diagnosis.md`` §5: with the simulated factor 91.5 %
+spirals (``benchmarks/results/correlated_diagnosis.md`` §5: with the simulated factor 91.0 %
 covered at scale 1.01 against 89.0 % at 1.07); a low level, because a false alarm only halves
 the blocks (under white noise 100 → 50)."""
 SIMULATED_DRAWS = 1000
