@@ -65,17 +65,17 @@ MAX_BLOCKS = 100
 """Most time blocks: the Hotelling factor is then 1.04 (k = 3) and the jackknife's scatter
 small; more blocks cost time and buy nothing a white-noise fit could use."""
 BLOCK_TIMES = 6.0
-"""Block length in correlation times: the blocks' first-order bias ``τ / (2 b)`` is then at
-most 1/12 before it is corrected (:func:`block_bias_factor`), so the correction stays small
-when ``τ`` is read short. Chosen on the tuning seeds among 3, 4, 5, 6 and 8 with Hotelling's
-factor, and kept when re-measured with the simulated one
+"""Block length in correlation times: the blocks' first-order bias ``τ / (2 b)`` is then at most
+1/12 before it is corrected (:func:`block_bias_factor`), so the correction stays small when
+``τ`` is read short. Chosen on the tuning seeds among 3, 4, 5, 6 and 8 with Hotelling's factor,
+and kept when re-measured with the simulated one
 (``benchmarks/results/block_times_tuning.md``): under time-correlated noise 4 (the earlier
 value) covers 94.0 % on the mock-up's ``correlated`` spirals and 91.0 % on independent AR(1)
-trials, and 89.6 / 82.1 % in the third of the fits whose ``τ`` was read shortest; 6 covers
-96.0 / 92.0 % (94.0 / 86.6 %) at scale 0.85 / 0.95 (a right covariance's 0.83 / 0.84 on
-those designs), for SDs 4 / 20 % wider; 8 covers 96.5 / 90.0 % at scale 0.79 / 0.93. 6 brings the short-``τ̂`` third closest to 95 % before
-the scale falls further. White noise (100 blocks) and the moving shoulder (8) do not reach
-the choice."""
+trials, and 89.6 / 82.1 % in the third of the fits whose ``τ`` was read shortest; 6 covers 96.0
+/ 92.0 % (94.0 / 86.6 %) at scale 0.85 / 0.95 (a right covariance's 0.83 / 0.84 on those
+designs), for SDs 4 / 20 % wider; 8 covers 96.5 / 90.0 % at scale 0.79 / 0.93. 6 brings the
+short-``τ̂`` third closest to 95 % before the scale falls further. White noise (100 blocks) and
+the moving shoulder (8) do not reach the choice."""
 COVERAGE = 0.95
 """The probability the reported ellipsoid is scaled for."""
 BLOCKING_Z = 1.0
@@ -267,6 +267,9 @@ def markov_recursion(X: FloatArray, r: float) -> FloatArray:
 def block_score_covariance(Jw: FloatArray, edges: IntArray, a: float, r: float) -> FloatArray:
     """Covariance (K, p, K, p) of the blocks' scores ``Jw_kᵀ ε_k``, exactly and in O(n p²).
 
+    The reference :func:`block_score_draws` is checked against (the fit draws without forming
+    it: its ``Kp × Kp`` eigendecomposition was most of a correlated fit's simulation).
+
     The errors ``ε`` have unit variance and autocorrelation ``a r^l`` (:func:`working_model`).
     Within a block the Markov part is ``Σ_i (Jw_i s_iᵀ + s_i Jw_iᵀ) − Jw_kᵀ Jw_k`` with ``s``
     the block's forward recursion ``s_i = r s_{i−1} + Jw_i``; across blocks ``k < l`` it is
@@ -368,7 +371,7 @@ def simulated_scale(J: FloatArray, w: FloatArray, k: int, edges: IntArray, A: Fl
 
     ``eᵀ V_J⁻¹ e`` for the fit's own Jacobian, weights and blocks is simulated under errors
     of the residuals' correlation (:func:`working_model`, through
-    :func:`block_score_covariance`), and its quantile over ``χ²_q(k)`` is returned. It stands
+    :func:`block_score_draws`), and its quantile over ``χ²_q(k)`` is returned. It stands
     in for Hotelling's factor, which assumes blocks of equal information: on a spiral the
     rim's blocks carry most of it, and a block covariance of the centre on 8 blocks rests on
     about 3 degrees of freedom, while the jackknife's leverage makes ``V_J`` about 1.7× too
