@@ -186,11 +186,11 @@ def test_a_drifted_figure_in_running_text_fails() -> None:
 
 def test_a_drifted_figure_fails() -> None:
     table = ("| what | exodesign | paper | source |\n|---|---|---|---|\n"
-             "| field | {} → 46.8 mm | 73.1 mm | `field_study.md` §1 |\n")
-    assert disagreements(table.format("64.2")) == []
+             "| field | {} → 46.6 mm | 73.1 mm | `field_study.md` §1 |\n")
+    assert disagreements(table.format("63.7")) == []
     assert len(disagreements(table.format("61.3"))) == 1       # the figure before the moving
-    assert len(disagreements(table.format("64.3"))) == 1       # shoulder; not a rounding of 64.2
-    wrong_section = table.format("64.2").replace("§1", "§4")
+    assert len(disagreements(table.format("63.8"))) == 1       # shoulder; not a rounding of 63.7
+    wrong_section = table.format("63.7").replace("§1", "§4")
     assert len(disagreements(wrong_section)) == 2
 
 
