@@ -65,25 +65,24 @@ MAX_BLOCKS = 100
 """Most time blocks: the Hotelling factor is then 1.04 (k = 3) and the jackknife's scatter
 small; more blocks cost time and buy nothing a white-noise fit could use."""
 BLOCK_TIMES = 6.0
-"""Block length in correlation times: the blocks' first-order bias ``τ / (2 b)`` is then at
-most 1/12 before it is corrected (:func:`block_bias_factor`), so the correction stays small
-when ``τ`` is read short. Chosen on the tuning seeds among 3, 4, 5, 6 and 8 with Hotelling's
-factor, and kept when re-measured with the simulated one
+"""Block length in correlation times: the blocks' first-order bias ``τ / (2 b)`` is then at most
+1/12 before it is corrected (:func:`block_bias_factor`), so the correction stays small when
+``τ`` is read short. Chosen on the tuning seeds among 3, 4, 5, 6 and 8 with Hotelling's factor,
+and kept when re-measured with the simulated one
 (``benchmarks/results/block_times_tuning.md``): under time-correlated noise 4 (the earlier
-value) covers 93.5 % on the mock-up's ``correlated`` spirals and 91.5 % on independent AR(1)
-trials, and 88.1 / 83.6 % in the third of the fits whose ``τ`` was read shortest; 6 covers
-96.0 / 93.0 % (94.0 / 88.1 %) at scale 0.85 / 0.93 (a right covariance's 0.82 /
-0.84 on those designs), for SDs 4 / 21 % wider; 8 covers
-96.5 / 91.5 % at scale 0.79 / 0.90. 6 brings the short-``τ̂`` third closest to 95 % before
-the scale falls further. White noise (100 blocks) and the moving shoulder (8) do not reach
-the choice."""
+value) covers 94.0 % on the mock-up's ``correlated`` spirals and 91.0 % on independent AR(1)
+trials, and 89.6 / 82.1 % in the third of the fits whose ``τ`` was read shortest; 6 covers 96.0
+/ 92.0 % (94.0 / 86.6 %) at scale 0.85 / 0.95 (a right covariance's 0.83 / 0.84 on those
+designs), for SDs 4 / 20 % wider; 8 covers 96.5 / 90.0 % at scale 0.79 / 0.93. 6 brings the
+short-``τ̂`` third closest to 95 % before the scale falls further. White noise (100 blocks) and
+the moving shoulder (8) do not reach the choice."""
 COVERAGE = 0.95
 """The probability the reported ellipsoid is scaled for."""
 BLOCKING_Z = 1.0
 """One-sided level (z) of the blocking analysis's lag-1 test (:func:`lengthen_blocks`): the
 blocks are lengthened while their sums of the centre's influence stay correlated beyond
 ``BLOCKING_Z / √(k K)``. Chosen on the tuning seeds between 1 and 2, on the ``sensor-drift``
-spirals (``benchmarks/results/correlated_diagnosis.md`` §5: with the simulated factor 91.5 %
+spirals (``benchmarks/results/correlated_diagnosis.md`` §5: with the simulated factor 91.0 %
 covered at scale 1.01 against 89.0 % at 1.07); a low level, because a false alarm only halves
 the blocks (under white noise 100 → 50)."""
 SIMULATED_DRAWS = 1000
@@ -268,6 +267,9 @@ def markov_recursion(X: FloatArray, r: float) -> FloatArray:
 def block_score_covariance(Jw: FloatArray, edges: IntArray, a: float, r: float) -> FloatArray:
     """Covariance (K, p, K, p) of the blocks' scores ``Jw_kᵀ ε_k``, exactly and in O(n p²).
 
+    The reference :func:`block_score_draws` is checked against (the fit draws without forming
+    it: its ``Kp × Kp`` eigendecomposition was most of a correlated fit's simulation).
+
     The errors ``ε`` have unit variance and autocorrelation ``a r^l`` (:func:`working_model`).
     Within a block the Markov part is ``Σ_i (Jw_i s_iᵀ + s_i Jw_iᵀ) − Jw_kᵀ Jw_k`` with ``s``
     the block's forward recursion ``s_i = r s_{i−1} + Jw_i``; across blocks ``k < l`` it is
@@ -317,6 +319,51 @@ def seeded_normals(shape: tuple[int, ...]) -> FloatArray:
     return _NORMALS[0][:size].reshape(shape)
 
 
+def block_score_draws(Jw: FloatArray, edges: IntArray, a: float, r: float,
+                      draws: int) -> FloatArray:
+    """Draws (K, p, draws) of the blocks' scores ``Jw_kᵀ ε_k`` under :func:`working_model`.
+
+    The white part is drawn block by block. The Markov part ``m_i = r m_{i−1} + √(1 − r²) u_i``
+    is carried from block to block by its state: block ``k``'s score is ``β_k m₀ + w_k`` and
+    its end state ``r^L m₀ + η_k``, ``m₀`` the state before it, where ``(w_k, η_k)`` is the
+    block's own innovations' part, independent of every other block's, with covariance
+    ``(1 − r²) Σ_j (g_j, r^{L−j})(g_j, r^{L−j})ᵀ`` (``g`` the block's backward recursion,
+    ``β_k = r g_1``). Exact for the model, in ``O(n p² + K p² draws)``: the scores' joint
+    covariance (:func:`block_score_covariance`) is never formed. Seeded: the white part's
+    normals are :func:`seeded_normals`, the Markov part's ``default_rng(1)``'s.
+    """
+    K, p = edges.size - 1, Jw.shape[1]
+    z = seeded_normals((K, p, draws))
+    white = np.stack([Jw[lo:hi].T @ Jw[lo:hi] for lo, hi in pairwise(edges)])
+    vals, vecs = np.linalg.eigh(white)
+    root = vecs * np.sqrt(np.clip(vals, 0.0, None))[:, None, :]
+    g = np.einsum("kij,kjm->kim", root, z)
+    if a <= 0.0:
+        return g
+    g *= math.sqrt(1.0 - a)
+    c2 = 1.0 - r * r
+    joint = np.empty((K, p + 1, p + 1))
+    beta = np.empty((K, p))
+    carry = np.empty(K)
+    for k, (lo, hi) in enumerate(pairwise(edges)):
+        back = markov_recursion(Jw[lo:hi][::-1], r)[::-1]          # g_j = x_j + r g_{j+1}
+        decay = r ** np.arange(hi - lo - 1, -1, -1, dtype=float)   # r^{L−j}
+        ext = np.hstack([back, decay[:, None]])
+        joint[k] = c2 * ext.T @ ext
+        beta[k] = r * back[0]
+        carry[k] = r ** (hi - lo)
+    rng = np.random.default_rng(1)
+    vals, vecs = np.linalg.eigh(joint)
+    root = vecs * np.sqrt(np.clip(vals, 0.0, None))[:, None, :]
+    innov = np.einsum("kij,kjm->kim", root, rng.standard_normal((K, p + 1, draws)))
+    state = rng.standard_normal(draws)                              # stationary start
+    scale = math.sqrt(a)
+    for k in range(K):
+        g[k] += scale * (beta[k][:, None] * state + innov[k, :p])
+        state = carry[k] * state + innov[k, p]
+    return g
+
+
 def simulated_scale(J: FloatArray, w: FloatArray, k: int, edges: IntArray, A: FloatArray,
                     bias: float, tau: float, lag1: float,
                     draws: int = SIMULATED_DRAWS) -> tuple[float, FloatArray]:
@@ -324,7 +371,7 @@ def simulated_scale(J: FloatArray, w: FloatArray, k: int, edges: IntArray, A: Fl
 
     ``eᵀ V_J⁻¹ e`` for the fit's own Jacobian, weights and blocks is simulated under errors
     of the residuals' correlation (:func:`working_model`, through
-    :func:`block_score_covariance`), and its quantile over ``χ²_q(k)`` is returned. It stands
+    :func:`block_score_draws`), and its quantile over ``χ²_q(k)`` is returned. It stands
     in for Hotelling's factor, which assumes blocks of equal information: on a spiral the
     rim's blocks carry most of it, and a block covariance of the centre on 8 blocks rests on
     about 3 degrees of freedom, while the jackknife's leverage makes ``V_J`` about 1.7× too
@@ -333,19 +380,9 @@ def simulated_scale(J: FloatArray, w: FloatArray, k: int, edges: IntArray, A: Fl
     over the factor) under the same model (:attr:`JackknifeCovariance.pivot_quantiles`).
     """
     Jw = J * w[:, None]
-    K, p = edges.size - 1, J.shape[1]
+    K = edges.size - 1
     a, r = working_model(tau, lag1)
-    z = seeded_normals((K, p, draws))
-    if a > 0.0:
-        cov = block_score_covariance(Jw, edges, a, r).reshape(K * p, K * p)
-        vals, vecs = np.linalg.eigh(0.5 * (cov + cov.T))
-        root = vecs * np.sqrt(np.clip(vals, 0.0, None))
-        g = (root @ z.reshape(K * p, draws)).reshape(K, p, draws)
-    else:                                   # white: the blocks' scores are independent
-        white = np.stack([Jw[lo:hi].T @ Jw[lo:hi] for lo, hi in pairwise(edges)])
-        vals, vecs = np.linalg.eigh(white)
-        root = vecs * np.sqrt(np.clip(vals, 0.0, None))[:, None, :]
-        g = np.einsum("kij,kjm->kim", root, z)
+    g = block_score_draws(Jw, edges, a, r, draws)
     Hk = np.stack([Jw[lo:hi].T @ J[lo:hi] for lo, hi in pairwise(edges)])
     H = Hk.sum(axis=0)
     delta = np.linalg.pinv(0.5 * (H + H.T), rcond=1e-12, hermitian=True) @ g.sum(axis=0)
