@@ -458,7 +458,8 @@ def test_simulated_scale_matches_a_brute_force_simulation():
     Hk = np.stack([J[lo:hi].T @ J[lo:hi] for lo, hi in pairwise(edges)])
     A = np.linalg.inv(Hk.sum(axis=0) - Hk)
     bias = covariance.block_bias_factor(n, K, tau)
-    got, pivot = covariance.simulated_scale(J, w, k, edges, A, bias, tau, lag1, draws=20_000)
+    got, pivot = covariance.simulated_scale(J * w[:, None], Hk, k, edges, A, bias, tau, lag1,
+                                            draws=20_000)
     draws = 4000
     eps = (math.sqrt(1 - a) * rng.standard_normal((n, draws))
            + math.sqrt(a) * lfilter([math.sqrt(1 - r * r)], [1.0, -r],
@@ -504,8 +505,7 @@ def test_right_mean_statistic_reads_a_fits_own_reference():
     edges = covariance.block_edges(n, K)
     Hk = np.stack([J[lo:hi].T @ J[lo:hi] for lo, hi in pairwise(edges)])
     A = np.linalg.inv(Hk.sum(axis=0) - Hk)
-    _, pivot = covariance.simulated_scale(J, np.ones(n), k, edges, A, 1.0, 1.0, 0.0,
-                                          draws=20_000)
+    _, pivot = covariance.simulated_scale(J, Hk, k, edges, A, 1.0, 1.0, 0.0, draws=20_000)
     hotelling = right_mean_statistic(3, K)
     assert right_mean_statistic(3, K, pivot) == pytest.approx(hotelling, rel=0.04)
     # information growing in time, 8 blocks: the fit's reference is not Hotelling's
@@ -515,8 +515,7 @@ def test_right_mean_statistic_reads_a_fits_own_reference():
     edges = covariance.block_edges(n, K)
     Hk = np.stack([J[lo:hi].T @ J[lo:hi] for lo, hi in pairwise(edges)])
     A = np.linalg.inv(Hk.sum(axis=0) - Hk)
-    _, pivot = covariance.simulated_scale(J, np.ones(n), k, edges, A, 1.0, 1.0, 0.0,
-                                          draws=20_000)
+    _, pivot = covariance.simulated_scale(J, Hk, k, edges, A, 1.0, 1.0, 0.0, draws=20_000)
     assert abs(right_mean_statistic(3, K, pivot) / right_mean_statistic(3, K) - 1) > 0.1
 
 

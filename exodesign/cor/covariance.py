@@ -364,7 +364,7 @@ def block_score_draws(Jw: FloatArray, edges: IntArray, a: float, r: float,
     return g
 
 
-def simulated_scale(J: FloatArray, w: FloatArray, k: int, edges: IntArray, A: FloatArray,
+def simulated_scale(Jw: FloatArray, Hk: FloatArray, k: int, edges: IntArray, A: FloatArray,
                     bias: float, tau: float, lag1: float,
                     draws: int = SIMULATED_DRAWS) -> tuple[float, FloatArray]:
     """The factor on ``V_J`` that makes the χ² ellipsoid hold :data:`COVERAGE` for this design.
@@ -378,12 +378,13 @@ def simulated_scale(J: FloatArray, w: FloatArray, k: int, edges: IntArray, A: Fl
     large there (``benchmarks/results/correlated_diagnosis.md`` §2, §4). Seeded: the same
     fit gives the same factor. Also returns the percentiles of ``eᵀ C⁻¹ e`` (the statistic
     over the factor) under the same model (:attr:`JackknifeCovariance.pivot_quantiles`).
+    ``Jw`` (n, p) is the weighted Jacobian, ``Hk`` (K, p, p) the blocks' Hessian parts and
+    ``A`` (K, p, p) the inverses of the Hessian without each block, as
+    :func:`block_jackknife` has them.
     """
-    Jw = J * w[:, None]
     K = edges.size - 1
     a, r = working_model(tau, lag1)
     g = block_score_draws(Jw, edges, a, r, draws)
-    Hk = np.stack([Jw[lo:hi].T @ J[lo:hi] for lo, hi in pairwise(edges)])
     H = Hk.sum(axis=0)
     delta = np.linalg.pinv(0.5 * (H + H.T), rcond=1e-12, hermitian=True) @ g.sum(axis=0)
     G = g - np.einsum("kij,jm->kim", Hk, delta)
@@ -534,7 +535,7 @@ def block_jackknife(jac: FloatArray, e: FloatArray, weights: FloatArray | None,
     scale = hotelling_scale(n_centre, K - 1)
     pivot = None
     if simulate and k:
-        scale, pivot = simulated_scale(J, w, k, edges, A, bias, tau, lag1)
+        scale, pivot = simulated_scale(Jw, Hk, k, edges, A, bias, tau, lag1)
     Cc = scale * V[:k, :k] if k else np.zeros((0, 0))
     return JackknifeCovariance(Cc, V, fisher, scale, K, tau, lag1, D[:, :k].copy(), n,
                                scores if k else None, pivot)
