@@ -428,6 +428,40 @@ def test_the_jackknife_adds_back_what_random_errors_put_along_a_removed_footprin
                                block_jackknife(jac, e, None, 3, n_blocks=20).centre)
 
 
+def block_score_covariance(Jw: np.ndarray, edges: np.ndarray, a: float, r: float) -> np.ndarray:
+    """Covariance (K, p, K, p) of the blocks' scores ``Jw_kᵀ ε_k``, exactly and in O(n p²):
+    the reference :func:`~exodesign.cor.covariance.block_score_draws` is checked against.
+
+    The errors ``ε`` have unit variance and autocorrelation ``a r^l``
+    (:func:`~exodesign.cor.covariance.working_model`).
+    Within a block the Markov part is ``Σ_i (Jw_i s_iᵀ + s_i Jw_iᵀ) − Jw_kᵀ Jw_k`` with ``s``
+    the block's forward recursion ``s_i = r s_{i−1} + Jw_i``; across blocks ``k < l`` it is
+    ``r^{start_l − end_k} s_end(k) b_lᵀ``, ``b_l`` the backward recursion's value at block
+    ``l``'s start.
+    """
+    K = edges.size - 1
+    p = Jw.shape[1]
+    out = np.zeros((K, p, K, p))
+    ends, starts = [], []
+    for j, (lo, hi) in enumerate(pairwise(edges)):
+        X = Jw[lo:hi]
+        white = X.T @ X
+        out[j, :, j, :] = (1.0 - a) * white
+        if a > 0.0:
+            f = covariance.markov_recursion(X, r)
+            markov = X.T @ f
+            out[j, :, j, :] += a * (markov + markov.T - white)
+            ends.append(f[-1])
+            starts.append(covariance.markov_recursion(X[::-1], r)[-1])
+    if a > 0.0 and K > 1:
+        gap = edges[None, :-1] - edges[1:, None] + 1              # start_l − end_k, (k, l)
+        upper = np.triu(np.ones((K, K), dtype=bool), 1)
+        power = np.where(upper, r ** np.where(upper, gap, 0).astype(float), 0.0)
+        cross = a * np.einsum("kl,ki,lj->kilj", power, np.asarray(ends), np.asarray(starts))
+        out += cross + cross.transpose(2, 3, 0, 1)
+    return out
+
+
 def test_block_score_covariance_is_the_dense_one():
     """The O(n p²) recursion equals ``Jw_kᵀ Ω_kl Jw_l`` with the dense white + Markov ``Ω``."""
     rng = np.random.default_rng(1)
@@ -435,7 +469,7 @@ def test_block_score_covariance_is_the_dense_one():
     Jw = rng.normal(size=(n, p))
     edges = covariance.block_edges(n, 5)
     a, r = 0.6, 0.8
-    got = covariance.block_score_covariance(Jw, edges, a, r)
+    got = block_score_covariance(Jw, edges, a, r)
     i = np.arange(n)
     omega = (1 - a) * np.eye(n) + a * r ** np.abs(i[:, None] - i[None, :])
     for k, (lo, hi) in enumerate(pairwise(edges)):
@@ -525,7 +559,7 @@ def test_block_score_draws_have_the_exact_block_score_covariance():
     Jw = rng.normal(size=(n, p))
     edges = covariance.block_edges(n, K)
     a, r = 0.6, 0.93
-    exact = covariance.block_score_covariance(Jw, edges, a, r).reshape(K * p, K * p)
+    exact = block_score_covariance(Jw, edges, a, r).reshape(K * p, K * p)
     g = covariance.block_score_draws(Jw, edges, a, r, 100_000)
     g = g.reshape(K * p, -1)
     emp = g @ g.T / g.shape[1]

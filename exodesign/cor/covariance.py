@@ -264,41 +264,6 @@ def markov_recursion(X: FloatArray, r: float) -> FloatArray:
     return out
 
 
-def block_score_covariance(Jw: FloatArray, edges: IntArray, a: float, r: float) -> FloatArray:
-    """Covariance (K, p, K, p) of the blocks' scores ``Jw_kᵀ ε_k``, exactly and in O(n p²).
-
-    The reference :func:`block_score_draws` is checked against (the fit draws without forming
-    it: its ``Kp × Kp`` eigendecomposition was most of a correlated fit's simulation).
-
-    The errors ``ε`` have unit variance and autocorrelation ``a r^l`` (:func:`working_model`).
-    Within a block the Markov part is ``Σ_i (Jw_i s_iᵀ + s_i Jw_iᵀ) − Jw_kᵀ Jw_k`` with ``s``
-    the block's forward recursion ``s_i = r s_{i−1} + Jw_i``; across blocks ``k < l`` it is
-    ``r^{start_l − end_k} s_end(k) b_lᵀ``, ``b_l`` the backward recursion's value at block
-    ``l``'s start.
-    """
-    K = edges.size - 1
-    p = Jw.shape[1]
-    out = np.zeros((K, p, K, p))
-    ends, starts = [], []
-    for j, (lo, hi) in enumerate(pairwise(edges)):
-        X = Jw[lo:hi]
-        white = X.T @ X
-        out[j, :, j, :] = (1.0 - a) * white
-        if a > 0.0:
-            f = markov_recursion(X, r)
-            markov = X.T @ f
-            out[j, :, j, :] += a * (markov + markov.T - white)
-            ends.append(f[-1])
-            starts.append(markov_recursion(X[::-1], r)[-1])
-    if a > 0.0 and K > 1:
-        gap = edges[None, :-1] - edges[1:, None] + 1              # start_l − end_k, (k, l)
-        upper = np.triu(np.ones((K, K), dtype=bool), 1)
-        power = np.where(upper, r ** np.where(upper, gap, 0).astype(float), 0.0)
-        cross = a * np.einsum("kl,ki,lj->kilj", power, np.asarray(ends), np.asarray(starts))
-        out += cross + cross.transpose(2, 3, 0, 1)
-    return out
-
-
 _NORMALS: list[FloatArray] = [np.empty(0)]
 
 
@@ -329,7 +294,8 @@ def block_score_draws(Jw: FloatArray, edges: IntArray, a: float, r: float,
     block's own innovations' part, independent of every other block's, with covariance
     ``(1 − r²) Σ_j (g_j, r^{L−j})(g_j, r^{L−j})ᵀ`` (``g`` the block's backward recursion,
     ``β_k = r g_1``). Exact for the model, in ``O(n p² + K p² draws)``: the scores' joint
-    covariance (:func:`block_score_covariance`) is never formed. Seeded: the white part's
+    ``Kp × Kp`` covariance is never formed (``tests/test_cor_covariance.py`` checks the draws
+    against it). Seeded: the white part's
     normals are :func:`seeded_normals`, the Markov part's ``default_rng(1)``'s.
     """
     K, p = edges.size - 1, Jw.shape[1]
