@@ -19,8 +19,10 @@ Rows:
   literature's range the fit's prior is built on, to show what a shoulder off it does; and
   fitted with ``--migration fit``, the linear model that is right there),
   ``cuff-lag`` (one-way, one-way with the slide's timing stated to ±50 ms — ``--lag-sd-ms
-  50``, what a lab that knows its cuff's compliance would state — and out and back) and
-  ``cuff-slip``; and ``noise``, ``field`` and
+  50``, what a lab that knows its cuff's compliance would state — and out and back),
+  ``daq-skew`` (the slide read 50 ms late, a pure delay: one-way with the timing stated to
+  ±50 ms, and out and back; the fit's lag model is exact for a first-order lag, and these rows
+  show what it leaves of a delay) and ``cuff-slip``; and ``noise``, ``field`` and
   ``migration-real`` on the spiral out and back (``spiral-return``, which measures a slide lag),
   to show what that motion costs where there is no lag;
 - trials made without the simulator (:mod:`independent_trials`): white noise and AR(1) noise
@@ -82,7 +84,8 @@ MOCKUP: tuple[tuple[str, str, dict[str, object]], ...] = (
     ("migration-linear", "spiral", {}), ("field-linear", "spiral", FIT_MIGRATION),
     ("migration-linear", "spiral", FIT_MIGRATION),
     ("cuff-lag", "spiral", {}), ("cuff-lag", "spiral", STATED_TIMING),
-    ("cuff-lag", "spiral-return", {}), ("cuff-slip", "spiral", {}),
+    ("cuff-lag", "spiral-return", {}), ("daq-skew", "spiral", STATED_TIMING),
+    ("daq-skew", "spiral-return", {}), ("cuff-slip", "spiral", {}),
     ("noise", "spiral-return", {}), ("field", "spiral-return", {}),
     ("migration-real", "spiral-return", {}))
 """The mock-up's rows: error model, protocol and the fit's options beyond the defaults

@@ -176,7 +176,7 @@ def test_presets_table(device):
     assert list(ERROR_PRESETS) == ["none", "noise", "paper-2d", "paper-3d", "field",
                                    "field-real", "field-linear", "migration-real",
                                    "migration-linear", "correlated", "sensor-drift", "cuff-lag",
-                                   "cuff-slip"]
+                                   "daq-skew", "cuff-slip"]
     # field is the moving shoulder (issue 20); field-real its earlier name, the same model
     assert ERROR_PRESETS["field"].sources == ERROR_PRESETS["field-real"].sources
     assert all(m.description for m in ERROR_PRESETS.values())
@@ -251,3 +251,27 @@ def test_slide_lag_is_a_first_order_lag(device):
                                atol=1e-15)
     with pytest.raises(SimulationError, match="tau_ms"):
         SlideLag(tau_ms=0.0)
+
+
+def test_slide_delay_reads_the_slide_late(device):
+    from exodesign.simulate import SlideDelay, SlideLag
+
+    clean = simulate_trial(device, "right", [0.01, 0, 0], errors="none", seed=3,
+                           n_samples=2000)
+    late = simulate_trial(device, "right", [0.01, 0, 0], errors=SlideDelay(delay_ms=50.0),
+                          seed=3, n_samples=2000)
+    np.testing.assert_array_equal(late.phi, clean.phi)  # the angles are not touched
+    # 50 ms at 100 Hz: five samples late, the first value held before the start.
+    np.testing.assert_allclose(late.d_l[5:], clean.d_l[:-5], atol=1e-15)
+    np.testing.assert_allclose(late.d_l[:5], clean.d_l[0], atol=1e-15)
+    half = simulate_trial(device, "right", [0.01, 0, 0], errors=SlideDelay(delay_ms=5.0),
+                          seed=3, n_samples=2000)  # half a sample: between the two
+    np.testing.assert_allclose(half.d_l[1:], 0.5 * (clean.d_l[1:] + clean.d_l[:-1]),
+                               atol=1e-15)
+    # Not the first-order lag of the same constant: they differ to second order.
+    lagged = simulate_trial(device, "right", [0.01, 0, 0], errors=SlideLag(tau_ms=50.0),
+                            seed=3, n_samples=2000)
+    gap = np.abs(late.d_l - lagged.d_l)[200:]
+    assert 1e-6 < float(np.max(gap)) < 0.1 * float(np.max(np.abs(late.d_l - clean.d_l)))
+    with pytest.raises(SimulationError, match="delay_ms"):
+        SlideDelay(delay_ms=-1.0)

@@ -11,10 +11,13 @@ Each parameter changes the readings before they become contact points,
   ``b / 2``, ``true = reading + (b / 2) s_i`` with ``s_i`` the direction of motion of that
   channel (+1, −1, or 0 while it is not clearly moving); ``D = (s_i / 2) e_ch``.
 - ``lag_dl`` ``λ`` (s, shown in ms): the slide follows the arm late, through the compliance
-  and damping of the cuff on the soft tissue (or a filter or skew of the DAQ channel):
-  ``reading(t) = true(t − λ)``, so ``true = reading + λ v_i`` with ``v_i`` the slide's velocity
-  (from its smoothed readings and the sample times; the path a plain sphere predicts follows
-  the angles and carries no lag to fit); ``D = v_i e_dl``.
+  and damping of the cuff on the soft tissue (or a first-order filter of the DAQ channel):
+  ``λ ṙ + r = true``, so ``true = reading + λ v_i`` with ``v_i`` the slide's velocity (from
+  its smoothed readings and the sample times; the path a plain sphere predicts follows the
+  angles and carries no lag to fit); ``D = v_i e_dl``. This is exact for a first-order lag
+  and the first-order part of a pure delay (a skewed channel, ``reading(t) = true(t − λ)``),
+  whose second-order part ``(λ² / 2)`` times the slide's acceleration it leaves out
+  (``benchmarks/results/cor_coverage.md``, the ``daq-skew`` rows).
   Either sign is accepted (a DAQ skew can lead). A 50 ms first-order lag on a 50° spiral
   moves a plain fit's COR by about 1 mm; the lag is told apart from the COR by its velocity
   profile. (A cuff that sags with the gravity load, a slide offset proportional to the arm's

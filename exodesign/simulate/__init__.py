@@ -18,6 +18,7 @@ if TYPE_CHECKING:
         JointPlay,
         LInitError,
         Quantisation,
+        SlideDelay,
         SlideLag,
         SlideNoise,
         ZeroOffset,
@@ -59,7 +60,7 @@ if TYPE_CHECKING:
 
 __getattr__, __dir__ = lazy_exports(__name__, {
     "errors": ("AngleNoise", "Backlash", "CorrelatedNoise", "JointPlay", "LInitError",
-        "Quantisation", "SlideLag",
+        "Quantisation", "SlideDelay", "SlideLag",
         "SlideNoise", "ZeroOffset", "play_operator"),
     "grids": ("PAPER_2D_REPETITIONS", "GridRun", "grid_runs", "paper_grid_2d",
         "paper_grid_3d"),
@@ -106,6 +107,7 @@ __all__ = [
     "Readings",
     "Segments",
     "ShoulderRhythm",
+    "SlideDelay",
     "SlideLag",
     "SlideNoise",
     "SoftTissue",

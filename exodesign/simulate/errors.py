@@ -12,7 +12,8 @@ Mechanism stage (applied first, to the true readings):
     same true value therefore read ``b`` apart (a hysteresis of width ``b``). The output starts
     centred in the band.
     :class:`SlideLag` (applied before them): the slide follows the arm through a compliant,
-    damped cuff, a first-order lag.
+    damped cuff, a first-order lag; :class:`SlideDelay`: the slide channel is sampled late
+    (a DAQ skew), a pure delay.
 Calibration stage:
     :class:`LInitError`: the trial states the design ``l_init``; the truth differs.
 Sensor stage (applied in this order):
@@ -179,8 +180,10 @@ class SlideLag(ErrorSource):
     """The slide lags the arm: a compliant, damped cuff on soft tissue (a first-order lag).
 
     The cuff couples the interface to the arm through the tissue's stiffness and damping, so
-    the slide follows the contact's true path late, with time constant ``tau_ms``; a filtered
-    or skewed DAQ channel does the same. With 50 ms the default spiral's COR moves by about
+    the slide follows the contact's true path late, with time constant ``tau_ms``; a channel
+    behind a first-order (RC) filter does the same. (A skewed channel is a pure delay,
+    :class:`SlideDelay`: the same to first order, not to second.) With 50 ms the default
+    spiral's COR moves by about
     1 mm while its residuals show nothing (a one-way circling motion turns a lag into a
     rotation of the COR about the motion's axis): ``spiral-return`` or ``figure-eight``
     measure it (``lag_dl``, :mod:`exodesign.cor.selfcal`).
@@ -201,6 +204,35 @@ class SlideLag(ErrorSource):
         t = np.asarray(time, dtype=float)
         return readings._replace(d_l=first_order_lag(t, np.asarray(readings.d_l, dtype=float),
                                                      self.tau_ms * 1e-3))
+
+
+@dataclass(frozen=True)
+class SlideDelay(ErrorSource):
+    """The slide channel is sampled late: a DAQ skew, a pure delay of ``delay_ms``.
+
+    The slide reads at ``t`` the contact's true slide at ``t − delay_ms`` (linear between
+    samples; before the first sample, the first). To first order in the delay this is
+    :class:`SlideLag`'s first-order lag of the same time constant; the second-order part,
+    ``(delay² / 2)`` times the slide's acceleration, is what the fit's lag model
+    (``lag_dl``, exact for a first-order lag) does not hold
+    (``benchmarks/results/cor_coverage.md``, the ``daq-skew`` rows).
+    """
+
+    kind: ClassVar[str] = "slide-delay"
+    order: ClassVar[int] = 28
+    stage: ClassVar[Stage] = "mechanism"
+    delay_ms: float = 50.0
+
+    def __post_init__(self) -> None:
+        check_magnitude(self.kind, "delay_ms", self.delay_ms)
+        check_positive(self.kind, "delay_ms", self.delay_ms)
+
+    def perturb_readings(self, readings: Readings, time: FloatArray, rng: np.random.Generator,
+                         notes: dict[str, Any]) -> Readings:
+        """Read ``d_l`` ``delay_ms`` late."""
+        t = np.asarray(time, dtype=float)
+        d_l = np.asarray(readings.d_l, dtype=float)
+        return readings._replace(d_l=np.interp(t - self.delay_ms * 1e-3, t, d_l))
 
 
 @dataclass(frozen=True)

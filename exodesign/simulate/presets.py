@@ -43,6 +43,7 @@ from exodesign.simulate.errors import (
     JointPlay,
     LInitError,
     Quantisation,
+    SlideDelay,
     SlideLag,
     SlideNoise,
     ZeroOffset,
@@ -135,6 +136,12 @@ ERROR_PRESETS: dict[str, ErrorModel] = {
             SlideLag(tau_ms=50.0),
         ), "white sensor noise and a compliant cuff: the slide follows the arm with a 50 ms "
            "first-order lag"),
+        ErrorModel("daq-skew", (
+            AngleNoise(phi_deg=0.2, theta_deg=0.2),
+            SlideNoise(sd_mm=0.2),
+            SlideDelay(delay_ms=50.0),
+        ), "white sensor noise and a skewed slide channel: the slide is read 50 ms late (a "
+           "pure delay; the fit's lag model is exact for a first-order lag, not for this)"),
         ErrorModel("cuff-slip", (
             AngleNoise(phi_deg=0.2, theta_deg=0.2),
             SlideNoise(sd_mm=0.2),
