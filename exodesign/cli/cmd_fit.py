@@ -151,6 +151,11 @@ def _text(out: dict[str, Any]) -> list[str]:
         if any(stated):
             lines.append(f"tolerances in the covariance: {', '.join(x for x in stated if x)} "
                          f"(alone √trace {q['tolerance_sd_mm']:.2f} mm)")
+        if q.get("lag_form", "first-order") != "first-order":
+            form = "a delay" if q["lag_form"] == "delay" else \
+                "between a first-order lag and a delay"
+            lines.append(f"slide lag taken as {form}: the slide readings corrected by its "
+                         f"second-order part ({q['lag_curvature_ms2']:g} ms²)")
     if "trials" in out:
         c = out["consistency"]
         lines.append(f"combined from {len(out['trials'])} trials: "

@@ -107,6 +107,9 @@ def fit_trial(trial: Trial, device: Device | None = None, *, method: str | None 
         if value is not None and value > 0 and name not in ("ml", "robust"):
             raise FitError(f"fit_trial: {what} applies to the sensor-space fits (ml, robust), "
                            f"not to {name}")
+    if opt.lag_form != "first-order" and name not in ("ml", "robust"):
+        raise FitError(f"fit_trial: lag_form applies to the sensor-space fits (ml, robust), "
+                       f"not to {name}")
     zero_sd = _zero_sd(opt, trial)
     if name in ("ml", "robust"):
         fit = fit_ml(dev, trial.side, r, l_init=length, sigma=sigma, calibrate=opt.calibrate,
@@ -115,7 +118,7 @@ def fit_trial(trial: Trial, device: Device | None = None, *, method: str | None 
                      fixed_calibration=None if opt.fixed_calibration is None
                      else dict(opt.fixed_calibration),
                      start=_start(opt.start_centre, opt.fixed_radius), zero_sd=zero_sd,
-                     time=trial.time, lag_sd=opt.lag_sd_ms * 1e-3,
+                     time=trial.time, lag_sd=opt.lag_sd_ms * 1e-3, lag_form=opt.lag_form,
                      human=(opt.shoulder or trial.shoulder or "human") == "human",
                      migration=opt.migration)
         if opt.reject_blocks and fit.quality is not None and fit.quality.outlying_block >= 0:

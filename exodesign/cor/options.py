@@ -21,6 +21,8 @@ from exodesign.exceptions import FitError
 
 MIGRATION_MODES = ("nominal", "fit")
 """How a human shoulder's migration is handled (:class:`TrialFitOptions`)."""
+LAG_FORMS = ("first-order", "delay", "either")
+"""What a slide lag is (:class:`TrialFitOptions`, :func:`~exodesign.cor.sensor_ml.fit_ml`)."""
 
 
 def _positive(where: str, name: str, value: float | None, *, optional: bool = False) -> None:
@@ -83,6 +85,11 @@ class TrialFitOptions(_Replace):
             (a one-way spiral turns it into a rotation of the COR) enters the covariance
             (first order). 0 (the default) trusts the timing; a lag the motion does show is
             estimated (``lag_dl``) whatever this says.
+        lag_form: what a slide lag is: ``"first-order"`` (the default: a compliant cuff, an
+            RC filter; the lag term is exact for it), ``"delay"`` (a skewed channel read
+            late, whose second-order part the fit then corrects) or ``"either"`` (anywhere
+            between: half that correction, the rest in the covariance;
+            :func:`~exodesign.cor.sensor_ml.fit_ml`). Sensor-space fits only.
         reject_blocks: leave out one time block whose COR disagrees with the rest of the
             trial (:func:`~exodesign.cor.covariance.outlying_block`: a cuff that slipped for a
             while, a wearer who shifted) and fit again without it, saying so (default on).
@@ -112,6 +119,7 @@ class TrialFitOptions(_Replace):
     start_centre: npt.ArrayLike | None = None
     zero_sd_deg: float | None = None
     lag_sd_ms: float = 0.0
+    lag_form: str = "first-order"
     reject_blocks: bool = True
     shoulder: str | None = None
     migration: str = "nominal"
@@ -127,6 +135,9 @@ class TrialFitOptions(_Replace):
         if self.shoulder is not None and self.shoulder not in ("human", "rigid"):
             raise FitError(f"{where}: shoulder must be 'human' or 'rigid', got "
                            f"{self.shoulder!r}"[:200])
+        if self.lag_form not in LAG_FORMS:
+            raise FitError(f"{where}: lag_form must be one of {', '.join(LAG_FORMS)}, "
+                           f"got {self.lag_form!r}")
         if self.migration not in MIGRATION_MODES:
             raise FitError(f"{where}: migration must be one of {', '.join(MIGRATION_MODES)}, "
                            f"got {self.migration!r}"[:200])

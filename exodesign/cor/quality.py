@@ -124,6 +124,10 @@ class FitQuality:
             because it was outlying (:func:`~exodesign.cor.fit.fit_trial`).
         zero_sd: the sensor zero tolerance that entered the covariance, rad (0: none).
         lag_sd: the slide timing tolerance that entered the covariance, s (0: none).
+        lag_form: what a slide lag was taken to be (``first-order``, ``delay``, ``either``;
+            :data:`~exodesign.cor.options.LAG_FORMS`).
+        lag_curvature: the second-order lag coefficient the slide readings were corrected
+            by, s² (0: none; :func:`~exodesign.cor.sensor_ml.fit_ml`).
         tolerance_sd: ``sqrt(trace)`` of the covariance those tolerances added, m.
         migration_sd: ``sqrt(trace)`` of the covariance the shoulder migration's unknown form
             (or unknown rate) added, m (:func:`~exodesign.cor.migration.migration_considered`).
@@ -160,6 +164,8 @@ class FitQuality:
     rejected_spans: tuple[tuple[float, float], ...] = ()
     zero_sd: float = 0.0
     lag_sd: float = 0.0
+    lag_form: str = "first-order"
+    lag_curvature: float = 0.0
     tolerance_sd: float = 0.0
     migration_sd: float = 0.0
     migration_fitted: bool = False
@@ -316,6 +322,8 @@ class FitQuality:
                                  for a, b in self.rejected_spans],
             "zero_sd_deg": num(math.degrees(self.zero_sd)),
             "lag_sd_ms": num(self.lag_sd * 1e3),
+            "lag_form": self.lag_form,
+            "lag_curvature_ms2": num(self.lag_curvature * 1e6),
             "tolerance_sd_mm": num(self.tolerance_sd * 1e3),
             "migration_sd_mm": num(self.migration_sd * 1e3),
             "migration_scale": num(self.migration_scale, 3),

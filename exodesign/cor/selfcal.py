@@ -17,7 +17,11 @@ Each parameter changes the readings before they become contact points,
   angles and carries no lag to fit); ``D = v_i e_dl``. This is exact for a first-order lag
   and the first-order part of a pure delay (a skewed channel, ``reading(t) = true(t − λ)``),
   whose second-order part ``(λ² / 2)`` times the slide's acceleration it leaves out
-  (``benchmarks/results/cor_coverage.md``, the ``daq-skew`` rows).
+  (``benchmarks/results/cor_coverage.md``, the ``daq-skew`` rows) unless the lag's form is
+  stated: ``lag_dl_curvature`` (``μ``, s², shown in ms²; ``D = (a_i / 2) e_dl``, ``a_i`` the
+  slide's acceleration) is that part's term, which a fit given the form corrects the readings
+  by and considers (:func:`~exodesign.cor.sensor_ml.fit_ml`); on its own it is not
+  significant in a trial, and no fit estimates it by default.
   Either sign is accepted (a DAQ skew can lead). A 50 ms first-order lag on a 50° spiral
   moves a plain fit's COR by about 1 mm; the lag is told apart from the COR by its velocity
   profile. (A cuff that sags with the gravity load, a slide offset proportional to the arm's
@@ -76,7 +80,7 @@ class CalParam:
             (migration moves the centre, not a reading).
         kind: ``offset``, ``backlash``, ``lag``, ``l_init`` or ``migration``.
         max_sd: largest SD (SI) at which it still counts as observable.
-        unit: display unit (``deg``, ``mm``, ``ms`` or ``mm_per_deg``).
+        unit: display unit (``deg``, ``mm``, ``ms``, ``ms2`` or ``mm_per_deg``).
         axis: the KCF axis (0 x, 1 y, 2 z) a migration component moves the centre along.
         z_factor: factor on the significance threshold ``z_min`` for this parameter (the
             three migration components are tested together, and a false one costs the
@@ -86,14 +90,16 @@ class CalParam:
             the radius and the others.
         form: for a migration, the regressor it multiplies (``linear``: ``e − ē``; the
             ``quadratic`` and ``amplitude`` form terms are only ever
-            considered, never fitted: :func:`~exodesign.cor.migration.migration_considered`).
+            considered, never fitted: :func:`~exodesign.cor.migration.migration_considered`;
+            the slide lag's ``lag_dl_curvature`` is, by default, only corrected for and
+            considered: :func:`~exodesign.cor.sensor_ml.fit_ml`).
     """
 
     name: str
     channel: int
     kind: Literal["offset", "backlash", "lag", "l_init", "migration"]
     max_sd: float
-    unit: Literal["deg", "mm", "ms", "mm_per_deg"]
+    unit: Literal["deg", "mm", "ms", "ms2", "mm_per_deg"]
     axis: int = -1
     z_factor: float = 1.0
     min_separation: float = CONFOUNDED
@@ -106,6 +112,8 @@ class CalParam:
             return 180.0 / math.pi
         if self.unit == "mm_per_deg":
             return 1e3 * math.pi / 180.0
+        if self.unit == "ms2":
+            return 1e6
         return 1e3  # mm from m, ms from s
 
 
@@ -117,6 +125,8 @@ CATALOGUE: dict[str, CalParam] = {p.name: p for p in (
     CalParam("theta_offset", 1, "offset", math.radians(1.0), "deg"),
     CalParam("l_init_error", 2, "l_init", 2.0e-3, "mm"),
     CalParam("lag_dl", 2, "lag", 0.02, "ms", min_separation=LAG_MIN_SEPARATION),
+    CalParam("lag_dl_curvature", 2, "lag", math.inf, "ms2",
+             min_separation=LAG_MIN_SEPARATION),
     CalParam("migration_x", -1, "migration", MIGRATION_MAX_SD, "mm_per_deg", 0,
              MIGRATION_Z_FACTOR, MIGRATION_MIN_SEPARATION),
     CalParam("migration_y", -1, "migration", MIGRATION_MAX_SD, "mm_per_deg", 1,
@@ -350,7 +360,7 @@ def design(params: tuple[CalParam, ...], readings: FloatArray, sigma: FloatArray
     :func:`slide_backlash_regressor` (with ``slide_width``, m, as its width when given);
     otherwise every backlash uses the detected directions of motion of its own readings. The
     slide lag needs the sample times ``time`` (n,) s (without them its column is zero) and
-    uses the velocity of the slide readings.
+    uses the velocity of the slide readings (its curvature term, half their acceleration).
     """
     n = readings.shape[0]
     D = np.zeros((n, 3, len(params)))
@@ -366,7 +376,8 @@ def design(params: tuple[CalParam, ...], readings: FloatArray, sigma: FloatArray
             D[:, p.channel, j] = 1.0
         elif p.kind == "lag":
             if time is not None:
-                D[:, 2, j] = slide_velocity(readings[:, 2], time)
+                v = slide_velocity(readings[:, 2], time)
+                D[:, 2, j] = 0.5 * np.gradient(v, time) if p.name == "lag_dl_curvature" else v
         elif p.channel == 2 and true_dl is not None:
             D[:, 2, j] = 0.5 * slide_backlash_regressor(true_dl, readings[:, 2], slide_width)
         else:

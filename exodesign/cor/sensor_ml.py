@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 
@@ -37,6 +38,7 @@ from exodesign.cor.migration import (
     nominal_shift,
 )
 from exodesign.cor.observability import Observability
+from exodesign.cor.options import LAG_FORMS
 from exodesign.cor.prior_check import migration_prior_check
 from exodesign.cor.problem import FixedPoints
 from exodesign.cor.quality import ACTIONABLE_SHIFT, UNSEEN_LAG_PROBE
@@ -57,7 +59,7 @@ from exodesign.cor.selection import (
     significant,
     sphere_of,
 )
-from exodesign.cor.selfcal import CATALOGUE, MIGRATION, Z_MIN, candidates
+from exodesign.cor.selfcal import CATALOGUE, MIGRATION, Z_MIN, candidates, design
 from exodesign.cor.solver import Solution, solve
 from exodesign.device import Device, Side
 from exodesign.exceptions import FitError
@@ -69,6 +71,11 @@ _PATH_ROUNDS = 4
 _PATH_ITER = 4
 _PATH_TOL = 1e-5
 _NOMINAL_ROUNDS = 4
+_LAG_FORM_ROUNDS = 4
+"""Most refits a ``delay`` or ``either`` lag form re-estimates its correction in (it changes
+the estimated lag by far less than its SD after the first)."""
+_LAG_FORM_TOL = 1e-8
+"""Change of the second-order coefficient, s² (0.01 ms²), below which the correction is final."""
 """Rounds of re-measuring the elevation the nominal migration is taken out with."""
 JACKKNIFE_SEES_CONSIDERED = False
 """Whether the block jackknife reads the residuals as they are, with the part of them the
@@ -88,14 +95,17 @@ first-order shift alone does not cover a lag's effect on a one-way spiral
 (``tests/test_cor_significance.py``)."""
 
 
-def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | None = None,
+def _fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | None = None,
            sigma: FloatArray | None = None, calibrate: str | tuple[str, ...] | None = "auto",
            loss: Loss = LINEAR, max_sd: float = MAX_SD, z_min: float = Z_MIN,
            method: str = "ml", start: SphereEstimate | None = None,
            fixed_radius: float | None = None, fixed_calibration: dict[str, float] | None = None,
            zero_sd: float = 0.0, time: FloatArray | None = None, lag_sd: float = 0.0,
-           human: bool = False, migration: str = "nominal") -> CorFit:
+           human: bool = False, migration: str = "nominal",
+           curvature_sd: float = 0.0) -> CorFit:
     """Maximum-likelihood COR from readings, with self-calibration where the data allow it.
+
+    :func:`fit_ml` calls it, and adds the slide lag's form.
 
     Args:
         device: the device (its chain turns readings into points).
@@ -127,6 +137,8 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
             taken out of the points, the person's departure from it in the covariance) or
             ``"fit"`` (a linear rate estimated where the motion determines one;
             :class:`~exodesign.cor.options.TrialFitOptions`).
+        curvature_sd: SD (s²) of a slide lag's second-order coefficient about what the
+            readings were corrected by (``lag_dl_curvature``, considered; :func:`fit_ml`).
 
     Returns:
         The fit (centre in the arm's KCF).
@@ -267,6 +279,8 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         if t is None:
             raise FitError("a slide lag tolerance needs the trial's sample times")
         consider += [(p, lag_sd) for p in candidates(("lag_dl",)) if p not in model.params]
+    if curvature_sd > 0:
+        consider.append((CATALOGUE["lag_dl_curvature"], curvature_sd))
     systematic: dict[str, FloatArray] = {}
     e_jack = footprint = None
     check = None
@@ -309,6 +323,58 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | 
         migration_fitted=bool(np.any(kept_rate)),
         migration_scale=1.0 if check is None else check.scale,
         migration_unlike=check is not None and check.unlike))
+
+
+def fit_ml(device: Device, side: Side, readings: FloatArray, *, time: FloatArray | None = None,
+           lag_sd: float = 0.0, lag_form: str = "first-order", **kwargs: Any) -> CorFit:
+    """Maximum-likelihood COR from readings (:func:`_fit_ml`, whose arguments it takes).
+
+    ``lag_form`` says what a slide lag is (:data:`~exodesign.cor.options.LAG_FORMS`). The lag
+    term ``true = reading + λ v`` is exact for a ``"first-order"`` lag (a compliant cuff, an
+    RC filter; the default). A pure ``"delay"`` (a skewed channel, ``reading(t) =
+    true(t − λ)``) has a second-order part ``(λ² / 2) a`` (``a`` the slide's acceleration);
+    ``"either"`` is a lag anywhere between the two, its second-order coefficient ``μ`` uniform
+    in ``[0, λ²]``. For those two forms the slide readings are corrected by ``μ``'s expected
+    part and its SD about it is considered (``lag_dl_curvature``,
+    :func:`~exodesign.cor.extended.consider_shifts`): with the lag estimated ``λ̂``, ``μ =
+    λ̂²`` (``delay``; nothing left to consider) or ``λ̂² / 2 ± λ̂² / √12`` (``either``), the
+    correction re-estimated from the refit's ``λ̂`` (:data:`_LAG_FORM_ROUNDS`); with the lag
+    not estimated but stated (``lag_sd`` ``s``, ``λ ~ N(0, s²)``), ``s² ± √2 s²`` (``delay``)
+    or ``s² / 2 ± (√3 / 2) s²`` (``either``). Neither lag seen nor stated: no correction.
+    """
+    if lag_form not in LAG_FORMS:
+        raise FitError(f"lag_form must be one of {', '.join(LAG_FORMS)}, got {lag_form!r}")
+    fit = _fit_ml(device, side, readings, time=time, lag_sd=lag_sd, **kwargs)
+    if lag_form == "first-order" or time is None:
+        return fit
+    r = np.asarray(readings, dtype=float)
+    t = np.asarray(time, dtype=float)
+    half_acceleration = design((CATALOGUE["lag_dl_curvature"],), r, np.ones(3), time=t)[:, 2, 0]
+    either = lag_form == "either"
+    applied = math.nan
+    for _ in range(_LAG_FORM_ROUNDS):
+        if "lag_dl" in fit.calibration:
+            l2 = fit.calibration["lag_dl"] ** 2
+            mean, sd = (0.5 * l2, l2 / math.sqrt(12.0)) if either else (l2, 0.0)
+        elif lag_sd > 0 and math.isnan(applied):
+            s2 = lag_sd**2
+            mean, sd = (0.5 * s2, math.sqrt(0.75) * s2) if either else (s2, math.sqrt(2.0) * s2)
+        elif math.isnan(applied):
+            applied = 0.0  # no lag seen or stated: nothing to correct
+            break
+        else:
+            break  # the corrected readings no longer show the lag: keep their fit
+        if mean == applied or abs(mean - applied) < _LAG_FORM_TOL:
+            break
+        corrected = r.copy()
+        corrected[:, 2] += mean * half_acceleration
+        fit = _fit_ml(device, side, corrected, time=t, lag_sd=lag_sd, curvature_sd=sd,
+                      **kwargs)
+        applied = mean
+    if fit.quality is None:
+        return fit
+    return dataclasses.replace(fit, quality=dataclasses.replace(
+        fit.quality, lag_form=lag_form, lag_curvature=applied))
 
 
 def _with_considered_sds(fit: CorFit, sol: Solution, extra_var: FloatArray) -> CorFit:
