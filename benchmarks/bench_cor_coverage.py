@@ -21,10 +21,10 @@ Rows:
   ``cuff-lag`` (one-way, one-way with the slide's timing stated to ±50 ms — ``--lag-sd-ms
   50``, what a lab that knows its cuff's compliance would state — and out and back),
   ``daq-skew`` (the slide read 50 ms late, a pure delay: one-way with the timing stated to
-  ±50 ms, and out and back; the fit's default lag model is exact for a first-order lag, and
-  these rows show what it leaves of a delay, and what stating the lag's form —
-  ``--lag-form delay``, or ``either`` on both lags — does) and ``cuff-slip``; and ``noise``,
-  ``field`` and
+  ±50 ms, and out and back), each lag also fitted with its form stated (``--lag-form
+  first-order`` / ``delay``; the default ``either`` does not know which) and the delay as a
+  first-order lag (what the fit did before the lag's form was an option), and ``cuff-slip``;
+  and ``noise``, ``field`` and
   ``migration-real`` on the spiral out and back (``spiral-return``, which measures a slide lag),
   to show what that motion costs where there is no lag;
 - trials made without the simulator (:mod:`independent_trials`): white noise and AR(1) noise
@@ -80,8 +80,9 @@ misalignments."""
 FIT_MIGRATION: dict[str, object] = {"migration": "fit"}
 STATED_TIMING: dict[str, object] = {"lag_sd_ms": 50.0}
 DELAY: dict[str, object] = {"lag_form": "delay"}
-EITHER: dict[str, object] = {"lag_form": "either"}
+FIRST_ORDER: dict[str, object] = {"lag_form": "first-order"}
 STATED_DELAY: dict[str, object] = {**STATED_TIMING, **DELAY}
+STATED_FIRST_ORDER: dict[str, object] = {**STATED_TIMING, **FIRST_ORDER}
 MOCKUP: tuple[tuple[str, str, dict[str, object]], ...] = (
     ("noise", "spiral", {}), ("paper-3d", "spiral", {}), ("correlated", "spiral", {}),
     ("sensor-drift", "spiral", {}), ("field", "spiral", {}), ("migration-real", "spiral", {}),
@@ -89,10 +90,11 @@ MOCKUP: tuple[tuple[str, str, dict[str, object]], ...] = (
     ("migration-linear", "spiral", {}), ("field-linear", "spiral", FIT_MIGRATION),
     ("migration-linear", "spiral", FIT_MIGRATION),
     ("cuff-lag", "spiral", {}), ("cuff-lag", "spiral", STATED_TIMING),
-    ("cuff-lag", "spiral-return", {}), ("cuff-lag", "spiral-return", EITHER),
+    ("cuff-lag", "spiral", STATED_FIRST_ORDER),
+    ("cuff-lag", "spiral-return", {}), ("cuff-lag", "spiral-return", FIRST_ORDER),
     ("daq-skew", "spiral", STATED_TIMING), ("daq-skew", "spiral", STATED_DELAY),
     ("daq-skew", "spiral-return", {}), ("daq-skew", "spiral-return", DELAY),
-    ("daq-skew", "spiral-return", EITHER), ("cuff-slip", "spiral", {}),
+    ("daq-skew", "spiral-return", FIRST_ORDER), ("cuff-slip", "spiral", {}),
     ("noise", "spiral-return", {}), ("field", "spiral-return", {}),
     ("migration-real", "spiral-return", {}))
 """The mock-up's rows: error model, protocol and the fit's options beyond the defaults

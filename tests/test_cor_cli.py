@@ -125,10 +125,29 @@ def test_fit_lag_tolerance_widens_the_covariance_and_is_refused_for_points(tmp_p
     # widening can fall by more than the tolerance adds (docs/cor.md, "A shoulder that moves").
     rigid = ["--shoulder", "rigid"]
     base = json.loads(_run(capsys, ["fit", str(f), "--json", *rigid])[1])
-    wide = json.loads(_run(capsys, ["fit", str(f), "--json", *rigid, "--lag-sd-ms", "50"])[1])
+    # Taken as a first-order lag, the tolerance only widens: the lag term is exact for it.
+    first = ["--lag-form", "first-order"]
+    wide = json.loads(_run(capsys, ["fit", str(f), "--json", *rigid, *first,
+                                    "--lag-sd-ms", "50"])[1])
     assert wide["cor_mm"] == base["cor_mm"]
     assert np.trace(wide["cor_cov_mm2"]) > np.trace(base["cor_cov_mm2"])
     assert wide["quality"]["lag_sd_ms"] == 50.0 and base["quality"]["lag_sd_ms"] == 0.0
+    assert wide["quality"]["lag_form"] == "first-order"
+    assert wide["quality"]["lag_curvature_ms2"] == 0.0
+    # By default (either form) the readings are corrected by half a 50 ms delay's
+    # second-order part (E λ² / 2 = 1250 ms²), which moves the COR by less than the
+    # tolerance's own SD, and the covariance holds the other half.
+    either = json.loads(_run(capsys, ["fit", str(f), "--json", *rigid, "--lag-sd-ms", "50"])[1])
+    assert either["quality"]["lag_form"] == "either"
+    assert either["quality"]["lag_curvature_ms2"] == pytest.approx(1250.0)
+    moved = np.linalg.norm(np.subtract(either["cor_mm"], wide["cor_mm"]))
+    assert 0.0 < moved < wide["quality"]["tolerance_sd_mm"]
+    assert np.trace(either["cor_cov_mm2"]) > np.trace(wide["cor_cov_mm2"])
+    text = _run(capsys, ["fit", str(f), *rigid, "--lag-sd-ms", "50"])[1]
+    assert "slide lag taken as a first-order lag or a delay: the slide readings corrected " \
+        "by its second-order part (1250 ms²)" in text
+    code, _, err = _run(capsys, ["fit", str(f), "--lag-form", "skew"])
+    assert code == 2 and err.count("\n") == 1 and "--lag-form" in err
     human = json.loads(_run(capsys, ["fit", str(f), "--json", "--lag-sd-ms", "50"])[1])
     assert human["quality"]["lag_sd_ms"] == 50.0 and human["quality"]["tolerance_sd_mm"] > 0
     pts = tmp_path / "p.csv"

@@ -236,13 +236,14 @@ def add_trial_fit_flags(parser: argparse.ArgumentParser, prefix: str = "") -> No
                         help=f"{prefix}how well the slide's timing is known (SD, ms): a lag of "
                         "the slide behind the arm that the motion cannot show enters the COR "
                         "covariance (default 0: the timing is trusted; docs/cor.md)")
-    parser.add_argument("--lag-form", choices=("first-order", "delay", "either"),
-                        default="first-order",
-                        help=f"{prefix}what a slide lag is: 'first-order' (a compliant cuff, "
-                        "an RC filter: the default, exact for the fit's lag term), 'delay' (a "
-                        "skewed channel read late: its second-order part corrected) or "
-                        "'either' (between the two: half that correction, the rest in the "
-                        "covariance; docs/cor.md)")
+    parser.add_argument("--lag-form", choices=("either", "first-order", "delay"),
+                        default="either",
+                        help=f"{prefix}what a slide lag is: 'either' (the default: a "
+                        "first-order lag or a delay, not known which: half a delay's "
+                        "second-order correction, ± half in the covariance), 'first-order' (a "
+                        "compliant cuff, an RC filter: exact for the fit's lag term) or "
+                        "'delay' (a skewed channel read late: its second-order part "
+                        "corrected; docs/cor.md)")
     parser.add_argument("--keep-all-blocks", action="store_true",
                         help=f"{prefix}keep a time block whose COR disagrees with the rest of "
                         "the trial (default: leave it out and say so; docs/cor.md)")
@@ -265,7 +266,7 @@ def trial_fit_options(args: argparse.Namespace) -> Any:
     zero = getattr(args, "zero_sd_deg", None)
     return TrialFitOptions(zero_sd_deg=None if zero is None else float(zero),
                            lag_sd_ms=float(getattr(args, "lag_sd_ms", 0.0)),
-                           lag_form=getattr(args, "lag_form", "first-order"),
+                           lag_form=getattr(args, "lag_form", "either"),
                            reject_blocks=not bool(getattr(args, "keep_all_blocks", False)),
                            shoulder=getattr(args, "shoulder", None),
                            migration=getattr(args, "migration", "nominal"))

@@ -151,9 +151,9 @@ def _text(out: dict[str, Any]) -> list[str]:
         if any(stated):
             lines.append(f"tolerances in the covariance: {', '.join(x for x in stated if x)} "
                          f"(alone √trace {q['tolerance_sd_mm']:.2f} mm)")
-        if q.get("lag_form", "first-order") != "first-order":
+        if q.get("lag_curvature_ms2"):
             form = "a delay" if q["lag_form"] == "delay" else \
-                "between a first-order lag and a delay"
+                "a first-order lag or a delay"
             lines.append(f"slide lag taken as {form}: the slide readings corrected by its "
                          f"second-order part ({q['lag_curvature_ms2']:g} ms²)")
     if "trials" in out:

@@ -21,7 +21,7 @@ from exodesign.cor.covariance import block_edges
 from exodesign.cor.engine import MAX_SD
 from exodesign.cor.geometric import POINT_SIGMA, fit_algebraic, fit_geometric
 from exodesign.cor.losses import DEFAULT_SCALE, LINEAR, Loss
-from exodesign.cor.options import PointFitOptions, TrialFitOptions
+from exodesign.cor.options import DEFAULT_LAG_FORM, PointFitOptions, TrialFitOptions
 from exodesign.cor.result import CorFit
 from exodesign.cor.selfcal import Z_MIN
 from exodesign.cor.sensor_ml import (
@@ -107,7 +107,7 @@ def fit_trial(trial: Trial, device: Device | None = None, *, method: str | None 
         if value is not None and value > 0 and name not in ("ml", "robust"):
             raise FitError(f"fit_trial: {what} applies to the sensor-space fits (ml, robust), "
                            f"not to {name}")
-    if opt.lag_form != "first-order" and name not in ("ml", "robust"):
+    if opt.lag_form != DEFAULT_LAG_FORM and name not in ("ml", "robust"):
         raise FitError(f"fit_trial: lag_form applies to the sensor-space fits (ml, robust), "
                        f"not to {name}")
     zero_sd = _zero_sd(opt, trial)

@@ -21,8 +21,12 @@ from exodesign.exceptions import FitError
 
 MIGRATION_MODES = ("nominal", "fit")
 """How a human shoulder's migration is handled (:class:`TrialFitOptions`)."""
-LAG_FORMS = ("first-order", "delay", "either")
+LAG_FORMS = ("either", "first-order", "delay")
 """What a slide lag is (:class:`TrialFitOptions`, :func:`~exodesign.cor.sensor_ml.fit_ml`)."""
+DEFAULT_LAG_FORM = "either"
+"""Not known which: on the mock-up's first-order lag and pure delay alike the estimated lag's
+COR is then covered (``benchmarks/results/cor_coverage.md``, the ``cuff-lag`` and
+``daq-skew`` rows), where ``first-order`` leaves a delay's COR 2.6× outside its SD."""
 
 
 def _positive(where: str, name: str, value: float | None, *, optional: bool = False) -> None:
@@ -85,10 +89,11 @@ class TrialFitOptions(_Replace):
             (a one-way spiral turns it into a rotation of the COR) enters the covariance
             (first order). 0 (the default) trusts the timing; a lag the motion does show is
             estimated (``lag_dl``) whatever this says.
-        lag_form: what a slide lag is: ``"first-order"`` (the default: a compliant cuff, an
-            RC filter; the lag term is exact for it), ``"delay"`` (a skewed channel read
-            late, whose second-order part the fit then corrects) or ``"either"`` (anywhere
-            between: half that correction, the rest in the covariance;
+        lag_form: what a slide lag is: ``"either"`` (the default, :data:`DEFAULT_LAG_FORM`:
+            a first-order lag or a delay, not known which: half a delay's second-order
+            correction, ± half in the covariance), ``"first-order"`` (a compliant cuff, an RC
+            filter; the lag term is exact for it) or ``"delay"`` (a skewed channel read late,
+            whose second-order part the fit then corrects;
             :func:`~exodesign.cor.sensor_ml.fit_ml`). Sensor-space fits only.
         reject_blocks: leave out one time block whose COR disagrees with the rest of the
             trial (:func:`~exodesign.cor.covariance.outlying_block`: a cuff that slipped for a
@@ -119,7 +124,7 @@ class TrialFitOptions(_Replace):
     start_centre: npt.ArrayLike | None = None
     zero_sd_deg: float | None = None
     lag_sd_ms: float = 0.0
-    lag_form: str = "first-order"
+    lag_form: str = DEFAULT_LAG_FORM
     reject_blocks: bool = True
     shoulder: str | None = None
     migration: str = "nominal"

@@ -124,8 +124,8 @@ class FitQuality:
             because it was outlying (:func:`~exodesign.cor.fit.fit_trial`).
         zero_sd: the sensor zero tolerance that entered the covariance, rad (0: none).
         lag_sd: the slide timing tolerance that entered the covariance, s (0: none).
-        lag_form: what a slide lag was taken to be (``first-order``, ``delay``, ``either``;
-            :data:`~exodesign.cor.options.LAG_FORMS`).
+        lag_form: what a slide lag was taken to be (``either``, ``first-order``, ``delay``;
+            :data:`~exodesign.cor.options.LAG_FORMS`; ``None``: a fit with no lag model).
         lag_curvature: the second-order lag coefficient the slide readings were corrected
             by, s² (0: none; :func:`~exodesign.cor.sensor_ml.fit_ml`).
         tolerance_sd: ``sqrt(trace)`` of the covariance those tolerances added, m.
@@ -164,7 +164,7 @@ class FitQuality:
     rejected_spans: tuple[tuple[float, float], ...] = ()
     zero_sd: float = 0.0
     lag_sd: float = 0.0
-    lag_form: str = "first-order"
+    lag_form: str | None = None
     lag_curvature: float = 0.0
     tolerance_sd: float = 0.0
     migration_sd: float = 0.0

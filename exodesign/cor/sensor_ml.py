@@ -38,7 +38,7 @@ from exodesign.cor.migration import (
     nominal_shift,
 )
 from exodesign.cor.observability import Observability
-from exodesign.cor.options import LAG_FORMS
+from exodesign.cor.options import DEFAULT_LAG_FORM, LAG_FORMS
 from exodesign.cor.prior_check import migration_prior_check
 from exodesign.cor.problem import FixedPoints
 from exodesign.cor.quality import ACTIONABLE_SHIFT, UNSEEN_LAG_PROBE
@@ -326,27 +326,28 @@ def _fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float |
 
 
 def fit_ml(device: Device, side: Side, readings: FloatArray, *, time: FloatArray | None = None,
-           lag_sd: float = 0.0, lag_form: str = "first-order", **kwargs: Any) -> CorFit:
+           lag_sd: float = 0.0, lag_form: str = DEFAULT_LAG_FORM, **kwargs: Any) -> CorFit:
     """Maximum-likelihood COR from readings (:func:`_fit_ml`, whose arguments it takes).
 
     ``lag_form`` says what a slide lag is (:data:`~exodesign.cor.options.LAG_FORMS`). The lag
     term ``true = reading + λ v`` is exact for a ``"first-order"`` lag (a compliant cuff, an
-    RC filter; the default). A pure ``"delay"`` (a skewed channel, ``reading(t) =
-    true(t − λ)``) has a second-order part ``(λ² / 2) a`` (``a`` the slide's acceleration);
-    ``"either"`` is a lag anywhere between the two, its second-order coefficient ``μ`` uniform
-    in ``[0, λ²]``. For those two forms the slide readings are corrected by ``μ``'s expected
-    part and its SD about it is considered (``lag_dl_curvature``,
-    :func:`~exodesign.cor.extended.consider_shifts`): with the lag estimated ``λ̂``, ``μ =
-    λ̂²`` (``delay``; nothing left to consider) or ``λ̂² / 2 ± λ̂² / √12`` (``either``), the
-    correction re-estimated from the refit's ``λ̂`` (:data:`_LAG_FORM_ROUNDS`); with the lag
-    not estimated but stated (``lag_sd`` ``s``, ``λ ~ N(0, s²)``), ``s² ± √2 s²`` (``delay``)
-    or ``s² / 2 ± (√3 / 2) s²`` (``either``). Neither lag seen nor stated: no correction.
+    RC filter). A pure ``"delay"`` (a skewed channel, ``reading(t) = true(t − λ)``) has a
+    second-order part ``(λ² / 2) a`` (``a`` the slide's acceleration). ``"either"`` (the
+    default) is one of the two, equally likely: the second-order coefficient ``μ`` is 0 or
+    ``λ²`` (a mix, a filter and a skew, lies between). For those two forms the slide
+    readings are corrected by ``μ``'s expected value and its SD about it is considered
+    (``lag_dl_curvature``, :func:`~exodesign.cor.extended.consider_shifts`): with the lag
+    estimated ``λ̂``, ``μ = λ̂²`` (``delay``; nothing left to consider) or ``λ̂² / 2 ± λ̂² / 2``
+    (``either``), the correction re-estimated from the refit's ``λ̂``
+    (:data:`_LAG_FORM_ROUNDS`); with the lag not estimated but stated (``lag_sd`` ``s``,
+    ``λ ~ N(0, s²)``, so ``E λ² = s²``, ``E λ⁴ = 3 s⁴``), ``s² ± √2 s²`` (``delay``) or
+    ``s² / 2 ± √1.25 s²`` (``either``). Neither lag seen nor stated: no correction.
     """
     if lag_form not in LAG_FORMS:
         raise FitError(f"lag_form must be one of {', '.join(LAG_FORMS)}, got {lag_form!r}")
     fit = _fit_ml(device, side, readings, time=time, lag_sd=lag_sd, **kwargs)
     if lag_form == "first-order" or time is None:
-        return fit
+        return _with_lag_form(fit, lag_form if time is not None else None, 0.0)
     r = np.asarray(readings, dtype=float)
     t = np.asarray(time, dtype=float)
     half_acceleration = design((CATALOGUE["lag_dl_curvature"],), r, np.ones(3), time=t)[:, 2, 0]
@@ -355,10 +356,10 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, time: FloatArray
     for _ in range(_LAG_FORM_ROUNDS):
         if "lag_dl" in fit.calibration:
             l2 = fit.calibration["lag_dl"] ** 2
-            mean, sd = (0.5 * l2, l2 / math.sqrt(12.0)) if either else (l2, 0.0)
+            mean, sd = (0.5 * l2, 0.5 * l2) if either else (l2, 0.0)
         elif lag_sd > 0 and math.isnan(applied):
             s2 = lag_sd**2
-            mean, sd = (0.5 * s2, math.sqrt(0.75) * s2) if either else (s2, math.sqrt(2.0) * s2)
+            mean, sd = (0.5 * s2, math.sqrt(1.25) * s2) if either else (s2, math.sqrt(2.0) * s2)
         elif math.isnan(applied):
             applied = 0.0  # no lag seen or stated: nothing to correct
             break
@@ -371,10 +372,15 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, time: FloatArray
         fit = _fit_ml(device, side, corrected, time=t, lag_sd=lag_sd, curvature_sd=sd,
                       **kwargs)
         applied = mean
+    return _with_lag_form(fit, lag_form, applied)
+
+
+def _with_lag_form(fit: CorFit, form: str | None, curvature: float) -> CorFit:
+    """``fit`` with its quality saying the lag form and the correction applied, s²."""
     if fit.quality is None:
         return fit
     return dataclasses.replace(fit, quality=dataclasses.replace(
-        fit.quality, lag_form=lag_form, lag_curvature=applied))
+        fit.quality, lag_form=form, lag_curvature=curvature))
 
 
 def _with_considered_sds(fit: CorFit, sol: Solution, extra_var: FloatArray) -> CorFit:
