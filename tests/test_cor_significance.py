@@ -25,6 +25,7 @@ from time_series import ar1, dead_band
 from exodesign.cor import fit_trial
 from exodesign.cor.quality import ACTIONABLE_SHIFT
 from exodesign.cor.sensor_ml import fit_ml
+from exodesign.exceptions import FitError
 from exodesign.trial import Trial
 
 BAND = COVERAGE_BAND
@@ -135,6 +136,50 @@ def test_slide_lag_is_measured_where_the_motion_turns_back(device):
         assert plain.quality.correlation_time > 5.0 * fit.quality.correlation_time
         assert np.sqrt(np.trace(fit.covariance)) < 0.2 * np.sqrt(np.trace(plain.covariance))
         assert fit.to_json()["calibration"]["lag_dl_ms"] == pytest.approx(60.0, abs=5.0)
+
+
+def rc_lagged(time: np.ndarray, x: np.ndarray, tau_s: float) -> np.ndarray:
+    """``x`` through ``tau ẏ + y = x`` (a first-order lag), exact for ``x`` linear per step."""
+    y = np.empty_like(x)
+    y[0] = x[0]
+    for k in range(1, x.size):
+        dt = time[k] - time[k - 1]
+        slope = (x[k] - x[k - 1]) / dt
+        y[k] = x[k] - tau_s * slope + (y[k - 1] - x[k - 1] + tau_s * slope) * math.exp(-dt / tau_s)
+    return y
+
+
+def test_the_lag_form_decides_what_an_estimated_lag_leaves_of_the_cor(device):
+    # Out and back the lag is estimated (about 50 ms either way); the lag term is exact for a
+    # first-order lag and the first-order part of a delay. Taken as the wrong form, the COR
+    # is biased well outside its ellipsoid; taken as its own form or as "either" (the
+    # default), it is inside on average (bands: the mean of 5 chi2(3) exceeds 7 with
+    # probability 0.002 for a right covariance).
+    mean_q: dict[tuple[str, str], float] = {}
+    for truth in ("delay", "first-order"):
+        qs: dict[str, list[float]] = {"first-order": [], "delay": [], "either": []}
+        for seed in range(20, 25):
+            rng = np.random.default_rng(seed)
+            if truth == "delay":
+                r, t, centre = delayed_slide_readings(rng, 2000, 0.05, back=True)
+            else:
+                r, t, centre = delayed_slide_readings(rng, 2000, 0.0, back=True)
+                r[:, 2] = rc_lagged(t, r[:, 2], 0.05)
+            for form in qs:
+                fit = fit_ml(device, "right", r, l_init=L_INIT, time=t, lag_form=form)
+                lag = fit.calibration["lag_dl"]
+                assert lag == pytest.approx(0.05, abs=0.006)
+                share = {"first-order": 0.0, "delay": 1.0, "either": 0.5}[form]
+                assert fit.quality.lag_form == form
+                assert fit.quality.lag_curvature == pytest.approx(share * lag**2, rel=1e-3)
+                e = fit.centre - centre
+                qs[form].append(float(e @ np.linalg.solve(fit.covariance, e)))
+        mean_q.update({(truth, form): float(np.mean(q)) for form, q in qs.items()})
+    assert mean_q["delay", "first-order"] > 8.0 and mean_q["first-order", "delay"] > 8.0, mean_q
+    for truth in ("delay", "first-order"):
+        assert mean_q[truth, truth] < 7.0 and mean_q[truth, "either"] < 7.0, mean_q
+    with pytest.raises(FitError, match="lag_form"):
+        fit_ml(device, "right", r, l_init=L_INIT, time=t, lag_form="skew")
 
 
 def test_slide_lag_on_a_one_way_spiral_is_not_told_from_the_cor(device):
