@@ -71,12 +71,12 @@ _PATH_ROUNDS = 4
 _PATH_ITER = 4
 _PATH_TOL = 1e-5
 _NOMINAL_ROUNDS = 4
+"""Rounds of re-measuring the elevation the nominal migration is taken out with."""
 _LAG_FORM_ROUNDS = 4
 """Most refits a ``delay`` or ``either`` lag form re-estimates its correction in (it changes
 the estimated lag by far less than its SD after the first)."""
 _LAG_FORM_TOL = 1e-8
 """Change of the second-order coefficient, s² (0.01 ms²), below which the correction is final."""
-"""Rounds of re-measuring the elevation the nominal migration is taken out with."""
 JACKKNIFE_SEES_CONSIDERED = False
 """Whether the block jackknife reads the residuals as they are, with the part of them the
 considered migration terms would explain (``True``), or with that part taken out (``False``,
@@ -96,13 +96,14 @@ first-order shift alone does not cover a lag's effect on a one-way spiral
 
 
 def _fit_ml(device: Device, side: Side, readings: FloatArray, *, l_init: float | None = None,
-           sigma: FloatArray | None = None, calibrate: str | tuple[str, ...] | None = "auto",
-           loss: Loss = LINEAR, max_sd: float = MAX_SD, z_min: float = Z_MIN,
-           method: str = "ml", start: SphereEstimate | None = None,
-           fixed_radius: float | None = None, fixed_calibration: dict[str, float] | None = None,
-           zero_sd: float = 0.0, time: FloatArray | None = None, lag_sd: float = 0.0,
-           human: bool = False, migration: str = "nominal",
-           curvature_sd: float = 0.0) -> CorFit:
+            sigma: FloatArray | None = None, calibrate: str | tuple[str, ...] | None = "auto",
+            loss: Loss = LINEAR, max_sd: float = MAX_SD, z_min: float = Z_MIN,
+            method: str = "ml", start: SphereEstimate | None = None,
+            fixed_radius: float | None = None,
+            fixed_calibration: dict[str, float] | None = None,
+            zero_sd: float = 0.0, time: FloatArray | None = None, lag_sd: float = 0.0,
+            human: bool = False, migration: str = "nominal",
+            curvature_sd: float = 0.0) -> CorFit:
     """Maximum-likelihood COR from readings, with self-calibration where the data allow it.
 
     :func:`fit_ml` calls it, and adds the slide lag's form.

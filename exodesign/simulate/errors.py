@@ -183,10 +183,9 @@ class SlideLag(ErrorSource):
     the slide follows the contact's true path late, with time constant ``tau_ms``; a channel
     behind a first-order (RC) filter does the same. (A skewed channel is a pure delay,
     :class:`SlideDelay`: the same to first order, not to second.) With 50 ms the default
-    spiral's COR moves by about
-    1 mm while its residuals show nothing (a one-way circling motion turns a lag into a
-    rotation of the COR about the motion's axis): ``spiral-return`` or ``figure-eight``
-    measure it (``lag_dl``, :mod:`exodesign.cor.selfcal`).
+    spiral's COR moves by about 1 mm while its residuals show nothing (a one-way circling
+    motion turns a lag into a rotation of the COR about the motion's axis): ``spiral-return``
+    or ``figure-eight`` measure it (``lag_dl``, :mod:`exodesign.cor.selfcal`).
     """
 
     kind: ClassVar[str] = "slide-lag"
@@ -213,9 +212,11 @@ class SlideDelay(ErrorSource):
     The slide reads at ``t`` the contact's true slide at ``t − delay_ms`` (linear between
     samples; before the first sample, the first). To first order in the delay this is
     :class:`SlideLag`'s first-order lag of the same time constant; the second-order part,
-    ``(delay² / 2)`` times the slide's acceleration, is what the fit's lag model
-    (``lag_dl``, exact for a first-order lag) does not hold
-    (``benchmarks/results/cor_coverage.md``, the ``daq-skew`` rows).
+    ``(delay² / 2)`` times the slide's acceleration, is what the fit's lag term (``lag_dl``,
+    exact for a first-order lag) leaves out, and what the fit's ``lag_form`` (``delay``, or
+    half of it under the default ``either``) corrects for
+    (:func:`exodesign.cor.sensor_ml.fit_ml`; ``benchmarks/results/cor_coverage.md``, the
+    ``daq-skew`` rows).
     """
 
     kind: ClassVar[str] = "slide-delay"

@@ -141,7 +141,7 @@ ERROR_PRESETS: dict[str, ErrorModel] = {
             SlideNoise(sd_mm=0.2),
             SlideDelay(delay_ms=50.0),
         ), "white sensor noise and a skewed slide channel: the slide is read 50 ms late (a "
-           "pure delay; the fit's lag model is exact for a first-order lag, not for this)"),
+           "pure delay; the fit's lag term is exact for a first-order lag only: --lag-form)"),
         ErrorModel("cuff-slip", (
             AngleNoise(phi_deg=0.2, theta_deg=0.2),
             SlideNoise(sd_mm=0.2),
