@@ -155,7 +155,7 @@ def _text(out: dict[str, Any]) -> list[str]:
             form = "a delay" if q["lag_form"] == "delay" else \
                 "a first-order lag or a delay"
             lines.append(f"slide lag taken as {form}: the slide readings corrected by its "
-                         f"second-order part ({q['lag_curvature_ms2']:g} ms²)")
+                         f"second-order part ({q['lag_curvature_ms2']:.0f} ms²)")
     if "trials" in out:
         c = out["consistency"]
         lines.append(f"combined from {len(out['trials'])} trials: "
