@@ -276,6 +276,11 @@ class Outputs:
         except OSError as exc:
             self.discard()
             raise OutputError(f"{exc.filename}: cannot write ({exc.strerror})") from exc
+        except BaseException:
+            # A signal (Terminated, Ctrl-C) between two folders: ``__exit__`` will not run
+            # for a ``with`` whose ``__enter__`` raised, so the first ones go here.
+            self.discard()
+            raise
         self._entered = True
         return self
 

@@ -154,6 +154,32 @@ def test_sigterm_inside_outputs_removes_the_staging(tmp_path):
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL      # the handler is put back
 
 
+def test_a_signal_while_the_staging_is_made_removes_it(tmp_path, monkeypatch):
+    # A with-block whose __enter__ raises never reaches __exit__: a signal landing between
+    # two of the staging folders (a process preempted right after the first mkdir) must not
+    # leave the first behind (the demo's signal test caught it once on a loaded machine).
+    for sub in ("a", "b"):
+        (tmp_path / sub).mkdir()
+    outputs = Outputs()
+    outputs.file(tmp_path / "a" / "x.csv")
+    outputs.folder(tmp_path / "b" / "out")
+    made: list[Path] = []
+    real_mkdir = Path.mkdir
+
+    def mkdir_then_signal(self: Path, *args: object, **kwargs: object) -> None:
+        real_mkdir(self, *args, **kwargs)  # type: ignore[arg-type]
+        made.append(self)
+        if len(made) == 1:
+            raise Terminated(signal.SIGTERM)
+
+    monkeypatch.setattr(Path, "mkdir", mkdir_then_signal)
+    with pytest.raises(Terminated), outputs:
+        pytest.fail("the block must not run")
+    monkeypatch.undo()
+    assert made and made[0].name.startswith(STAGING_PREFIX)
+    assert not _staging(tmp_path)
+
+
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP])
 def test_a_signalled_demo_leaves_no_staging(tmp_path, sig):
     proc = _cli("demo", "--out", str(tmp_path / "demo"), cwd=tmp_path,
