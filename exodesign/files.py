@@ -377,9 +377,16 @@ class Outputs:
                     continue
                 if target.exists():
                     old = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=target.parent))
-                    os.replace(target, old / "old")
-                    os.replace(staged, target)
-                    self._staging.append(old)
+                    self._staging.append(old)   # discarded after: the replaced folder goes
+                    try:
+                        os.replace(target, old / "old")
+                        os.replace(staged, target)
+                    except BaseException:
+                        # A failure or a signal between the two renames: the replaced
+                        # folder goes back where it was before anything is discarded.
+                        if (old / "old").exists() and not os.path.lexists(target):
+                            os.replace(old / "old", target)
+                        raise
                 else:
                     os.replace(staged, target)
         except OSError as exc:

@@ -180,6 +180,34 @@ def test_a_signal_while_the_staging_is_made_removes_it(tmp_path, monkeypatch):
     assert not _staging(tmp_path)
 
 
+def test_a_signal_between_the_renames_puts_the_replaced_folder_back(tmp_path, monkeypatch):
+    # --force replacing a folder renames the old one aside, then the new one in: a signal
+    # between the two must leave the old folder where it was, and no staging behind.
+    target = tmp_path / "out"
+    target.mkdir()
+    (target / "report.md").write_text("before", encoding="utf-8")
+    outputs = Outputs(force=True)
+    staged = outputs.folder(target, replaceable=lambda folder: True)
+    real_replace = os.replace
+    calls: list[str] = []
+
+    def replace_then_signal(src: object, dst: object) -> None:
+        calls.append(str(dst))
+        if len(calls) == 2:  # the new folder's rename into place
+            raise Terminated(signal.SIGTERM)
+        real_replace(src, dst)  # type: ignore[arg-type]
+
+    with pytest.raises(Terminated), outputs:
+        staged.mkdir(exist_ok=True)
+        (staged / "report.md").write_text("after", encoding="utf-8")
+        monkeypatch.setattr(os, "replace", replace_then_signal)
+        outputs.commit()
+    monkeypatch.undo()
+    assert len(calls) == 3  # aside, (signalled), back
+    assert (target / "report.md").read_text(encoding="utf-8") == "before"
+    assert not _staging(tmp_path)
+
+
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP])
 def test_a_signalled_demo_leaves_no_staging(tmp_path, sig):
     proc = _cli("demo", "--out", str(tmp_path / "demo"), cwd=tmp_path,
