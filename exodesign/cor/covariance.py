@@ -284,6 +284,12 @@ def seeded_normals(shape: tuple[int, ...]) -> FloatArray:
     return _NORMALS[0][:size].reshape(shape)
 
 
+def _stacked_root(M: FloatArray) -> FloatArray:
+    """``R`` (K, p, p) with ``R_k R_kᵀ = M_k`` for each symmetric PSD ``M_k`` of ``M`` (K, p, p)."""
+    vals, vecs = np.linalg.eigh(M)
+    return vecs * np.sqrt(np.clip(vals, 0.0, None))[:, None, :]
+
+
 def block_score_draws(Jw: FloatArray, edges: IntArray, a: float, r: float,
                       draws: int) -> FloatArray:
     """Draws (K, p, draws) of the blocks' scores ``Jw_kᵀ ε_k`` under :func:`working_model`.
@@ -301,9 +307,7 @@ def block_score_draws(Jw: FloatArray, edges: IntArray, a: float, r: float,
     K, p = edges.size - 1, Jw.shape[1]
     z = seeded_normals((K, p, draws))
     white = np.stack([Jw[lo:hi].T @ Jw[lo:hi] for lo, hi in pairwise(edges)])
-    vals, vecs = np.linalg.eigh(white)
-    root = vecs * np.sqrt(np.clip(vals, 0.0, None))[:, None, :]
-    g = np.einsum("kij,kjm->kim", root, z)
+    g = np.einsum("kij,kjm->kim", _stacked_root(white), z)
     if a <= 0.0:
         return g
     g *= math.sqrt(1.0 - a)
@@ -319,9 +323,8 @@ def block_score_draws(Jw: FloatArray, edges: IntArray, a: float, r: float,
         beta[k] = r * back[0]
         carry[k] = r ** (hi - lo)
     rng = np.random.default_rng(1)
-    vals, vecs = np.linalg.eigh(joint)
-    root = vecs * np.sqrt(np.clip(vals, 0.0, None))[:, None, :]
-    innov = np.einsum("kij,kjm->kim", root, rng.standard_normal((K, p + 1, draws)))
+    innov = np.einsum("kij,kjm->kim", _stacked_root(joint),
+                      rng.standard_normal((K, p + 1, draws)))
     state = rng.standard_normal(draws)                              # stationary start
     scale = math.sqrt(a)
     for k in range(K):
