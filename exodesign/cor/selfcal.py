@@ -351,6 +351,14 @@ def slide_velocity(path: FloatArray, time: FloatArray) -> FloatArray:
     return np.gradient(savgol_smooth(path, 2 * k + 1, 3), time)
 
 
+def slide_acceleration(path: FloatArray, time: FloatArray) -> FloatArray:
+    """The slide's acceleration (n,) m/s² along a path (n,) m at the sample times (n,) s.
+
+    :func:`slide_velocity`'s derivative; half of it is the second-order lag term's regressor.
+    """
+    return np.gradient(slide_velocity(path, time), time)
+
+
 def design(params: tuple[CalParam, ...], readings: FloatArray, sigma: FloatArray,
            true_dl: FloatArray | None = None, slide_width: float | None = None,
            time: FloatArray | None = None) -> FloatArray:
@@ -376,8 +384,8 @@ def design(params: tuple[CalParam, ...], readings: FloatArray, sigma: FloatArray
             D[:, p.channel, j] = 1.0
         elif p.kind == "lag":
             if time is not None:
-                v = slide_velocity(readings[:, 2], time)
-                D[:, 2, j] = 0.5 * np.gradient(v, time) if p.name == "lag_dl_curvature" else v
+                D[:, 2, j] = 0.5 * slide_acceleration(readings[:, 2], time) \
+                    if p.name == "lag_dl_curvature" else slide_velocity(readings[:, 2], time)
         elif p.channel == 2 and true_dl is not None:
             D[:, 2, j] = 0.5 * slide_backlash_regressor(true_dl, readings[:, 2], slide_width)
         else:

@@ -59,7 +59,7 @@ from exodesign.cor.selection import (
     significant,
     sphere_of,
 )
-from exodesign.cor.selfcal import CATALOGUE, MIGRATION, Z_MIN, candidates, design
+from exodesign.cor.selfcal import CATALOGUE, MIGRATION, Z_MIN, candidates, slide_acceleration
 from exodesign.cor.solver import Solution, solve
 from exodesign.device import Device, Side
 from exodesign.exceptions import FitError
@@ -351,29 +351,38 @@ def fit_ml(device: Device, side: Side, readings: FloatArray, *, time: FloatArray
         return _with_lag_form(fit, lag_form if time is not None else None, 0.0)
     r = np.asarray(readings, dtype=float)
     t = np.asarray(time, dtype=float)
-    half_acceleration = design((CATALOGUE["lag_dl_curvature"],), r, np.ones(3), time=t)[:, 2, 0]
-    either = lag_form == "either"
-    applied = math.nan
-    for _ in range(_LAG_FORM_ROUNDS):
-        if "lag_dl" in fit.calibration:
-            l2 = fit.calibration["lag_dl"] ** 2
-            mean, sd = (0.5 * l2, 0.5 * l2) if either else (l2, 0.0)
-        elif lag_sd > 0 and math.isnan(applied):
-            s2 = lag_sd**2
-            mean, sd = (0.5 * s2, math.sqrt(1.25) * s2) if either else (s2, math.sqrt(2.0) * s2)
-        elif math.isnan(applied):
-            applied = 0.0  # no lag seen or stated: nothing to correct
-            break
-        else:
-            break  # the corrected readings no longer show the lag: keep their fit
-        if mean == applied or abs(mean - applied) < _LAG_FORM_TOL:
-            break
+    half_acceleration = None
+    applied = 0.0
+    for round_ in range(_LAG_FORM_ROUNDS):
+        prior = _curvature_prior(fit, lag_sd, lag_form == "either", first=round_ == 0)
+        if prior is None or (round_ and abs(prior[0] - applied) < _LAG_FORM_TOL):
+            break  # nothing (more) to correct: no lag seen or stated, or the refit's is final
+        mean, sd = prior
+        if half_acceleration is None:
+            half_acceleration = 0.5 * slide_acceleration(r[:, 2], t)
         corrected = r.copy()
         corrected[:, 2] += mean * half_acceleration
         fit = _fit_ml(device, side, corrected, time=t, lag_sd=lag_sd, curvature_sd=sd,
                       **kwargs)
         applied = mean
     return _with_lag_form(fit, lag_form, applied)
+
+
+def _curvature_prior(fit: CorFit, lag_sd: float, either: bool, first: bool
+                     ) -> tuple[float, float] | None:
+    """(mean, SD), s², of the slide lag's second-order coefficient for :func:`fit_ml`.
+
+    From the lag ``fit`` estimated, else (on the ``first`` round only) from the stated
+    ``lag_sd``; ``None`` when there is neither (or the corrected readings no longer show the
+    lag: the fit on them is kept).
+    """
+    if "lag_dl" in fit.calibration:
+        l2 = fit.calibration["lag_dl"] ** 2
+        return (0.5 * l2, 0.5 * l2) if either else (l2, 0.0)
+    if lag_sd > 0 and first:
+        s2 = lag_sd**2
+        return (0.5 * s2, math.sqrt(1.25) * s2) if either else (s2, math.sqrt(2.0) * s2)
+    return None
 
 
 def _with_lag_form(fit: CorFit, form: str | None, curvature: float) -> CorFit:
